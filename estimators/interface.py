@@ -1,0 +1,191 @@
+"""The one interface every estimator speaks: ``reset``, ``predict``, ``update``, ``estimate``.
+
+Conventions, in the spirit of scikit-learn and Gymnasium:
+
+* The constructor takes the :class:`~estimators.model.Model` and keyword
+  parameters and only stores them (no work, no state); :meth:`Estimator.get_params`
+  reads them back from the signature, and :meth:`Estimator.clone` builds a
+  fresh copy for the next Monte Carlo run.
+* State is made in :meth:`Estimator.reset`, which also receives the only source
+  of randomness, a ``numpy.random.Generator``.
+* The public verbs validate their arguments and then call the protected
+  ``_reset``, ``_predict``, ``_update`` and ``_estimate`` that subclasses write.
+  A rejected call raises ``ValueError`` naming the argument before anything
+  changes, so it leaves the state as it was.
+"""
+
+from __future__ import annotations
+
+import abc
+import inspect
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from estimators.model import Model
+from estimators.priors import GaussianPrior, Prior, UniformPrior
+from world.validation import require_generator
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """A pose estimate.
+
+    Attributes
+    ----------
+    mean : numpy.ndarray, shape (3,)
+        ``(x, y, theta)`` with theta in (-pi, pi].
+    cov : numpy.ndarray, shape (3, 3)
+        Symmetric positive semi-definite covariance (heading in rad^2).
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Particles:
+    """A weighted particle set, for plots and diagnostics.
+
+    Attributes
+    ----------
+    poses : numpy.ndarray, shape (N, 3)
+    weights : numpy.ndarray, shape (N,)
+        Normalised to sum to one.
+    """
+
+    poses: np.ndarray
+    weights: np.ndarray
+
+
+class Estimator(abc.ABC):
+    """Base class of every estimator.
+
+    Subclasses write ``__init__(self, model, *, param=default, ...)`` that only
+    stores each parameter under its own name, and the four protected verbs.
+    Counters an estimator wants reported (gating rejections, recoveries...) go
+    in ``self.counters``, reset by :meth:`reset`.
+
+    Attributes
+    ----------
+    description : str
+        One line for listings.
+    stochastic : bool
+        Whether results depend on the generator (a deterministic filter's
+        output must not change with the seed).
+    """
+
+    description: ClassVar[str] = ""
+    stochastic: ClassVar[bool] = True
+
+    def __init__(self, model: Model) -> None:
+        self.model = model
+
+    # ----------------------------------------------------------- parameters
+    @classmethod
+    def parameter_names(cls) -> tuple[str, ...]:
+        """Names of the keyword parameters the constructor takes (``model`` excluded)."""
+        signature = inspect.signature(cls.__init__)
+        names = []
+        for name, parameter in signature.parameters.items():
+            if name in ("self", "model"):
+                continue
+            if parameter.kind in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD):
+                raise TypeError(
+                    f"{cls.__name__}.__init__ must list its parameters explicitly (no *args or **kwargs)"
+                )
+            names.append(name)
+        return tuple(names)
+
+    def get_params(self) -> dict[str, Any]:
+        """The constructor's keyword parameters as stored, for report tables and cloning."""
+        return {name: getattr(self, name) for name in self.parameter_names()}
+
+    def clone(self, **overrides: Any) -> Estimator:
+        """A fresh, unreset estimator with the same model and parameters (``overrides`` replace some)."""
+        unknown = set(overrides) - set(self.parameter_names())
+        if unknown:
+            raise ValueError(
+                f"{type(self).__name__} has no parameter {sorted(unknown)[0]!r}; "
+                f"its parameters are {list(self.parameter_names())}"
+            )
+        return type(self)(self.model, **{**self.get_params(), **overrides})
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({params})"
+
+    # ----------------------------------------------------------- the verbs
+    def reset(self, prior: Prior, rng: np.random.Generator) -> None:
+        """Start from ``prior``, drawing all randomness from ``rng``."""
+        if not isinstance(prior, (GaussianPrior, UniformPrior)):
+            raise ValueError(f"prior must be a GaussianPrior or UniformPrior, got {prior!r}")
+        require_generator("rng", rng)
+        self.rng = rng
+        self.counters: Counter[str] = Counter()
+        self._reset(prior)
+        self._ready = True
+
+    def predict(self, u: float, w: float, dt: float) -> None:
+        """Propagate the belief with reported odometry: speed ``u`` (m/s), turn rate ``w`` (rad/s), over ``dt`` (s)."""
+        self._require_reset()
+        for name, value in (("u", u), ("w", w), ("dt", dt)):
+            if not np.isscalar(value) and np.shape(value) != ():
+                raise ValueError(f"{name} must be a scalar, got {value!r}")
+            if not np.isfinite(float(value)):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        if float(dt) <= 0:
+            raise ValueError(f"dt must be > 0, got {dt!r}")
+        self._predict(float(u), float(w), float(dt))
+
+    def update(self, ranges: np.ndarray) -> None:
+        """Correct the belief with one reading per beam (``inf`` = no return within max range)."""
+        self._require_reset()
+        readings = np.array(ranges, dtype=float)
+        beams = self.model.rangefinder.beam_count
+        if readings.shape != (beams,):
+            raise ValueError(f"ranges must have shape ({beams},), one reading per beam, got {readings.shape}")
+        if np.isnan(readings).any():
+            raise ValueError(f"ranges must not contain NaN, got {readings.tolist()}")
+        if (readings < 0).any():
+            raise ValueError(f"ranges must be >= 0, got {readings.tolist()}")
+        readings.setflags(write=False)
+        self._update(readings)
+
+    def estimate(self) -> Estimate:
+        """The current pose estimate."""
+        self._require_reset()
+        return self._estimate()
+
+    @property
+    def particles(self) -> Particles | None:
+        """The weighted particle set, for estimators that hold one; ``None`` otherwise."""
+        return None
+
+    def diagnostics(self) -> dict[str, float]:
+        """Counters since the last reset (gating rejections, recoveries, ...) and sizes."""
+        self._require_reset()
+        return dict(self.counters)
+
+    def _require_reset(self) -> None:
+        if not getattr(self, "_ready", False):
+            raise RuntimeError(f"{type(self).__name__}: call reset(prior, rng) before predict/update/estimate")
+
+    # ----------------------------------------------------------- for subclasses
+    @abc.abstractmethod
+    def _reset(self, prior: Prior) -> None:
+        """Make fresh state from ``prior``; ``self.rng`` is already set."""
+
+    @abc.abstractmethod
+    def _predict(self, u: float, w: float, dt: float) -> None:
+        """Motion step with validated scalars."""
+
+    @abc.abstractmethod
+    def _update(self, ranges: np.ndarray) -> None:
+        """Measurement step with a validated, read-only array of shape (B,)."""
+
+    @abc.abstractmethod
+    def _estimate(self) -> Estimate:
+        """Current mean (3,) and covariance (3, 3)."""

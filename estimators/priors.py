@@ -1,0 +1,79 @@
+"""Priors: where an estimator believes the robot starts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+
+from world.arena import Arena
+from world.kinematics import wrap_angle
+from world.validation import require_finite, require_generator
+
+
+@dataclass(frozen=True, eq=False)
+class GaussianPrior:
+    """A Gaussian belief about the start pose (tracking).
+
+    Parameters
+    ----------
+    mean : array_like, shape (3,)
+        ``(x, y, theta)``; theta is wrapped to (-pi, pi].
+    cov : array_like, shape (3, 3)
+        Symmetric positive definite.
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+
+    def __post_init__(self) -> None:
+        mean = np.array(self.mean, dtype=float).reshape(-1)
+        cov = np.array(self.cov, dtype=float)
+        if mean.shape != (3,):
+            raise ValueError(f"prior.mean must have shape (3,), got {mean.shape}")
+        if cov.shape != (3, 3):
+            raise ValueError(f"prior.cov must have shape (3, 3), got {cov.shape}")
+        require_finite("prior.mean", mean)
+        require_finite("prior.cov", cov)
+        if not np.allclose(cov, cov.T, atol=1e-12):
+            raise ValueError(f"prior.cov must be symmetric, got {cov.tolist()}")
+        try:
+            np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError:
+            raise ValueError(f"prior.cov must be positive definite, got {cov.tolist()}") from None
+        mean[2] = wrap_angle(mean[2])
+        mean.setflags(write=False)
+        cov.setflags(write=False)
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "cov", cov)
+
+    def moments(self, arena: Arena) -> tuple[np.ndarray, np.ndarray]:
+        """Mean (3,) and covariance (3, 3)."""
+        return self.mean.copy(), self.cov.copy()
+
+    def sample(self, n: int, rng: np.random.Generator, arena: Arena) -> np.ndarray:
+        """``n`` draws, shape (n, 3), headings wrapped. Draws may be invalid poses."""
+        require_generator("rng", rng)
+        draws = rng.multivariate_normal(self.mean, self.cov, size=int(n), method="cholesky")
+        draws[:, 2] = wrap_angle(draws[:, 2])
+        return draws
+
+    def __repr__(self) -> str:
+        return f"GaussianPrior(mean={self.mean.tolist()}, cov={self.cov.tolist()})"
+
+
+@dataclass(frozen=True)
+class UniformPrior:
+    """No idea where the robot is: uniform over the arena's valid poses (global localisation)."""
+
+    def moments(self, arena: Arena) -> tuple[np.ndarray, np.ndarray]:
+        """The moment-matched Gaussian: see :meth:`world.arena.Arena.uniform_moments`."""
+        return arena.uniform_moments()
+
+    def sample(self, n: int, rng: np.random.Generator, arena: Arena) -> np.ndarray:
+        """``n`` uniform valid poses, shape (n, 3)."""
+        return arena.sample_valid(n, rng)
+
+
+Prior = Union[GaussianPrior, UniformPrior]

@@ -1,0 +1,198 @@
+"""The estimator registry: short names, ``"module:Class"`` strings and installed plug-ins.
+
+Three ways in, all resolved by :func:`make` and listed by :func:`available`:
+
+1. ``@register("name")`` on a class, or ``register("name", "package.module:Class")``;
+2. any ``"package.module:ClassName"`` string, wherever a name is accepted;
+3. an installed distribution's entry point in the group ``filter_zoo.estimators``::
+
+       [project.entry-points."filter_zoo.estimators"]
+       my-filter = "my_package.filters:MyFilter"
+
+Built-ins are registered by entry-point string so that listing them imports
+nothing heavy.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Any, TypeVar, overload
+
+from estimators.interface import Estimator
+from estimators.model import Model
+
+ENTRY_POINT_GROUP = "filter_zoo.estimators"
+_ENTRY_POINT_PATTERN = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+
+EstimatorClass = TypeVar("EstimatorClass", bound=type)
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """A registered estimator: its name, where its class lives, one line about it."""
+
+    name: str
+    entry_point: str | type
+    description: str = ""
+
+    def load(self) -> type[Estimator]:
+        """Import and return the class, checking that it is an :class:`Estimator`."""
+        return _resolve(self.entry_point, self.name)
+
+
+_REGISTRY: dict[str, EstimatorSpec] = {}
+
+
+def _resolve(target: str | type, name: str) -> type[Estimator]:
+    if isinstance(target, str):
+        module_name, _, attribute = target.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as error:
+            raise ValueError(f"estimator {name!r}: cannot import module {module_name!r} ({error})") from None
+        try:
+            target = getattr(module, attribute)
+        except AttributeError:
+            raise ValueError(f"estimator {name!r}: module {module_name!r} has no attribute {attribute!r}") from None
+    if not (isinstance(target, type) and issubclass(target, Estimator)):
+        raise ValueError(
+            f"estimator {name!r} resolves to {target!r}, which is not a subclass of estimators.Estimator; "
+            "subclass it and implement _reset, _predict, _update and _estimate"
+        )
+    return target
+
+
+def _first_line(text: str | None) -> str:
+    return (text or "").strip().splitlines()[0].strip() if (text or "").strip() else ""
+
+
+@overload
+def register(name: str, entry_point: None = None, *, description: str | None = None, overwrite: bool = False) -> Callable[[EstimatorClass], EstimatorClass]: ...
+@overload
+def register(name: str, entry_point: str | type, *, description: str | None = None, overwrite: bool = False) -> None: ...
+
+
+def register(name, entry_point=None, *, description=None, overwrite=False):
+    """Register an estimator under a short name.
+
+    Use as a decorator (``@register("mine")``) or with a class or
+    ``"module:Class"`` string. ``description`` defaults to the class's
+    ``description`` attribute or its docstring's first line.
+
+    Raises
+    ------
+    ValueError
+        If the name is taken (pass ``overwrite=True`` to replace it) or the
+        entry point is not of the form ``"package.module:ClassName"``.
+    """
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][\w.\-]*", name):
+        raise ValueError(f"estimator name must be letters, digits, '-', '_' or '.', got {name!r}")
+
+    def add(target: str | type) -> None:
+        if name in _REGISTRY and not overwrite:
+            raise ValueError(f"estimator name {name!r} is already registered; pass overwrite=True to replace it")
+        if isinstance(target, str) and not _ENTRY_POINT_PATTERN.match(target):
+            raise ValueError(f"entry point must look like 'package.module:ClassName', got {target!r}")
+        text = description
+        if text is None and isinstance(target, type):
+            text = getattr(target, "description", "") or _first_line(target.__doc__)
+        _REGISTRY[name] = EstimatorSpec(name, target, text or "")
+
+    if entry_point is None:
+        def decorator(cls: EstimatorClass) -> EstimatorClass:
+            _resolve(cls, name)
+            add(cls)
+            return cls
+
+        return decorator
+    add(entry_point)
+    return None
+
+
+def unregister(name: str) -> None:
+    """Remove a registration (plug-in tests use this to clean up)."""
+    _REGISTRY.pop(name, None)
+
+
+def _entry_point_specs() -> dict[str, EstimatorSpec]:
+    specs = {}
+    for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        specs[entry.name] = EstimatorSpec(entry.name, entry.value, "")
+    return specs
+
+
+def spec(name: str) -> EstimatorSpec:
+    """The spec for a registered name, an installed plug-in, or a ``"module:Class"`` string."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    plugins = _entry_point_specs()
+    if name in plugins:
+        return plugins[name]
+    if isinstance(name, str) and _ENTRY_POINT_PATTERN.match(name):
+        return EstimatorSpec(name, name, "")
+    known = ", ".join(sorted(set(_REGISTRY) | set(plugins)))
+    raise ValueError(f"unknown estimator {name!r}; available: {known} (or give 'package.module:ClassName')")
+
+
+def load(name: str) -> type[Estimator]:
+    """The estimator class for a name or ``"module:Class"`` string."""
+    return spec(name).load()
+
+
+def make(name: str, model: Model, **params: Any) -> Estimator:
+    """Build an estimator by name with the given model and keyword parameters.
+
+    Raises
+    ------
+    ValueError
+        Unknown name (the message lists the available ones) or unknown parameter.
+    """
+    cls = load(name)
+    accepted = cls.parameter_names()
+    for key in params:
+        if key not in accepted:
+            raise ValueError(f"estimator {name!r} has no parameter {key!r}; its parameters are {list(accepted)}")
+    return cls(model, **params)
+
+
+def available() -> dict[str, str]:
+    """Every registered and installed estimator name with its one-line description."""
+    listing = {}
+    for name, entry in {**_entry_point_specs(), **_REGISTRY}.items():
+        text = entry.description
+        if not text:
+            try:
+                cls = entry.load()
+                text = cls.description or _first_line(cls.__doc__)
+            except ValueError as error:
+                text = f"(cannot load: {error})"
+        listing[name] = text
+    return dict(sorted(listing.items()))
+
+
+def _register_builtins() -> None:
+    builtins = [
+        ("pf-seed", "estimators.particle.seed:SeedParticleFilter",
+         "The reference assignment's particle filter: threshold resampling, odometry-heading motion"),
+        ("pf", "estimators.particle.sir:ParticleFilter",
+         "Standard SIR particle filter with ESS-triggered resampling (systematic by default)"),
+        ("amcl", "estimators.particle.amcl:AdaptiveMonteCarloLocalization",
+         "ROS amcl-style filter: KLD-sampling particle count and augmented-MCL random injection"),
+        ("ekf", "estimators.gaussian.ekf:ExtendedKalman",
+         "Extended Kalman filter (filterpy) with analytic range Jacobians, gating and truncation"),
+        ("ukf", "estimators.gaussian.ukf:UnscentedKalman",
+         "Unscented Kalman filter (filterpy, Merwe sigma points) with gating and truncation"),
+        ("ckf", "estimators.gaussian.ckf:CubatureKalman",
+         "Cubature Kalman filter (filterpy) with gating and truncation"),
+        ("enkf", "estimators.gaussian.enkf:EnsembleKalman",
+         "Ensemble Kalman filter (filterpy, seeded draws) with truncation"),
+    ]
+    for name, entry_point, description in builtins:
+        register(name, entry_point, description=description, overwrite=True)
+
+
+_register_builtins()

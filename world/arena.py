@@ -1,0 +1,383 @@
+"""The arena: a square walled room with cylindrical obstacles.
+
+All poses are ``(x, y, theta)`` in one world frame; the arena's centre need not
+be the origin (the reference assignment's Exercise 3 part (d): a robot started at
+(1, 1) must localise just as well as one started at (0, 0)).
+
+The analytic ray caster here is the map every estimator uses for its expected
+readings, so it is exact (closed-form ray/line and ray/circle intersections) and
+vectorised over poses and beams.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from world.validation import require_finite, require_generator, require_positive
+
+#: Surface index reported by :meth:`Arena.cast` for rays that hit nothing.
+NO_SURFACE = -1
+#: Surface indices 0..3 are the walls in this order; cylinders follow from 4.
+WALL_NAMES = ("east", "west", "north", "south")
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A vertical cylindrical obstacle.
+
+    Parameters
+    ----------
+    x, y : float
+        Centre in the world frame (m).
+    radius : float
+        Radius (m), strictly positive.
+    """
+
+    x: float
+    y: float
+    radius: float = 0.3
+
+    def __post_init__(self) -> None:
+        require_finite("cylinder.x", self.x)
+        require_finite("cylinder.y", self.y)
+        require_positive("cylinder.radius", self.radius)
+
+
+def _default_cylinders() -> tuple[Cylinder, ...]:
+    return (Cylinder(0.5, 0.6, 0.3),)
+
+
+@dataclass(frozen=True)
+class Arena:
+    """A square arena with walls at ``centre +- half_size`` and cylinders inside.
+
+    Parameters
+    ----------
+    half_size : float
+        Distance from the centre to each wall's inner face (m). Default 2.0, the
+        assignment's ``WALL_OFFSET``.
+    centre : tuple of float
+        Arena centre ``(x, y)`` in the world frame (m).
+    cylinders : tuple of Cylinder
+        Obstacles, in world coordinates. Default: one of radius 0.3 m at (0.5, 0.6).
+    robot_radius : float
+        Radius of the (disc-shaped) robot (m); validity keeps the whole disc clear.
+
+    Raises
+    ------
+    ValueError
+        If a field is non-finite or out of range, or a cylinder does not lie
+        inside the walls. The message names the field and its value.
+    """
+
+    half_size: float = 2.0
+    centre: tuple[float, float] = (0.0, 0.0)
+    cylinders: tuple[Cylinder, ...] = field(default_factory=_default_cylinders)
+    robot_radius: float = 0.0525
+
+    def __post_init__(self) -> None:
+        require_positive("arena.half_size", self.half_size)
+        if len(self.centre) != 2:
+            raise ValueError(f"arena.centre must be (x, y), got {self.centre!r}")
+        require_finite("arena.centre", self.centre)
+        require_finite("arena.robot_radius", self.robot_radius)
+        if not 0.0 <= self.robot_radius < self.half_size:
+            raise ValueError(
+                f"arena.robot_radius must be in [0, half_size={self.half_size}), "
+                f"got {self.robot_radius!r}"
+            )
+        object.__setattr__(self, "centre", (float(self.centre[0]), float(self.centre[1])))
+        object.__setattr__(self, "cylinders", tuple(self.cylinders))
+        for index, cylinder in enumerate(self.cylinders):
+            if not isinstance(cylinder, Cylinder):
+                raise ValueError(f"arena.cylinders[{index}] must be a Cylinder, got {cylinder!r}")
+            reach = max(abs(cylinder.x - self.centre[0]), abs(cylinder.y - self.centre[1]))
+            if reach + cylinder.radius > self.half_size:
+                raise ValueError(
+                    f"arena.cylinders[{index}] = {cylinder!r} lies outside the walls "
+                    f"(half_size={self.half_size}, centre={self.centre})"
+                )
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Inner faces of the walls ``(x_min, x_max, y_min, y_max)`` (m)."""
+        cx, cy = self.centre
+        h = self.half_size
+        return cx - h, cx + h, cy - h, cy + h
+
+    @property
+    def cylinder_array(self) -> np.ndarray:
+        """Cylinders as an array of shape (C, 3): columns x, y, radius."""
+        if not self.cylinders:
+            return np.zeros((0, 3))
+        return np.array([(c.x, c.y, c.radius) for c in self.cylinders], dtype=float)
+
+    def translated(self, dx: float, dy: float) -> Arena:
+        """The same arena moved by ``(dx, dy)``, cylinders included."""
+        return Arena(
+            half_size=self.half_size,
+            centre=(self.centre[0] + dx, self.centre[1] + dy),
+            cylinders=tuple(Cylinder(c.x + dx, c.y + dy, c.radius) for c in self.cylinders),
+            robot_radius=self.robot_radius,
+        )
+
+    def is_valid(self, poses: np.ndarray) -> np.ndarray:
+        """Whether the robot disc at each pose lies inside the walls and clear of every cylinder.
+
+        Parameters
+        ----------
+        poses : array_like, shape (..., 2) or (..., 3)
+            Positions (heading, if given, is ignored).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...)
+            False for non-finite positions.
+        """
+        poses = np.asarray(poses, dtype=float)
+        x = poses[..., 0]
+        y = poses[..., 1]
+        x_min, x_max, y_min, y_max = self.bounds
+        r = self.robot_radius
+        with np.errstate(invalid="ignore"):
+            valid = (x >= x_min + r) & (x <= x_max - r) & (y >= y_min + r) & (y <= y_max - r)
+            for cylinder in self.cylinders:
+                clearance = cylinder.radius + r
+                valid &= (x - cylinder.x) ** 2 + (y - cylinder.y) ** 2 >= clearance**2
+        return valid
+
+    def sample_valid(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Draw ``n`` poses uniformly over the valid region, headings uniform on [-pi, pi).
+
+        Rejection sampling in vectorised batches sized from the valid area
+        fraction, so the expected number of batches is barely above one.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 3)
+        """
+        require_generator("rng", rng)
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        x_min, x_max, y_min, y_max = self.bounds
+        r = self.robot_radius
+        acceptance = max(self.valid_area() / (2 * (self.half_size - r)) ** 2, 1e-3)
+        chunks: list[np.ndarray] = []
+        found = 0
+        while found < n:
+            batch = int(math.ceil((n - found) / acceptance * 1.1)) + 16
+            xy = np.column_stack(
+                (
+                    rng.uniform(x_min + r, x_max - r, batch),
+                    rng.uniform(y_min + r, y_max - r, batch),
+                )
+            )
+            xy = xy[self.is_valid(xy)]
+            chunks.append(xy)
+            found += len(xy)
+        positions = np.concatenate(chunks)[:n] if chunks else np.zeros((0, 2))
+        headings = rng.uniform(-math.pi, math.pi, n)
+        return np.column_stack((positions, headings))
+
+    def _cylinders_disjoint_and_inside(self) -> bool:
+        r = self.robot_radius
+        x_min, x_max, y_min, y_max = self.bounds
+        cyl = self.cylinder_array
+        grown = cyl[:, 2] + r
+        inside = (
+            (cyl[:, 0] - grown >= x_min + r)
+            & (cyl[:, 0] + grown <= x_max - r)
+            & (cyl[:, 1] - grown >= y_min + r)
+            & (cyl[:, 1] + grown <= y_max - r)
+        )
+        if not inside.all():
+            return False
+        gaps = np.hypot(cyl[:, None, 0] - cyl[None, :, 0], cyl[:, None, 1] - cyl[None, :, 1])
+        touching = gaps < grown[:, None] + grown[None, :]
+        np.fill_diagonal(touching, False)
+        return not touching.any()
+
+    def valid_area(self) -> float:
+        """Area (m^2) of the region the robot's centre may occupy."""
+        side = 2 * (self.half_size - self.robot_radius)
+        if self._cylinders_disjoint_and_inside():
+            grown = self.cylinder_array[:, 2] + self.robot_radius
+            return float(side**2 - np.pi * np.sum(grown**2))
+        return self._grid_moments()[0]
+
+    def uniform_moments(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and covariance of the uniform distribution over valid poses.
+
+        Position moments are exact (square minus discs) when the grown
+        cylinders are disjoint and inside the walls, otherwise from a fine
+        deterministic grid. The heading is uniform on a circle: its mean is taken
+        as 0 and its variance as that of a uniform on (-pi, pi], ``pi^2 / 3``,
+        and it is uncorrelated with position.
+
+        Returns
+        -------
+        mean : numpy.ndarray, shape (3,)
+        cov : numpy.ndarray, shape (3, 3)
+        """
+        if self._cylinders_disjoint_and_inside():
+            a = self.half_size - self.robot_radius
+            cx, cy = self.centre
+            square_area = (2 * a) ** 2
+            cyl = self.cylinder_array
+            grown = cyl[:, 2] + self.robot_radius
+            disc_area = np.pi * grown**2
+            area = square_area - disc_area.sum()
+            centres = np.vstack(([cx, cy], cyl[:, :2]))
+            weights = np.concatenate(([square_area], -disc_area))
+            spreads = np.concatenate(([a**2 / 3], grown**2 / 4))
+            mean_xy = weights @ centres / area
+            second = (
+                np.einsum("k,ki,kj->ij", weights, centres, centres)
+                + np.eye(2) * (weights @ spreads)
+            ) / area
+            cov_xy = second - np.outer(mean_xy, mean_xy)
+        else:
+            _, mean_xy, cov_xy = self._grid_moments()
+        mean = np.array([mean_xy[0], mean_xy[1], 0.0])
+        cov = np.zeros((3, 3))
+        cov[:2, :2] = cov_xy
+        cov[2, 2] = np.pi**2 / 3
+        return mean, cov
+
+    def _grid_moments(self, cells: int = 600) -> tuple[float, np.ndarray, np.ndarray]:
+        x_min, x_max, y_min, y_max = self.bounds
+        r = self.robot_radius
+        xs = np.linspace(x_min + r, x_max - r, cells)
+        ys = np.linspace(y_min + r, y_max - r, cells)
+        grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+        inside = grid[self.is_valid(grid)]
+        area = (x_max - x_min - 2 * r) * (y_max - y_min - 2 * r) * len(inside) / len(grid)
+        return float(area), inside.mean(axis=0), np.cov(inside.T, bias=True)
+
+    # ------------------------------------------------------------------ ray casting
+    def cast(
+        self,
+        poses: np.ndarray,
+        beam_angles: np.ndarray,
+        max_range: float,
+        return_surface: bool = False,
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Exact ranges from each pose along each beam to the first wall or cylinder.
+
+        Rays start at the robot's centre. A ray that starts inside a cylinder
+        ignores it (as Bullet's ray test does); a ray that starts outside the
+        walls still reports the first wall line it crosses going forward.
+
+        Parameters
+        ----------
+        poses : array_like, shape (N, 3) or (3,)
+            Poses ``(x, y, theta)``.
+        beam_angles : array_like, shape (B,)
+            Beam directions relative to the heading (rad).
+        max_range : float
+            Readings beyond this are ``inf``.
+        return_surface : bool
+            Also return which surface each ray hit: 0..3 for the walls in
+            :data:`WALL_NAMES` order, ``4 + c`` for cylinder ``c`` and
+            :data:`NO_SURFACE` for none within range.
+
+        Returns
+        -------
+        ranges : numpy.ndarray, shape (N, B) (or (B,) for one pose)
+        surface : numpy.ndarray of int, same shape, if ``return_surface``
+        """
+        poses = np.asarray(poses, dtype=float)
+        single = poses.ndim == 1
+        poses = np.atleast_2d(poses)
+        angles = np.asarray(beam_angles, dtype=float).reshape(1, -1)
+        x = poses[:, 0:1]
+        y = poses[:, 1:2]
+        heading = poses[:, 2:3] + angles
+        dx = np.cos(heading)
+        dy = np.sin(heading)
+        x_min, x_max, y_min, y_max = self.bounds
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # Distance along the ray to the wall line it is heading toward.
+            t_x = np.where(dx > 0, (x_max - x) / dx, (x_min - x) / dx)
+            t_y = np.where(dy > 0, (y_max - y) / dy, (y_min - y) / dy)
+        t_x = np.where((dx != 0) & (t_x >= 0), t_x, np.inf)
+        t_y = np.where((dy != 0) & (t_y >= 0), t_y, np.inf)
+        ranges = np.minimum(t_x, t_y)
+        if return_surface:
+            surface = np.where(t_x <= t_y, np.where(dx > 0, 0, 1), np.where(dy > 0, 2, 3))
+        for index, cylinder in enumerate(self.cylinders):
+            mx = x - cylinder.x
+            my = y - cylinder.y
+            # |m + t d|^2 = r^2 with |d| = 1:  t^2 + 2 b t + c = 0.
+            b = mx * dx + my * dy
+            c = mx * mx + my * my - cylinder.radius**2
+            disc = b * b - c
+            hit = (disc >= 0) & (c >= 0) & (b < 0)
+            t_hit = np.where(hit, -b - np.sqrt(np.where(hit, disc, 0.0)), np.inf)
+            closer = t_hit < ranges
+            ranges = np.where(closer, t_hit, ranges)
+            if return_surface:
+                surface = np.where(closer, 4 + index, surface)
+        beyond = ~(ranges <= max_range)
+        ranges = np.where(beyond, np.inf, ranges)
+        if single:
+            ranges = ranges[0]
+        if not return_surface:
+            return ranges
+        surface = np.where(beyond, NO_SURFACE, surface)
+        return ranges, (surface[0] if single else surface)
+
+    def cast_jacobian(
+        self, poses: np.ndarray, beam_angles: np.ndarray, max_range: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ranges and their exact derivatives with respect to ``(x, y, theta)``.
+
+        For a ray ``p + r d(phi)`` that meets a surface with normal ``n`` at the
+        hit point, implicit differentiation of the surface equation gives
+        ``dr/dp = -n / (n . d)`` and ``dr/dtheta = -r (n . d') / (n . d)`` with
+        ``d' = (-sin phi, cos phi)``; one formula serves walls (constant normal)
+        and cylinders (normal from the centre to the hit point).
+
+        Parameters
+        ----------
+        poses : numpy.ndarray, shape (N, 3)
+        beam_angles : numpy.ndarray, shape (B,)
+        max_range : float
+
+        Returns
+        -------
+        ranges : numpy.ndarray, shape (N, B)
+            As :meth:`cast`.
+        jacobian : numpy.ndarray, shape (N, B, 3)
+            Zero where the beam hits nothing within range.
+        surface : numpy.ndarray of int, shape (N, B)
+            As :meth:`cast` with ``return_surface=True``.
+        """
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        ranges, surface = self.cast(poses, beam_angles, max_range, return_surface=True)
+        phi = poses[:, 2:3] + np.asarray(beam_angles, dtype=float).reshape(1, -1)
+        dx, dy = np.cos(phi), np.sin(phi)
+        normal_x = np.select([surface == 0, surface == 1], [1.0, -1.0], 0.0)
+        normal_y = np.select([surface == 2, surface == 3], [1.0, -1.0], 0.0)
+        finite = np.where(np.isfinite(ranges), ranges, 0.0)
+        if self.cylinders:
+            cyl = self.cylinder_array
+            on_cylinder = surface >= 4
+            index = np.clip(surface - 4, 0, len(cyl) - 1)
+            hit_x = poses[:, 0:1] + finite * dx
+            hit_y = poses[:, 1:2] + finite * dy
+            normal_x = np.where(on_cylinder, hit_x - cyl[index, 0], normal_x)
+            normal_y = np.where(on_cylinder, hit_y - cyl[index, 1], normal_y)
+        facing = normal_x * dx + normal_y * dy
+        hit = surface != NO_SURFACE
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.where(hit & (facing != 0), -1.0 / facing, 0.0)
+        jacobian = np.stack(
+            (scale * normal_x, scale * normal_y, scale * finite * (normal_y * dx - normal_x * dy)), axis=-1
+        )
+        return ranges, jacobian, surface

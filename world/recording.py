@@ -1,0 +1,158 @@
+"""Recordings: everything one simulated run produced, so every estimator sees the same data.
+
+Timeline (``K`` control steps of ``dt``)::
+
+    t_0 ------- t_1 ------- ... ------- t_K
+    poses[0]    poses[1]                poses[K]      true pose at t_k
+    ranges[0]   ranges[1]               ranges[K]     scan taken at t_k
+       executed[0], odometry[0]  ...                  (u, w) held over [t_k, t_k+1)
+
+An estimator is reset, updated with ``ranges[0]``, then for each ``k``
+predicted with ``odometry[k]`` and updated with ``ranges[k + 1]``; its estimate
+after step ``k`` is compared with ``poses[k + 1]``.
+
+File layout (``.npz``, written by :meth:`Recording.save`): arrays ``times``
+(K+1,), ``poses`` (K+1, 3), ``executed`` (K, 2), ``odometry`` (K, 2),
+``ranges`` (K+1, B), ``collisions`` (K,) bool, ``kidnap_step`` () int (-1 for
+none), and ``config`` (), a JSON string with ``arena``, ``rangefinder``,
+``odometry_noise`` (tagged dicts from :mod:`world.config`), ``seed`` and
+``format`` (the layout version).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from world.arena import Arena
+from world.config import from_dict, to_dict
+from world.noise import OdometryNoise
+from world.rangefinder import Rangefinder
+
+FORMAT_VERSION = 1
+_ARRAYS = ("times", "poses", "executed", "odometry", "ranges", "collisions")
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """One simulated run: ground truth, what the robot did, and what it sensed.
+
+    Attributes
+    ----------
+    times : numpy.ndarray, shape (K+1,)
+    poses : numpy.ndarray, shape (K+1, 3)
+        True poses.
+    executed : numpy.ndarray, shape (K, 2)
+        The ``(u, w)`` the robot executed over each interval (before any
+        collision stopped it).
+    odometry : numpy.ndarray, shape (K, 2)
+        The ``(u, w)`` its odometry reported: what estimators receive.
+    ranges : numpy.ndarray, shape (K+1, B)
+        Rangefinder readings, ``inf`` where nothing was within max range.
+    collisions : numpy.ndarray of bool, shape (K,)
+        Whether the robot was stopped by an obstacle during the interval.
+    arena, rangefinder, odometry_noise
+        The true world that produced the data.
+    kidnap_step : int
+        Index ``k`` such that the robot was teleported between ``poses[k]``
+        and ``poses[k + 1]`` (-1 for none).
+    seed : int or None
+        The seed the run was generated from, if known.
+    """
+
+    times: np.ndarray
+    poses: np.ndarray
+    executed: np.ndarray
+    odometry: np.ndarray
+    ranges: np.ndarray
+    collisions: np.ndarray
+    arena: Arena
+    rangefinder: Rangefinder
+    odometry_noise: OdometryNoise
+    kidnap_step: int = -1
+    seed: Any = None
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        steps = len(self.times) - 1
+        shapes = {
+            "poses": (steps + 1, 3),
+            "executed": (steps, 2),
+            "odometry": (steps, 2),
+            "ranges": (steps + 1, self.rangefinder.beam_count),
+            "collisions": (steps,),
+        }
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"recording.{name} must have shape {shape}, got {np.shape(getattr(self, name))}")
+        for name in _ARRAYS:
+            array = np.array(getattr(self, name), dtype=bool if name == "collisions" else float)
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps ``K``."""
+        return len(self.times) - 1
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return float(self.times[1] - self.times[0]) if self.steps else 0.0
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the documented ``.npz`` layout atomically (temp file, then rename)."""
+        path = Path(path)
+        config = {
+            "format": FORMAT_VERSION,
+            "arena": to_dict(self.arena),
+            "rangefinder": to_dict(self.rangefinder),
+            "odometry_noise": to_dict(self.odometry_noise),
+            "seed": self.seed,
+            "extra": self.extra,
+        }
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(handle, "wb") as stream:
+                np.savez(stream, config=np.array(json.dumps(config)), kidnap_step=np.array(self.kidnap_step), **arrays)
+            os.replace(temporary, path)
+        except BaseException:
+            Path(temporary).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Recording:
+        """Read a file written by :meth:`save`; the result equals the original exactly."""
+        with np.load(Path(path), allow_pickle=False) as data:
+            config = json.loads(str(data["config"]))
+            if config.get("format") != FORMAT_VERSION:
+                raise ValueError(f"recording format {config.get('format')!r} is not {FORMAT_VERSION}")
+            return cls(
+                **{name: data[name] for name in _ARRAYS},
+                arena=from_dict(config["arena"], Arena, "recording.arena"),
+                rangefinder=from_dict(config["rangefinder"], Rangefinder, "recording.rangefinder"),
+                odometry_noise=from_dict(config["odometry_noise"], OdometryNoise, "recording.odometry_noise"),
+                kidnap_step=int(data["kidnap_step"]),
+                seed=config.get("seed"),
+                extra=config.get("extra", {}),
+            )
+
+    def equals(self, other: Recording) -> bool:
+        """Bit-for-bit equality of every array and configuration."""
+        return (
+            all(np.array_equal(getattr(self, n), getattr(other, n)) for n in _ARRAYS)
+            and to_dict(self.arena) == to_dict(other.arena)
+            and to_dict(self.rangefinder) == to_dict(other.rangefinder)
+            and to_dict(self.odometry_noise) == to_dict(other.odometry_noise)
+            and self.kidnap_step == other.kidnap_step
+            and self.seed == other.seed
+        )
