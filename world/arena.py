@@ -16,10 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from world.raycast import NO_SURFACE, cast_kernel
 from world.validation import require_finite, require_generator, require_positive
 
-#: Surface index reported by :meth:`Arena.cast` for rays that hit nothing.
-NO_SURFACE = -1
 #: Surface indices 0..3 are the walls in this order; cylinders follow from 4.
 WALL_NAMES = ("east", "west", "north", "south")
 
@@ -293,44 +292,25 @@ class Arena:
         """
         poses = np.asarray(poses, dtype=float)
         single = poses.ndim == 1
-        poses = np.atleast_2d(poses)
-        angles = np.asarray(beam_angles, dtype=float).reshape(1, -1)
-        x = poses[:, 0:1]
-        y = poses[:, 1:2]
-        heading = poses[:, 2:3] + angles
-        dx = np.cos(heading)
-        dy = np.sin(heading)
-        x_min, x_max, y_min, y_max = self.bounds
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # Distance along the ray to the wall line it is heading toward.
-            t_x = np.where(dx > 0, (x_max - x) / dx, (x_min - x) / dx)
-            t_y = np.where(dy > 0, (y_max - y) / dy, (y_min - y) / dy)
-        t_x = np.where((dx != 0) & (t_x >= 0), t_x, np.inf)
-        t_y = np.where((dy != 0) & (t_y >= 0), t_y, np.inf)
-        ranges = np.minimum(t_x, t_y)
-        if return_surface:
-            surface = np.where(t_x <= t_y, np.where(dx > 0, 0, 1), np.where(dy > 0, 2, 3))
-        for index, cylinder in enumerate(self.cylinders):
-            mx = x - cylinder.x
-            my = y - cylinder.y
-            # |m + t d|^2 = r^2 with |d| = 1:  t^2 + 2 b t + c = 0.
-            b = mx * dx + my * dy
-            c = mx * mx + my * my - cylinder.radius**2
-            disc = b * b - c
-            hit = (disc >= 0) & (c >= 0) & (b < 0)
-            t_hit = np.where(hit, -b - np.sqrt(np.where(hit, disc, 0.0)), np.inf)
-            closer = t_hit < ranges
-            ranges = np.where(closer, t_hit, ranges)
-            if return_surface:
-                surface = np.where(closer, 4 + index, surface)
-        beyond = ~(ranges <= max_range)
-        ranges = np.where(beyond, np.inf, ranges)
+        poses = np.ascontiguousarray(np.atleast_2d(poses))
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"poses must have shape (N, 3) or (3,), got {np.shape(poses)}")
+        angles = np.asarray(beam_angles, dtype=float).reshape(-1)
+        ranges = np.empty((poses.shape[0], angles.size))
+        surface = np.empty((poses.shape[0], angles.size), dtype=np.int64)
+        cast_kernel(
+            poses,
+            np.cos(angles),
+            np.sin(angles),
+            np.array(self.bounds),
+            np.ascontiguousarray(self.cylinder_array),
+            float(max_range),
+            ranges,
+            surface,
+        )
         if single:
-            ranges = ranges[0]
-        if not return_surface:
-            return ranges
-        surface = np.where(beyond, NO_SURFACE, surface)
-        return ranges, (surface[0] if single else surface)
+            ranges, surface = ranges[0], surface[0]
+        return (ranges, surface) if return_surface else ranges
 
     def cast_jacobian(
         self, poses: np.ndarray, beam_angles: np.ndarray, max_range: float

@@ -1,0 +1,107 @@
+"""The compiled ray-casting kernel behind :meth:`world.arena.Arena.cast`.
+
+Estimators cast ``particles x beams`` rays every step, so this is the hottest
+loop in the project. A fused numba loop does it in one pass over memory with
+no temporaries: per ray, two multiplies turn the pose's heading by the beam
+angle (no trigonometry per ray), then closed-form ray/line and ray/circle
+intersections. This is the only implementation; the arena validates
+arguments and shapes and calls it. Compilation is cached on disk
+(``cache=True``), so only the first process on a machine pays for it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: Surface index for rays that hit nothing within range.
+NO_SURFACE = -1
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True)
+def cast_kernel(
+    poses: np.ndarray,
+    cos_beam: np.ndarray,
+    sin_beam: np.ndarray,
+    bounds: np.ndarray,
+    cylinders: np.ndarray,
+    max_range: float,
+    ranges: np.ndarray,
+    surface: np.ndarray,
+) -> None:
+    """Fill ``ranges`` (N, B) and ``surface`` (N, B) in place.
+
+    Parameters
+    ----------
+    poses : float64 array, shape (N, 3)
+    cos_beam, sin_beam : float64 arrays, shape (B,)
+        Cosine and sine of the beam angles relative to the heading.
+    bounds : float64 array, shape (4,)
+        ``x_min, x_max, y_min, y_max`` of the walls' inner faces.
+    cylinders : float64 array, shape (C, 3)
+        ``x, y, radius`` per cylinder.
+    max_range : float
+        Hits beyond it are reported as ``inf`` with surface :data:`NO_SURFACE`.
+    ranges, surface : output arrays, shape (N, B)
+        Surfaces are 0..3 for the east, west, north and south walls and
+        ``4 + c`` for cylinder ``c``.
+    """
+    x_min, x_max, y_min, y_max = bounds[0], bounds[1], bounds[2], bounds[3]
+    beams = cos_beam.shape[0]
+    for i in range(poses.shape[0]):
+        x = poses[i, 0]
+        y = poses[i, 1]
+        cos_heading = math.cos(poses[i, 2])
+        sin_heading = math.sin(poses[i, 2])
+        for j in range(beams):
+            # Direction of beam j: the heading rotated by the beam angle.
+            dx = cos_heading * cos_beam[j] - sin_heading * sin_beam[j]
+            dy = sin_heading * cos_beam[j] + cos_heading * sin_beam[j]
+            best = math.inf
+            hit = NO_SURFACE
+            if dx > 0.0:
+                t = (x_max - x) / dx
+                if t >= 0.0:
+                    best = t
+                    hit = 0
+            elif dx < 0.0:
+                t = (x_min - x) / dx
+                if t >= 0.0:
+                    best = t
+                    hit = 1
+            if dy > 0.0:
+                t = (y_max - y) / dy
+                if t >= 0.0 and t < best:
+                    best = t
+                    hit = 2
+            elif dy < 0.0:
+                t = (y_min - y) / dy
+                if t >= 0.0 and t < best:
+                    best = t
+                    hit = 3
+            for c in range(cylinders.shape[0]):
+                mx = x - cylinders[c, 0]
+                my = y - cylinders[c, 1]
+                # |m + t d|^2 = r^2 with |d| = 1: t^2 + 2 b t + q = 0. A ray that
+                # starts inside the disc (q < 0) ignores it, as Bullet's does.
+                b = mx * dx + my * dy
+                if b >= 0.0:
+                    continue
+                q = mx * mx + my * my - cylinders[c, 2] * cylinders[c, 2]
+                if q < 0.0:
+                    continue
+                discriminant = b * b - q
+                if discriminant < 0.0:
+                    continue
+                t = -b - math.sqrt(discriminant)
+                if t < best:
+                    best = t
+                    hit = 4 + c
+            if best <= max_range:
+                ranges[i, j] = best
+                surface[i, j] = hit
+            else:
+                ranges[i, j] = math.inf
+                surface[i, j] = NO_SURFACE
