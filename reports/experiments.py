@@ -236,6 +236,15 @@ def exercise_one_figures(result: ExerciseOne, writer: FigureWriter) -> list[Save
 # --------------------------------------------------------------------------- Exercise 2
 
 
+#: The columns :func:`robustness_metrics` returns, in order.
+ROBUSTNESS_COLUMNS = (
+    "collisions",
+    "collision time (s)",
+    "time stuck (s)",
+    "distance (m)",
+    "mean |dw/dt| (rad/s^2)",
+    "mean |dtheta/dt| (rad/s)",
+)
 #: A robot is "stuck" when it covers less than this distance (m) ...
 STUCK_DISTANCE = 0.05
 #: ... over this long a window (s).
@@ -294,11 +303,150 @@ def robustness_metrics(
         time_stuck = 0.0
     heading_rate = np.abs(np.diff(np.unwrap(poses[:, 2]))) / intervals
     command_rate = np.abs(np.diff(executed[:, 1])) / intervals[1:] if steps > 1 else np.zeros(1)
-    return {
-        "collisions": float(episodes),
-        "collision time (s)": float(np.sum(intervals[collisions])),
-        "time stuck (s)": time_stuck,
-        "distance (m)": float(np.sum(np.hypot(*np.diff(poses[:, :2], axis=0).T))),
-        "mean |dw/dt| (rad/s^2)": float(np.mean(command_rate)),
-        "mean |dtheta/dt| (rad/s)": float(np.mean(heading_rate)),
+    values = (
+        float(episodes),
+        float(np.sum(intervals[collisions])),
+        time_stuck,
+        float(np.sum(np.hypot(*np.diff(poses[:, :2], axis=0).T))),
+        float(np.mean(command_rate)),
+        float(np.mean(heading_rate)),
+    )
+    return dict(zip(ROBUSTNESS_COLUMNS, values))
+
+
+#: Range-noise standard deviations (m) the robustness study sweeps; 0.05 m is the default sensor.
+NOISE_LEVELS = (0.01, 0.05, 0.2)
+
+
+@dataclass(frozen=True)
+class ExerciseTwo:
+    """Exercise 2: one path per controller from the assignment's start, and robustness over seeds.
+
+    Attributes
+    ----------
+    paths : dict
+        ``controller name -> Recording`` from the start pose ``(0, 0, 0)`` with the default sensor.
+    runs : pandas.DataFrame
+        One row per (controller, noise level, seed) with the :func:`robustness_metrics` columns,
+        ``controller``, ``range noise sigma (m)``, ``seed`` and the random ``start`` pose.
+    duration : float
+        Length of every run (s).
+    """
+
+    paths: dict
+    runs: pd.DataFrame
+    duration: float
+
+    def table(self) -> pd.DataFrame:
+        """Mean of every metric per controller and noise level (over seeds), with the seed count."""
+        metrics = list(ROBUSTNESS_COLUMNS)
+        grouped = self.runs.groupby(["controller", "range noise sigma (m)"], sort=False)
+        table = grouped[metrics].mean()
+        table.insert(0, "seeds", grouped.size())
+        return table.reset_index()
+
+
+def _controllers() -> dict:
+    from world.controllers import Braitenberg, RuleBased
+
+    return {"Braitenberg": Braitenberg(), "rule-based": RuleBased()}
+
+
+def exercise_two(
+    seeds: int = 6,
+    duration: float = 60.0,
+    noise_levels: Sequence[float] = NOISE_LEVELS,
+    root_seed: int = 2,
+    sensor: str = "analytic",
+    arena=None,
+) -> ExerciseTwo:
+    """Drive both controllers and measure their robustness.
+
+    Each (controller, noise level, seed) run starts from a uniformly drawn
+    valid pose (so the robustness figures are not about one lucky start) with
+    its own stream from ``numpy.random.SeedSequence(root_seed)``; the same
+    seed gives the same start and noise for both controllers, so they are
+    compared on equal terms.
+
+    Parameters
+    ----------
+    seeds : int
+        Runs per controller and noise level.
+    duration : float
+        Seconds per run.
+    noise_levels : sequence of float
+        Range-noise standard deviations (m), Gaussian.
+    root_seed : int
+    sensor : str
+        ``"analytic"`` (default: the exact caster, which agrees with PyBullet's
+        rays to well under 2 cm, and is several times faster) or ``"pybullet"``.
+    arena : world.arena.Arena or None
+        Default ``Arena()``.
+    """
+    from world.arena import Arena
+    from world.noise import GaussianRangeNoise
+    from world.rangefinder import Rangefinder
+    from world.simulation import simulate
+
+    if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)) or seeds < 1:
+        raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    arena = Arena() if arena is None else arena
+    controllers = _controllers()
+    paths = {
+        name: simulate(arena=arena, controller=controller, duration=duration, seed=root_seed, sensor=sensor)
+        for name, controller in controllers.items()
     }
+    rows = []
+    streams = np.random.SeedSequence(root_seed).spawn(len(noise_levels) * seeds)
+    for level_index, sigma in enumerate(noise_levels):
+        rangefinder = Rangefinder(noise=GaussianRangeNoise(sigma=float(sigma)))
+        for seed in range(seeds):
+            stream = streams[level_index * seeds + seed]
+            start_stream, run_stream = stream.spawn(2)
+            start = arena.sample_valid(1, np.random.default_rng(start_stream))[0]
+            for name, controller in controllers.items():
+                recording = simulate(
+                    arena=arena, rangefinder=rangefinder, controller=controller, duration=duration,
+                    start=tuple(start), rng=np.random.default_rng(run_stream), sensor=sensor,
+                )
+                metrics = robustness_metrics(recording.times, recording.poses, recording.executed, recording.collisions)
+                rows.append({"controller": name, "range noise sigma (m)": float(sigma), "seed": seed,
+                             "start": tuple(np.round(start, 3)), **metrics})
+    return ExerciseTwo(paths, pd.DataFrame(rows), float(duration))
+
+
+def exercise_two_figures(result: ExerciseTwo, writer: FigureWriter) -> list[SavedFigure]:
+    """Figures 7-8 (paths) and the robustness-vs-noise figure."""
+    saved = []
+    for index, (name, recording) in enumerate(result.paths.items()):
+        figure, ax = new_figure(4.8, 4.4)
+        draw_arena(ax, recording.arena)
+        ax.plot(recording.poses[:, 0], recording.poses[:, 1], color="#1f77b4", linewidth=1.2, label="path")
+        ax.plot(*recording.poses[0, :2], "go", label="start")
+        ax.plot(*recording.poses[-1, :2], "rs", label="end")
+        hits = np.flatnonzero(recording.collisions)
+        if hits.size:
+            ax.plot(recording.poses[hits + 1, 0], recording.poses[hits + 1, 1], "kx", markersize=5, label="collision")
+        ax.set_title(f"{name} controller, {result.duration:g} s from (0, 0, 0)")
+        legend_outside(ax)
+        number = 7 + index
+        saved.append(writer.save(figure, f"exercise2-{name.lower()}-path",
+                                 f"Figure {number}: path of the robot with the {name} controller."))
+    table = result.table()
+    metrics = [("time stuck (s)", "time stuck (s)"), ("collisions", "collision episodes per run"),
+               ("mean |dtheta/dt| (rad/s)", "heading-change rate (rad/s)"),
+               ("mean |dw/dt| (rad/s^2)", "command change rate (rad/s²)")]
+    figure, axes = new_figure(3.6, 3.0, ncols=len(metrics))
+    for ax, (column, label) in zip(axes, metrics):
+        for name, group in table.groupby("controller", sort=False):
+            ax.plot(group["range noise sigma (m)"], group[column], "o-", label=name)
+        ax.set_xscale("log")
+        ax.set_xlabel("range noise sigma (m)")
+        ax.set_ylabel(label)
+    axes[-1].legend(fontsize="small")
+    figure.tight_layout()
+    saved.append(writer.save(
+        figure, "exercise2-robustness",
+        f"Robustness against sensor noise: means over {int(table['seeds'].iloc[0])} random valid starts per point, "
+        f"{result.duration:g} s each. Stuck = moved less than {STUCK_DISTANCE} m in {STUCK_WINDOW:g} s."))
+    return saved
