@@ -1,0 +1,56 @@
+"""A third-party estimator, written the way a plug-in author would: dead reckoning.
+
+It integrates the reported odometry with the exact unicycle step and grows
+its covariance by the linearised motion model, ``P' = F P F^T + G M G^T``
+(``M`` the assumed odometry covariance); range readings are accepted and
+ignored. The registry and conformance tests plug it in by every route.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from estimators.interface import Estimate, Estimator
+from estimators.model import Model
+from estimators.priors import Prior
+from estimators.statistics import symmetrise
+from world.kinematics import unicycle_jacobians, unicycle_step
+
+
+class DeadReckoning(Estimator):
+    """Dead reckoning: odometry integration with linearised covariance growth; ignores the rangefinder.
+
+    A uniform prior is replaced by its moment-matched Gaussian
+    (:meth:`world.arena.Arena.uniform_moments`).
+
+    Parameters
+    ----------
+    model : Model
+    noise_scale : float
+        Multiplies the assumed odometry covariance (1 = trust the model).
+    """
+
+    description = "Dead reckoning with linearised covariance growth (a plug-in example)"
+    stochastic = False
+
+    def __init__(self, model: Model, *, noise_scale: float = 1.0) -> None:
+        super().__init__(model)
+        self.noise_scale = noise_scale
+
+    def _reset(self, prior: Prior) -> None:
+        if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0):
+            raise ValueError(f"noise_scale must be finite and >= 0, got {self.noise_scale!r}")
+        self._mean, self._cov = prior.moments(self.model.arena)
+
+    def _predict(self, u: float, w: float, dt: float) -> None:
+        F, G = unicycle_jacobians(self._mean, u, w, dt)
+        M = self.noise_scale * self.model.odometry.covariance(u, w)
+        self._mean = unicycle_step(self._mean, u, w, dt)
+        # Linearised covariance propagation: P' = F P F^T + G M G^T.
+        self._cov = symmetrise(F @ self._cov @ F.T + G @ M @ G.T)
+
+    def _update(self, ranges: np.ndarray) -> None:
+        """Dead reckoning uses no measurements."""
+
+    def _estimate(self) -> Estimate:
+        return Estimate(self._mean.copy(), self._cov.copy())
