@@ -1,0 +1,202 @@
+"""Resampling schemes for particle filters, drawing only from an explicit generator.
+
+Every scheme has one contract::
+
+    scheme(weights (N,), rng, count=None) -> indices (count,)   # count defaults to N
+
+``weights`` are non-negative with a positive finite sum (they are normalised
+here, so unnormalised weights are fine too); ``indices`` say which particle
+each new particle copies. A particle of zero weight is never selected.
+
+The four schemes are the ones filterpy's ``monte_carlo`` module implements
+(Douc, Cappe & Moulines 2005 compare them); filterpy's versions draw from
+numpy's global random state and take no generator, so runs could not be
+reproduced from a seed. These are the same algorithms, vectorised with
+``cumsum`` and ``searchsorted``: the test suite feeds both the same uniforms
+and requires identical indices.
+
+:class:`EffectiveSampleSizeTrigger` wraps any scheme so that it only resamples
+when the effective sample size falls below a fraction of the particle count,
+as Stone Soup's ``ESSResampler`` does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from world.validation import require_generator, require_probability
+
+Resampler = Callable[..., np.ndarray]
+
+
+def _normalised_cumulative(weights: np.ndarray) -> np.ndarray:
+    """Cumulative sum of the weights, scaled so that its last entry is exactly 1.
+
+    Dividing by the total (rather than overwriting the last entry with 1, as
+    filterpy does) keeps trailing zero-weight particles unreachable.
+    """
+    weights = np.asarray(weights, dtype=float)
+    if weights.ndim != 1 or weights.size == 0:
+        raise ValueError(f"weights must be a non-empty 1-D array, got shape {weights.shape}")
+    cumulative = np.cumsum(weights)
+    total = cumulative[-1]
+    if not np.isfinite(total) or total <= 0 or (weights < 0).any():
+        raise ValueError(f"weights must be non-negative with a positive finite sum, got sum {total!r}")
+    return cumulative / total
+
+
+def _count(weights: np.ndarray, count: int | None) -> int:
+    if count is None:
+        return len(weights)
+    if int(count) != count or count < 1:
+        raise ValueError(f"count must be a positive integer, got {count!r}")
+    return int(count)
+
+
+def _select(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    # side="right": the first particle whose cumulative weight exceeds the
+    # position, which is filterpy's ``positions[i] < cumulative_sum[j]`` test
+    # and can never land on a zero-weight particle.
+    return np.searchsorted(cumulative, positions, side="right")
+
+
+def multinomial(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
+    """Independent draws in proportion to weight (roulette wheel).
+
+    Highest variance of the four; the only one whose first ``m`` draws are
+    themselves an i.i.d. sample, which KLD-sampling relies on.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray, shape (N,)
+    rng : numpy.random.Generator
+    count : int, optional
+        Number of indices to draw (default N).
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (count,)
+    """
+    require_generator("rng", rng)
+    cumulative = _normalised_cumulative(weights)
+    return _select(cumulative, rng.random(_count(cumulative, count)))
+
+
+def stratified(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
+    """One uniform draw in each of ``count`` equal strata of the cumulative weight.
+
+    Parameters and returns as :func:`multinomial`; indices come out sorted.
+    """
+    require_generator("rng", rng)
+    cumulative = _normalised_cumulative(weights)
+    m = _count(cumulative, count)
+    return _select(cumulative, (rng.random(m) + np.arange(m)) / m)
+
+
+def systematic(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
+    """A single uniform offset shared by ``count`` evenly spaced positions.
+
+    Lowest variance in practice and O(N); the default of the SIR filter.
+    Parameters and returns as :func:`multinomial`; indices come out sorted.
+    """
+    require_generator("rng", rng)
+    cumulative = _normalised_cumulative(weights)
+    m = _count(cumulative, count)
+    return _select(cumulative, (rng.random() + np.arange(m)) / m)
+
+
+def residual(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
+    """``floor(count * w_i)`` deterministic copies of each particle, the rest multinomial on the remainders.
+
+    Parameters and returns as :func:`multinomial`; the deterministic copies
+    come first, in particle order (as in filterpy and Liu & Chen 1998).
+    """
+    require_generator("rng", rng)
+    cumulative = _normalised_cumulative(weights)
+    m = _count(cumulative, count)
+    normalised = np.diff(cumulative, prepend=0.0)
+    scaled = m * normalised
+    copies = np.floor(scaled).astype(np.int64)
+    deterministic = np.repeat(np.arange(len(normalised)), copies)
+    remaining = m - deterministic.size
+    if remaining == 0:
+        return deterministic
+    fractional = np.maximum(scaled - copies, 0.0)
+    drawn = _select(_normalised_cumulative(fractional), rng.random(remaining))
+    return np.concatenate((deterministic, drawn))
+
+
+#: The schemes by name.
+RESAMPLERS: dict[str, Resampler] = {
+    "systematic": systematic,
+    "stratified": stratified,
+    "residual": residual,
+    "multinomial": multinomial,
+}
+
+
+def get_resampler(name: str | Resampler) -> Resampler:
+    """The scheme called ``name`` (a callable with the shared contract is returned as is).
+
+    Raises
+    ------
+    ValueError
+        For an unknown name; the message lists the known ones.
+    """
+    if callable(name):
+        return name
+    try:
+        return RESAMPLERS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)} or a callable, got {name!r}") from None
+
+
+def effective_sample_size(weights: np.ndarray) -> float:
+    """Kish's effective sample size ``1 / sum(w_i^2)`` of normalised weights (between 1 and N).
+
+    Parameters
+    ----------
+    weights : numpy.ndarray, shape (N,)
+        Non-negative; normalised here.
+    """
+    weights = np.asarray(weights, dtype=float)
+    total = weights.sum()
+    if not np.isfinite(total) or total <= 0:
+        raise ValueError(f"weights must have a positive finite sum, got {total!r}")
+    normalised = weights / total
+    return float(1.0 / np.dot(normalised, normalised))
+
+
+class EffectiveSampleSizeTrigger:
+    """Resample with ``scheme`` only when the effective sample size drops below ``threshold * N``.
+
+    Parameters
+    ----------
+    scheme : str or callable
+        A name in :data:`RESAMPLERS` or a function with the shared contract.
+    threshold : float
+        Fraction of the particle count in [0, 1]; 0.5 (the usual N/2) by
+        default. 1 resamples at every step with unequal weights, 0 never.
+
+    Calling the trigger returns the scheme's indices, or ``None`` when the
+    weights are still healthy and the particles should be left alone.
+    """
+
+    def __init__(self, scheme: str | Resampler = "systematic", threshold: float = 0.5) -> None:
+        require_probability("resample_threshold", threshold)
+        self.scheme = get_resampler(scheme)
+        self.threshold = float(threshold)
+
+    def should_resample(self, weights: np.ndarray) -> bool:
+        """Whether ``ESS(weights) < threshold * N``."""
+        return effective_sample_size(weights) < self.threshold * len(weights)
+
+    def __call__(self, weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray | None:
+        if not self.should_resample(weights):
+            return None
+        return self.scheme(weights, rng, count)
+
+    def __repr__(self) -> str:
+        return f"EffectiveSampleSizeTrigger(scheme={getattr(self.scheme, '__name__', self.scheme)!r}, threshold={self.threshold})"
