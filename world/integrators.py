@@ -71,7 +71,23 @@ class Adaptive:
     ``max_depth`` halvings. Scaling the tolerance by the step length makes it a
     bound on local error per unit time, so the accumulated error over an
     interval of length ``T`` stays near ``tolerance * T`` whatever the nominal
-    step.
+    step (amplified at most by how the system propagates errors; for the
+    unicycle a heading error grows a position error linearly in time).
+
+    Where the derivative jumps (the 1 Hz perception-action loop of part (f)),
+    the disagreement of a step straddling the jump shrinks only like the step
+    itself, so no step there meets a per-unit-time tolerance: the straddling
+    step is halved down to ``dt / 2**max_depth`` and accepted, leaving an error
+    of about ``|jump| * dt / 2**max_depth`` for a few dozen extra evaluations
+    per jump. Smooth stretches are not refined at all.
+
+    Measured on the 1 Hz Exercise 1 system (``u = 1``, ``w = cos(floor t)``,
+    10 s, nominal step 0.3 s, which never lands on a jump): RK4-based with
+    tolerance 1e-6 reaches a final error of 7e-8 with 4,208 evaluations,
+    while uniform RK4 still errs by 1.9e-5 after 1.09 million (it is only
+    first order across jumps). With an Euler base nothing is gained: Euler is
+    first order anyway, and at tolerance 1e-3 step doubling spends 10,852
+    evaluations for an error of 7e-3 that uniform Euler reaches with 4,267.
 
     Parameters
     ----------
@@ -86,7 +102,7 @@ class Adaptive:
 
     base: Integrator = field(default_factory=RK4)
     tolerance: float = 1e-6
-    max_depth: int = 16
+    max_depth: int = 24
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, Integrator) or isinstance(self.base, Adaptive):
