@@ -1,0 +1,333 @@
+"""Monte Carlo sweeps over scenarios x estimators x runs, resumable and parallel.
+
+Seeds. Every stream is a ``numpy.random.SeedSequence(root_seed, spawn_key=...)``,
+exactly what ``SeedSequence(root_seed).spawn`` builds, but with spawn keys
+made from stable names instead of list positions:
+
+* the world of scenario ``s``, run ``i``: ``(0, key(s), i)``;
+* estimator ``e`` on that recording: ``(1, key(s), i, key(label of e))``,
+
+where ``key(name)`` is the first four bytes of the SHA-256 of the UTF-8 name,
+big-endian. Adding, removing or reordering estimators or scenarios therefore
+changes no other stream, and every estimator of a run sees the same recording
+(simulated once, stored, and loaded back from its file before any estimator
+runs on it). The root seed and the keys are stored in ``sweep.json``.
+
+Execution. Work goes to a ``concurrent.futures`` executor: in-process
+(``workers=1``), a ``ProcessPoolExecutor`` with the ``spawn`` start method
+(``workers`` processes, default ``os.cpu_count()``; ``spawn`` because a
+forked PyBullet client, or a fork of a process holding Dask's threads, is not
+safe), or a Dask cluster (``scheduler="tcp://host:port"``, through
+``dask.distributed.Client(address).get_executor()``; install
+``filter-zoo[dask]``). Workers only compute; the main process writes every
+file, atomically, as each result arrives, so a shared file system is not
+needed and a sweep killed at any moment loses only the trials in flight.
+Results do not depend on the executor: the same root seed gives bit-identical
+estimates serially, on processes or on Dask (timings of course differ).
+
+Resuming. Trials whose file exists (ok or failed) are skipped;
+``retry_failed=True`` runs failed ones again. Re-running into a directory made
+with a different root seed, or with a different definition under the same
+scenario name, is refused (``ValueError``) rather than mixing results.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import sys
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from importlib import metadata
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from comparisons.bound import scenario_bound
+from comparisons.scenarios import Scenario
+from comparisons.store import ResultsStore, dumps
+from comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
+from world.recording import Recording
+
+WORLD_STREAM = 0
+ESTIMATOR_STREAM = 1
+_VERSIONED = ("filter-zoo", "numpy", "scipy", "filterpy", "pybullet", "pandas", "dask", "distributed")
+
+
+def stable_key(name: str) -> int:
+    """A 32-bit spawn-key word from a name: the first four bytes of its SHA-256, big-endian."""
+    return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:4], "big")
+
+
+def world_seed(root_seed: int, scenario: str, run: int) -> np.random.SeedSequence:
+    """The stream that simulates run ``run`` of ``scenario``."""
+    return np.random.SeedSequence(root_seed, spawn_key=(WORLD_STREAM, stable_key(scenario), int(run)))
+
+
+def estimator_seed(root_seed: int, scenario: str, run: int, label: str) -> np.random.SeedSequence:
+    """The stream of estimator ``label`` on run ``run`` of ``scenario``."""
+    return np.random.SeedSequence(
+        root_seed, spawn_key=(ESTIMATOR_STREAM, stable_key(scenario), int(run), stable_key(label))
+    )
+
+
+class SerialExecutor(Executor):
+    """Runs each submitted call at once in this process (``workers=1``; easiest to debug)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as error:  # noqa: BLE001 - handed to the caller through the future
+            future.set_exception(error)
+        return future
+
+
+# ---------------------------------------------------------------- work done on workers
+def simulate_task(scenario: Scenario, run: int, root_seed: int) -> tuple[str, Recording | str]:
+    """Simulate one run: ``("ok", recording)`` or ``("failed", traceback)``."""
+    try:
+        return "ok", scenario.simulate(world_seed(root_seed, scenario.name, run))
+    except Exception:  # noqa: BLE001 - recorded as a failure of every trial of this run
+        return "failed", traceback.format_exc()
+
+
+def trial_task(
+    scenario: Scenario, estimator: EstimatorConfig, recording: Recording, run: int, root_seed: int
+) -> TrialResult:
+    """Run one trial; an exception becomes a ``status="failed"`` result with its traceback."""
+    seed = estimator_seed(root_seed, scenario.name, run, estimator.label)
+    info = {"spawn_key": list(seed.spawn_key), "root_seed": root_seed}
+    try:
+        return run_trial(scenario, estimator, recording, seed, run, info)
+    except Exception as error:  # noqa: BLE001 - a failing estimator must not stop the sweep
+        return failed_trial(scenario.name, estimator.label, run, error, {"estimator": estimator.name, **info})
+
+
+# ---------------------------------------------------------------- configuration
+def package_versions() -> dict[str, str]:
+    """Python and the versions of the packages results depend on."""
+    versions = {"python": platform.python_version()}
+    for name in _VERSIONED:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return versions
+
+
+def _merged_config(
+    store: ResultsStore,
+    scenarios: Sequence[Scenario],
+    estimators: Sequence[EstimatorConfig],
+    runs: int,
+    root_seed: int,
+    command: Sequence[str] | None,
+) -> dict[str, Any]:
+    existing = store.config()
+    if existing and existing.get("root_seed") != root_seed:
+        raise ValueError(
+            f"results in {str(store.path)!r} were made with seed {existing.get('root_seed')}, not {root_seed}; "
+            "use the same seed or another output directory"
+        )
+    stored_scenarios = dict(existing.get("scenarios", {}))
+    for scenario in scenarios:
+        tables = _plain(scenario.to_dict())
+        if scenario.name in stored_scenarios and stored_scenarios[scenario.name] != tables:
+            raise ValueError(
+                f"scenario {scenario.name!r} in {str(store.path)!r} was defined differently; "
+                "rename it or use another output directory"
+            )
+        stored_scenarios[scenario.name] = tables
+    stored_estimators = dict(existing.get("estimators", {}))
+    for estimator in estimators:
+        entry = _plain(estimator.to_dict())
+        if estimator.label in stored_estimators and stored_estimators[estimator.label] != entry:
+            raise ValueError(f"estimator label {estimator.label!r} in {str(store.path)!r} had other parameters")
+        stored_estimators[estimator.label] = entry
+    return {
+        "format": 1,
+        "root_seed": root_seed,
+        "runs": max(int(runs), int(existing.get("runs", 0))),
+        "scenarios": stored_scenarios,
+        "estimators": stored_estimators,
+        "spawn_keys": {
+            "world": [WORLD_STREAM, "key(scenario)", "run"],
+            "estimator": [ESTIMATOR_STREAM, "key(scenario)", "run", "key(label)"],
+            "key": "first 4 bytes of sha256(name.encode('utf-8')), big-endian",
+            "scenario_keys": {name: stable_key(name) for name in stored_scenarios},
+            "estimator_keys": {label: stable_key(label) for label in stored_estimators},
+        },
+        "command": list(command) if command is not None else list(sys.argv),
+        "versions": package_versions(),
+    }
+
+
+def _plain(data: Any) -> Any:
+    """What JSON would give back (so a stored and a fresh configuration compare equal)."""
+    return json.loads(dumps(data))
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
+    """The executor a sweep runs on (see the module docstring)."""
+    if scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("--scheduler needs Dask: pip install 'filter-zoo[dask]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {error}") from None
+        return client.get_executor()
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if workers == 1:
+        return SerialExecutor()
+    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+
+
+# ---------------------------------------------------------------- the sweep
+def run_sweep(
+    scenarios: Sequence[Scenario],
+    estimators: Sequence[EstimatorConfig],
+    runs: int,
+    root_seed: int,
+    out: str | os.PathLike,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    executor: Executor | None = None,
+    progress: bool | None = None,
+    command: Sequence[str] | None = None,
+    retry_failed: bool = False,
+) -> ResultsStore:
+    """Run every missing trial of ``scenarios x estimators x range(runs)`` into ``out``.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    estimators : sequence of EstimatorConfig
+        Labels must be distinct.
+    runs : int
+        Runs per scenario (>= 1).
+    root_seed : int
+        The root of every stream (>= 0).
+    out : path
+        The results directory (:class:`~comparisons.store.ResultsStore`).
+    workers : int, optional
+        Local processes (default ``os.cpu_count()``; 1 runs in this process).
+    scheduler : str, optional
+        A Dask scheduler address; overrides ``workers``.
+    executor : concurrent.futures.Executor, optional
+        Use this one (not shut down afterwards); overrides both.
+    progress : bool or None
+        Progress bar; ``None`` shows it only on a terminal.
+    command : sequence of str, optional
+        The command line to record (default ``sys.argv``).
+    retry_failed : bool
+        Run trials stored as failed again.
+
+    Returns
+    -------
+    ResultsStore
+        With ``summary.csv`` and the bounds regenerated.
+    """
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
+    if isinstance(root_seed, bool) or not isinstance(root_seed, (int, np.integer)) or root_seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {root_seed!r}")
+    root_seed = int(root_seed)
+    if not scenarios:
+        raise ValueError("scenarios must name at least one scenario")
+    if not estimators:
+        raise ValueError("estimators must name at least one estimator")
+    labels = [estimator.label for estimator in estimators]
+    duplicated = sorted({label for label in labels if labels.count(label) > 1})
+    if duplicated:
+        raise ValueError(f"estimator labels must be distinct, got {duplicated[0]!r} more than once")
+    names = [scenario.name for scenario in scenarios]
+    if len(set(names)) != len(names):
+        raise ValueError(f"scenario names must be distinct, got {names}")
+    store = ResultsStore(out)
+    store.check_writable()
+    store.write_config(_merged_config(store, scenarios, estimators, runs, root_seed, command))
+    _remove_stale_temporaries(store.path)
+
+    done = store.finished()
+    if retry_failed:
+        done = {key for key in done if store.trial_meta(*key)["status"] == "ok"}
+    pending: dict[tuple[str, int], list[EstimatorConfig]] = {}
+    for scenario in scenarios:
+        for run in range(int(runs)):
+            todo = [e for e in estimators if (scenario.name, e.label, run) not in done]
+            if todo:
+                pending[(scenario.name, run)] = todo
+    by_name = {scenario.name: scenario for scenario in scenarios}
+    total = sum(len(todo) for todo in pending.values())
+
+    own_executor = executor is None
+    executor = executor or make_executor(workers, scheduler)
+    futures: dict[Future, tuple[str, str, int]] = {}
+    try:
+        with tqdm(total=total, desc="trials", unit="trial", disable=None if progress is None else not progress) as bar:
+
+            def submit_trials(name: str, run: int, recording: Recording) -> None:
+                for estimator in pending[(name, run)]:
+                    future = executor.submit(trial_task, by_name[name], estimator, recording, run, root_seed)
+                    futures[future] = ("trial", name, run)
+
+            for name, run in pending:
+                if store.has_recording(name, run):
+                    submit_trials(name, run, store.recording(name, run))
+                else:
+                    futures[executor.submit(simulate_task, by_name[name], run, root_seed)] = ("simulate", name, run)
+            while futures:
+                finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
+                for future in finished:
+                    kind, name, run = futures.pop(future)
+                    if kind == "simulate":
+                        status, value = future.result()
+                        if status == "ok":
+                            store.save_recording(name, run, value)
+                            # Every estimator gets the stored bytes, not the in-memory copy.
+                            submit_trials(name, run, store.recording(name, run))
+                        else:
+                            for estimator in pending[(name, run)]:
+                                store.save_trial(failed_trial(name, estimator.label, run, f"simulation failed:\n{value}"))
+                                bar.update()
+                    else:
+                        store.save_trial(future.result())
+                        bar.update()
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
+    finally:
+        if own_executor:
+            executor.shutdown(wait=True, cancel_futures=True)
+
+    update_bounds(store, scenarios, runs)
+    store.write_summary()
+    return store
+
+
+def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario], runs: int) -> None:
+    """Recompute each scenario's bound over its stored recordings ``0 .. runs-1``."""
+    for scenario in scenarios:
+        recordings = [store.recording(scenario.name, run) for run in range(runs) if store.has_recording(scenario.name, run)]
+        if recordings:
+            store.save_bound(scenario.name, scenario_bound(recordings, [scenario.prior(r) for r in recordings]))
+
+
+def _remove_stale_temporaries(path: Path) -> None:
+    # Left by a sweep killed mid-write; the real files were never replaced by them.
+    for temporary in path.rglob(".*.tmp"):
+        temporary.unlink(missing_ok=True)

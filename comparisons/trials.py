@@ -1,0 +1,319 @@
+"""One trial: one estimator run step by step over one recording of one scenario.
+
+:func:`run_trial` follows the :class:`~world.recording.Recording` timeline:
+``reset(prior, rng)``, ``update(ranges[0])``, then for each step ``k``
+``predict(*odometry[k], dt)`` and ``update(ranges[k + 1])``. After every
+update it keeps the estimate (mean, covariance) and the estimator's
+diagnostics, and it times predict and update separately, in wall time
+(``time.perf_counter``) and CPU time (``time.process_time``).
+
+Every per-step array has ``K + 1`` rows aligned with ``recording.times``; the
+predict costs of row 0 are NaN (there is no predict before the first update).
+
+:class:`EstimatorConfig` is an estimator choice: a registry name or
+``"package.module:ClassName"``, its parameters, and the label that names its
+results (``pf[particles=2000]``).
+"""
+
+from __future__ import annotations
+
+import ast
+import time
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import estimators
+from comparisons.metrics import TrialMetrics, heading_errors, nees, position_errors, trial_metrics
+from world.recording import Recording
+
+#: Fraction points of the run at which particle sets are kept for figures.
+SNAPSHOT_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: Most particles kept per snapshot (evenly spaced by index, with their weights).
+SNAPSHOT_PARTICLES = 500
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def _format_value(value: Any) -> str:
+    return value if isinstance(value, str) else repr(value)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """An estimator choice: what to build and the label its results are filed under.
+
+    Parameters
+    ----------
+    name : str
+        A registry name (``"pf"``) or ``"package.module:ClassName"``.
+    params : mapping
+        Keyword parameters for the constructor.
+    label : str, optional
+        Defaults to ``name`` or ``name[k=v,...]`` with the parameters in the
+        order given.
+    """
+
+    name: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"estimator name must be a non-empty string, got {self.name!r}")
+        object.__setattr__(self, "params", dict(self.params))
+        if not self.label:
+            inner = ",".join(f"{key}={_format_value(value)}" for key, value in self.params.items())
+            object.__setattr__(self, "label", f"{self.name}[{inner}]" if inner else self.name)
+
+    @classmethod
+    def parse(cls, text: str) -> EstimatorConfig:
+        """Parse ``name``, ``name:key=value:key=value`` or ``package.module:Class:key=value``.
+
+        Parameter segments may also be separated by commas within one segment
+        (``pf:particles=2000,resampling=systematic``). Values are Python
+        literals (``ast.literal_eval``), falling back to plain strings.
+
+        Raises
+        ------
+        ValueError
+            Empty text, a parameter without ``=`` or a repeated parameter.
+        """
+        text = text.strip()
+        if not text:
+            raise ValueError("estimator spec must not be empty")
+        segments = text.split(":")
+        name_parts = [segments[0]]
+        rest = segments[1:]
+        # "package.module:Class" keeps its colon; a segment with "=" starts the parameters.
+        if rest and "=" not in rest[0]:
+            name_parts.append(rest.pop(0))
+        params: dict[str, Any] = {}
+        for segment in rest:
+            for item in segment.split(","):
+                key, equals, value = item.partition("=")
+                key = key.strip()
+                if not equals or not key.isidentifier():
+                    raise ValueError(f"estimator parameter {item!r} in {text!r} must look like name=value")
+                if key in params:
+                    raise ValueError(f"estimator parameter {key!r} given twice in {text!r}")
+                params[key] = _parse_value(value.strip())
+        return cls(":".join(name_parts), params)
+
+    def build(self, model: estimators.Model) -> estimators.Estimator:
+        """A fresh estimator through :func:`estimators.make` (unknown name or parameter: ``ValueError``)."""
+        return estimators.make(self.name, model, **self.params)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"name", "params", "label"}`` for sweep records (parameters must be JSON-friendly)."""
+        return {"name": self.name, "params": dict(self.params), "label": self.label}
+
+
+@dataclass(frozen=True, eq=False)
+class TrialResult:
+    """Everything one trial produced (see the module docstring for the timeline).
+
+    Attributes
+    ----------
+    scenario, label : str
+    run : int
+    status : {"ok", "failed"}
+    error : str
+        The traceback of a failed trial ("" if ok).
+    times : numpy.ndarray, shape (T,)
+    true_poses, means : numpy.ndarray, shape (T, 3)
+    covs : numpy.ndarray, shape (T, 3, 3)
+    predict_wall, predict_cpu, update_wall, update_cpu : numpy.ndarray, shape (T,)
+        Seconds per call (predict of row 0 is NaN).
+    diagnostics : dict of str to numpy.ndarray, shape (T,)
+        Each diagnostic key the estimator reported (cumulative counters such
+        as ``gating_rejections`` and ``recoveries``, or sizes such as
+        ``particles``), NaN where it did not report it.
+    snapshot_steps : numpy.ndarray of int, shape (S,)
+    snapshot_poses : numpy.ndarray, shape (S, N, 3)
+    snapshot_weights : numpy.ndarray, shape (S, N)
+        Particle sets at a few instants (NaN poses / zero weights pad sets
+        smaller than ``N``); empty for estimators without particles.
+    kidnap_step : int
+    info : dict
+        Estimator name, parameters, spawn keys and other JSON metadata.
+    """
+
+    scenario: str
+    label: str
+    run: int
+    status: str = "ok"
+    error: str = ""
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    true_poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    means: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    covs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    predict_wall: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    predict_cpu: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    update_wall: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    update_cpu: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    snapshot_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    snapshot_poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    snapshot_weights: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    kidnap_step: int = -1
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """Whether the trial ran to the end."""
+        return self.status == "ok"
+
+    @property
+    def position_errors(self) -> np.ndarray:
+        """Position error per step (m), shape (T,)."""
+        return position_errors(self.true_poses, self.means)
+
+    @property
+    def heading_errors(self) -> np.ndarray:
+        """Wrapped heading error per step (rad), shape (T,)."""
+        return heading_errors(self.true_poses, self.means)
+
+    @property
+    def nees(self) -> np.ndarray:
+        """NEES per step, shape (T,)."""
+        return nees(self.true_poses, self.means, self.covs)
+
+    def metrics(self, **options: Any) -> TrialMetrics | None:
+        """Per-trial metrics (:func:`comparisons.metrics.trial_metrics`); ``None`` for a failed trial."""
+        if not self.ok:
+            return None
+        return trial_metrics(
+            self.times, self.true_poses, self.means, self.covs,
+            self.predict_wall, self.update_wall, self.predict_cpu, self.update_cpu, **options,
+        )
+
+    def same_estimates(self, other: TrialResult) -> bool:
+        """Bit-for-bit equality of everything except timings (what determinism promises)."""
+        arrays = ("times", "true_poses", "means", "covs", "snapshot_steps", "snapshot_poses", "snapshot_weights")
+        return (
+            (self.scenario, self.label, self.run, self.status) == (other.scenario, other.label, other.run, other.status)
+            and all(np.array_equal(getattr(self, a), getattr(other, a), equal_nan=True) for a in arrays)
+            and self.diagnostics.keys() == other.diagnostics.keys()
+            and all(np.array_equal(v, other.diagnostics[k], equal_nan=True) for k, v in self.diagnostics.items())
+        )
+
+
+def failed_trial(scenario: str, label: str, run: int, error: BaseException | str, info: dict | None = None) -> TrialResult:
+    """A ``status="failed"`` result carrying the traceback of ``error``."""
+    text = error if isinstance(error, str) else "".join(traceback.format_exception(error))
+    return TrialResult(scenario=scenario, label=label, run=run, status="failed", error=text, info=dict(info or {}))
+
+
+def snapshot_steps(steps: int, kidnap_step: int = -1) -> np.ndarray:
+    """Steps at which particles are kept: :data:`SNAPSHOT_FRACTIONS` of the run, plus just after a kidnap."""
+    chosen = {int(round(fraction * steps)) for fraction in SNAPSHOT_FRACTIONS}
+    if kidnap_step >= 0:
+        chosen.add(min(kidnap_step + 1, steps))
+    return np.array(sorted(chosen), dtype=int)
+
+
+def run_trial(
+    scenario: Any,
+    estimator: EstimatorConfig,
+    recording: Recording,
+    seed: int | np.random.SeedSequence,
+    run: int = 0,
+    info: dict | None = None,
+) -> TrialResult:
+    """Run ``estimator`` over ``recording`` and keep everything per step.
+
+    Parameters
+    ----------
+    scenario : comparisons.scenarios.Scenario
+        Supplies the model the estimator assumes and its prior.
+    estimator : EstimatorConfig
+    recording : Recording
+        Shared by every estimator of this scenario and run.
+    seed : int or numpy.random.SeedSequence
+        The estimator's own stream.
+    run : int
+        Run index, for labelling.
+    info : dict, optional
+        Extra JSON metadata stored with the result (spawn keys, say).
+
+    Raises
+    ------
+    Exception
+        Whatever the estimator raises; :mod:`comparisons.runner` records it
+        as a failed trial.
+    """
+    instance = estimator.build(scenario.model())
+    prior = scenario.prior(recording)
+    rng = np.random.default_rng(seed)
+    steps = recording.steps
+    rows = steps + 1
+    means = np.full((rows, 3), np.nan)
+    covs = np.full((rows, 3, 3), np.nan)
+    timings = {name: np.full(rows, np.nan) for name in ("predict_wall", "predict_cpu", "update_wall", "update_cpu")}
+    diagnostics: dict[str, np.ndarray] = {}
+    keep = snapshot_steps(steps, recording.kidnap_step)
+    snapshots: list[tuple[int, np.ndarray, np.ndarray]] = []
+
+    def record(row: int) -> None:
+        estimate = instance.estimate()
+        means[row] = estimate.mean
+        covs[row] = estimate.cov
+        for key, value in instance.diagnostics().items():
+            if key not in diagnostics:
+                diagnostics[key] = np.full(rows, np.nan)
+            diagnostics[key][row] = float(value)
+        if row in keep:
+            particles = instance.particles
+            if particles is not None:
+                count = len(particles.weights)
+                chosen = np.linspace(0, count - 1, min(count, SNAPSHOT_PARTICLES)).round().astype(int)
+                snapshots.append((row, np.asarray(particles.poses)[chosen], np.asarray(particles.weights)[chosen]))
+
+    def timed(row: int, kind: str, call: Any, *args: Any) -> None:
+        wall, cpu = time.perf_counter(), time.process_time()
+        call(*args)
+        timings[f"{kind}_cpu"][row] = time.process_time() - cpu
+        timings[f"{kind}_wall"][row] = time.perf_counter() - wall
+
+    instance.reset(prior, rng)
+    timed(0, "update", instance.update, recording.ranges[0])
+    record(0)
+    dt = recording.dt
+    for k in range(steps):
+        u, w = recording.odometry[k]
+        timed(k + 1, "predict", instance.predict, float(u), float(w), dt)
+        timed(k + 1, "update", instance.update, recording.ranges[k + 1])
+        record(k + 1)
+
+    width = max((len(poses) for _, poses, _ in snapshots), default=0)
+    snapshot_poses = np.full((len(snapshots), width, 3), np.nan)
+    snapshot_weights = np.zeros((len(snapshots), width))
+    for index, (_, poses, weights) in enumerate(snapshots):
+        snapshot_poses[index, : len(poses)] = poses
+        snapshot_weights[index, : len(weights)] = weights
+    details = {"estimator": estimator.name, "params": dict(estimator.params), **dict(info or {})}
+    return TrialResult(
+        scenario=scenario.name,
+        label=estimator.label,
+        run=int(run),
+        times=np.array(recording.times),
+        true_poses=np.array(recording.poses),
+        means=means,
+        covs=covs,
+        diagnostics=diagnostics,
+        snapshot_steps=np.array([row for row, _, _ in snapshots], dtype=int),
+        snapshot_poses=snapshot_poses,
+        snapshot_weights=snapshot_weights,
+        kidnap_step=recording.kidnap_step,
+        info=details,
+        **timings,
+    )
