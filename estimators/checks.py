@@ -99,6 +99,11 @@ class _Subject:
     label: str
     build: Callable[[], Estimator]
     original: Estimator | None = None
+    cls: type[Estimator] | None = None
+
+    def estimator_class(self) -> type[Estimator]:
+        """The class, known without building an instance except for factories."""
+        return self.cls if self.cls is not None else type(self.build())
 
 
 def kit_model() -> Model:
@@ -120,17 +125,17 @@ def label_of(estimator: Any) -> str:
 def _subject(estimator: Any) -> _Subject:
     label = label_of(estimator)
     if isinstance(estimator, str):
-        load(estimator)  # fail now, with the registry's message, if the name is unknown or broken
-        return _Subject(label, lambda: make(estimator, kit_model()))
+        cls = load(estimator)  # fail now, with the registry's message, if the name is unknown or broken
+        return _Subject(label, lambda: make(estimator, kit_model()), cls=cls)
     if isinstance(estimator, type):
         if not issubclass(estimator, Estimator):
             raise ConformanceError(
                 f"[{label}] is not a subclass of estimators.Estimator. "
                 "How to fix: subclass estimators.Estimator and implement _reset, _predict, _update and _estimate."
             )
-        return _Subject(label, lambda: estimator(kit_model()))
+        return _Subject(label, lambda: estimator(kit_model()), cls=estimator)
     if isinstance(estimator, Estimator):
-        return _Subject(label, estimator.clone, original=estimator)
+        return _Subject(label, estimator.clone, original=estimator, cls=type(estimator))
     if callable(estimator):
         def build() -> Estimator:
             built = estimator()
@@ -354,8 +359,7 @@ def _first_difference(first: tuple[np.ndarray, np.ndarray], second: tuple[np.nda
 @_check("make the class attributes and the constructor signature follow estimators.Estimator's conventions.")
 def check_class_attributes(subject: _Subject, name: str, quick: bool) -> None:
     """``description`` is a one-line string, ``stochastic`` a bool; every parameter is a keyword with a default."""
-    estimator = subject.build()
-    cls = type(estimator)
+    cls = subject.estimator_class()
     if not isinstance(cls.description, str) or "\n" in cls.description.strip():
         raise _fail(subject.label, name, f"description is {cls.description!r}, not a one-line string",
                     "set the class attribute description = 'One line for listings'.")

@@ -216,12 +216,13 @@ def assert_success_rate(successes: Any, runs: int | None = None, at_least: float
     if not 0 < alpha <= 1:
         raise ValueError(f"alpha must be in (0, 1], got {alpha!r}")
     result = stats.binomtest(int(count), int(runs), at_least, alternative="less")
-    shortfall = count / runs < at_least
-    if result.pvalue < alpha or (alpha >= 1 and shortfall):
+    # alpha = 1 is the literal reading (any observed shortfall fails); below it, the binomial test decides.
+    failed = count / runs < at_least if alpha >= 1 else result.pvalue < alpha
+    if failed:
         interval = result.proportion_ci(confidence_level=1 - min(alpha, 0.5))
         raise AssertionError(
             f"success rate {count}/{runs} = {count / runs:.1%} is below the required {at_least:.1%} "
-            f"(one-sided binomial p = {result.pvalue:.3g} < alpha = {alpha}; "
+            f"(one-sided binomial p = {result.pvalue:.3g}, alpha = {alpha}; "
             f"upper confidence bound of the true rate {interval.high:.1%})"
         )
     return result
