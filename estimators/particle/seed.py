@@ -39,6 +39,10 @@ What it does, part by part, and where this implementation had to choose:
     that ``s >= mu / eta``, e.g. one particle holding most of the weight) no
     particle is below it and nothing is replaced, not even zero-weight ones: the
     rule switches itself off exactly when a filter most needs to resample.
+    That happens whenever the effective sample size falls to ``N/5`` or below
+    (for eta = 0.5), which a sharp likelihood or many particles make common:
+    measured on a default recording at 10,000 particles, nothing was replaced
+    in the first 100 steps.
 (h) The assignment's proposed fix for the collapse near obstacles:
     ``soft_validity`` is the probability with which an invalid particle is
     merely penalised (weight multiplied by ``invalid_penalty``) instead of
@@ -77,8 +81,8 @@ def replace_unlikely(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The assignment's resampling rule: replace every particle below ``mean - eta * std``.
 
-    Each replaced particle becomes a copy of a particle drawn in proportion to
-    weight (multinomially, from the whole set). The copies share the weight
+    Each replaced particle becomes a copy of one of the other (surviving)
+    particles, drawn multinomially in proportion to weight. The copies share the weight
     the replaced particles held, equally, so the weights still sum to one and
     the copies count as much as what they replaced.
 
@@ -91,6 +95,10 @@ def replace_unlikely(
         Threshold in standard deviations below the mean.
     rng : numpy.random.Generator
 
+    The threshold is <= 0, and nothing is replaced, exactly when the
+    effective sample size ``1 / sum(w^2)`` is at most ``N eta^2 / (1 + eta^2)``
+    (N/5 for eta = 0.5), since ``var(w) = 1/(N ESS) - 1/N^2``.
+
     Returns
     -------
     poses : numpy.ndarray, shape (N, 3)
@@ -101,11 +109,15 @@ def replace_unlikely(
         Which particles were replaced; none when the threshold is <= 0.
     """
     replaced = weights < replacement_threshold(weights, eta)
+    if replaced.all():
+        # Only round-off can do this (equal weights whose computed mean exceeds each): keep them all.
+        replaced[:] = False
     poses = poses.copy()
     weights = weights.copy()
     count = int(replaced.sum())
     if count:
-        sources = multinomial(weights, rng, count)
+        # The heaviest particle is never below the mean, so survivors exist.
+        sources = multinomial(np.where(replaced, 0.0, weights), rng, count)
         poses[replaced] = poses[sources]
         weights[replaced] = weights[replaced].sum() / count
     return poses, weights, replaced

@@ -1,0 +1,377 @@
+"""The particle-filter family on hand-made inputs: rules, moments, estimates, recovery, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from estimators import GaussianPrior, Model, UniformPrior, make
+from estimators.particle.amcl import AdaptiveMonteCarloLocalization, kld_bound
+from estimators.particle.resampling import effective_sample_size
+from estimators.particle.seed import SeedParticleFilter, replace_unlikely, replacement_threshold
+from estimators.particle.sir import ParticleFilter
+from world.kinematics import wrap_angle
+
+NAMES = ("pf-seed", "pf", "amcl")
+MODEL = Model()
+# Inside the default arena's only cylinder (centre (0.5, 0.6), radius 0.3): never a valid pose.
+INSIDE_CYLINDER = np.array([0.5, 0.6, 0.0])
+TIGHT = np.diag([1e-4, 1e-4, 1e-4])
+
+
+def _reset(name: str, prior=None, seed: int = 0, **params):
+    estimator = make(name, MODEL, **params)
+    estimator.reset(prior if prior is not None else UniformPrior(), np.random.default_rng(seed))
+    return estimator
+
+
+def _place(estimator, poses: np.ndarray, weights: np.ndarray | None = None) -> None:
+    """Put hand-made particles into a reset filter."""
+    estimator.poses = np.array(poses, dtype=float)
+    if weights is None:
+        weights = np.full(len(poses), 1.0 / len(poses))
+    with np.errstate(divide="ignore"):
+        estimator.log_weights = np.log(np.asarray(weights, dtype=float))
+
+
+def _interval_check(sample: np.ndarray, mean: float, std: float) -> None:
+    """Sample mean within 4 standard errors; sample variance inside the 99.9 % chi-square band."""
+    n = len(sample)
+    assert abs(sample.mean() - mean) < 4 * std / math.sqrt(n), (sample.mean(), mean)
+    statistic = (n - 1) * sample.var(ddof=1) / std**2
+    assert stats.chi2.ppf(0.0005, n - 1) < statistic < stats.chi2.ppf(0.9995, n - 1), (sample.std(ddof=1), std)
+
+
+# ---------------------------------------------------------------- pf-seed resampling rule
+def test_seed_rule_replaces_exactly_the_particles_below_mean_minus_eta_std():
+    weights = np.array([0.4, 0.3, 0.2, 0.06, 0.04, 0.0])
+    # mean 1/6, population std 0.14636 -> threshold 0.16667 - 0.07318 = 0.09349
+    assert replacement_threshold(weights, 0.5) == pytest.approx(1 / 6 - 0.5 * np.sqrt(np.mean(weights**2) - 1 / 36))
+    poses = np.arange(18, dtype=float).reshape(6, 3)
+    new_poses, new_weights, replaced = replace_unlikely(poses, weights, 0.5, np.random.default_rng(0))
+    np.testing.assert_array_equal(replaced, [False, False, False, True, True, True])
+    np.testing.assert_array_equal(new_poses[:3], poses[:3])
+    for row in new_poses[3:]:
+        assert any((row == poses[i]).all() for i in range(3))  # a copy of a survivor
+    np.testing.assert_allclose(new_weights, [0.4, 0.3, 0.2, 0.1 / 3, 0.1 / 3, 0.1 / 3])
+    np.testing.assert_array_equal(poses, np.arange(18, dtype=float).reshape(6, 3))  # input untouched
+
+
+def test_seed_rule_draws_sources_in_proportion_to_weight():
+    weights = np.array([0.4, 0.3, 0.2, 0.06, 0.04, 0.0])
+    poses = np.arange(6, dtype=float)[:, None].repeat(3, axis=1)
+    rng = np.random.default_rng(5)
+    counts = np.zeros(3)
+    for _ in range(2000):
+        new_poses, _, _ = replace_unlikely(poses, weights, 0.5, rng)
+        counts += np.bincount(new_poses[3:, 0].astype(int), minlength=3)[:3]
+    assert counts.sum() == 6000
+    assert stats.chisquare(counts, 6000 * np.array([0.4, 0.3, 0.2]) / 0.9).pvalue > 1e-3
+
+
+def test_seed_rule_below_zero_threshold_replaces_nothing():
+    # One-hot weights over 10 particles: mean 0.1, std 0.3, threshold 0.1 - 0.15 < 0, so even the
+    # nine zero-weight particles survive.
+    weights = np.zeros(10)
+    weights[4] = 1.0
+    assert replacement_threshold(weights, 0.5) == pytest.approx(-0.05)
+    poses = np.random.default_rng(0).normal(size=(10, 3))
+    new_poses, new_weights, replaced = replace_unlikely(poses, weights, 0.5, np.random.default_rng(1))
+    assert not replaced.any()
+    np.testing.assert_array_equal(new_poses, poses)
+    np.testing.assert_array_equal(new_weights, weights)
+
+
+def test_seed_threshold_is_non_positive_exactly_when_ess_at_most_n_eta2_over_1_plus_eta2():
+    rng = np.random.default_rng(2)
+    agreements = 0
+    for _ in range(500):
+        weights = rng.gamma(rng.uniform(0.05, 3.0), size=40)
+        weights /= weights.sum()
+        eta = rng.uniform(0.2, 2.0)
+        predicted = effective_sample_size(weights) <= 40 * eta**2 / (1 + eta**2)
+        assert (replacement_threshold(weights, eta) <= 1e-15) == predicted
+        agreements += predicted
+    assert 0 < agreements < 500  # both regimes were exercised
+
+
+def test_seed_filter_replaces_invalid_particle_by_a_valid_copy():
+    estimator = _reset("pf-seed", seed=3)
+    truth = np.array([-1.0, -1.0, 0.3])
+    poses = np.vstack([truth + [0.01 * i, 0.0, 0.0] for i in range(9)] + [INSIDE_CYLINDER])
+    _place(estimator, poses)
+    estimator.update(MODEL.expected_ranges(truth))
+    assert estimator.counters["replaced"] == 1
+    assert MODEL.arena.is_valid(estimator.particles.poses).all()
+    assert any(np.allclose(estimator.particles.poses[9], poses[i]) for i in range(9))
+
+
+def test_soft_validity_penalises_instead_of_removing():
+    valid = np.array([-1.0, -1.0, 0.3])
+    poses = np.vstack([valid, INSIDE_CYLINDER])
+    scan = MODEL.expected_ranges(np.array([-1.0, -0.9, 0.3]))
+    # eta large enough that the threshold is negative: the weights stay as assigned.
+    estimator = _reset("pf-seed", soft_validity=1.0, invalid_penalty=0.1, eta=50.0)
+    _place(estimator, poses)
+    estimator.update(scan)
+    expected = MODEL.expected_ranges(poses)
+    log_likelihood = -0.5 * (((np.minimum(scan, 3.5) - np.minimum(expected, 3.5)) / 0.8) ** 2).sum(axis=1)
+    weights = estimator.particles.weights
+    assert weights[1] / weights[0] == pytest.approx(0.1 * math.exp(log_likelihood[1] - log_likelihood[0]), rel=1e-9)
+
+    hard = _reset("pf-seed", soft_validity=0.0, eta=50.0)
+    _place(hard, poses)
+    hard.update(scan)
+    np.testing.assert_array_equal(hard.particles.weights, [1.0, 0.0])
+
+
+def test_soft_validity_keeps_each_invalid_particle_with_its_probability():
+    estimator = _reset("pf-seed", soft_validity=0.3, eta=50.0, seed=8)
+    poses = np.vstack([[-1.0, -1.0, 0.0]] + [INSIDE_CYLINDER] * 2000)
+    _place(estimator, poses)
+    estimator.update(MODEL.expected_ranges(poses[0]))
+    kept = int((estimator.particles.weights[1:] > 0).sum())
+    assert stats.binomtest(kept, 2000, 0.3).pvalue > 1e-3
+
+
+# ---------------------------------------------------------------- motion model moments
+def test_sir_motion_moments_match_the_odometry_noise():
+    u, dt, count = 0.2, 0.1, 20000
+    estimator = _reset("pf", GaussianPrior([0, 0, 0], TIGHT), particle_count=count, seed=4)
+    _place(estimator, np.zeros((count, 3)))
+    estimator.predict(u, 0.0, dt)
+    moved = estimator.particles.poses
+    std_u, std_w = MODEL.odometry.std(u, 0.0)
+    # Straight ahead: x = u_i dt cos-ish to second order; theta = w_i dt exactly.
+    _interval_check(moved[:, 0], u * dt, float(std_u) * dt)
+    _interval_check(moved[:, 2], 0.0, float(std_w) * dt)
+
+    turning = _reset("pf", GaussianPrior([0, 0, 0], TIGHT), particle_count=count, seed=5)
+    _place(turning, np.zeros((count, 3)))
+    turning.predict(u, 0.8, dt)
+    _, std_w = MODEL.odometry.std(u, 0.8)
+    _interval_check(turning.particles.poses[:, 2], 0.8 * dt, float(std_w) * dt)
+
+
+@pytest.mark.parametrize("prior_heading", [0.7, -2.5])
+def test_seed_motion_follows_the_odometry_heading_with_the_stated_noise(prior_heading):
+    u, dt, count = 0.2, 0.1, 20000
+    estimator = _reset("pf-seed", GaussianPrior([0, 0, prior_heading], TIGHT), particle_count=count, seed=6)
+    headings = np.random.default_rng(0).uniform(-np.pi, np.pi, count)
+    start = np.column_stack((np.zeros(count), np.zeros(count), headings))
+    _place(estimator, start)
+    estimator.predict(u, 0.0, dt)
+    moved = estimator.particles.poses
+    position_std = (0.3 * u + MODEL.odometry.speed_floor) * dt
+    # Every particle moves along the odometry's heading, whatever its own heading.
+    _interval_check(moved[:, 0], u * dt * math.cos(prior_heading), position_std)
+    _interval_check(moved[:, 1], u * dt * math.sin(prior_heading), position_std)
+    _interval_check(wrap_angle(moved[:, 2] - headings), 0.0, MODEL.odometry.turn_floor * dt)
+    assert estimator.odometry_heading == pytest.approx(prior_heading)
+
+
+def test_seed_motion_with_particle_heading_moves_along_each_heading():
+    u, dt, count = 0.2, 0.1, 20000
+    estimator = _reset("pf-seed", heading_source="particle", particle_count=count, seed=7)
+    start = np.column_stack((np.zeros(count), np.zeros(count), np.full(count, 2.0)))
+    _place(estimator, start)
+    estimator.predict(u, 0.0, dt)
+    moved = estimator.particles.poses
+    position_std = (0.3 * u + MODEL.odometry.speed_floor) * dt
+    _interval_check(moved[:, 0], u * dt * math.cos(2.0), position_std)
+    _interval_check(moved[:, 1], u * dt * math.sin(2.0), position_std)
+
+
+def test_seed_uniform_prior_starts_odometry_heading_at_zero_and_integrates_it():
+    estimator = _reset("pf-seed")
+    assert estimator.odometry_heading == 0.0
+    for _ in range(5):
+        estimator.predict(0.1, 0.4, 0.5)
+    assert estimator.odometry_heading == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------------- estimate
+@pytest.mark.parametrize("name", NAMES)
+def test_estimate_is_weighted_mean_with_circular_heading(name):
+    estimator = _reset(name)
+    poses = np.array([[1.0, 0.0, np.pi - 0.1], [3.0, 1.0, -np.pi + 0.1]])
+    _place(estimator, poses, [0.25, 0.75])
+    estimate = estimator.estimate()
+    heading = math.atan2(-0.5 * math.sin(0.1), -math.cos(0.1))
+    np.testing.assert_allclose(estimate.mean, [2.5, 0.75, heading], atol=1e-12)
+    residual_heading = np.array([wrap_angle(np.pi - 0.1 - heading), wrap_angle(-np.pi + 0.1 - heading)])
+    residuals = np.column_stack(([-1.5, 0.5], [-0.75, 0.25], residual_heading))
+    expected_cov = (residuals * np.array([0.25, 0.75])[:, None]).T @ residuals
+    np.testing.assert_allclose(estimate.cov, expected_cov, atol=1e-12)
+    assert estimate.cov[0, 0] == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_particles_are_copies_with_normalised_weights(name):
+    estimator = _reset(name)
+    particles = estimator.particles
+    assert particles.weights.sum() == pytest.approx(1.0)
+    particles.poses[:] = 99.0
+    particles.weights[:] = 0.0
+    assert not (estimator.particles.poses == 99.0).any()
+    assert estimator.particles.weights.sum() == pytest.approx(1.0)
+    assert estimator.diagnostics()["particles"] == len(particles.poses)
+
+
+# ---------------------------------------------------------------- degeneracy
+@pytest.mark.parametrize("name", NAMES)
+def test_all_invalid_particles_recover_from_the_prior(name):
+    estimator = _reset(name, seed=11)
+    count = estimator.particles.poses.shape[0]
+    _place(estimator, np.tile(INSIDE_CYLINDER, (count, 1)))
+    truth = np.array([-1.2, 0.8, 1.0])
+    estimator.update(MODEL.expected_ranges(truth))
+    assert estimator.counters["recoveries"] == 1
+    assert MODEL.arena.is_valid(estimator.particles.poses).all()
+    estimate = estimator.estimate()
+    assert np.isfinite(estimate.mean).all() and np.isfinite(estimate.cov).all()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_impossible_prior_falls_back_to_equal_weights_without_nan(name):
+    # Every draw of this prior lies inside the cylinder: even re-drawn particles are impossible.
+    estimator = _reset(name, GaussianPrior(INSIDE_CYLINDER, TIGHT * 1e-2), seed=12)
+    for _ in range(3):
+        estimator.update(MODEL.expected_ranges(np.array([-1.0, -1.0, 0.0])))
+        estimator.predict(0.1, 0.0, 0.1)
+    assert estimator.counters["recoveries"] == 3
+    assert estimator.counters["uniform_weight_resets"] == 3
+    estimate = estimator.estimate()
+    assert np.isfinite(estimate.mean).all() and np.isfinite(estimate.cov).all()
+    np.testing.assert_allclose(estimator.particles.weights, 1.0 / len(estimator.particles.weights))
+
+
+# ---------------------------------------------------------------- bad input
+def _snapshot(estimator):
+    particles = estimator.particles
+    return particles.poses, particles.weights, estimator.rng.bit_generator.state, dict(estimator.counters)
+
+
+BAD_CALLS = [
+    ("update", (np.ones(4),), "ranges"),
+    ("update", (np.array([1.0, np.nan, 1.0, 1.0, 1.0]),), "ranges"),
+    ("update", (np.array([1.0, -0.1, 1.0, 1.0, 1.0]),), "ranges"),
+    ("predict", (0.1, 0.0, 0.0), "dt"),
+    ("predict", (0.1, 0.0, -0.1), "dt"),
+    ("predict", (np.nan, 0.0, 0.1), "u"),
+    ("predict", (0.1, np.inf, 0.1), "w"),
+    ("predict", (0.1, 0.0, np.nan), "dt"),
+]
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize(("verb", "arguments", "argument"), BAD_CALLS)
+def test_bad_input_raises_naming_the_argument_and_changes_nothing(name, verb, arguments, argument):
+    estimator = _reset(name, seed=13)
+    estimator.update(MODEL.expected_ranges(np.array([-1.0, -1.0, 0.0])))
+    before = _snapshot(estimator)
+    with pytest.raises(ValueError, match=argument):
+        getattr(estimator, verb)(*arguments)
+    after = _snapshot(estimator)
+    np.testing.assert_array_equal(after[0], before[0])
+    np.testing.assert_array_equal(after[1], before[1])
+    assert after[2] == before[2]
+    assert after[3] == before[3]
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "field"),
+    [
+        ("pf", {"particle_count": 0}, "particle_count"),
+        ("pf", {"resampler": "fancy"}, "resampler"),
+        ("pf", {"resample_threshold": 2.0}, "resample_threshold"),
+        ("pf-seed", {"sigma": 0.0}, "sigma"),
+        ("pf-seed", {"heading_source": "compass"}, "heading_source"),
+        ("pf-seed", {"soft_validity": 1.5}, "soft_validity"),
+        ("pf-seed", {"invalid_penalty": 0.0}, "invalid_penalty"),
+        ("pf-seed", {"motion_noise": -0.1}, "motion_noise"),
+        ("amcl", {"min_particles": 10, "max_particles": 5}, "max_particles"),
+        ("amcl", {"alpha_slow": 0.5, "alpha_fast": 0.1}, "alpha_slow"),
+        ("amcl", {"kld_z": 1.0}, "kld_z"),
+        ("amcl", {"bin_size": (0.5, 0.5)}, "bin_size"),
+    ],
+)
+def test_bad_parameters_raise_at_reset_naming_them(name, params, field):
+    estimator = make(name, MODEL, **params)
+    with pytest.raises(ValueError, match=field):
+        estimator.reset(UniformPrior(), np.random.default_rng(0))
+
+
+def test_constructors_store_parameters_and_clone():
+    for cls in (SeedParticleFilter, ParticleFilter, AdaptiveMonteCarloLocalization):
+        estimator = cls(MODEL)
+        assert estimator.get_params() == cls(MODEL).get_params()
+        assert not hasattr(estimator, "poses")
+    assert ParticleFilter(MODEL, particle_count=50).clone().get_params()["particle_count"] == 50
+
+
+# ---------------------------------------------------------------- amcl
+@pytest.mark.parametrize("k", [2, 3, 5, 10, 50, 500, 3000])
+def test_kld_bound_is_the_chi_square_quantile_over_two_epsilon(k):
+    # Wilson-Hilferty approximates chi2.ppf(0.99, k - 1) to well under 1 % for every k >= 2.
+    exact = stats.chi2.ppf(0.99, k - 1) / (2 * 0.01)
+    assert kld_bound(np.array([k]), 0.01, stats.norm.ppf(0.99))[0] == pytest.approx(exact, rel=0.01, abs=1.0)
+    assert np.isinf(kld_bound(np.array([1]), 0.01, 2.0)[0])
+
+
+def _sequential_kld_count(poses, bin_size, kld_err, z, low, high):
+    """amcl's pf_update_resample loop, one particle at a time, as reference."""
+    occupied = set()
+    count = 0
+    for pose in poses:
+        count += 1
+        occupied.add(tuple(np.floor(pose / bin_size).astype(int)))
+        k = len(occupied)
+        if k <= 1:
+            limit = high
+        else:
+            b = 2 / (9 * (k - 1))
+            limit = math.ceil((k - 1) / (2 * kld_err) * (1 - b + math.sqrt(b) * z) ** 3)
+            limit = min(max(limit, low), high)
+        if count > limit:
+            break
+    return count
+
+
+@pytest.mark.parametrize("spread", [0.05, 0.3, 1.0, 3.0])
+def test_kld_count_equals_amcls_sequential_loop(spread):
+    estimator = _reset("amcl", seed=14)
+    rng = np.random.default_rng(int(spread * 100))
+    candidates = np.column_stack((rng.normal(0.2, spread, 5000), rng.normal(-0.3, spread, 5000), rng.normal(0, spread, 5000)))
+    expected = _sequential_kld_count(candidates, np.array([0.5, 0.5, math.radians(10)]), 0.01, stats.norm.ppf(0.99), 100, 5000)
+    assert estimator._kld_count(candidates) == expected
+
+
+def test_likelihood_averages_follow_the_linear_recursion():
+    estimator = _reset("amcl")
+    log_means = np.log(np.random.default_rng(0).uniform(0.1, 10.0, 30))
+    slow = fast = None
+    for value in log_means:
+        estimator._track_likelihood(float(value))
+        mean = math.exp(value)
+        slow = mean if slow is None else slow + 0.001 * (mean - slow)
+        fast = mean if fast is None else fast + 0.1 * (mean - fast)
+    assert math.exp(estimator._log_slow) == pytest.approx(slow, rel=1e-12)
+    assert math.exp(estimator._log_fast) == pytest.approx(fast, rel=1e-12)
+    assert estimator.injection_probability == pytest.approx(max(0.0, 1 - fast / slow))
+
+
+def test_injection_draws_random_poses_with_probability_one_minus_fast_over_slow():
+    estimator = _reset("amcl", seed=15, min_particles=5000, max_particles=5000)
+    _place(estimator, np.tile([-1.0, -1.0, 0.0], (5000, 1)))
+    estimator._log_slow, estimator._log_fast = 0.0, math.log(0.25)
+    estimator._resample()
+    injected = estimator.counters["injected"]
+    assert stats.binomtest(injected, 5000, 0.75).pvalue > 1e-3
+    moved = ~np.all(estimator.particles.poses == [-1.0, -1.0, 0.0], axis=1)
+    assert moved.sum() == injected
+    assert estimator._log_slow is None and estimator._log_fast is None  # restart after injecting
+    assert estimator.injection_probability == 0.0
