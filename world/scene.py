@@ -8,19 +8,19 @@ robot is a visual-only body (no collision shape), so its own rays pass through
 it. Rays leave the robot centre horizontally at ``sensor_height``.
 
 Agreement with the analytic caster :meth:`world.arena.Arena.cast`, measured by
-``tests/test_world_scene.py`` on 20,000 rays (4,000 uniform valid poses x 5
-beams, max range 3.5 m, the default arena and an offset arena with two
-cylinders):
+``tests/test_world_scene.py`` on 20,000 rays per arena (4,000 uniform valid
+poses x 5 beams, max range 3.5 m; the default arena, and one centred at (1, 1)
+with two cylinders):
 
-* walls: at most about 4e-12 m (Bullet is built in double precision and a
-  ray/box test is exact up to rounding);
+* walls: at most 2e-12 m (Bullet is built in double precision and a ray/box
+  test is exact up to rounding);
 * cylinders, which Bullet finds by an iterative convex cast rather than in
-  closed form: median error about 0.07 mm, maximum about 1.4 cm (at grazing
-  incidence), Bullet reporting the hit on average 0.36 mm early;
-* hit-or-miss: about 5 rays in 20,000 graze a cylinder within 0.06 mm of
-  tangency and hit Bullet's (slightly fat) cylinder while missing the exact
-  one, so they report the wall behind it in one caster and the cylinder in
-  the other.
+  closed form: median error 0.07 mm (default arena) and 0.08 mm (offset
+  arena), maximum 1.7 cm and 1.1 cm, at grazing incidence; Bullet reports
+  the hit on average 0.35 mm early;
+* hit-or-miss: 3 and 10 rays in 20,000 pass within 0.5 mm of a cylinder's
+  tangent and are decided differently (Bullet's cylinder is marginally fat),
+  so one caster reports the cylinder and the other the wall behind it.
 
 PyBullet prints a banner from C when it is imported and when a client
 connects; both are silenced by redirecting the process's file descriptors 1
