@@ -33,9 +33,10 @@ Scenarios (simulated once per process, analytic sensor, ``dt = 0.1`` s):
 
 ``quick=True`` (the default) replays the first :data:`QUICK_STEPS` steps of the
 small recording in the checks that use it; ``quick=False`` replays all of it.
-The tracking check always uses the whole straight run: its bound is
-:data:`TRACKING_MEAN_ERROR` m of mean position error from a tight Gaussian prior
-at the true start.
+The two tracking checks always replay whole runs (straight and small) from a
+tight Gaussian prior at the true start; both bound the mean position error by
+:data:`TRACKING_MEAN_ERROR` (0.15 m). The built-ins stay below 0.01 m on the
+straight run and 0.03 m on the small one.
 """
 
 from __future__ import annotations
@@ -944,6 +945,29 @@ def check_tracks_straight_run(subject: _Subject, name: str, quick: bool) -> None
                     "likelihood uses model.expected_ranges of each hypothesis.")
 
 
+@_check("check the turn direction and units in the motion model (w > 0 turns counter-clockwise, radians) and the beam angles in the likelihood.")
+def check_tracks_small_run(subject: _Subject, name: str, quick: bool) -> None:
+    """From a tight Gaussian prior, the mean position error over the whole small (turning, noisy) run is at most ``TRACKING_MEAN_ERROR``.
+
+    The straight run cannot see a sign or unit error in the turn rate; this
+    run turns both ways with 10 % odometry noise and 5 cm range noise.
+    """
+    estimator = subject.build()
+    recording = small_recording(estimator.model)
+    means, _ = replay(estimator, recording, tight_prior(recording.poses[0]), np.random.default_rng(_RUN_SEED))
+    errors = np.linalg.norm(means[:, :2] - recording.poses[:, :2], axis=1)
+    mean_error = float(np.mean(errors))
+    if not mean_error <= TRACKING_MEAN_ERROR:
+        worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
+        raise _fail(subject.label, name,
+                    f"on the small Braitenberg run ({recording.steps} steps, turning both ways) from a tight prior at "
+                    f"the true start, the mean position error is {mean_error:.3f} m (bound {TRACKING_MEAN_ERROR} m; "
+                    f"worst {errors[worst]:.3f} m at step {worst}, final {errors[-1]:.3f} m)",
+                    "a filter started at the truth must follow a gently turning robot: check the sign and units of "
+                    "w in predict (world.kinematics.unicycle_step), the heading wrap, and that beam angles are "
+                    "taken relative to each hypothesis' heading (model.expected_ranges).")
+
+
 # =========================================================================== running them all
 _CHECKS: tuple[Callable[..., None], ...] = (
     check_class_attributes,
@@ -967,6 +991,7 @@ _CHECKS: tuple[Callable[..., None], ...] = (
     check_particles,
     check_diagnostics,
     check_tracks_straight_run,
+    check_tracks_small_run,
 )
 
 

@@ -39,6 +39,7 @@ from estimators.checks import (
     check_reset_restarts,
     check_same_seed_reproducible,
     check_seed_dependence,
+    check_tracks_small_run,
     check_tracks_straight_run,
     check_uniform_prior,
     parametrize_with_checks,
@@ -252,6 +253,11 @@ class IgnoresOdometry(DeadReckoning):
         self._mean = mean
 
 
+class TurnsTheWrongWay(DeadReckoning):
+    def _predict(self, u: float, w: float, dt: float) -> None:
+        super()._predict(u, -w, dt)
+
+
 class ShrinksWhenPredicting(DeadReckoning):
     def _predict(self, u: float, w: float, dt: float) -> None:
         super()._predict(u, w, dt)
@@ -303,6 +309,7 @@ BROKEN = [
     (IgnoresPrior, check_gaussian_prior, ["prior standard deviations from the prior mean", "prior.sample"]),
     (OverconfidentUniform, check_uniform_prior, ["claims knowledge it does not have", "moment-matched"]),
     (IgnoresOdometry, check_tracks_straight_run, ["mean position error is", f"bound {TRACKING_MEAN_ERROR} m", "unicycle_step"]),
+    (TurnsTheWrongWay, check_tracks_small_run, ["turning both ways", "sign and units of w"]),
     (ShrinksWhenPredicting, check_predict_grows_uncertainty, ["shrank the position covariance", "model.odometry"]),
     (RowVectorMean, check_estimate_shapes_and_types, ["has shape (1, 3), not (3,)"]),
     (UnnormalisedParticles, check_particles, ["not a normalised distribution (sum 4", "logsumexp"]),
@@ -361,7 +368,7 @@ def test_parametrize_with_checks_builds_one_readable_case_per_estimator_and_chec
     assert len(cases) == 2 * len(all_checks())
     ids = marker.kwargs["ids"]
     assert ids[0] == "pf-check_class_attributes"
-    assert ids[-1] == "DeadReckoning-check_tracks_straight_run"
+    assert ids[-1] == "DeadReckoning-check_tracks_small_run"
     assert len(set(ids)) == len(ids)
     assert cases[0][0] == "pf"  # names stay unresolved until the case runs
 
