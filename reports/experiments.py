@@ -450,3 +450,93 @@ def exercise_two_figures(result: ExerciseTwo, writer: FigureWriter) -> list[Save
         f"Robustness against sensor noise: means over {int(table['seeds'].iloc[0])} random valid starts per point, "
         f"{result.duration:g} s each. Stuck = moved less than {STUCK_DISTANCE} m in {STUCK_WINDOW:g} s."))
     return saved
+
+
+# --------------------------------------------------------------------------- Exercise 3
+
+
+@dataclass(frozen=True)
+class ExerciseThree:
+    """Exercise 3: the seed particle filter over repeated runs of one scenario.
+
+    Attributes
+    ----------
+    scenario, label : str
+        Where the trials come from.
+    trials : list
+        :class:`comparisons.trials.TrialResult` of every successful run, in run order.
+    runs : pandas.DataFrame
+        One row per run: ``run``, ``convergence time (s)``, ``final error (m)``,
+        ``RMSE after convergence (m)``, ``localised``.
+    threshold : float
+        Convergence threshold on the position error (m).
+    """
+
+    scenario: str
+    label: str
+    trials: list
+    runs: pd.DataFrame
+    threshold: float
+
+
+def exercise_three(scenario: str, label: str, trials: Sequence, threshold: float | None = None) -> ExerciseThree:
+    """Per-run convergence figures of ``label``'s trials (from a results store)."""
+    from comparisons.metrics import DEFAULT_THRESHOLD
+
+    threshold = DEFAULT_THRESHOLD if threshold is None else float(threshold)
+    if not trials:
+        raise ValueError(f"trials must hold at least one {label} trial of {scenario}, got none")
+    rows = []
+    for trial in trials:
+        metrics = trial.metrics(threshold=threshold)
+        rows.append({"run": int(trial.run), "convergence time (s)": metrics.convergence_time,
+                     "final error (m)": metrics.final_error,
+                     "RMSE after convergence (m)": metrics.position_rmse_converged, "localised": not metrics.lost})
+    return ExerciseThree(scenario, label, list(trials), pd.DataFrame(rows), threshold)
+
+
+def exercise_three_figures(
+    result: ExerciseThree, representative: int, arena, writer: FigureWriter, palette
+) -> list[SavedFigure]:
+    """Figure 12 (trajectory with the localisation output), figure 13 (error) and convergence over runs.
+
+    ``representative`` is the run drawn in figure 12 (the first stored run if absent);
+    ``arena`` the scenario's :class:`world.arena.Arena`; ``palette`` a :class:`reports.figures.Palette`.
+    """
+    from reports.figures import trajectory_figure
+
+    colour = palette.colour(result.label)
+    by_run = {int(trial.run): trial for trial in result.trials}
+    trial = by_run.get(representative, result.trials[0])
+    saved = []
+    track = {result.label: {"means": trial.means, "covs": trial.covs, "snapshot_steps": trial.snapshot_steps,
+                            "snapshot_poses": trial.snapshot_poses, "particles": True}}
+    figure = trajectory_figure(arena, trial.true_poses, track, palette,
+                               f"{result.label} in {result.scenario}, run {trial.run}")
+    saved.append(writer.save(figure, "exercise3-trajectory",
+                             "Figure 12: trajectory of the robot with the seed particle filter's localisation output "
+                             "and its particle cloud at a few instants."))
+    figure, ax = new_figure(6.4, 3.8)
+    for other in result.trials:
+        ax.plot(other.times, other.position_errors, color=colour, alpha=0.25, linewidth=0.7)
+    ax.plot(trial.times, trial.position_errors, color=colour, linewidth=1.6, label=f"run {trial.run}")
+    ax.axhline(result.threshold, color="#999999", linestyle=":", label=f"threshold {result.threshold:g} m")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("position error (m)")
+    ax.set_title(f"Localisation error, {len(result.trials)} runs (thin lines)")
+    legend_outside(ax)
+    saved.append(writer.save(figure, "exercise3-error", "Figure 13: localisation error of the seed particle filter."))
+    figure, ax = new_figure(6.4, 3.6)
+    times = result.trials[0].times
+    converged = np.asarray(result.runs["convergence time (s)"], dtype=float)
+    share = (converged[None, :] <= (times - times[0])[:, None]).mean(axis=1)
+    ax.step(times, share * 100, where="post", color=colour, label=result.label)
+    ax.set_ylim(-2, 102)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("runs converged (%)")
+    ax.set_title(f"Convergence over {len(result.trials)} repeated runs ({result.scenario})")
+    legend_outside(ax)
+    saved.append(writer.save(figure, "exercise3-convergence",
+                             "Share of runs whose error has dropped below the threshold for good, by time."))
+    return saved

@@ -206,3 +206,175 @@ def legend_outside(ax: plt.Axes, handles: Sequence | None = None, **kwargs) -> N
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", **kwargs)
     else:
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", **kwargs)
+
+
+# --------------------------------------------------------------------------- store-driven figures
+
+
+def accuracy_cost_figure(
+    rows: Sequence[dict],
+    bound_rms: float,
+    palette: Palette,
+    title: str,
+) -> plt.Figure:
+    """Position RMSE against mean step cost, one scenario.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        One per estimator label with keys ``label``, ``cost`` (s), ``rmse``,
+        ``rmse_low``, ``rmse_high`` (m), ``particles`` (particle count, or None
+        for a Gaussian filter) and ``family``.
+    bound_rms : float
+        Whole-run Cramer-Rao bound on the position RMSE (m); NaN to omit.
+    palette : Palette
+    title : str
+    """
+    figure, ax = new_figure(6.4, 4.4)
+    frontiers: dict[str, list[dict]] = {}
+    for row in rows:
+        colour = palette.colour(row["label"])
+        cost_ms = row["cost"] * 1000
+        low = max(row["rmse"] - row["rmse_low"], 0.0) if np.isfinite(row["rmse_low"]) else 0.0
+        high = max(row["rmse_high"] - row["rmse"], 0.0) if np.isfinite(row["rmse_high"]) else 0.0
+        marker = "o" if row["particles"] is not None else "s"
+        ax.errorbar([cost_ms], [row["rmse"]], yerr=[[low], [high]], fmt=marker, color=colour, markersize=7,
+                    capsize=3, label=row["label"], zorder=3)
+        if row["particles"] is not None:
+            frontiers.setdefault(row["family"], []).append(row)
+            ax.annotate(f"{int(row['particles'])}", (cost_ms, row["rmse"]), textcoords="offset points",
+                        xytext=(5, 4), fontsize="x-small", color=colour)
+    for name, members in frontiers.items():
+        if len(members) > 1:
+            members = sorted(members, key=lambda member: member["particles"])
+            ax.plot([m["cost"] * 1000 for m in members], [m["rmse"] for m in members], "-",
+                    color=palette.colour(members[0]["label"]), alpha=0.5, zorder=2)
+    if np.isfinite(bound_rms):
+        ax.axhline(bound_rms, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label="Cramer-Rao bound")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("mean step cost, predict + update (ms)")
+    ax.set_ylabel("position RMSE (m)")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    legend_outside(ax)
+    return figure
+
+
+def error_over_time_figure(
+    times: np.ndarray,
+    errors: dict[str, np.ndarray],
+    bound: np.ndarray | None,
+    palette: Palette,
+    title: str,
+    kidnap_time: float | None = None,
+    quantiles: tuple[float, float] = (0.25, 0.75),
+) -> plt.Figure:
+    """Median and inter-quantile band of the position error over time, per estimator.
+
+    Parameters
+    ----------
+    times : numpy.ndarray, shape (T,)
+    errors : dict
+        ``label -> (runs, T)`` position errors (m).
+    bound : numpy.ndarray, shape (T,), or None
+        Cramer-Rao bound on the position RMSE (m).
+    """
+    figure, ax = new_figure(7.0, 4.2)
+    for label, values in errors.items():
+        colour = palette.colour(label)
+        median = np.nanmedian(values, axis=0)
+        low, high = np.nanquantile(values, quantiles, axis=0)
+        ax.plot(times, median, color=colour, linewidth=1.3, label=f"{label} (n = {values.shape[0]})")
+        ax.fill_between(times, low, high, color=colour, alpha=0.15, linewidth=0)
+    if bound is not None:
+        ax.plot(times, bound, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label="Cramer-Rao bound (RMSE)")
+    if kidnap_time is not None:
+        ax.axvline(kidnap_time, color="#999999", linestyle=":", label="kidnap")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("position error (m)")
+    ax.set_title(f"{title}: median and {int(quantiles[0] * 100)}-{int(quantiles[1] * 100)} % band")
+    ax.grid(True, which="both", alpha=0.3)
+    legend_outside(ax)
+    return figure
+
+
+def trajectory_figure(
+    arena: Arena,
+    true_poses: np.ndarray,
+    tracks: dict[str, dict],
+    palette: Palette,
+    title: str,
+) -> plt.Figure:
+    """Arena, true path, estimated paths, particle clouds and 95 % ellipses at a few instants.
+
+    Parameters
+    ----------
+    arena : Arena
+    true_poses : numpy.ndarray, shape (K+1, 3)
+    tracks : dict
+        ``label -> {"means": (K+1, 3), "covs": (K+1, 3, 3), "snapshot_steps": (S,),
+        "snapshot_poses": (S, N, 3) or empty, "particles": bool}``.
+    """
+    figure, ax = new_figure(6.0, 5.2)
+    draw_arena(ax, arena)
+    ax.plot(true_poses[:, 0], true_poses[:, 1], color=TRUTH_COLOUR, linewidth=2.0, label="true path")
+    ax.plot(*true_poses[0, :2], "o", color=TRUTH_COLOUR, markersize=6, label="start")
+    for label, track in tracks.items():
+        colour = palette.colour(label)
+        means = track["means"]
+        ax.plot(means[:, 0], means[:, 1], color=colour, linewidth=1.0, alpha=0.9, label=label)
+        steps = np.asarray(track["snapshot_steps"], dtype=int)
+        if track["particles"] and np.size(track["snapshot_poses"]):
+            for index, step in enumerate(steps):
+                cloud = track["snapshot_poses"][index]
+                cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
+                ax.scatter(cloud[:, 0], cloud[:, 1], s=2, color=colour, alpha=0.25, linewidths=0)
+        else:
+            for step in steps:
+                if np.all(np.isfinite(track["covs"][step])) and np.all(np.isfinite(means[step])):
+                    draw_ellipse(ax, means[step], track["covs"][step], colour)
+    for step in np.asarray(next(iter(tracks.values()))["snapshot_steps"], dtype=int) if tracks else ():
+        ax.plot(*true_poses[step, :2], "+", color=TRUTH_COLOUR, markersize=9)
+    ax.set_title(title)
+    legend_outside(ax)
+    return figure
+
+
+def nees_figure(
+    times: np.ndarray,
+    nees: dict[str, np.ndarray],
+    palette: Palette,
+    title: str,
+    dof: int = 3,
+    confidence: float = 0.95,
+) -> plt.Figure:
+    """Run-averaged NEES over time with the chi-square acceptance band of a consistent filter.
+
+    For ``N`` runs, ``N`` times the average NEES of a consistent filter is
+    chi-square with ``dof * N`` degrees of freedom, so the band is
+    ``chi2.ppf((1 -+ confidence) / 2, dof N) / N`` (Bar-Shalom's test).
+
+    Parameters
+    ----------
+    nees : dict
+        ``label -> (runs, T)`` NEES values.
+    """
+    figure, ax = new_figure(7.0, 4.2)
+    runs = {values.shape[0] for values in nees.values()}
+    for label, values in nees.items():
+        ax.plot(times, np.nanmean(values, axis=0), color=palette.colour(label), linewidth=1.1, label=label)
+    for count in sorted(runs):
+        low = stats.chi2.ppf((1 - confidence) / 2, dof * count) / count
+        high = stats.chi2.ppf((1 + confidence) / 2, dof * count) / count
+        ax.axhspan(low, high, color="#2ca02c", alpha=0.12,
+                   label=f"{int(confidence * 100)} % chi-square band ({count} runs)")
+    ax.axhline(dof, color=BOUND_COLOUR, linestyle=":", linewidth=1.0, label=f"expected value {dof}")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("average NEES (dimensionless)")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    legend_outside(ax)
+    return figure

@@ -184,7 +184,8 @@ def table_from_frame(
     key : str or None
         Column whose value becomes each row's ``data-key``.
     formats : mapping
-        Column -> function giving the displayed text (default :func:`format_number`).
+        Column -> ``function(value, record)`` giving the displayed text (default
+        :func:`format_number` of the value); ``record`` is the row (a Series).
     best : mapping
         Column -> ``"min"`` or ``"max"``: the cell(s) holding that extreme of the
         column (ignoring NaN) are highlighted.
@@ -212,7 +213,7 @@ def table_from_frame(
                 continue
             numeric = _as_float(raw)
             css = "best" if column in winners and numeric is not None and numeric == winners[column] else ""
-            text = formats[column](raw) if column in formats else format_number(raw)
+            text = formats[column](raw, record) if column in formats else format_number(raw)
             cells.append(Cell(text, numeric, css, str(column)))
         rows.append(Row(cells, str(record[key]) if key else ""))
     return Table(name, columns, rows)
@@ -310,11 +311,12 @@ def escape(text: str) -> str:
 # --------------------------------------------------------------------------- section 7
 
 
-def experiments_section(writer, *, quick: bool = False, store: Any = None, exercise_three_source: Any = None) -> Section:
+def experiments_section(writer, *, quick: bool = False, context: ReportContext | None = None) -> Section:
     """Section 7: Exercises 1-3 of the assignment (see :mod:`reports.experiments`).
 
     ``quick`` shortens Exercise 2 (fewer seeds, shorter runs) for smoke runs;
-    Exercise 1 always runs in full (it takes about two seconds).
+    Exercise 1 always runs in full (it takes about two seconds). Exercise 3
+    reads ``context``'s pf-seed trials.
     """
     from reports import experiments
 
@@ -351,7 +353,7 @@ def experiments_section(writer, *, quick: bool = False, store: Any = None, exerc
             ),
         ],
         tables=[table_from_frame("exercise1", table, text_columns=("system", "method"),
-                                 formats={"derivative evaluations": lambda v: str(int(v))})],
+                                 formats={"derivative evaluations": lambda v, _: str(int(v))})],
         figures=experiments.exercise_one_figures(one, writer),
     )
     section.blocks.append(block)
@@ -371,11 +373,11 @@ def experiments_section(writer, *, quick: bool = False, store: Any = None, exerc
                 *_exercise_two_findings(summary),
             ],
             tables=[table_from_frame("exercise2", summary, text_columns=("controller",),
-                                     formats={"seeds": lambda v: str(int(v))})],
+                                     formats={"seeds": lambda v, _: str(int(v))})],
             figures=experiments.exercise_two_figures(two, writer),
         )
     )
-    section.blocks.append(exercise_three_block(writer, store))
+    section.blocks.append(exercise_three_block(writer, context))
     return section
 
 
@@ -410,17 +412,46 @@ def _exercise_two_findings(summary: pd.DataFrame) -> list[Paragraph]:
     return paragraphs
 
 
-def exercise_three_block(writer, store: Any) -> Block:
-    """Exercise 3 from the store's ``pf-seed`` trials (placeholder text when the sweep has none)."""
+def exercise_three_block(writer, context: Any) -> Block:
+    """Exercise 3 from the store's ``pf-seed`` trials (a note when the sweep has none)."""
+    from reports import experiments
+
     block = Block("Exercise 3: the seed particle filter")
-    if store is None:
+    if context is None:
         block.paragraphs.append(Paragraph(
             "No comparison results were available, so Exercise 3 (which reads the pf-seed trials) is not shown.",
             "contradiction"))
         return block
-    from reports import experiments
-
-    return experiments.exercise_three_block(store, writer, block)
+    scenario = next((name for name in ("global", "offset-arena", *context.scenarios)
+                     if name in context.scenarios and "pf-seed" in context.scenario_labels(name)), None)
+    if scenario is None:
+        block.paragraphs.append(Paragraph("The sweep did not run pf-seed, so Exercise 3 is not shown.", "contradiction"))
+        return block
+    runs = context.ok_runs(scenario, "pf-seed")
+    trials = [context.trial(scenario, "pf-seed", run) for run in runs]
+    result = experiments.exercise_three(scenario, "pf-seed", trials)
+    representative = context.representative_run(scenario)
+    arena = context.store.recording(scenario, runs[0]).arena
+    figures = experiments.exercise_three_figures(result, representative, arena, writer, context.palette)
+    table = result.runs
+    converged = np.isfinite(table["convergence time (s)"].astype(float))
+    localised = int(table["localised"].sum())
+    row = context.aggregate_row(scenario, "pf-seed")
+    block.paragraphs += [
+        Paragraph(f"The assignment's particle filter (pf-seed: threshold resampling with eta = 1/2, odometry-heading "
+                  f"motion) in the {scenario} scenario, {len(table)} runs from uniformly drawn starts with a uniform "
+                  f"prior."),
+        Paragraph(f"It converged (error below {result.threshold:g} m for the rest of the run) in {int(converged.sum())} "
+                  f"of {len(table)} runs and was localised at the end in {localised}"
+                  + (f" (success rate {format_number(row['success_rate'] * 100)} %, 95 % Wilson interval "
+                     f"{format_number(row['success_low'] * 100)} to {format_number(row['success_high'] * 100)} %)"
+                     if row is not None else "")
+                  + (f"; median convergence time {format_number(float(np.median(table.loc[converged, 'convergence time (s)'])))} s"
+                     if converged.any() else "") + "."),
+    ]
+    block.tables.append(table_from_frame("exercise3", table, formats={"run": lambda v, _: str(int(v))}))
+    block.figures += figures
+    return block
 
 
 # --------------------------------------------------------------------------- the whole page
@@ -461,7 +492,7 @@ def build_report(
 
     out = Path(out)
     writer = FigureWriter(out)
-    store = None
+    context = None
     steps: list[tuple[str, Callable[[], Section | None]]] = []
     files: list[str] = []
     notes: list[str] = []
@@ -469,7 +500,6 @@ def build_report(
     root_seed: Any = "n/a"
     if results is not None:
         context = ReportContext.open(results, out, writer)
-        store = context.store
         root_seed = context.root_seed
         palette = context.palette.items()
         files.append(context.export_trials_csv().name)
@@ -485,7 +515,7 @@ def build_report(
     else:
         notes.append("No comparison results were given: sections 1-6 need a results directory "
                      "(`filter-zoo report` runs a sweep first; `filter-zoo report DIR` reads one).")
-    steps.append(("assignment experiments", lambda: experiments_section(writer, quick=quick, store=store)))
+    steps.append(("assignment experiments", lambda: experiments_section(writer, quick=quick, context=context)))
     sections = []
     with tqdm(steps, desc="report", unit="section", disable=progress is False if progress is not None else None,
               leave=False) as bar:
@@ -506,3 +536,397 @@ def build_report(
         palette=palette,
         notes=notes,
     )
+
+
+# --------------------------------------------------------------------------- sections 1-6 (from a results store)
+
+#: Summary table: displayed column -> (aggregate column, best direction or None, scale for display).
+SUMMARY_COLUMNS = {
+    "position RMSE (m)": ("position_rmse", "min", 1.0),
+    "ratio to bound": ("rmse_to_bound", "min", 1.0),
+    "success rate (%)": ("success_rate", "max", 100.0),
+    "convergence time (s)": ("convergence_time", "min", 1.0),
+    "mean step cost (ms)": ("step_cost_mean", "min", 1000.0),
+    "p95 step cost (ms)": ("step_cost_p95", "min", 1000.0),
+    "mean NEES": ("mean_nees", None, 1.0),
+    "runs": ("runs", None, 1.0),
+    "failed": ("failed", None, 1.0),
+}
+_INTERVALS = {"position_rmse": ("position_rmse_low", "position_rmse_high"),
+              "rmse_to_bound": ("rmse_to_bound_low", "rmse_to_bound_high"),
+              "success_rate": ("success_low", "success_high"),
+              "convergence_time": ("convergence_time_low", "convergence_time_high"),
+              "step_cost_mean": ("step_cost_mean_low", "step_cost_mean_high")}
+
+
+class ReportContext:
+    """Everything sections 1-6 read from one results directory, loaded once.
+
+    Parameters
+    ----------
+    store : comparisons.store.ResultsStore
+    out : pathlib.Path
+        Output directory of the report.
+    writer : reports.figures.FigureWriter
+    """
+
+    def __init__(self, store: Any, out: Path, writer: Any) -> None:
+        from reports.figures import Palette
+
+        self.store = store
+        self.out = Path(out)
+        self.writer = writer
+        self.config = store.config()
+        self.summary = store.summary()
+        self.aggregate = store.aggregate()
+        if self.summary.empty:
+            raise ValueError(f"results directory {str(store.path)!r} holds no trials")
+        self.root_seed = self.config.get("root_seed", "n/a")
+        configured = list(self.config.get("estimators", {}))
+        stored = list(dict.fromkeys(self.summary["estimator"]))
+        self.labels = [label for label in configured if label in stored] + [l for l in stored if l not in configured]
+        self.params = {label: entry.get("params", {}) for label, entry in self.config.get("estimators", {}).items()}
+        self.names = {label: entry.get("name", label) for label, entry in self.config.get("estimators", {}).items()}
+        configured_scenarios = list(self.config.get("scenarios", {}))
+        stored_scenarios = list(dict.fromkeys(self.summary["scenario"]))
+        self.scenarios = [name for name in configured_scenarios if name in stored_scenarios] + \
+                         [name for name in stored_scenarios if name not in configured_scenarios]
+        self.palette = Palette(self.labels)
+        self.notes: list[str] = []
+        failed = self.summary[self.summary["status"] != "ok"]
+        if len(failed):
+            self.notes.append(f"{len(failed)} trial(s) failed and are excluded from the statistics: " + "; ".join(
+                f"{row.scenario}/{row.estimator}/run {row.run}: {row.error}" for row in failed.head(5).itertuples()))
+        self._trials: dict[tuple[str, str, int], Any] = {}
+
+    @classmethod
+    def open(cls, results: str | Path, out: str | Path, writer: Any) -> ReportContext:
+        """Load the store at ``results`` (``ValueError`` if it is not a results directory)."""
+        from comparisons.store import ResultsStore
+
+        path = Path(results)
+        if not (path / "trials").is_dir():
+            raise ValueError(f"{str(path)!r} is not a results directory (no trials/ folder)")
+        return cls(ResultsStore(path), Path(out), writer)
+
+    # ------------------------------------------------------------ data access
+    def trial(self, scenario: str, label: str, run: int) -> Any:
+        key = (scenario, label, int(run))
+        if key not in self._trials:
+            self._trials[key] = self.store.trial(scenario, label, int(run))
+        return self._trials[key]
+
+    def ok_runs(self, scenario: str, label: str) -> list[int]:
+        rows = self.summary[(self.summary["scenario"] == scenario) & (self.summary["estimator"] == label)
+                            & (self.summary["status"] == "ok")]
+        return sorted(int(run) for run in rows["run"])
+
+    def scenario_labels(self, scenario: str) -> list[str]:
+        present = set(self.summary.loc[self.summary["scenario"] == scenario, "estimator"])
+        return [label for label in self.labels if label in present]
+
+    def aggregate_row(self, scenario: str, label: str) -> pd.Series | None:
+        rows = self.aggregate[(self.aggregate["scenario"] == scenario) & (self.aggregate["estimator"] == label)]
+        return None if rows.empty else rows.iloc[0]
+
+    def is_particle(self, label: str) -> bool:
+        from reports.part_i import PARTICLE_FAMILIES
+
+        return self.names.get(label, label) in PARTICLE_FAMILIES or label.split("[")[0] in PARTICLE_FAMILIES
+
+    def particle_count(self, label: str) -> int | None:
+        """The particle count of a particle filter label (its parameter, else the mean count it reported)."""
+        if not self.is_particle(label):
+            return None
+        params = self.params.get(label, {})
+        for key in ("particle_count", "particles", "max_particles"):
+            if key in params:
+                return int(params[key])
+        rows = self.summary[self.summary["estimator"] == label]
+        if "particles_mean" in rows and rows["particles_mean"].notna().any():
+            return int(round(float(rows["particles_mean"].mean())))
+        return None
+
+    def representative_run(self, scenario: str) -> int:
+        """The run whose mean log position RMSE over estimators is the median one (ties: lowest run)."""
+        rows = self.summary[(self.summary["scenario"] == scenario) & (self.summary["status"] == "ok")]
+        if rows.empty:
+            return 0
+        score = np.log(rows["position_rmse"].astype(float).clip(lower=1e-12)).groupby(rows["run"]).mean().sort_values()
+        return int(score.index[(len(score) - 1) // 2])
+
+    def export_trials_csv(self) -> Path:
+        """The per-trial table as ``OUT/trials.csv``."""
+        path = self.out / "trials.csv"
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.summary.to_csv(path, index=False)
+        return path
+
+    # ------------------------------------------------------------ sections
+    def summary_section(self) -> Section:
+        """Section 1: per scenario, every estimator's headline numbers; best values highlighted."""
+        section = Section("summary", SECTION_TITLES["summary"], paragraphs=[Paragraph(
+            "Means over runs with 95 % Student-t intervals in brackets; success = localised (error below the "
+            "threshold over the last 10 % of the run) with a Wilson interval; convergence time averages the runs "
+            "that converged; ratio to bound = position RMSE / whole-run posterior Cramer-Rao bound. Step cost is "
+            "wall time of one predict plus one update. Best values per column are highlighted.")])
+        for scenario in self.scenarios:
+            records = []
+            for label in self.scenario_labels(scenario):
+                row = self.aggregate_row(scenario, label)
+                if row is None:
+                    continue
+                record = {"estimator": label, "parameters": _parameters_text(self.names.get(label, label),
+                                                                              self.params.get(label, {}))}
+                for title, (column, _, _) in SUMMARY_COLUMNS.items():
+                    record[title] = row.get(column, math.nan)
+                records.append((record, row))
+            if not records:
+                continue
+            frame = pd.DataFrame([record for record, _ in records])
+            rows_by_label = {record["estimator"]: row for record, row in records}
+
+            def formatter(column: str, scale: float) -> Callable[[Any, pd.Series], str]:
+                def show(value: Any, record: pd.Series) -> str:
+                    if column in ("runs", "failed"):
+                        return str(int(value))
+                    text = format_number(float(value) * scale)
+                    if column in _INTERVALS:
+                        low_name, high_name = _INTERVALS[column]
+                        row = rows_by_label[record["estimator"]]
+                        low, high = row.get(low_name, math.nan), row.get(high_name, math.nan)
+                        if np.isfinite(low) and np.isfinite(high):
+                            text += f" [{format_number(low * scale)}, {format_number(high * scale)}]"
+                    if column == "convergence_time":
+                        rate = rows_by_label[record["estimator"]].get("converged_rate", math.nan)
+                        if np.isfinite(rate) and rate < 1:
+                            text += f" ({format_number(rate * 100)} % converged)"
+                    return text
+                return show
+
+            formats = {title: formatter(column, scale) for title, (column, _, scale) in SUMMARY_COLUMNS.items()}
+            best = {title: direction for title, (_, direction, _) in SUMMARY_COLUMNS.items() if direction}
+            table = table_from_frame(f"summary-{scenario}", frame, key="estimator", formats=formats, best=best,
+                                     text_columns=("estimator", "parameters"))
+            description = self.config.get("scenarios", {}).get(scenario, {}).get("description", "")
+            bound = self.aggregate.loc[self.aggregate["scenario"] == scenario, "bound_position_rms"]
+            bound_text = f" Whole-run position bound: {format_number(float(bound.iloc[0]))} m." \
+                if len(bound) and np.isfinite(bound.iloc[0]) else ""
+            section.blocks.append(Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))],
+                                        tables=[table]))
+        return section
+
+    def accuracy_cost_section(self) -> Section:
+        """Section 2: RMSE vs step cost per scenario (particle counts as a frontier, bound as a line)."""
+        from reports.figures import accuracy_cost_figure, family
+
+        section = Section("accuracy-cost", SECTION_TITLES["accuracy-cost"], paragraphs=[Paragraph(
+            "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
+            "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
+            "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound.")])
+        for scenario in self.scenarios:
+            rows = []
+            for label in self.scenario_labels(scenario):
+                row = self.aggregate_row(scenario, label)
+                if row is None or not np.isfinite(row.get("position_rmse", math.nan)):
+                    continue
+                rows.append({"label": label, "family": family(label), "cost": float(row["step_cost_mean"]),
+                             "rmse": float(row["position_rmse"]), "rmse_low": float(row["position_rmse_low"]),
+                             "rmse_high": float(row["position_rmse_high"]), "particles": self.particle_count(label)})
+            if not rows:
+                continue
+            bound = self.aggregate.loc[self.aggregate["scenario"] == scenario, "bound_position_rms"]
+            figure = accuracy_cost_figure(rows, float(bound.iloc[0]) if len(bound) else math.nan, self.palette,
+                                          f"Accuracy vs cost: {scenario}")
+            section.blocks.append(Block(figures=[self.writer.save(
+                figure, f"accuracy-cost-{_slug(scenario)}",
+                f"Accuracy vs cost in {scenario} ({int(self.aggregate_row(scenario, rows[0]['label'])['runs'])} runs).")]))
+        return section
+
+    def error_over_time_section(self) -> Section:
+        """Section 3: median and inter-quartile band of the position error over time, with the bound."""
+        from reports.figures import error_over_time_figure
+
+        section = Section("error-over-time", SECTION_TITLES["error-over-time"], paragraphs=[Paragraph(
+            "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
+            "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step.")])
+        for scenario in self.scenarios:
+            errors, times, kidnap = {}, None, None
+            for label in self.scenario_labels(scenario):
+                runs = self.ok_runs(scenario, label)
+                if not runs:
+                    continue
+                trials = [self.trial(scenario, label, run) for run in runs]
+                times = trials[0].times
+                errors[label] = np.stack([trial.position_errors for trial in trials])
+                if trials[0].kidnap_step >= 0:
+                    kidnap = float(times[trials[0].kidnap_step + 1])
+            if not errors:
+                continue
+            bound = self._bound(scenario)
+            figure = error_over_time_figure(times, errors, None if bound is None else bound.position, self.palette,
+                                            f"Position error: {scenario}", kidnap)
+            section.blocks.append(Block(figures=[self.writer.save(
+                figure, f"error-over-time-{_slug(scenario)}", f"Position error over time in {scenario}.")]))
+        return section
+
+    def _bound(self, scenario: str) -> Any:
+        try:
+            return self.store.bound(scenario)
+        except (OSError, KeyError, ValueError):
+            return None
+
+    def _tracks(self, scenario: str, run: int, labels: Sequence[str]) -> dict[str, dict]:
+        tracks = {}
+        for label in labels:
+            if run not in self.ok_runs(scenario, label):
+                continue
+            trial = self.trial(scenario, label, run)
+            steps = np.asarray(trial.snapshot_steps, dtype=int)
+            if steps.size == 0:
+                from comparisons.trials import snapshot_steps
+
+                steps = snapshot_steps(len(trial.times) - 1, trial.kidnap_step)
+            tracks[label] = {"means": trial.means, "covs": trial.covs, "snapshot_steps": steps,
+                             "snapshot_poses": trial.snapshot_poses, "particles": self.is_particle(label)}
+        return tracks
+
+    def trajectories_section(self) -> Section:
+        """Section 4: one representative run per scenario, and the global-localisation animation."""
+        from reports.figures import trajectory_figure
+
+        section = Section("trajectories", SECTION_TITLES["trajectories"], paragraphs=[Paragraph(
+            "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
+            "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
+            "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path).")])
+        for scenario in self.scenarios:
+            run = self.representative_run(scenario)
+            labels = self._trajectory_labels(scenario)
+            tracks = self._tracks(scenario, run, labels)
+            if not tracks:
+                continue
+            recording = self.store.recording(scenario, run)
+            figure = trajectory_figure(recording.arena, recording.poses, tracks, self.palette,
+                                       f"{scenario}, run {run}")
+            section.blocks.append(Block(figures=[self.writer.save(
+                figure, f"trajectory-{_slug(scenario)}", f"Trajectories in {scenario}, run {run}.")]))
+        animation = self._animation_block()
+        if animation is not None:
+            section.blocks.append(animation)
+        return section
+
+    def _trajectory_labels(self, scenario: str) -> list[str]:
+        """At most one label per family (the default configuration if present) so the figure stays readable."""
+        from reports.figures import family
+
+        chosen: dict[str, str] = {}
+        for label in self.scenario_labels(scenario):
+            name = family(label)
+            if name not in chosen or label == name:
+                chosen[name] = label
+        return list(chosen.values())
+
+    def _animation_block(self) -> Block | None:
+        from reports import animation
+        from reports.figures import file_data_uri
+
+        scenario = next((name for name in ("global", "offset-arena") if name in self.scenarios), None)
+        if scenario is None:
+            return None
+        labels = self._trajectory_labels(scenario)
+        particle = next((label for label in labels if self.is_particle(label) and label.startswith("pf") and
+                         not label.startswith("pf-seed")), None) or next(
+            (label for label in labels if self.is_particle(label)), None)
+        if particle is None:
+            return None
+        run = self.representative_run(scenario)
+        try:
+            estimator, prior, recording, rng = self._rebuild(scenario, particle, run)
+        except (ImportError, KeyError, ValueError) as error:
+            self.notes.append(f"animation skipped: {error}")
+            return None
+        steps = animation.frame_steps(recording.steps, 16)
+        frames = animation.particle_frames(estimator, prior, recording, steps, rng)
+        gaussian = {label: (self.trial(scenario, label, run).means, self.trial(scenario, label, run).covs)
+                    for label in labels if not self.is_particle(label) and run in self.ok_runs(scenario, label)}
+        path = animation.write_animation(self.out / f"animation-{_slug(scenario)}.gif", recording, particle, frames,
+                                         steps, gaussian, self.palette)
+        caption = (f"Global localisation ({scenario}, run {run}): {particle}'s particle cloud collapsing onto the "
+                   f"robot (left) and the Gaussian filters' 95 % ellipses (right), {len(steps)} frames spaced "
+                   f"geometrically in time.")
+        return Block("Animation: global localisation",
+                     animation=Animation(file_data_uri(path, "image/gif"), caption, path.name))
+
+    def _rebuild(self, scenario: str, label: str, run: int) -> tuple[Any, Any, Any, np.random.Generator]:
+        """The estimator, prior, recording and generator of a stored trial, to re-run it (same stream)."""
+        from comparisons.runner import estimator_seed
+        from comparisons.scenarios import scenario_from_dict
+        from comparisons.trials import EstimatorConfig
+
+        entry = self.config["estimators"][label]
+        scenario_object = scenario_from_dict(self.config["scenarios"][scenario])
+        config = EstimatorConfig(entry["name"], entry.get("params", {}), entry.get("label", label))
+        recording = self.store.recording(scenario, run)
+        estimator = config.build(scenario_object.model())
+        rng = np.random.default_rng(estimator_seed(int(self.root_seed), scenario, run, label))
+        return estimator, scenario_object.prior(recording), recording, rng
+
+    def consistency_section(self) -> Section:
+        """Section 5: run-averaged NEES against the chi-square band."""
+        from reports.figures import nees_figure
+
+        section = Section("consistency", SECTION_TITLES["consistency"], paragraphs=[Paragraph(
+            "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
+            "stays inside the shaded band most of the time; above it, the filter is over-confident (its "
+            "covariance is too small for its errors); below, it is pessimistic.")])
+        for scenario in self.scenarios:
+            values, times = {}, None
+            for label in self._trajectory_labels(scenario):
+                runs = self.ok_runs(scenario, label)
+                if not runs:
+                    continue
+                trials = [self.trial(scenario, label, run) for run in runs]
+                times = trials[0].times
+                values[label] = np.stack([trial.nees for trial in trials])
+            if not values:
+                continue
+            figure = nees_figure(times, values, self.palette, f"NEES: {scenario}")
+            fractions = []
+            for label, nees_values in values.items():
+                count = nees_values.shape[0]
+                from scipy import stats
+
+                low = stats.chi2.ppf(0.025, 3 * count) / count
+                high = stats.chi2.ppf(0.975, 3 * count) / count
+                average = np.nanmean(nees_values, axis=0)
+                inside = float(np.mean((average >= low) & (average <= high)))
+                fractions.append(f"{label} {format_number(inside * 100)} %")
+            section.blocks.append(Block(
+                paragraphs=[Paragraph(f"{scenario}: share of steps inside the band: " + ", ".join(fractions) + ".")],
+                figures=[self.writer.save(figure, f"nees-{_slug(scenario)}", f"Average NEES over time in {scenario}.")]))
+        return section
+
+    def part_i_section(self) -> Section:
+        """Section 6: the part (i) claims, checked (see :mod:`reports.part_i`)."""
+        from reports import part_i
+
+        section = Section("part-i", SECTION_TITLES["part-i"], paragraphs=[Paragraph(
+            "The assignment's part (i) argues that Kalman filters are cheaper, that truncating the Gaussian avoids "
+            "collapse near obstacles, that a particle filter can exploit non-Gaussian noise, and (by the Gaussian "
+            "prior) that a uniform prior hurts Kalman filters. Each statement below is generated from this run's "
+            "aggregate table.")])
+        for finding in part_i.findings(self.aggregate, self.params):
+            css = {"contradicts": "contradiction"}.get(finding.verdict, "")
+            section.paragraphs.append(Paragraph(f"{finding.text} [verdict: {finding.verdict}]", css))
+        return section
+
+
+def _parameters_text(name: str, params: Mapping[str, Any]) -> str:
+    inner = ", ".join(f"{key}={value!r}" for key, value in params.items())
+    return f"{name}({inner})"
+
+
+def _slug(text: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "unnamed"
