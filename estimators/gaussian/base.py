@@ -1,0 +1,408 @@
+"""What the four Gaussian filters (EKF, UKF, CKF, EnKF) share, written once.
+
+:class:`GaussianEstimator` turns the :class:`~estimators.interface.Estimator`
+verbs into one template that each filter fills with its filterpy algebra:
+
+reset
+    A :class:`~estimators.priors.GaussianPrior` is used as given; a
+    :class:`~estimators.priors.UniformPrior` becomes its moment-matched Gaussian
+    (``prior.moments(arena)``: the mean of the free space, its covariance, heading
+    variance ``pi^2/3``). From that start a Gaussian filter usually fails at
+    global localisation; that is the point of comparing it, and nothing crashes.
+predict
+    Process noise ``Q = G M G^T``: the model's *assumed* odometry covariance
+    ``M = model.odometry.covariance(u, w)`` mapped through the Jacobian ``G`` of
+    the exact unicycle arc with respect to ``(u, w)``, at the current mean
+    (:func:`world.kinematics.unicycle_jacobians`).
+update
+    Measurement noise ``R = sigma^2 I`` from the model's assumed range noise
+    (:func:`~estimators.gaussian.measurement.noise_variance`). Each beam is
+    used only if its expected and measured readings are finite
+    (:func:`~estimators.gaussian.measurement.usable_beams`) and it passes a
+    per-beam chi-square innovation gate: ``nu_b^2 / S_bb <= chi2.ppf(p, 1)``
+    with ``p = gate_probability`` (1.0 disables the gate). A beam that flips
+    between wall and cylinder breaks the linearisation; the gate throws such a
+    reading away for that step instead of letting it drag the mean.
+after every step
+    The heading is wrapped to (-pi, pi]; the covariance is symmetrised and, if
+    its Cholesky factorisation fails, lifted to the nearest positive definite
+    matrix with a jitter floor (``recoveries`` counts it); a step that raises a
+    linear-algebra error or produces a non-finite number is undone and counted
+    (``recoveries`` and ``failed_steps``): a comparison never dies in the middle
+    and ``estimate()`` never returns NaN. Then, if enabled, the belief is
+    truncated to the arena's free space
+    (:func:`~estimators.gaussian.truncation.truncate_to_arena`): after each update
+    when ``truncate`` (default on), after each prediction too when
+    ``truncate_after_predict``.
+
+Counters (``diagnostics()``): ``updates``, ``beams_used``, ``beams_unusable``
+(expected or measured beyond max range), ``gating_rejections``,
+``beams_discontinuous`` (sigma points or members straddling a cylinder's
+silhouette, see :meth:`~estimators.gaussian.measurement.RangeMeasurement.continuous_beams`),
+``truncations`` (steps the truncation changed the belief),
+``truncated_constraints`` (constraint applications), ``recoveries``,
+``failed_steps``.
+
+Pose helpers for sigma-point and ensemble filters live here too:
+:func:`pose_mean`, :func:`pose_residual`, :func:`pose_add` and
+:func:`propagate_poses`.
+"""
+
+from __future__ import annotations
+
+import abc
+import types
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from estimators.gaussian.measurement import (
+    BatchCache,
+    MeasurementModel,
+    continuous_beams,
+    RangeMeasurement,
+    range_residual,
+    usable_beams,
+)
+from estimators.gaussian.truncation import truncate_to_arena
+from estimators.interface import Estimate, Estimator
+from estimators.model import Model
+from estimators.priors import Prior
+from estimators.statistics import nearest_positive_definite, symmetrise
+from world.kinematics import unicycle_jacobians, unicycle_step, wrap_angle
+from world.validation import require_probability
+
+#: Smallest eigenvalue (relative to the mean variance) a repaired covariance keeps.
+RELATIVE_JITTER = 1e-9
+#: Absolute floor of the repair jitter (m^2 / rad^2).
+ABSOLUTE_JITTER = 1e-12
+
+_COUNTERS = (
+    "updates",
+    "beams_used",
+    "beams_unusable",
+    "beams_discontinuous",
+    "gating_rejections",
+    "truncations",
+    "truncated_constraints",
+    "recoveries",
+    "failed_steps",
+)
+
+
+# --------------------------------------------------------------------- pose algebra
+def pose_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a - b`` for poses (..., 3) with the heading difference wrapped to (-pi, pi]."""
+    difference = np.subtract(a, b)
+    difference[..., 2] = wrap_angle(difference[..., 2])
+    return difference
+
+
+def pose_add(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """``x + dx`` for poses (..., 3) with the heading wrapped to (-pi, pi]."""
+    total = np.add(x, dx)
+    total[..., 2] = wrap_angle(total[..., 2])
+    return total
+
+
+def pose_mean(points: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted mean of poses (N, 3) with a circular heading.
+
+    The heading mean is the weighted mean of heading residuals wrapped about the
+    first point, ``theta_0 + sum_i w_i wrap(theta_i - theta_0)``: the circular
+    mean of points spread less than pi apart, and exactly the arithmetic mean
+    for a symmetric set. Unlike ``atan2(sum w sin, sum w cos)`` it stays exact
+    when a sigma-point rule gives the centre a large negative weight (Merwe's
+    points with small ``alpha``).
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (N, 3)
+    weights : numpy.ndarray, shape (N,)
+        Summing to one; negative weights allowed.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+    """
+    mean = np.empty(3)
+    mean[:2] = weights @ points[:, :2]
+    reference = points[0, 2]
+    mean[2] = wrap_angle(reference + weights @ wrap_angle(points[:, 2] - reference))
+    return mean
+
+
+def propagate_poses(poses: np.ndarray, u: float, w: float, dt: float) -> np.ndarray:
+    """The exact unicycle step for many poses, keeping each heading continuous.
+
+    :func:`world.kinematics.unicycle_step` wraps headings; an ensemble or point
+    set that straddles +-pi would then look spread over the whole circle to a
+    plain average. Here each output heading is its input heading plus the
+    (wrapped) turn, so arithmetic means and differences stay meaningful.
+
+    Parameters
+    ----------
+    poses : numpy.ndarray, shape (N, 3)
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 3)
+    """
+    moved = unicycle_step(poses, u, w, dt)
+    moved[:, 2] = poses[:, 2] + wrap_angle(moved[:, 2] - poses[:, 2])
+    return moved
+
+
+def with_globals(function: Callable[..., Any], **replacements: Any) -> Callable[..., Any]:
+    """A copy of ``function`` that sees ``replacements`` instead of some of its module's globals.
+
+    filterpy's algebra sometimes calls a module-level name we must redirect
+    (``numpy.random.multivariate_normal`` in the EnKF, ``scipy.linalg.inv`` in
+    the CKF). Rebinding a copy keeps filterpy's code as it is, changes nothing
+    for other users of the module and, unlike patching the module attribute,
+    is safe when several filters run in threads.
+    """
+    namespace = dict(function.__globals__)
+    namespace.update(replacements)
+    copy = types.FunctionType(
+        function.__code__, namespace, function.__name__, function.__defaults__, function.__closure__
+    )
+    copy.__kwdefaults__ = function.__kwdefaults__
+    copy.__doc__ = function.__doc__
+    copy.__qualname__ = function.__qualname__
+    return copy
+
+
+def process_noise(model: Model, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Motion Jacobian ``F`` (3, 3) and process noise ``Q = G M G^T`` (3, 3) at ``mean``."""
+    F, G = unicycle_jacobians(mean, u, w, dt)
+    M = model.odometry.covariance(u, w)
+    return F, symmetrise(G @ M @ G.T)
+
+
+def repair_covariance(cov: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Symmetrise ``cov``; if Cholesky fails, lift it to positive definite.
+
+    Returns
+    -------
+    cov : numpy.ndarray, shape (n, n)
+    repaired : bool
+        Whether the jitter fallback was needed.
+    """
+    cov = symmetrise(cov)
+    try:
+        np.linalg.cholesky(cov)
+        return cov, False
+    except np.linalg.LinAlgError:
+        floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.abs(np.trace(cov))) / len(cov))
+        return nearest_positive_definite(cov, floor=floor), True
+
+
+# --------------------------------------------------------------------- the template
+class GaussianEstimator(Estimator):
+    """Base of the Gaussian filters (see the module docstring for what it does).
+
+    Parameters
+    ----------
+    model : Model
+    gate_probability : float
+        Per-beam chi-square(1) innovation gate probability in (0, 1]; 1.0 accepts
+        every usable beam. Default 0.99.
+    truncate : bool
+        Truncate the belief to the arena's free space after each update. Default True.
+    truncate_after_predict : bool
+        Also truncate after each prediction. Default False.
+
+    Subclasses implement ``_initialise``, ``_state``, ``_set_state``,
+    ``_propagate``, ``_predicted_measurement`` and ``_correct``.
+    """
+
+    stochastic = False
+
+    def __init__(
+        self,
+        model: Model,
+        *,
+        gate_probability: float = 0.99,
+        truncate: bool = True,
+        truncate_after_predict: bool = False,
+    ) -> None:
+        super().__init__(model)
+        require_probability("gate_probability", gate_probability)
+        if not gate_probability > 0:
+            raise ValueError(f"gate_probability must be in (0, 1], got {gate_probability!r}")
+        for name, value in (("truncate", truncate), ("truncate_after_predict", truncate_after_predict)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {value!r}")
+        self.gate_probability = gate_probability
+        self.truncate = truncate
+        self.truncate_after_predict = truncate_after_predict
+
+    # ----------------------------------------------------------- measurement model
+    def make_measurement(self) -> MeasurementModel:
+        """The measurement model used from the next reset: the analytic ray caster.
+
+        Override (or assign ``self.measurement`` after ``reset``) to run the
+        filter with another model with the same members, e.g. a linear one in tests.
+        """
+        return RangeMeasurement(self.model)
+
+    @property
+    def gate_threshold(self) -> float:
+        """Largest accepted normalised squared innovation ``nu^2 / S`` (``inf`` = no gate)."""
+        return float(stats.chi2.ppf(self.gate_probability, 1))
+
+    # ----------------------------------------------------------- verbs
+    def _reset(self, prior: Prior) -> None:
+        self.counters.update({name: 0 for name in _COUNTERS})
+        self.measurement = self.make_measurement()
+        mean, cov = prior.moments(self.model.arena)
+        mean = np.array(mean, dtype=float)
+        mean[2] = wrap_angle(mean[2])
+        self._initialise(mean, symmetrise(np.array(cov, dtype=float)))
+
+    def _predict(self, u: float, w: float, dt: float) -> None:
+        snapshot = self._snapshot()
+        mean, _ = self._state()
+        F, Q = process_noise(self.model, mean, u, w, dt)
+        self._guarded(lambda: self._propagate(u, w, dt, F, Q), snapshot)
+        self._finish_step(snapshot, self.truncate_after_predict)
+
+    def _update(self, ranges: np.ndarray) -> None:
+        snapshot = self._snapshot()
+        self.counters["updates"] += 1
+
+        def step() -> dict[str, int]:
+            predicted, variance, discontinuous = self._predicted_measurement()
+            usable = usable_beams(predicted, ranges) & ~discontinuous
+            innovation = np.where(usable, range_residual(ranges, np.where(usable, predicted, 0.0)), 0.0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                passed = usable & (innovation**2 <= self.gate_threshold * variance)
+            if passed.any():
+                self._correct(ranges, passed)
+            return {
+                "beams_unusable": int(np.count_nonzero(~usable & ~discontinuous)),
+                "beams_discontinuous": int(np.count_nonzero(discontinuous)),
+                "gating_rejections": int(np.count_nonzero(usable & ~passed)),
+                "beams_used": int(np.count_nonzero(passed)),
+            }
+
+        counts = self._guarded(step, snapshot)
+        if counts is not None:
+            self.counters.update(counts)
+        self._finish_step(snapshot, self.truncate)
+
+    def _estimate(self) -> Estimate:
+        mean, cov = self._state()
+        mean = np.array(mean, dtype=float)
+        mean[2] = wrap_angle(mean[2])
+        return Estimate(mean, np.array(cov, dtype=float))
+
+    def diagnostics(self) -> dict[str, float]:
+        """Counters since reset (see the module docstring)."""
+        return super().diagnostics()
+
+    # ----------------------------------------------------------- safety
+    def _guarded(self, action: Callable[[], Any], snapshot: Any) -> Any:
+        """Run one filterpy step; on a linear-algebra failure repair ``P`` and retry once, else undo.
+
+        Returns what ``action`` returned, or ``None`` if the step was undone.
+        """
+        try:
+            return action()
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            self._restore(snapshot)
+            self.counters["recoveries"] += 1
+        mean, cov = self._state()
+        cov, _ = repair_covariance(cov)
+        floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.trace(cov)) / len(cov))
+        self._set_state(mean, nearest_positive_definite(cov, floor=10 * floor))
+        try:
+            return action()
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            self._restore(snapshot)
+            self.counters["failed_steps"] += 1
+            return None
+
+    def _finish_step(self, snapshot: Any, truncate: bool) -> None:
+        """Wrap, check, repair and (optionally) truncate the belief after a step."""
+        mean, cov = self._state()
+        if not (np.isfinite(mean).all() and np.isfinite(cov).all()):
+            self._restore(snapshot)
+            self.counters["recoveries"] += 1
+            self.counters["failed_steps"] += 1
+            mean, cov = self._state()
+        mean = np.array(mean, dtype=float)
+        mean[2] = wrap_angle(mean[2])
+        cov, repaired = repair_covariance(cov)
+        self.counters["recoveries"] += int(repaired)
+        if truncate:
+            mean, cov, applied = truncate_to_arena(self.model.arena, mean, cov)
+            self.counters["truncations"] += int(applied > 0)
+            self.counters["truncated_constraints"] += applied
+        self._set_state(mean, cov)
+
+    def _snapshot(self) -> Any:
+        """Whatever is needed to undo a step (default: copies of mean and covariance)."""
+        mean, cov = self._state()
+        return np.array(mean, dtype=float), np.array(cov, dtype=float)
+
+    def _restore(self, snapshot: Any) -> None:
+        self._set_state(*snapshot)
+
+    # ----------------------------------------------------------- for subclasses
+    @abc.abstractmethod
+    def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        """Build the filterpy filter at ``N(mean, cov)``; ``self.rng`` and ``self.measurement`` are set."""
+
+    @abc.abstractmethod
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Current mean (3,) and covariance (3, 3)."""
+
+    @abc.abstractmethod
+    def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        """Replace the belief by ``N(mean, cov)`` (heading already wrapped)."""
+
+    @abc.abstractmethod
+    def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
+        """Motion step; ``F`` and ``Q`` are the motion Jacobian and process noise at the mean."""
+
+    @abc.abstractmethod
+    def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Predicted measurement (B,), innovation variance ``S_bb`` (B,) (noise included), discontinuous (B,).
+
+        A component is ``inf`` (unusable) where any point the filter evaluates
+        sees nothing within max range; ``discontinuous`` marks beams whose
+        points straddle a jump of the measurement function (left out too).
+        """
+
+    def _batched_measurement(
+        self,
+        cache: BatchCache,
+        points: np.ndarray,
+        moments: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``_predicted_measurement`` for sigma-point and ensemble filters.
+
+        Casts every point in one call (priming ``cache`` for filterpy's
+        per-point ``hx``), then takes the filter's own measurement moments,
+        ``moments(h (N, m), R (m, m)) -> (mean (m,), S (m, m))``, over the beams
+        that are finite and continuous at every point.
+        """
+        expected = cache.prime(points)
+        finite = np.isfinite(expected).all(axis=0)
+        discontinuous = finite & ~continuous_beams(self.measurement, points)
+        kept = finite & ~discontinuous
+        predicted = np.full(expected.shape[1], np.inf)
+        variance = np.full(expected.shape[1], np.inf)
+        if kept.any():
+            mean, S = moments(expected[:, kept], np.diag(self.measurement.variance[kept]))
+            predicted[kept] = np.ravel(mean)
+            variance[kept] = np.diag(S)
+        return predicted, variance, discontinuous
+
+    @abc.abstractmethod
+    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
+        """filterpy update with the readings where ``kept`` (B,) is True."""

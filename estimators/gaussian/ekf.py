@@ -1,0 +1,103 @@
+"""The extended Kalman filter on filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter`.
+
+Assumptions: the belief is Gaussian; the unicycle motion and the ray-cast
+ranges are close to linear over the belief's spread (first-order Taylor
+expansion); odometry and range noise are zero-mean Gaussian with the model's
+assumed spreads. The shared machinery (priors, ``Q = G M G^T``, usable beams,
+gating, repair, truncation) is in :mod:`estimators.gaussian.base`.
+
+filterpy's EKF predicts linearly (``x = F x + B u``). Its documented extension
+point is ``predict_x``, which :class:`UnicycleExtendedKalmanFilter` overrides
+with the exact unicycle arc, ``x = f(x, u)``; filterpy's ``predict`` then
+applies ``P = F P F^T + Q`` with ``F`` and ``Q`` set for the step. filterpy's
+``update`` already uses the Joseph form ``P = (I - K H) P (I - K H)^T + K R K^T``,
+and is called with only the usable, ungated beams (``z``, ``H`` and ``R`` of the
+step's size), with ``H`` from the caster's exact derivatives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from estimators.gaussian.base import GaussianEstimator
+from estimators.model import Model
+from world.kinematics import unicycle_step
+
+
+class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):
+    """filterpy's EKF with the nonlinear unicycle prediction ``x = f(x, u)``.
+
+    ``predict(u=(speed, turn_rate, dt))`` moves the mean along the exact arc;
+    set ``F`` and ``Q`` for the step first.
+    """
+
+    def predict_x(self, u: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> None:
+        speed, turn_rate, dt = u
+        self.x = unicycle_step(self.x, speed, turn_rate, dt)
+
+
+class ExtendedKalman(GaussianEstimator):
+    """Extended Kalman filter with analytic ray-cast Jacobians and arena truncation.
+
+    Parameters
+    ----------
+    model : Model
+    gate_probability : float
+        Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
+    truncate : bool
+        Truncate to the arena's free space after each update. Default True.
+    truncate_after_predict : bool
+        Also after each prediction. Default False.
+    """
+
+    description = "Extended Kalman filter (filterpy), exact ray-cast Jacobians, per-beam gating, PDF truncation"
+    stochastic = False
+
+    def __init__(
+        self,
+        model: Model,
+        *,
+        gate_probability: float = 0.99,
+        truncate: bool = True,
+        truncate_after_predict: bool = False,
+    ) -> None:
+        super().__init__(
+            model,
+            gate_probability=gate_probability,
+            truncate=truncate,
+            truncate_after_predict=truncate_after_predict,
+        )
+
+    def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        self.filter = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=len(self.measurement.variance))
+        self._set_state(mean, cov)
+        self._linearisation: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.filter.x, self.filter.P
+
+    def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        self.filter.x = np.array(mean, dtype=float)
+        self.filter.P = np.array(cov, dtype=float)
+
+    def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
+        self.filter.F = F
+        self.filter.Q = Q
+        self.filter.predict(u=(u, w, dt))
+
+    def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        expected, H = self.measurement.expected_and_jacobian(self.filter.x)
+        self._linearisation = (expected, H)
+        # S_bb = H_b P H_b^T + R_b, the innovation variance of each beam alone.
+        variance = np.einsum("bi,ij,bj->b", H, self.filter.P, H) + self.measurement.variance
+        return expected, variance, np.zeros(len(expected), dtype=bool)
+
+    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
+        expected, H = self._linearisation
+        self.filter.update(
+            readings[kept],
+            HJacobian=lambda x: H[kept],
+            Hx=lambda x: expected[kept],
+            R=np.diag(self.measurement.variance[kept]),
+        )

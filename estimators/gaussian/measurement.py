@@ -1,0 +1,202 @@
+"""The measurement model the Gaussian filters share: expected ranges, their Jacobian, usable beams.
+
+A Gaussian filter sees the rangefinder through three questions:
+
+* what each beam should read from a state (one state for the EKF, all sigma
+  points or ensemble members at once for the others), by the arena's exact
+  analytic caster;
+* how each reading changes with the state (the EKF's ``H``), from the caster's
+  exact derivatives (:meth:`world.arena.Arena.cast_jacobian`);
+* which beams carry information this step: a beam whose expected or measured
+  reading is beyond max range (``inf``) says only "nothing within range", which
+  is not a Gaussian observation of anything, so it is left out of the update
+  rather than clamped to max range.
+
+filterpy's sigma-point and ensemble filters call ``hx`` once per point in a
+Python loop. :class:`BatchCache` lets them instead evaluate every point in one
+vectorised call and serve the per-point calls from a table keyed on the
+point's bytes.
+
+Any object with the same ``expected``, ``expected_and_jacobian`` and
+``variance`` members (and optionally ``continuous_beams``) can stand in for :class:`RangeMeasurement` (the tests use
+a direct position measurement this way, to compare the filters with a plain
+linear Kalman filter).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from estimators.model import Model
+
+
+class MeasurementModel(Protocol):
+    """What a Gaussian filter needs from a measurement model with ``B`` components."""
+
+    @property
+    def variance(self) -> np.ndarray:
+        """Noise variance of each component, shape (B,)."""
+        ...
+
+    def expected(self, states: np.ndarray) -> np.ndarray:
+        """Noise-free measurements from ``states`` (N, 3) -> (N, B); ``inf`` where unobservable."""
+        ...
+
+    def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Measurement (B,) and its Jacobian ``H`` (B, 3) at one state."""
+        ...
+
+
+def continuous_beams(measurement: MeasurementModel, states: np.ndarray) -> np.ndarray:
+    """Components continuous across ``states`` (N, 3): ``measurement.continuous_beams`` if it has one, else all."""
+    check = getattr(measurement, "continuous_beams", None)
+    if check is None:
+        return np.ones(len(measurement.variance), dtype=bool)
+    return check(states)
+
+
+def noise_variance(model: Model) -> float:
+    """The range variance a Gaussian filter assumes for the model's rangefinder noise (m^2).
+
+    The noise model's ``variance`` is used. A Student-t with ``dof <= 2`` has no
+    variance; a Gaussian filter then assumes the t's scale as its standard
+    deviation (the Gaussian with the same core) and leaves the tails to the
+    innovation gate.
+
+    Raises
+    ------
+    ValueError
+        If the noise model has no usable ``variance``.
+    """
+    noise = model.rangefinder.noise
+    variance = getattr(noise, "variance", None)
+    if variance is not None and math.isinf(variance) and hasattr(noise, "sigma"):
+        variance = float(noise.sigma) ** 2
+    if variance is None or not math.isfinite(variance) or variance <= 0:
+        raise ValueError(
+            f"model.rangefinder.noise must have a finite positive variance for a Gaussian filter, got {noise!r}"
+        )
+    return float(variance)
+
+
+class RangeMeasurement:
+    """The rangefinder through the arena's analytic caster.
+
+    Parameters
+    ----------
+    model : Model
+        Arena, beam angles, max range and assumed noise.
+    """
+
+    def __init__(self, model: Model) -> None:
+        self.arena = model.arena
+        self.angles = model.rangefinder.angles
+        self.max_range = float(model.rangefinder.max_range)
+        self._variance = np.full(model.rangefinder.beam_count, noise_variance(model))
+
+    @property
+    def variance(self) -> np.ndarray:
+        """Assumed noise variance per beam (m^2), shape (B,)."""
+        return self._variance
+
+    def expected(self, states: np.ndarray) -> np.ndarray:
+        """Expected ranges, shape (N, B), for states (N, 3); ``inf`` beyond max range."""
+        return self.arena.cast(np.atleast_2d(states), self.angles, self.max_range)
+
+    def continuous_beams(self, states: np.ndarray) -> np.ndarray:
+        """Beams whose range is a continuous function of the state across ``states`` (N, 3).
+
+        A beam that hits a cylinder from some states and another surface from
+        others crosses the cylinder's silhouette, where the range jumps: moments
+        of sigma points or ensemble members on both sides of the jump describe
+        no Gaussian, so such a beam is left out of that update. Wall-to-wall
+        switches (a corner) are continuous and kept.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (B,)
+        """
+        _, surface = self.arena.cast(np.atleast_2d(states), self.angles, self.max_range, return_surface=True)
+        same = (surface == surface[0]).all(axis=0)
+        return same | ~(surface >= 4).any(axis=0)
+
+    def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Expected ranges (B,) and exact ``H = d range / d (x, y, theta)`` (B, 3) at one state.
+
+        ``H`` rows are zero for beams with no surface within max range.
+        """
+        ranges, jacobian, _ = self.arena.cast_jacobian(np.atleast_2d(state), self.angles, self.max_range)
+        return ranges[0], jacobian[0]
+
+
+def usable_beams(expected: np.ndarray, readings: np.ndarray) -> np.ndarray:
+    """Beams that carry a Gaussian observation: expected and measured readings both finite.
+
+    Parameters
+    ----------
+    expected : numpy.ndarray, shape (B,) or (N, B)
+        Expected readings at the mean, or at every sigma point / ensemble
+        member; a beam is usable only if finite at all of them.
+    readings : numpy.ndarray, shape (B,)
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (B,)
+    """
+    expected = np.atleast_2d(expected)
+    return np.isfinite(readings) & np.isfinite(expected).all(axis=0)
+
+
+def range_residual(readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """Innovation ``z - h(x)`` of range readings (plain difference: ranges are not angles).
+
+    Broadcasts ``readings`` (B,) against ``expected`` (..., B).
+    """
+    return np.asarray(readings, dtype=float) - np.asarray(expected, dtype=float)
+
+
+class BatchCache:
+    """Serve a per-point function from one vectorised evaluation of a whole batch.
+
+    filterpy's sigma-point and ensemble filters call ``hx(point)`` (or
+    ``fx(point)``) once per point in a Python loop. Priming the cache with the
+    batch they are about to loop over evaluates ``batch_function`` once, and
+    each per-point call becomes a dictionary look-up on the point's bytes. A
+    point not in the table (never expected) is evaluated on its own, so the
+    result is always correct; ``misses`` counts those.
+
+    Parameters
+    ----------
+    batch_function : callable ``(N, D) -> (N, M)``
+    """
+
+    def __init__(self, batch_function: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.batch_function = batch_function
+        self.table: dict[bytes, np.ndarray] = {}
+        self.outputs = np.zeros((0, 0))
+        self.columns: np.ndarray | slice = slice(None)
+        self.misses = 0
+
+    def prime(self, points: np.ndarray) -> np.ndarray:
+        """Evaluate all ``points`` (N, D) at once; returns the outputs (N, M)."""
+        points = np.ascontiguousarray(points, dtype=float)
+        self.outputs = np.asarray(self.batch_function(points), dtype=float)
+        self.table = {row.tobytes(): index for index, row in enumerate(points)}
+        self.columns = slice(None)
+        return self.outputs
+
+    def select(self, columns: np.ndarray | slice) -> None:
+        """Make per-point calls return only these output columns (the beams kept this step)."""
+        self.columns = columns
+
+    def __call__(self, point: np.ndarray, *args: object, **kwargs: object) -> np.ndarray:
+        """The output for one point (extra arguments, such as filterpy's ``dt``, are ignored)."""
+        index = self.table.get(np.ascontiguousarray(point, dtype=float).tobytes())
+        if index is None:
+            self.misses += 1
+            return np.asarray(self.batch_function(np.atleast_2d(point)), dtype=float)[0][self.columns]
+        return self.outputs[index][self.columns]

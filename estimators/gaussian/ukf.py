@@ -1,0 +1,136 @@
+"""The unscented Kalman filter on filterpy's :class:`~filterpy.kalman.UnscentedKalmanFilter`.
+
+Assumptions: the belief is Gaussian and is represented well by Merwe's scaled
+sigma points (``2n + 1 = 7`` for the pose); odometry and range noise are
+zero-mean Gaussian with the model's assumed spreads (shared machinery in
+:mod:`estimators.gaussian.base`).
+
+Angles go through filterpy's hooks: ``x_mean_fn`` is
+:func:`~estimators.gaussian.base.pose_mean` (circular heading mean),
+``residual_x`` and the sigma points' ``subtract`` are
+:func:`~estimators.gaussian.base.pose_residual` (wrapped heading difference),
+``state_add`` is :func:`~estimators.gaussian.base.pose_add`. Ranges are not
+angles, so ``residual_z`` is ``numpy.subtract``, which also keeps filterpy's
+unscented transform of the measurements on its vectorised path.
+
+filterpy calls ``hx`` once per sigma point. Here ``hx`` is a
+:class:`~estimators.gaussian.measurement.BatchCache`: before each update all
+sigma points are ray-cast in one :meth:`~world.arena.Arena.cast` call, and
+the per-point calls are table look-ups returning the step's kept beams. The
+number of beams changes per step (unusable and gated beams are left out), so
+``z`` and ``R`` are passed at the step's size.
+
+Defaults ``alpha = 1, beta = 2, kappa = 0``: the points sit at
+``sqrt(3)`` standard deviations with non-negative weights (the central mean
+weight is 0), so the predicted covariance stays positive semi-definite and the
+points probe the wall/cylinder structure at the scale of the belief; a tiny
+``alpha`` would make the UKF a finite-difference EKF.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
+
+from estimators.gaussian.base import GaussianEstimator, pose_add, pose_mean, pose_residual
+from estimators.gaussian.measurement import BatchCache
+from estimators.model import Model
+from world.kinematics import unicycle_step
+from world.validation import require_finite, require_non_negative, require_positive
+
+
+def unicycle_transition(state: np.ndarray, dt: float, u: float = 0.0, w: float = 0.0) -> np.ndarray:
+    """filterpy's ``fx(x, dt, **fx_args)``: the exact unicycle arc for one sigma point."""
+    return unicycle_step(state, u, w, dt)
+
+
+class UnscentedKalman(GaussianEstimator):
+    """Unscented Kalman filter with batched ray casting, circular heading and arena truncation.
+
+    Parameters
+    ----------
+    model : Model
+    alpha : float
+        Sigma-point spread, > 0. Default 1.0.
+    beta : float
+        Prior-distribution term (2 is optimal for a Gaussian). Default 2.0.
+    kappa : float
+        Secondary scaling, with ``3 + kappa > 0``. Default 0.0.
+    gate_probability : float
+        Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
+    truncate : bool
+        Truncate to the arena's free space after each update. Default True.
+    truncate_after_predict : bool
+        Also after each prediction. Default False.
+    """
+
+    description = "Unscented Kalman filter (filterpy, Merwe points), batched ray casting, gating, PDF truncation"
+    stochastic = False
+
+    def __init__(
+        self,
+        model: Model,
+        *,
+        alpha: float = 1.0,
+        beta: float = 2.0,
+        kappa: float = 0.0,
+        gate_probability: float = 0.99,
+        truncate: bool = True,
+        truncate_after_predict: bool = False,
+    ) -> None:
+        super().__init__(
+            model,
+            gate_probability=gate_probability,
+            truncate=truncate,
+            truncate_after_predict=truncate_after_predict,
+        )
+        require_positive("alpha", alpha)
+        require_non_negative("beta", beta)
+        require_finite("kappa", kappa)
+        if not 3 + kappa > 0:
+            raise ValueError(f"kappa must be > -3 (the state dimension), got {kappa!r}")
+        self.alpha = alpha
+        self.beta = beta
+        self.kappa = kappa
+
+    def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        self.points = MerweScaledSigmaPoints(3, self.alpha, self.beta, self.kappa, subtract=pose_residual)
+        self.cache = BatchCache(self.measurement.expected)
+        self.filter = UnscentedKalmanFilter(
+            dim_x=3,
+            dim_z=len(self.measurement.variance),
+            dt=1.0,
+            hx=self.cache,
+            fx=unicycle_transition,
+            points=self.points,
+            x_mean_fn=pose_mean,
+            residual_x=pose_residual,
+            residual_z=np.subtract,
+            state_add=pose_add,
+        )
+        self._set_state(mean, cov)
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.filter.x, self.filter.P
+
+    def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        self.filter.x = np.array(mean, dtype=float)
+        self.filter.P = np.array(cov, dtype=float)
+        # filterpy's update uses the sigma points its predict left; redraw them
+        # from the belief as it now is (after truncation or a second update).
+        self.filter.sigmas_f = self.points.sigma_points(self.filter.x, self.filter.P)
+
+    def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
+        self.filter.Q = Q
+        self.filter.predict(dt=dt, u=u, w=w)
+
+    def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._batched_measurement(
+            self.cache,
+            self.filter.sigmas_f,
+            lambda h, R: unscented_transform(h, self.points.Wm, self.points.Wc, R),
+        )
+
+    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
+        self.cache.select(kept)
+        self.filter.update(readings[kept], R=np.diag(self.measurement.variance[kept]))
