@@ -154,6 +154,10 @@ def _advance(
     # Bisect on the fraction of the period: valid at 0 (the current pose), invalid at 1.
     valid, blocked = 0.0, 1.0
     stopped = pose.copy()
+    # A robot already pressed against the obstacle cannot move at all: skip the bisection.
+    nudge, _ = integrator.step(derivative, t, pose, _COLLISION_FRACTION_TOLERANCE * dt)
+    if not arena.is_valid(nudge):
+        blocked = 0.0
     while blocked - valid > _COLLISION_FRACTION_TOLERANCE:
         middle = 0.5 * (valid + blocked)
         trial, _ = integrator.step(derivative, t, pose, middle * dt)
