@@ -134,6 +134,8 @@ class Estimator(abc.ABC):
         for name, value in (("u", u), ("w", w), ("dt", dt)):
             if not np.isscalar(value) and np.shape(value) != ():
                 raise ValueError(f"{name} must be a scalar, got {value!r}")
+            if np.asarray(value).dtype.kind not in "iuf":
+                raise ValueError(f"{name} must be a real number, got {value!r}")
             if not np.isfinite(float(value)):
                 raise ValueError(f"{name} must be finite, got {value!r}")
         if float(dt) <= 0:
@@ -143,6 +145,8 @@ class Estimator(abc.ABC):
     def update(self, ranges: np.ndarray) -> None:
         """Correct the belief with one reading per beam (``inf`` = no return within max range)."""
         self._require_reset()
+        if np.asarray(ranges).dtype.kind not in "iuf":
+            raise ValueError(f"ranges must be real numbers, got {ranges!r}")
         readings = np.array(ranges, dtype=float)
         beams = self.model.rangefinder.beam_count
         if readings.shape != (beams,):
