@@ -338,3 +338,17 @@ def test_world_never_uses_the_global_numpy_generator():
     offenders = [f"{path.name}: {match}" for path in sorted(source.glob("*.py"))
                  for match in pattern.findall(path.read_text())]
     assert offenders == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", [Braitenberg(), RuleBased()])
+def test_long_pybullet_runs_stay_valid_and_reproducible(controller):
+    # 20 one-minute runs from random starts on the PyBullet sensor (3-10 s per controller).
+    arena = Arena()
+    starts = arena.sample_valid(20, np.random.default_rng(2026))
+    for seed, start in enumerate(starts):
+        recording = simulate(controller=controller, start=tuple(start), seed=seed)
+        assert recording.steps == 600
+        assert arena.is_valid(recording.poses).all()
+        assert np.isfinite(recording.odometry).all()
+    assert recording.equals(simulate(controller=controller, start=tuple(starts[-1]), seed=len(starts) - 1))
