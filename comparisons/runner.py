@@ -174,8 +174,8 @@ def _plain(data: Any) -> Any:
     return json.loads(dumps(data))
 
 
-def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
-    """The executor a sweep runs on (see the module docstring)."""
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[Executor, Callable[[], None]]:
+    """The executor a sweep runs on (see the module docstring) and how to close it."""
     if scheduler is not None:
         try:
             from dask.distributed import Client
@@ -185,13 +185,18 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as error:
             raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {error}") from None
-        return client.get_executor()
+        executor = client.get_executor()
+
+        def close_client() -> None:
+            executor.shutdown(wait=True)
+            client.close()
+
+        return executor, close_client
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    if workers == 1:
-        return SerialExecutor()
-    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    pool: Executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 
 # ---------------------------------------------------------------- the sweep
@@ -273,8 +278,9 @@ def run_sweep(
     by_name = {scenario.name: scenario for scenario in scenarios}
     total = sum(len(todo) for todo in pending.values())
 
-    own_executor = executor is None
-    executor = executor or make_executor(workers, scheduler)
+    close: Callable[[], None] = lambda: None
+    if executor is None:
+        executor, close = make_executor(workers, scheduler)
     futures: dict[Future, tuple[str, str, int]] = {}
     try:
         with tqdm(total=total, desc="trials", unit="trial", disable=None if progress is None else not progress) as bar:
@@ -311,8 +317,7 @@ def run_sweep(
             future.cancel()
         raise
     finally:
-        if own_executor:
-            executor.shutdown(wait=True, cancel_futures=True)
+        close()
 
     update_bounds(store, scenarios, runs)
     store.write_summary()
