@@ -13,13 +13,90 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from comparisons.cli import CommandError
+
 #: Output directory of ``filter-zoo report`` (not ``reports/``, the package's name).
 DEFAULT_OUT = "filter-zoo-report"
 #: Root seed of the default sweep.
 DEFAULT_SEED = 2026
 
 
-class ReportError(Exception):
+#: Scenarios of the default sweep: every part (i) question needs one of them.
+DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder")
+#: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question).
+DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf", "ckf", "enkf")
+#: Extra particle counts run on :data:`FRONTIER_SCENARIO` only, for the cost-accuracy frontier
+#: (``pf``'s default of 2000 particles is in the main pass).
+FRONTIER_COUNTS = (50, 200, 500, 10000)
+FRONTIER_SCENARIO = "tracking"
+#: Runs per scenario of the default sweep, sized so ``filter-zoo report`` takes under 3 minutes on 2 cores.
+DEFAULT_RUNS = 4
+#: The smoke-sized ``--quick`` sweep: 10 s scenarios, 2 runs.
+QUICK_SCENARIOS = ("tracking", "global", "heavy-tailed")
+QUICK_ESTIMATORS = ("pf-seed", "pf:particle_count=300", "ekf", "ekf:truncate=False")
+QUICK_FRONTIER_COUNTS = (100,)
+QUICK_RUNS = 2
+QUICK_DURATION = 10.0
+
+
+class SweepPlan:
+    """What ``filter-zoo report`` runs: one or more ``(scenarios, estimator specs)`` passes into one store.
+
+    Attributes
+    ----------
+    passes : list of (tuple of str, str)
+        Scenario names and a comma-separated estimator list per pass.
+    runs : int
+    duration : float or None
+        Scenario duration override (``--quick`` only).
+    """
+
+    def __init__(self, passes: list[tuple[tuple[str, ...], str]], runs: int, duration: float | None) -> None:
+        self.passes = passes
+        self.runs = runs
+        self.duration = duration
+
+
+def available_estimators(specs: Sequence[str]) -> list[str]:
+    """The specs whose estimator class can be imported (a built-in still being written is left out)."""
+    import estimators
+
+    chosen = []
+    for spec in specs:
+        try:
+            estimators.load(spec.split(":", 1)[0])
+        except (ImportError, ValueError):
+            print(f"filter-zoo: estimator {spec.split(':', 1)[0]!r} is not available; leaving it out",
+                  file=sys.stderr)
+            continue
+        chosen.append(spec)
+    return chosen
+
+
+def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | None, quick: bool) -> SweepPlan:
+    """The passes of the sweep for the given ``--scenarios``, ``--estimators``, ``--runs`` and ``--quick``.
+
+    Without ``--estimators`` the default (or quick) estimator set runs on every
+    scenario, plus particle filters at :data:`FRONTIER_COUNTS` particles on the
+    frontier scenario when it is among the scenarios. With ``--estimators``
+    exactly those run, everywhere.
+    """
+    names = tuple(name.strip() for name in scenarios.split(",")) if scenarios else (
+        QUICK_SCENARIOS if quick else DEFAULT_SCENARIOS)
+    if any(not name for name in names):
+        raise ReportError(f"--scenarios has an empty name: {scenarios!r}")
+    runs = runs or (QUICK_RUNS if quick else DEFAULT_RUNS)
+    duration = QUICK_DURATION if quick else None
+    if estimators_text:
+        return SweepPlan([(names, estimators_text)], runs, duration)
+    passes = [(names, ",".join(available_estimators(QUICK_ESTIMATORS if quick else DEFAULT_ESTIMATORS)))]
+    frontier = QUICK_FRONTIER_COUNTS if quick else FRONTIER_COUNTS
+    if FRONTIER_SCENARIO in names and frontier:
+        passes.append(((FRONTIER_SCENARIO,), ",".join(f"pf:particle_count={count}" for count in frontier)))
+    return SweepPlan(passes, runs, duration)
+
+
+class ReportError(CommandError):
     """A user error in the report command: printed as one line, exit status 2."""
 
 
@@ -74,40 +151,42 @@ def run_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path | None:
-    """Run the sweep ``report`` asks for; ``None`` when the comparisons runner is not available."""
-    try:
-        from comparisons import runner
-    except ImportError:
-        print("filter-zoo: comparisons.runner is not installed yet; building the experiments-only report",
-              file=sys.stderr)
-        return None
-    return runner  # replaced once the runner lands
+def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
+    """Run the sweep ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``)."""
+    from comparisons.cli import split_estimators
+    from comparisons.runner import run_sweep
+    from comparisons.scenarios import get_scenario
 
-
-def _standalone_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="filter-zoo", description="Compare robot state estimators.")
-    subparsers = parser.add_subparsers(dest="command", required=True)
-    add_report_parser(subparsers)
-    return parser
+    plan = sweep_plan(args.scenarios, args.estimators, args.runs, args.quick)
+    results = out / ("results-quick" if args.quick else "results")
+    command = ["filter-zoo", *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
+    trials = 0
+    for scenario_names, estimator_text in plan.passes:
+        scenarios = [get_scenario(name) for name in scenario_names]
+        if plan.duration is not None:
+            scenarios = [scenario.with_duration(plan.duration) for scenario in scenarios]
+        configs = split_estimators(estimator_text)
+        for config in configs:
+            for scenario in scenarios:
+                config.build(scenario.model())  # unknown names or parameters fail before any work
+        trials += len(scenarios) * len(configs) * plan.runs
+        print(f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
+              f"into {results}", file=sys.stderr, flush=True)
+        run_sweep(scenarios, configs, plan.runs, args.seed, results, workers=args.workers, command=command)
+    print(f"filter-zoo: {trials} trials done; building the report in {out}", file=sys.stderr, flush=True)
+    return results
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``filter-zoo`` console script; returns the exit status."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        from comparisons.cli import main as comparisons_main
-    except ImportError:
-        comparisons_main = None
-    if comparisons_main is not None:
-        return comparisons_main(argv, extend=add_report_parser)
-    args = _standalone_parser().parse_args(argv)
-    args.argv = argv
-    try:
-        return args.handler(args)
-    except (ReportError, ValueError, OSError) as error:
-        print(f"filter-zoo: error: {error}", file=sys.stderr)
-        return 2
+    """Entry point of the ``filter-zoo`` console script; returns the exit status.
+
+    The comparisons CLI (``list``, ``simulate``, ``run``, ``bench``) with the
+    ``report`` subcommand added; its error handling prints user errors as one
+    line (exit status 2) and never a traceback.
+    """
+    from comparisons.cli import main as comparisons_main
+
+    return comparisons_main(argv, extend=add_report_parser)
 
 
 if __name__ == "__main__":
