@@ -71,7 +71,7 @@ STRAIGHT_SPEED = 0.1
 STRAIGHT_RANGE_SIGMA = 0.005
 #: Steps of the small recording replayed when ``quick=True``.
 QUICK_STEPS = 40
-#: Bound on the mean position error (m) over the straight run from a tight prior.
+#: Bound on the mean position error (m) over the straight and the small run from a tight prior.
 TRACKING_MEAN_ERROR = 0.15
 #: Standard deviations of the tight Gaussian prior: position (m) and heading (rad).
 TIGHT_POSITION_STD = 0.02

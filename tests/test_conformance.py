@@ -3,7 +3,6 @@ and the pytest plugin's fixtures and assertion helpers."""
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +12,7 @@ import pytest
 from scipy import stats
 
 import estimators
-from estimators import Estimate, GaussianPrior, Model, Particles, UniformPrior
+from estimators import Estimate, Model, Particles, UniformPrior
 from estimators.checks import (
     QUICK_STEPS,
     TRACKING_MEAN_ERROR,
@@ -209,6 +208,13 @@ class LeaksStateAcrossRuns(DeadReckoning):
         return Estimate(mean, estimate.cov)
 
 
+class RetunesItselfOnReset(DeadReckoning):
+    def _reset(self, prior) -> None:
+        # Adapting a parameter in place means a clone of a used filter starts from the adapted value.
+        self.noise_scale = 2.0 * self.noise_scale
+        super()._reset(prior)
+
+
 class SkipsValidation(DeadReckoning):
     def update(self, ranges) -> None:
         self._require_reset()
@@ -303,6 +309,7 @@ BROKEN = [
     (StochasticNotABool, check_class_attributes, ["stochastic is 'sometimes', not a bool"]),
     (AliasedEstimate, check_estimate_not_aliased, ["writing into a returned Estimate changed", "copies"]),
     (LeaksStateAcrossRuns, check_reset_restarts, ["differs from the same run on a fresh instance", "_reset"]),
+    (RetunesItselfOnReset, check_clone_behaves_like_original, ["a clone of a used estimator behaves differently", "keep state in _reset"]),
     (SkipsValidation, check_bad_input_rejected, ["update with one reading too many was accepted", "ValueError"]),
     (CountsBeforeValidating, check_bad_input_rejected, ["no longer matches an identical twin", "before touching state"]),
     (VagueErrors, check_bad_input_rejected, ["does not name 'ranges'"]),
