@@ -1,0 +1,203 @@
+"""Scenarios: every built-in with every registered estimator, scenario files, errors that name the key."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import estimators
+from comparisons.scenarios import (
+    SCENARIOS,
+    PriorSpec,
+    Scenario,
+    StartDistribution,
+    get_scenario,
+    list_scenarios,
+    load_scenario,
+    scenario_from_dict,
+)
+from comparisons.trials import EstimatorConfig, run_trial
+from estimators.priors import GaussianPrior, UniformPrior
+from world.arena import Arena, Cylinder
+from world.controllers import RuleBased
+from world.noise import GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
+from world.rangefinder import Rangefinder
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "comparisons" / "examples" / "tracking-rule-based.toml"
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_every_builtin_runs_for_every_registered_estimator(name: str) -> None:
+    # Short but on the scenario's own sensor (PyBullet for the built-ins).
+    scenario = SCENARIOS[name].with_duration(2.0)
+    recording = scenario.simulate(seed=3)
+    assert recording.steps == 20 and recording.extra["scenario"] == name
+    for index, estimator in enumerate(sorted(estimators.available())):
+        result = run_trial(scenario, EstimatorConfig(estimator), recording, seed=index)
+        assert result.ok, estimator
+        assert np.isfinite(result.means).all() and np.isfinite(result.covs).all(), estimator
+        assert result.means.shape == (21, 3) and np.isnan(result.predict_wall[0]) and (result.update_wall > 0).all()
+        metrics = result.metrics()
+        assert math.isfinite(metrics.position_rmse) and metrics.step_cost_mean > 0, estimator
+
+
+def test_builtins_are_what_their_descriptions_say() -> None:
+    assert set(list_scenarios()) == {"tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder", "offset-arena"}
+    assert all(list_scenarios().values())
+    assert SCENARIOS["global"].prior_spec.kind == "uniform"
+    kidnapped = SCENARIOS["kidnapped"].simulate(seed=1)
+    assert kidnapped.kidnap_step == 299  # t = 30 s of 60 s at 10 Hz lands in poses[300]
+    assert isinstance(SCENARIOS["heavy-tailed"].rangefinder.noise, StudentTRangeNoise)
+    assert SCENARIOS["heavy-tailed"].model().rangefinder == SCENARIOS["heavy-tailed"].rangefinder  # told the truth
+    offset = SCENARIOS["offset-arena"]
+    assert offset.arena.centre == (1.0, 1.0) and offset.arena.cylinders == (Cylinder(1.5, 1.6, 0.3),)
+    # near-cylinder: the robot's centre stays within 0.2 m of the cylinder's surface and never touches it.
+    orbit = SCENARIOS["near-cylinder"].simulate(seed=2)
+    cylinder = orbit.arena.cylinders[0]
+    gap = np.hypot(orbit.poses[:, 0] - cylinder.x, orbit.poses[:, 1] - cylinder.y) - cylinder.radius
+    assert gap.max() < 0.2 and gap.min() > orbit.arena.robot_radius and not orbit.collisions.any()
+
+
+def test_simulate_is_seeded_and_the_prior_is_shared() -> None:
+    scenario = dataclasses.replace(SCENARIOS["tracking"].with_duration(3.0), sensor="analytic")
+    first, again, other = scenario.simulate(seed=8), scenario.simulate(seed=8), scenario.simulate(seed=9)
+    assert first.equals(again) and not np.array_equal(first.poses, other.poses)
+    prior = scenario.prior(first)
+    assert isinstance(prior, GaussianPrior)
+    np.testing.assert_array_equal(prior.mean, first.extra["prior_mean"])
+    np.testing.assert_allclose(prior.cov, np.diag([0.01, 0.01, 0.01]))
+    assert isinstance(SCENARIOS["global"].prior(first), UniformPrior)
+    generator = np.random.default_rng(4)
+    assert scenario.simulate(rng=generator).steps == 30
+    with pytest.raises(ValueError, match="seed or rng"):
+        scenario.simulate(seed=1, rng=generator)
+
+
+def test_start_distributions_draw_valid_poses() -> None:
+    arena = Arena()
+    rng = np.random.default_rng(0)
+    near_wall = StartDistribution("gaussian", (1.9, 0.0, 0.0), (0.2, 0.2, 0.1))
+    draws = np.array([near_wall.draw(arena, rng) for _ in range(50)])
+    assert arena.is_valid(draws).all() and draws[:, 0].std() > 0.02
+    with pytest.raises(ValueError, match="start.pose"):
+        StartDistribution("fixed", (0.5, 0.6, 0.0)).draw(arena, rng)  # inside the cylinder
+
+
+PYTHON_TWIN = Scenario(
+    name="my-scenario",
+    description="written twice",
+    arena=Arena(half_size=1.5, cylinders=(Cylinder(0.2, -0.3, 0.25),)),
+    rangefinder=Rangefinder(max_range=2.5, noise=GaussianRangeNoise(0.08)),
+    odometry_noise=OdometryNoise(speed_fraction=0.15),
+    controller=RuleBased(u_max=0.15),
+    duration=4.0,
+    dt=0.2,
+    start=StartDistribution("gaussian", (-0.8, -0.8, 0.5), (0.1, 0.1, 0.2)),
+    prior_spec=PriorSpec("gaussian", (0.2, 0.2, 0.1)),
+    assumed_odometry=OdometryNoise(speed_fraction=0.3, turn_fraction=0.3),
+    kidnap_time=2.0,
+    kidnap_pose=(0.8, 0.8, -1.0),
+    sensor="analytic",
+    integrator="euler",
+)
+TOML_TWIN = """
+[scenario]
+name = "my-scenario"
+description = "written twice"
+duration = 4
+dt = 0.2
+sensor = "analytic"
+integrator = "euler"
+arena = { half_size = 1.5, cylinders = [{ x = 0.2, y = -0.3, radius = 0.25 }] }
+rangefinder = { max_range = 2.5, noise = { type = "gaussian", sigma = 0.08 } }
+odometry = { speed_fraction = 0.15 }
+controller = { type = "rule-based", u_max = 0.15 }
+start = { kind = "gaussian", pose = [-0.8, -0.8, 0.5], std = [0.1, 0.1, 0.2] }
+prior = { kind = "gaussian", std = [0.2, 0.2, 0.1] }
+model = { odometry = { speed_fraction = 0.3, turn_fraction = 0.3 } }
+kidnap = { time = 2.0, pose = [0.8, 0.8, -1.0] }
+"""
+
+
+def test_a_toml_scenario_and_the_same_scenario_in_python_give_identical_trials(tmp_path: Path) -> None:
+    path = tmp_path / "twin.toml"
+    path.write_text(TOML_TWIN)
+    loaded = load_scenario(path)
+    assert loaded == PYTHON_TWIN
+    assert get_scenario(str(path)) == PYTHON_TWIN
+    from_file, from_python = loaded.simulate(seed=12), PYTHON_TWIN.simulate(seed=12)
+    assert from_file.equals(from_python) and from_file.kidnap_step == 9
+    for name in ("pf", "ekf"):
+        a = run_trial(loaded, EstimatorConfig(name), from_file, seed=5)
+        b = run_trial(PYTHON_TWIN, EstimatorConfig(name), from_python, seed=5)
+        assert a.same_estimates(b)
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_every_builtin_round_trips_through_its_tables(name: str) -> None:
+    assert scenario_from_dict(SCENARIOS[name].to_dict()) == SCENARIOS[name]
+
+
+def test_the_shipped_example_loads() -> None:
+    example = load_scenario(EXAMPLE)
+    assert example.name == "tracking-rule-based" and isinstance(example.controller, RuleBased)
+    assert example.model().odometry == OdometryNoise(speed_fraction=0.2, turn_fraction=0.2)
+    assert example.odometry_noise == OdometryNoise()
+    based = scenario_from_dict({"name": "mine", "base": "kidnapped", "sensor": "analytic"})
+    assert based == dataclasses.replace(SCENARIOS["kidnapped"], name="mine", sensor="analytic")
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ('name = "x"\ndurration = 3', ["scenario.durration", "allowed keys", "duration"]),
+        ('name = "x"\n[start]\nkind = "circle"', ["scenario.start.kind", "'circle'", "'fixed', 'uniform', 'gaussian'"]),
+        ('name = "x"\n[start]\nwhere = 1', ["scenario.start.where", "'kind', 'pose', 'std'"]),
+        ('name = "x"\n[prior]\nkind = "flat"', ["scenario.prior.kind", "'gaussian', 'uniform'"]),
+        ('name = "x"\n[controller]\ntype = "pid"', ["scenario.controller.type", "'braitenberg'", "'rule-based'"]),
+        ('name = "x"\n[controller]\ntype = "constant"\nspeed = 1', ["scenario.controller.speed", "'u', 'w'"]),
+        ('name = "x"\n[arena]\nsize = 3', ["scenario.arena.size", "half_size"]),
+        ('name = "x"\n[rangefinder.noise]\ntype = "cauchy"', ["scenario.rangefinder.noise.type", "'cauchy'", "student-t"]),
+        ('name = "x"\nsensor = "lidar"', ["scenario.sensor", "'pybullet', 'analytic'"]),
+        ('name = "x"\nintegrator = "midpoint"', ["scenario.integrator", "rk4"]),
+        ('name = "x"\nbase = "nowhere"', ["scenario.base", "tracking"]),
+        ('name = "x"\nduration = "long"', ["scenario.duration", "seconds"]),
+        ('name = "x"\n[odometry]\nspeed_fraction = -1', ["odometry.speed_fraction", ">= 0"]),
+        ('name = "x"\n[kidnap]\npose = [0, 0, 0]', ["scenario.kidnap.time"]),
+        ('description = "no name"', ["scenario.name"]),
+        ('name = "x"\n[start\n', ["not valid TOML"]),
+    ],
+)
+def test_bad_scenario_files_name_the_key_and_the_allowed_values(tmp_path: Path, text: str, expected: list[str]) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError) as error:
+        load_scenario(path)
+    message = str(error.value)
+    assert str(path) in message
+    for part in expected:
+        assert part in message, (part, message)
+
+
+def test_unknown_scenario_lists_the_builtins(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="unknown scenario 'nope'.*tracking, global, kidnapped"):
+        get_scenario("nope")
+    with pytest.raises(ValueError, match="does not exist"):
+        get_scenario(str(tmp_path / "missing.toml"))
+
+
+def test_scenario_fields_are_validated() -> None:
+    with pytest.raises(ValueError, match="scenario.duration"):
+        Scenario(name="x", duration=-1.0)
+    with pytest.raises(ValueError, match="scenario.kidnap_time"):
+        Scenario(name="x", duration=5.0, kidnap_time=6.0)
+    with pytest.raises(ValueError, match="scenario.name"):
+        Scenario(name="a/b")
+    with pytest.raises(ValueError, match="scenario.controller"):
+        Scenario(name="x", controller=lambda ranges: (0.0, 0.0))
+    short = SCENARIOS["kidnapped"].with_duration(4.0)
+    assert short.duration == 4.0 and short.kidnap_time == pytest.approx(2.0)
