@@ -1,0 +1,549 @@
+"""``filter-zoo bench``: what the estimators and the simulator cost, measured side by side.
+
+One process, one run, the same inputs for everything that is compared:
+
+1. ``ray_casting``: the estimators' expected-reading computation
+   (:meth:`estimators.model.Model.expected_ranges`, i.e. the compiled
+   :meth:`world.arena.Arena.cast`) against PyBullet's ``rayTestBatch``
+   (:meth:`world.scene.Scene.scan`) on the same uniform valid poses and beams:
+   rays per second, their ratio, and the largest disagreement on walls (where
+   both are exact up to rounding).
+2. ``particle_filter``: one step of ``pf`` (predict + update + resample) for
+   1,000, 10,000 and 100,000 particles, with ``resample_threshold=1`` so it
+   resamples every step (the worst case); ``t(100k) / t(10k)`` shows how the
+   cost grows.
+3. ``resampling``: the four schemes of :mod:`estimators.particle.resampling`
+   at 10,000 and 1,000,000 particles against ``rng.choice(N, N, p=w)``.
+4. ``gaussian_filters``: EKF and UKF steps (predict + update) with the real
+   ray-cast measurement model, the same estimators with a trivial linear
+   measurement model, and bare filterpy filters (same motion model) with the
+   trivial model; the ratios show what the ray-cast model and what the
+   estimators' shared machinery (gating, repair, truncation) add to filterpy.
+5. ``simulator``: closed-loop :func:`world.simulation.simulate` steps per second
+   with each sensor back end (scene construction included).
+
+Every figure is the median over repeats after a warm-up, timed with
+:func:`time.perf_counter` (through :class:`timeit.Timer` where the call has no
+state). Machine and library versions are reported with the figures, with the
+load average: other processes on the machine slow everything down, and the
+ratios, which compare runs made moments apart, are what carry over to other
+machines. Nothing here asserts a time; the targets are printed as met or
+missed, for the README.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import math
+import os
+import platform
+import statistics
+import timeit
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from estimators.gaussian.ekf import ExtendedKalman, UnicycleExtendedKalmanFilter
+from estimators.gaussian.ukf import UnscentedKalman, unicycle_transition
+from estimators.model import Model
+from estimators.particle.resampling import RESAMPLERS
+from estimators.particle.sir import ParticleFilter
+from estimators.priors import GaussianPrior
+from world.arena import Arena
+from world.kinematics import unicycle_jacobians
+from world.recording import Recording
+from world.simulation import simulate
+
+#: Root seed of every input the bench draws.
+SEED = 2026
+#: Particle counts of the particle-filter section.
+PARTICLE_COUNTS = (1_000, 10_000, 100_000)
+#: Particle counts of the resampling section.
+RESAMPLING_COUNTS = (10_000, 1_000_000)
+#: Section names, in the order they are printed.
+SECTIONS = ("ray_casting", "particle_filter", "resampling", "gaussian_filters", "simulator")
+#: Libraries whose versions are reported (distribution names).
+LIBRARIES = ("numpy", "scipy", "filterpy", "pybullet", "numba", "pandas")
+#: Initial belief of the tracking runs: the true start with this standard deviation (m, m, rad).
+_TRACKING_SPREAD = np.array([0.1, 0.1, 0.1])
+#: Offset of the trivial linear measurement model (m): keeps its readings positive.
+LINEAR_OFFSET = 10.0
+#: Surfaces numbered below this are walls (see :meth:`world.arena.Arena.cast`).
+_FIRST_CYLINDER_SURFACE = 4
+
+
+# --------------------------------------------------------------------- sizes
+def _sizes(quick: bool, repeats: int | None) -> dict[str, int | float]:
+    """How much work each section does. ``--quick`` shrinks repeats, rays and durations, never the row labels."""
+    sizes: dict[str, int | float] = (
+        {
+            "repeats": 3,
+            "large_repeats": 1,
+            "ray_poses": 2_000,
+            "pf_steps": 5,
+            "gaussian_steps": 10,
+            "simulated_seconds": 2.0,
+        }
+        if quick
+        else {
+            "repeats": 15,
+            "large_repeats": 5,
+            "ray_poses": 20_000,
+            "pf_steps": 40,
+            "gaussian_steps": 150,
+            "simulated_seconds": 20.0,
+        }
+    )
+    if repeats is not None:
+        if isinstance(repeats, bool) or int(repeats) != repeats or repeats < 1:
+            raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+        sizes["repeats"] = int(repeats)
+        sizes["large_repeats"] = max(1, int(repeats) // 3)
+        sizes["pf_steps"] = max(int(repeats), 2)
+        sizes["gaussian_steps"] = max(int(repeats), 2)
+    return sizes
+
+
+# --------------------------------------------------------------------- timing
+def median_seconds(function: Callable[[], object], repeats: int, warmup: bool = True, budget: float = 2e-3) -> float:
+    """Median wall time of one call of ``function`` (s).
+
+    A first call, timed, sizes the batches: calls are timed ``number`` at a
+    time so that a batch lasts about ``budget`` seconds (well above the timer's
+    resolution), and ``repeats`` batches are timed. With ``warmup`` the first
+    call is discarded (compilation, caches, first allocations); without it, it
+    is one of the samples and only ``repeats - 1`` more are taken (for calls too
+    slow to repeat in ``--quick``).
+    """
+    timer = timeit.Timer(function)
+    once = timer.timeit(1)
+    number = max(1, min(1000, int(budget / max(once, 1e-7))))
+    samples = [] if warmup else [once]
+    samples += [batch / number for batch in timer.repeat(repeat=repeats - len(samples), number=number)]
+    return statistics.median(samples)
+
+
+# --------------------------------------------------------------------- machine
+def machine_info() -> dict[str, Any]:
+    """CPU model, core counts, load average, Python and library versions of this process's machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    info: dict[str, Any] = {
+        "cpu": cpu,
+        "logical_cores": os.cpu_count(),
+        "usable_cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+    }
+    for library in LIBRARIES:
+        try:
+            info[library] = importlib.metadata.version(library)
+        except importlib.metadata.PackageNotFoundError:
+            info[library] = "not installed"
+    return info
+
+
+# --------------------------------------------------------------------- inputs
+def _tracking_recording(seconds: float, seed: int = SEED) -> Recording:
+    """A closed-loop run on the analytic sensor (the inputs the filters are timed on)."""
+    return simulate(duration=seconds, seed=seed, sensor="analytic")
+
+
+def _tracking_prior(recording: Recording) -> GaussianPrior:
+    return GaussianPrior(recording.poses[0], np.diag(_TRACKING_SPREAD**2))
+
+
+# --------------------------------------------------------------------- 1. ray casting
+def bench_ray_casting(sizes: dict[str, int | float], model: Model) -> dict[str, Any]:
+    """Rays per second of :meth:`Model.expected_ranges` and :meth:`Scene.scan` on the same rays."""
+    from world.scene import Scene
+
+    rng = np.random.default_rng(SEED)
+    arena, rangefinder = model.arena, model.rangefinder
+    poses = arena.sample_valid(int(sizes["ray_poses"]), rng)
+    rays = poses.shape[0] * rangefinder.beam_count
+    repeats = int(sizes["repeats"])
+
+    analytic = median_seconds(lambda: model.expected_ranges(poses), repeats)
+    with Scene(arena, rangefinder) as scene:
+        bullet = median_seconds(lambda: scene.scan(poses, rangefinder.angles, rangefinder.max_range), max(3, repeats // 3))
+        bullet_ranges, bullet_surface = scene.scan(poses, rangefinder.angles, rangefinder.max_range, return_surface=True)
+    analytic_ranges, analytic_surface = arena.cast(poses, rangefinder.angles, rangefinder.max_range, return_surface=True)
+
+    walls = (analytic_surface == bullet_surface) & (analytic_surface >= 0) & (analytic_surface < _FIRST_CYLINDER_SURFACE)
+    cylinders = (analytic_surface == bullet_surface) & (analytic_surface >= _FIRST_CYLINDER_SURFACE)
+    wall_difference = float(np.max(np.abs(analytic_ranges[walls] - bullet_ranges[walls]), initial=0.0))
+    cylinder_difference = float(np.median(np.abs(analytic_ranges[cylinders] - bullet_ranges[cylinders]))) if cylinders.any() else 0.0
+    rows = [
+        {"caster": "Model.expected_ranges (Arena.cast, numba)", "rays": rays, "median_ms": 1e3 * analytic,
+         "rays_per_s": rays / analytic, "speedup_vs_rayTestBatch": bullet / analytic},
+        {"caster": "Scene.scan (PyBullet rayTestBatch)", "rays": rays, "median_ms": 1e3 * bullet,
+         "rays_per_s": rays / bullet, "speedup_vs_rayTestBatch": 1.0},
+    ]
+    summary = {
+        "speedup": bullet / analytic,
+        "max_wall_difference_m": wall_difference,
+        "median_cylinder_difference_m": cylinder_difference,
+        "surface_agreement": float(np.mean(analytic_surface == bullet_surface)),
+    }
+    return {"title": "1. Particle ray casting (same poses and beams)", "rows": rows, "summary": summary}
+
+
+# --------------------------------------------------------------------- 2. particle filter
+def time_filter_steps(estimator: Any, recording: Recording, prior: Any, steps: int, warmup: int = 2) -> dict[str, float]:
+    """Median predict, update and step (predict + update) times (s) of ``estimator`` over ``recording``.
+
+    Also returns ``"updates"``, the number of ``update`` calls made since reset.
+
+    The estimator follows the recording's timeline (reset, first update, then
+    predict/update per interval); the first ``warmup`` intervals are not timed.
+    The recording is cycled if it is shorter than ``warmup + steps`` intervals
+    (the belief then jumps back, which costs the same).
+    """
+    estimator.reset(prior, np.random.default_rng(SEED))
+    estimator.update(recording.ranges[0])
+    predict_times, update_times = [], []
+    clock = timeit.default_timer
+    for index in range(warmup + steps):
+        k = index % recording.steps
+        u, w = recording.odometry[k]
+        start = clock()
+        estimator.predict(u, w, recording.dt)
+        middle = clock()
+        estimator.update(recording.ranges[k + 1])
+        end = clock()
+        if index >= warmup:
+            predict_times.append(middle - start)
+            update_times.append(end - middle)
+    steps_total = [p + q for p, q in zip(predict_times, update_times)]
+    return {
+        "predict": statistics.median(predict_times),
+        "update": statistics.median(update_times),
+        "step": statistics.median(steps_total),
+        "updates": 1 + warmup + steps,
+    }
+
+
+def bench_particle_filter(sizes: dict[str, int | float], model: Model, recording: Recording) -> dict[str, Any]:
+    """``pf`` step times with forced resampling for each of :data:`PARTICLE_COUNTS`."""
+    rows = []
+    for count in PARTICLE_COUNTS:
+        # Fewer steps at 100k keep the full bench short; the median is still over many.
+        steps = int(sizes["pf_steps"]) if count <= 10_000 else max(3, int(sizes["pf_steps"]) // 2)
+        estimator = ParticleFilter(model, particle_count=count, resample_threshold=1.0)
+        times = time_filter_steps(estimator, recording, _tracking_prior(recording), steps)
+        rows.append({
+            "particles": count,
+            "predict_ms": 1e3 * times["predict"],
+            "update_ms": 1e3 * times["update"],
+            "step_ms": 1e3 * times["step"],
+            "us_per_particle": 1e6 * times["step"] / count,
+            "resampled_every_step": bool(estimator.counters["resamples"] == times["updates"]),
+        })
+    step = {row["particles"]: row["step_ms"] for row in rows}
+    summary = {"step_10k_ms": step[10_000], "growth_100k_over_10k": step[100_000] / step[10_000]}
+    return {"title": "2. Particle-filter step, pf (predict + update + forced resample)", "rows": rows, "summary": summary}
+
+
+# --------------------------------------------------------------------- 3. resampling
+def _resampling_weights(count: int, rng: np.random.Generator) -> np.ndarray:
+    """Weights like a filter's after a scan: log-likelihoods of a spread of errors, normalised."""
+    log_weights = -0.5 * rng.chisquare(5, count)
+    weights = np.exp(log_weights - log_weights.max())
+    return weights / weights.sum()
+
+
+def bench_resampling(sizes: dict[str, int | float]) -> dict[str, Any]:
+    """Each scheme against ``rng.choice(N, N, p=w)`` on the same weights."""
+    rows = []
+    summary: dict[str, float] = {}
+    for count in RESAMPLING_COUNTS:
+        # A million-particle draw takes long enough that fewer repeats give a stable median.
+        large = count > 10_000
+        repeats = int(sizes["large_repeats"]) if large else int(sizes["repeats"])
+        warmup = not (large and repeats == 1)
+        rng = np.random.default_rng(SEED)
+        weights = _resampling_weights(count, rng)
+        baseline = median_seconds(lambda: rng.choice(count, count, p=weights), repeats, warmup)
+        rows.append({"particles": count, "scheme": "rng.choice (baseline)", "median_ms": 1e3 * baseline, "speedup": 1.0})
+        for name, scheme in RESAMPLERS.items():
+            seconds = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
+            rows.append({"particles": count, "scheme": name, "median_ms": 1e3 * seconds, "speedup": baseline / seconds})
+            summary[f"{name}_speedup_{count}"] = baseline / seconds
+    return {"title": "3. Resampling schemes vs rng.choice", "rows": rows, "summary": summary}
+
+
+# --------------------------------------------------------------------- 4. Gaussian filters
+class LinearMeasurement:
+    """A trivial measurement model with the rangefinder's dimension: ``z = A x + c`` for fixed ``A`` (B, 3).
+
+    Stands in for :class:`~estimators.gaussian.measurement.RangeMeasurement`
+    (same members), so the estimators' own cost can be told from the ray
+    caster's. The offset ``c`` (:data:`LINEAR_OFFSET` m) keeps the readings
+    positive, as the estimator interface requires of ranges.
+    """
+
+    def __init__(self, matrix: np.ndarray, variance: float) -> None:
+        self.matrix = np.asarray(matrix, dtype=float)
+        self._variance = np.full(self.matrix.shape[0], float(variance))
+
+    @property
+    def variance(self) -> np.ndarray:
+        """Noise variance of each component, shape (B,)."""
+        return self._variance
+
+    def expected(self, states: np.ndarray) -> np.ndarray:
+        """``A x + c`` for each state, shape (N, B)."""
+        return np.atleast_2d(states) @ self.matrix.T + LINEAR_OFFSET
+
+    def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``A x + c`` (B,) and its Jacobian ``A`` (B, 3)."""
+        return self.matrix @ state + LINEAR_OFFSET, self.matrix
+
+
+def _linear_matrix(beams: int) -> np.ndarray:
+    """``beams`` fixed directions in (x, y, theta) space: positions, their diagonals and the heading."""
+    directions = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0]])
+    rows = directions[np.arange(beams) % len(directions)]
+    return rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+
+def _linear_recording(recording: Recording, matrix: np.ndarray, sigma: float) -> Recording:
+    """``recording`` with its scans replaced by ``A x + c + noise`` from the true poses."""
+    rng = np.random.default_rng(SEED + 1)
+    readings = recording.poses @ matrix.T + LINEAR_OFFSET + sigma * rng.standard_normal((len(recording.poses), matrix.shape[0]))
+    return Recording(
+        times=recording.times, poses=recording.poses, executed=recording.executed, odometry=recording.odometry,
+        ranges=readings, collisions=recording.collisions, arena=recording.arena, rangefinder=recording.rangefinder,
+        odometry_noise=recording.odometry_noise, kidnap_step=recording.kidnap_step, seed=recording.seed,
+    )
+
+
+def _with_linear_model(estimator_class: type, model: Model, matrix: np.ndarray, variance: float) -> Any:
+    """An instance of ``estimator_class`` whose measurement model is :class:`LinearMeasurement`."""
+    subclass = type(
+        f"Linear{estimator_class.__name__}",
+        (estimator_class,),
+        {"make_measurement": lambda self: LinearMeasurement(matrix, variance)},
+    )
+    return subclass(model)
+
+
+def _bare_filterpy_steps(kind: str, model: Model, recording: Recording, matrix: np.ndarray, variance: float,
+                         steps: int, warmup: int = 2) -> float:
+    """Median predict + update time (s) of a bare filterpy filter with ``hx(x) = A x``.
+
+    Same motion as the estimators (the exact unicycle arc, ``Q = G M G^T``),
+    no gating, repair or truncation: filterpy's own cost.
+    """
+    start = recording.poses[0]
+    cov = np.diag(_TRACKING_SPREAD**2)
+    R = np.diag(np.full(matrix.shape[0], variance))
+    hx = lambda x, *args: matrix @ x + LINEAR_OFFSET  # noqa: E731 - filterpy's hx
+    if kind == "ekf":
+        kalman = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=matrix.shape[0])
+    else:
+        points = MerweScaledSigmaPoints(3, alpha=1.0, beta=2.0, kappa=0.0)
+        kalman = UnscentedKalmanFilter(dim_x=3, dim_z=matrix.shape[0], dt=recording.dt, hx=hx,
+                                       fx=unicycle_transition, points=points)
+    kalman.x, kalman.P, kalman.R = start.copy(), cov.copy(), R
+
+    def step(k: int) -> None:
+        u, w = recording.odometry[k]
+        F, G = unicycle_jacobians(kalman.x, u, w, recording.dt)
+        kalman.Q = G @ model.odometry.covariance(u, w) @ G.T
+        if kind == "ekf":
+            kalman.F = F
+            kalman.predict(u=(u, w, recording.dt))
+            kalman.update(recording.ranges[k + 1], HJacobian=lambda x: matrix, Hx=hx)
+        else:
+            kalman.predict(dt=recording.dt, u=u, w=w)
+            kalman.update(recording.ranges[k + 1])
+
+    times = []
+    clock = timeit.default_timer
+    for index in range(warmup + steps):
+        begin = clock()
+        step(index % recording.steps)
+        if index >= warmup:
+            times.append(clock() - begin)
+    return statistics.median(times)
+
+
+def bench_gaussian_filters(sizes: dict[str, int | float], model: Model, recording: Recording) -> dict[str, Any]:
+    """EKF and UKF steps: ray-cast model, trivial model, bare filterpy with the trivial model."""
+    steps = int(sizes["gaussian_steps"])
+    variance = model.rangefinder.noise.variance
+    matrix = _linear_matrix(model.rangefinder.beam_count)
+    linear = _linear_recording(recording, matrix, math.sqrt(variance))
+    rows = []
+    summary: dict[str, float] = {}
+    for kind, estimator_class in (("ekf", ExtendedKalman), ("ukf", UnscentedKalman)):
+        ray_cast = time_filter_steps(estimator_class(model), recording, _tracking_prior(recording), steps)["step"]
+        trivial = time_filter_steps(_with_linear_model(estimator_class, model, matrix, variance), linear,
+                                    _tracking_prior(recording), steps)["step"]
+        bare = _bare_filterpy_steps(kind, model, linear, matrix, variance, steps)
+        for label, seconds in (
+            (f"filter-zoo {kind}, ray-cast model", ray_cast),
+            (f"filter-zoo {kind}, linear model", trivial),
+            (f"bare filterpy {kind.upper()}, linear model", bare),
+        ):
+            rows.append({"filter": kind, "variant": label, "step_us": 1e6 * seconds,
+                         "ratio_to_bare_filterpy": seconds / bare})
+        summary[f"{kind}_ray_cast_over_bare_filterpy"] = ray_cast / bare
+        summary[f"{kind}_ray_cast_over_linear_model"] = ray_cast / trivial
+    return {"title": "4. Gaussian filters: step (predict + update) by measurement model", "rows": rows, "summary": summary}
+
+
+# --------------------------------------------------------------------- 5. simulator
+def bench_simulator(sizes: dict[str, int | float]) -> dict[str, Any]:
+    """Closed-loop steps per second of :func:`simulate` with each sensor."""
+    seconds = float(sizes["simulated_seconds"])
+    repeats = max(3, int(sizes["repeats"]) // 3)
+    rows = []
+    for sensor in ("pybullet", "analytic"):
+        steps = simulate(duration=seconds, seed=SEED, sensor=sensor).steps
+        elapsed = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
+        rows.append({"sensor": sensor, "steps": steps, "median_ms": 1e3 * elapsed, "steps_per_s": steps / elapsed})
+    summary = {"pybullet_steps_per_s": rows[0]["steps_per_s"], "analytic_steps_per_s": rows[1]["steps_per_s"]}
+    return {"title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)", "rows": rows,
+            "summary": summary}
+
+
+# --------------------------------------------------------------------- targets
+def _targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
+    """Issue 7's targets against the measured figures."""
+    casting = sections["ray_casting"]
+    analytic_rate = casting["rows"][0]["rays_per_s"]
+    pf = sections["particle_filter"]["summary"]
+    resampling = sections["resampling"]["summary"]
+    gaussian = sections["gaussian_filters"]["summary"]
+    checks = [
+        ("ray casting rays/s (one thread)", analytic_rate, ">=", 25e6),
+        ("ray casting speed-up vs rayTestBatch", casting["summary"]["speedup"], ">=", 50.0),
+        ("ray casting max |wall difference| vs Bullet (m)", casting["summary"]["max_wall_difference_m"], "<=", 1e-9),
+        ("pf step at 10k particles (ms)", pf["step_10k_ms"], "<=", 2.0),
+        ("pf step growth 10k -> 100k", pf["growth_100k_over_10k"], "<=", 11.0),
+        ("systematic vs rng.choice at 10k", resampling["systematic_speedup_10000"], ">=", 3.0),
+        ("systematic vs rng.choice at 1M", resampling["systematic_speedup_1000000"], ">=", 8.0),
+        ("ekf ray-cast model / bare filterpy linear", gaussian["ekf_ray_cast_over_bare_filterpy"], "<=", 1.5),
+        ("ukf ray-cast model / bare filterpy linear", gaussian["ukf_ray_cast_over_bare_filterpy"], "<=", 1.5),
+    ]
+    return [
+        {"target": name, "measured": value, "bound": f"{relation} {bound:g}",
+         "met": bool(value >= bound if relation == ">=" else value <= bound)}
+        for name, value, relation, bound in checks
+    ]
+
+
+# --------------------------------------------------------------------- entry points
+def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str, Any]:
+    """Run all five sections and return plain data (JSON-serialisable).
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer repeats, rays and simulated seconds (a few seconds in all); the
+        same sections, rows and columns.
+    repeats : int, optional
+        Override the number of timed repeats (and filter steps).
+
+    Returns
+    -------
+    dict
+        ``{"quick", "machine", "sections": {name: {"title", "rows": [dict], "summary": dict}}, "targets": [dict]}``.
+    """
+    sizes = _sizes(quick, repeats)
+    model = Model(arena=Arena())
+    recording = _tracking_recording(10.0 if not quick else 2.0)
+    sections = {
+        "ray_casting": bench_ray_casting(sizes, model),
+        "particle_filter": bench_particle_filter(sizes, model, recording),
+        "resampling": bench_resampling(sizes),
+        "gaussian_filters": bench_gaussian_filters(sizes, model, recording),
+        "simulator": bench_simulator(sizes),
+    }
+    return {"quick": bool(quick), "sizes": sizes, "machine": machine_info(), "sections": sections,
+            "targets": _targets(sections)}
+
+
+def _format_number(value: float) -> str:
+    if not math.isfinite(value) or value == 0:
+        return f"{value:g}"
+    magnitude = abs(value)
+    if magnitude >= 1e6:
+        return f"{value:.3e}"
+    if magnitude >= 100:
+        return f"{value:,.0f}"
+    if magnitude >= 1e-3:
+        return f"{value:.3g}"
+    return f"{value:.2e}"
+
+
+def format_results(results: dict[str, Any]) -> str:
+    """The benchmark as printed: machine, one aligned table per section with its summary, the targets."""
+    lines = ["filter-zoo bench" + (" --quick" if results["quick"] else ""), ""]
+    machine = results["machine"]
+    lines.append(f"machine: {machine['cpu']}, {machine['usable_cores']} usable of {machine['logical_cores']} cores, "
+                 f"load average {machine['load_average_1min']:.2f} (1 min)")
+    lines.append(f"  Python {machine['python']}; " + ", ".join(f"{name} {machine[name]}" for name in LIBRARIES))
+    formatters = {"rays_per_s": _format_number}
+    for name in SECTIONS:
+        section = results["sections"][name]
+        lines += ["", section["title"]]
+        frame = pd.DataFrame(section["rows"])
+        lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
+        lines.append("  " + "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items()))
+    lines += ["", "Targets (issue 7)"]
+    targets = pd.DataFrame(results["targets"])
+    targets["met"] = targets["met"].map({True: "met", False: "MISSED"})
+    lines.append(targets.to_string(index=False, float_format=_format_number))
+    return "\n".join(lines)
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Add the ``bench`` options to its sub-command parser."""
+    parser.description = (
+        "Time ray casting (analytic vs PyBullet rayTestBatch), particle-filter steps, resampling schemes, "
+        "EKF/UKF steps by measurement model and the closed-loop simulator, side by side in one process."
+    )
+    parser.add_argument("--quick", action="store_true", help="few repeats and small inputs (a few seconds); same table")
+    parser.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE")
+    parser.add_argument("--repeats", type=_positive_int, help="timed repeats per figure (default 15; 3 with --quick)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``filter-zoo bench``: run, print, optionally write JSON. Returns the exit status."""
+    json_path = Path(args.json) if getattr(args, "json", None) else None
+    if json_path is not None and not json_path.parent.exists():
+        raise ValueError(f"--json directory {str(json_path.parent)!r} does not exist")
+    results = run_benchmarks(quick=bool(args.quick), repeats=getattr(args, "repeats", None))
+    print(format_results(results))
+    if json_path is not None:
+        json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"\nwrote {json_path}")
+    return 0
