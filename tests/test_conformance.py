@@ -65,6 +65,13 @@ def test_registered_estimators_conform(estimator, check):
     check(estimator)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(estimators.available()))
+def test_registered_estimators_conform_on_the_whole_small_recording(name):
+    # quick=False replays the whole small recording, not just its first QUICK_STEPS steps.
+    assert check_estimator(name, quick=False).passed
+
+
 class SampledDeadReckoning(DeadReckoning):
     """Dead reckoning that propagates one sampled odometry draw: a small, honest stochastic estimator."""
 
