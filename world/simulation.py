@@ -250,6 +250,8 @@ def simulate(
 
     def scan(current: np.ndarray) -> np.ndarray:
         if scene is not None:
+            # The body is visual only (rays pass through it); moving it keeps the scene a faithful picture.
+            scene.set_robot_pose(current)
             true_ranges = scene.scan(current, rangefinder.angles, rangefinder.max_range)[0]
         else:
             true_ranges = arena.cast(current, rangefinder.angles, rangefinder.max_range)
