@@ -356,6 +356,17 @@ def _first_difference(first: tuple[np.ndarray, np.ndarray], second: tuple[np.nda
     return f"first difference at estimate {step}: mean {first[0][step].tolist()} vs {second[0][step].tolist()}"
 
 
+def _require_reproducible(subject: _Subject, name: str) -> None:
+    """Checks that compare an estimator with a twin need equal seeds to give equal runs."""
+    first = _small_run(subject.build(), quick=True)
+    second = _small_run(subject.build(), quick=True)
+    if not _same(first, second):
+        raise _fail(subject.label, name,
+                    "two fresh instances with the same seed already differ, so this check cannot compare the "
+                    f"estimator with an identical twin; {_first_difference(first, second)}",
+                    "make runs reproducible first (see check_same_seed_reproducible): draw all randomness from self.rng.")
+
+
 # =========================================================================== checks: construction
 @_check("make the class attributes and the constructor signature follow estimators.Estimator's conventions.")
 def check_class_attributes(subject: _Subject, name: str, quick: bool) -> None:
@@ -661,6 +672,7 @@ def check_inputs_not_mutated(subject: _Subject, name: str, quick: bool) -> None:
         outputs.append((estimate.mean.copy(), estimate.cov.copy()))
     if not (np.array_equal(prior.mean, prior_mean) and np.array_equal(prior.cov, prior_cov)):
         raise _fail(subject.label, name, "the prior's mean or covariance changed", "copy prior.moments() before editing.")
+    _require_reproducible(subject, name)
     twin = subject.build()
     twin.reset(prior, np.random.default_rng(_RUN_SEED))
     for k in range(steps + 1):
@@ -756,6 +768,7 @@ def check_bad_input_rejected(subject: _Subject, name: str, quick: bool) -> None:
     else:
         raise _fail(subject.label, name, "predict() before reset() did not raise RuntimeError",
                     "do not override the public predict(); it refuses to run before reset(prior, rng).")
+    _require_reproducible(subject, name)
     twin = subject.build()
     for instance in (estimator, twin):
         instance.reset(prior, np.random.default_rng(_RUN_SEED))
@@ -844,6 +857,7 @@ def check_uniform_prior(subject: _Subject, name: str, quick: bool) -> None:
 @_check("rebuild all state in _reset (particle counts, caches, adaptive rates, counters included).")
 def check_reset_restarts(subject: _Subject, name: str, quick: bool) -> None:
     """An estimator reset after a run behaves exactly like a fresh one: no state leaks between runs."""
+    _require_reproducible(subject, name)
     used = subject.build()
     _small_run(used, quick, seed=_OTHER_RUN_SEED, prior=UniformPrior())
     again = _small_run(used, quick)
@@ -857,6 +871,7 @@ def check_reset_restarts(subject: _Subject, name: str, quick: bool) -> None:
 @_check("keep all run state out of the constructor and out of clone.")
 def check_clone_behaves_like_original(subject: _Subject, name: str, quick: bool) -> None:
     """A fresh clone of an estimator, used or not, gives exactly the original's estimates."""
+    _require_reproducible(subject, name)
     original = subject.original if subject.original is not None else subject.build()
     clone_before = original.clone()
     # A clone is run before the original so that an instance the user passed in is never touched.

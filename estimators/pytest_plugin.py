@@ -16,6 +16,9 @@ Fixtures
         The conformance kit's small recorded scenario (a Braitenberg run in
         the default arena, analytic sensor, default noise), simulated once per
         process; see :func:`estimators.checks.small_recording`.
+    ``straight_recording``
+        The kit's straight run: 0.1 m/s for 16 s, noise-free odometry, 5 mm
+        range noise; see :func:`estimators.checks.straight_recording`.
 
 Assertion helpers (plain functions; import them from this module)
     :func:`assert_nees_consistent`, :func:`assert_success_rate`,
@@ -92,6 +95,14 @@ def default_model() -> Model:
 def small_recording() -> Recording:
     """The conformance kit's small scenario, simulated once per process (read-only arrays)."""
     from estimators.checks import small_recording as kit_recording
+
+    return kit_recording()
+
+
+@pytest.fixture
+def straight_recording() -> Recording:
+    """The kit's straight run (0.1 m/s, noise-free odometry, 5 mm range noise), simulated once per process."""
+    from estimators.checks import straight_recording as kit_recording
 
     return kit_recording()
 

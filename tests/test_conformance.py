@@ -355,6 +355,10 @@ def test_check_estimator_reports_every_failure_not_only_the_first():
     assert f"{len(report.results) - len(failed)}/{len(report.results)} checks passed" in str(report)
     with pytest.raises(ConformanceError, match="FAIL  check_no_global_random_state"):
         check_estimator(UsesGlobalRandom)
+    # Checks that compare with a twin blame the irreproducibility, not something unrelated.
+    for result in report.failures:
+        if result.check in {"check_inputs_not_mutated", "check_bad_input_rejected", "check_reset_restarts", "check_clone_behaves_like_original"}:
+            assert "two fresh instances with the same seed already differ" in result.message
 
 
 def test_an_estimator_that_raises_is_reported_with_the_check_and_the_exception():
@@ -452,9 +456,10 @@ def test_rng_seed_option_and_marker_precedence(pytester):
     result.stdout.fnmatch_lines(["*filter-zoo seed must be an int >= 0, got -1*"])
 
 
-def test_default_model_and_small_recording_fixtures(default_model, small_recording):
+def test_default_model_and_recording_fixtures(default_model, small_recording, straight_recording):
     assert default_model == Model()
     assert small_recording is estimators.checks.small_recording()
+    assert straight_recording is estimators.checks.straight_recording()
 
 
 def test_plugin_import_is_light():
