@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -169,9 +170,15 @@ def _add_world_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sensor", choices=("pybullet", "analytic"), help="override the scenario's sensor back end")
 
 
-def _add_bench(subparsers: argparse._SubParsersAction) -> None:
+def _add_bench(subparsers: argparse._SubParsersAction, load: bool) -> None:
+    if not load:
+        # Not asked for: keep every other command's start-up free of the benchmark's imports.
+        parser = subparsers.add_parser("bench", help="time estimators' predict/update per particle count (comparisons.bench)")
+        parser.set_defaults(handler=lambda args: USAGE_ERROR)
+        return
     try:
-        from comparisons import bench
+        # Imported lazily, and through sys.modules, so a checkout without it still has every other command.
+        bench = importlib.import_module("comparisons.bench")
     except ImportError:
         bench = None
     parser = subparsers.add_parser(
@@ -190,8 +197,14 @@ def _add_bench(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=handle_bench, bench_run=bench.run)
 
 
-def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None = None) -> argparse.ArgumentParser:
-    """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands."""
+def build_parser(
+    extend: Callable[[argparse._SubParsersAction], object] | None = None, *, load_bench: bool = True
+) -> argparse.ArgumentParser:
+    """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands.
+
+    ``load_bench=False`` leaves :mod:`comparisons.bench` unimported (its options then
+    are not parsed); :func:`main` loads it only for the ``bench`` command.
+    """
     parser = _Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
@@ -228,7 +241,7 @@ def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None =
     _add_world_options(run)
     run.set_defaults(handler=handle_run)
 
-    _add_bench(subparsers)
+    _add_bench(subparsers, load_bench)
     if extend is not None:
         extend(subparsers)
     return parser
@@ -237,7 +250,8 @@ def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None =
 def main(argv: Sequence[str] | None = None, extend: Callable[[argparse._SubParsersAction], object] | None = None) -> int:
     """Run the command line; returns the exit status (never raises for user errors)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(extend)
+    positional = [token for token in argv if not token.startswith("-")]
+    parser = build_parser(extend, load_bench=bool(positional) and positional[0] == "bench")
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:

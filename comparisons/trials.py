@@ -43,6 +43,14 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def _is_registered(name: str) -> bool:
+    try:
+        estimators.spec(name)
+    except ValueError:
+        return False
+    return True
+
+
 def _format_value(value: Any) -> str:
     return value if isinstance(value, str) else repr(value)
 
@@ -93,8 +101,9 @@ class EstimatorConfig:
         segments = text.split(":")
         name_parts = [segments[0]]
         rest = segments[1:]
-        # "package.module:Class" keeps its colon; a segment with "=" starts the parameters.
-        if rest and "=" not in rest[0]:
+        # "package.module:Class" keeps its colon; after a registered name, or from a
+        # segment with "=" on, the segments are parameters.
+        if rest and "=" not in rest[0] and not _is_registered(segments[0]):
             name_parts.append(rest.pop(0))
         params: dict[str, Any] = {}
         for segment in rest:
