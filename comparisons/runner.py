@@ -41,6 +41,7 @@ import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from importlib import metadata
 from multiprocessing import get_context
 from pathlib import Path
@@ -312,6 +313,11 @@ def run_sweep(
                     else:
                         store.save_trial(future.result())
                         bar.update()
+    except BrokenProcessPool:
+        raise RuntimeError(
+            f"a worker process died (killed, or out of memory); the finished trials are kept in {str(store.path)!r}: "
+            "re-run the same command to resume"
+        ) from None
     except BaseException:
         for future in futures:
             future.cancel()

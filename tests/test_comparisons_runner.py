@@ -205,3 +205,61 @@ def test_a_sweep_killed_mid_way_resumes_without_loss_or_duplicates(tmp_path: Pat
     labels = sorted(summary["estimator"].unique())
     assert_same_results(first, second, ["tracking", "global"], labels, 4)
     assert json.loads((interrupted / "sweep.json").read_text())["root_seed"] == 9
+
+
+def test_a_killed_worker_process_stops_the_sweep_cleanly_and_a_rerun_completes(
+    tmp_path: Path, importable_tests: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import multiprocessing
+    import threading
+
+    monkeypatch.setenv("NOISY_ODOMETRY_DELAY", "0.01")
+    out = tmp_path / "results"
+    killed: list[int] = []
+
+    def kill_a_worker() -> None:
+        deadline = time.monotonic() + 120
+        while len(list((out / "trials").glob("*/*/run-*.npz"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        children = multiprocessing.active_children()
+        if children:
+            killed.append(children[0].pid)
+            os.kill(children[0].pid, signal.SIGKILL)
+
+    watcher = threading.Thread(target=kill_a_worker)
+    watcher.start()
+    try:
+        with pytest.raises(RuntimeError, match="worker process died.*re-run the same command"):
+            run_sweep(scenarios(), estimators(), 4, 9, out, workers=2, progress=False)
+    finally:
+        watcher.join()
+    assert killed
+    partial = len(list((out / "trials").glob("*/*/run-*.npz")))
+    assert 2 <= partial < 16
+    monkeypatch.delenv("NOISY_ODOMETRY_DELAY")
+    store = run_sweep(scenarios(), estimators(), 4, 9, out, workers=1, progress=False)
+    summary = store.summary()
+    assert len(summary) == 16 and (summary["status"] == "ok").all()
+    reference = run_sweep(scenarios(), estimators(), 4, 9, tmp_path / "reference", workers=1, progress=False)
+    assert_same_results(store, reference, ["tracking", "global"], sorted(summary["estimator"].unique()), 4)
+
+
+def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path: Path) -> None:
+    chosen = [short("kidnapped", 4.0)]
+    store = run_sweep(chosen, [EstimatorConfig("pf", {"particle_count": 300})], 1, 2, tmp_path, workers=1, progress=False)
+    label = "pf[particle_count=300]"
+    trial = store.trial("kidnapped", label, 0)
+    recording = store.recording("kidnapped", 0)
+    np.testing.assert_array_equal(trial.true_poses, recording.poses)
+    # Snapshots at 0, 25, 50, 75 and 100 % of the run and just after the kidnap (step 19 -> row 20, also 50 %).
+    assert trial.snapshot_steps.tolist() == [0, 10, 20, 30, 40]
+    assert trial.snapshot_poses.shape == (5, 300, 3) and np.allclose(trial.snapshot_weights.sum(axis=1), 1.0)
+    assert (trial.diagnostics["particles"] == 300).all()
+    metrics = trial.metrics()
+    row = store.summary().iloc[0]
+    assert row["position_rmse"] == pytest.approx(metrics.position_rmse)
+    assert row["particles_mean"] == 300
+    assert row["rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
+    assert store.scenarios() == ["kidnapped"] and store.labels("kidnapped") == [label] and store.runs("kidnapped", label) == [0]
+    on_disk = (tmp_path / "summary.csv").read_text()
+    assert on_disk == store.summary().to_csv(index=False)
