@@ -1,0 +1,247 @@
+"""A quick report builds from a real (small) sweep, and its content matches the store."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from comparisons.runner import run_sweep
+from comparisons.scenarios import get_scenario
+from comparisons.store import ResultsStore
+from comparisons.trials import EstimatorConfig
+from reports import part_i
+from reports.cli import main
+from reports.html import SECTION_TITLES, SUMMARY_COLUMNS
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SCENARIOS = ("tracking", "global", "heavy-tailed")
+ESTIMATORS = ("pf-seed", "pf:particle_count=100", "pf:particle_count=300", "ekf", "ekf:truncate=False")
+ROOT_SEED = 11
+
+
+class _Page(HTMLParser):
+    """Collects ids, images, table cells and paragraphs of the report."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.ids: set[str] = set()
+        self.images: list[str] = []
+        self.cells: list[dict] = []
+        self.paragraphs: list[str] = []
+        self._table: str | None = None
+        self._row: str | None = None
+        self._cell: dict | None = None
+        self._paragraph: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        attributes = dict(attrs)
+        if "id" in attributes:
+            self.ids.add(attributes["id"])
+        if tag == "img":
+            self.images.append(attributes["src"])
+        elif tag == "table":
+            self._table = attributes.get("data-table")
+        elif tag == "tr":
+            self._row = attributes.get("data-key")
+        elif tag == "td":
+            self._cell = {"table": self._table, "row": self._row, "css": attributes.get("class", ""),
+                          "column": attributes.get("data-column"), "value": attributes.get("data-value"), "text": ""}
+        elif tag == "p":
+            self._paragraph = []
+
+    def handle_endtag(self, tag):
+        if tag == "td" and self._cell is not None:
+            self.cells.append(self._cell)
+            self._cell = None
+        elif tag == "p" and self._paragraph is not None:
+            self.paragraphs.append("".join(self._paragraph))
+            self._paragraph = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell["text"] += data
+        if self._paragraph is not None:
+            self._paragraph.append(data)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """A 2-run sweep of 5 s scenarios, then `filter-zoo report DIR --quick` on it."""
+    root = tmp_path_factory.mktemp("report")
+    results = root / "results"
+    scenarios = [get_scenario(name).with_duration(5.0) for name in SCENARIOS]
+    run_sweep(scenarios, [EstimatorConfig.parse(spec) for spec in ESTIMATORS], 2, ROOT_SEED, results,
+              workers=1, progress=False)
+    before = {path: path.stat().st_mtime_ns for path in results.rglob("*.npz")}
+    out = root / "site"
+    assert main(["report", str(results), "--out", str(out), "--quick"]) == 0
+    after = {path: path.stat().st_mtime_ns for path in results.rglob("*.npz")}
+    assert after == before, "building from DIR must not re-run or rewrite any trial"
+    page = (out / "index.html").read_text(encoding="utf-8")
+    parser = _Page()
+    parser.feed(page)
+    return {"store": ResultsStore(results), "out": out, "page": page, "parsed": parser}
+
+
+def test_every_section_is_present(built):
+    ids = built["parsed"].ids
+    for section in SECTION_TITLES:
+        assert section in ids
+    assert "reproducibility" in ids
+    assert "animation" in ids
+    for number, title in enumerate(SECTION_TITLES.values(), start=1):
+        assert f"<h2>{number}. {title}</h2>" in html.unescape(built["page"])
+
+
+def _same(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+def test_summary_numbers_equal_the_store_aggregates(built):
+    aggregate = built["store"].aggregate()
+    cells = [cell for cell in built["parsed"].cells if (cell["table"] or "").startswith("summary-")]
+    checked = 0
+    for cell in cells:
+        if cell["column"] not in SUMMARY_COLUMNS:
+            continue
+        scenario = cell["table"][len("summary-"):]
+        column = SUMMARY_COLUMNS[cell["column"]][0]
+        row = aggregate[(aggregate["scenario"] == scenario) & (aggregate["estimator"] == cell["row"])]
+        assert len(row) == 1
+        assert _same(float(cell["value"]), float(row.iloc[0][column])), (scenario, cell["row"], column)
+        checked += 1
+    # Every scenario x estimator x summary column appears once.
+    assert checked == len(SCENARIOS) * len(ESTIMATORS) * len(SUMMARY_COLUMNS)
+
+
+def test_best_values_are_highlighted(built):
+    aggregate = built["store"].aggregate()
+    cells = [cell for cell in built["parsed"].cells if cell["table"] == "summary-tracking"]
+    rmse = [cell for cell in cells if cell["column"] == "position RMSE (m)"]
+    best = [cell["row"] for cell in rmse if "best" in cell["css"]]
+    rows = aggregate[aggregate["scenario"] == "tracking"]
+    assert best == list(rows.loc[rows["position_rmse"] == rows["position_rmse"].min(), "estimator"])
+    success = [cell for cell in cells if cell["column"] == "success rate (%)"]
+    top = rows["success_rate"].max()
+    assert {cell["row"] for cell in success if "best" in cell["css"]} == set(rows.loc[rows["success_rate"] == top, "estimator"])
+
+
+def test_figures_are_valid_pngs_and_embedded(built):
+    out = built["out"]
+    files = sorted(out.glob("*.png"))
+    names = {path.stem for path in files}
+    for prefix in ("accuracy-cost-", "error-over-time-", "trajectory-", "nees-"):
+        assert {prefix + name for name in SCENARIOS} <= names
+    for expected in ("exercise1-euler", "exercise1-rk4", "exercise1-loop-euler", "exercise1-loop-rk4",
+                     "exercise1-adaptive-euler", "exercise1-adaptive-rk4", "exercise2-braitenberg-path",
+                     "exercise2-rule-based-path", "exercise2-robustness", "exercise3-trajectory", "exercise3-error",
+                     "exercise3-convergence"):
+        assert expected in names
+    embedded = {base64.b64decode(src.split(",", 1)[1]) for src in built["parsed"].images if src.startswith("data:image/png")}
+    for path in files:
+        data = path.read_bytes()
+        assert len(data) > 1000 and data[:8] == PNG_MAGIC
+        with Image.open(path) as image:
+            image.verify()
+        assert data in embedded, f"{path.name} is not embedded in the page"
+    # Self-contained: no external resources.
+    assert not re.search(r'(src|href)="(https?:)?//', built["page"])
+
+
+def test_animation_is_a_multi_frame_gif(built):
+    (gif,) = built["out"].glob("*.gif")
+    data = gif.read_bytes()
+    assert data[:6] in (b"GIF87a", b"GIF89a")
+    with Image.open(io.BytesIO(data)) as image:
+        assert image.n_frames > 5
+    assert f"data:image/gif;base64,{base64.b64encode(data).decode()}" in built["page"]
+
+
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e[+-]?\d+)?")
+
+
+def test_part_i_sentences_quote_the_aggregates(built):
+    store = built["store"]
+    aggregate = store.aggregate()
+    params = {label: entry["params"] for label, entry in store.config()["estimators"].items()}
+    findings = part_i.findings(aggregate, params)
+    assert [f.topic for f in findings] == ["cost", "accuracy", "truncation", "non-gaussian", "uniform-prior"]
+    paragraphs = built["parsed"].paragraphs
+    for finding in findings:
+        assert finding.verdict in ("agrees", "contradicts", "undecided", "measured", "missing")
+        assert any(finding.text in paragraph for paragraph in paragraphs), finding.text
+        for quote in finding.quotes:
+            row = aggregate[(aggregate["scenario"] == quote.scenario) & (aggregate["estimator"] == quote.estimator)]
+            assert _same(quote.value, float(row.iloc[0][quote.column]))
+            assert quote.text in finding.text
+        # Parse the numbers back: every number in the sentence is one of the quoted values
+        # (after removing estimator labels, scenario names and the fixed "95 %" and "Student-t" wording).
+        text = finding.text
+        for label in sorted(aggregate["estimator"].unique(), key=len, reverse=True):
+            text = text.replace(label, "")
+        text = text.replace("95 %", "").replace("heavy-tailed", "")
+        quoted = {quote.text for quote in finding.quotes}
+        for number in _NUMBER.findall(text):
+            assert number in quoted, (number, finding.text)
+
+
+def test_part_i_verdicts_follow_the_numbers(built):
+    aggregate = built["store"].aggregate()
+    findings = {f.topic: f for f in part_i.findings(aggregate, {"ekf[truncate=False]": {"truncate": False}})}
+    tracking = aggregate[aggregate["scenario"] == "tracking"].set_index("estimator")
+    kalman_cost = tracking.loc[["ekf"], "step_cost_mean"].min()
+    particle_cost = tracking.loc[["pf-seed", "pf[particle_count=100]", "pf[particle_count=300]"], "step_cost_mean"].min()
+    assert findings["cost"].verdict == ("agrees" if kalman_cost < particle_cost else "contradicts")
+    assert findings["truncation"].verdict != "missing"
+    # Without the untruncated variant the truncation claim is reported as not checkable.
+    trimmed = aggregate[aggregate["estimator"] != "ekf[truncate=False]"]
+    assert {f.topic: f for f in part_i.findings(trimmed, {})}["truncation"].verdict == "missing"
+
+
+def test_contradiction_is_flagged_on_synthetic_numbers():
+    # A Kalman filter slower than a particle filter must be reported as contradicting the assignment.
+    rows = []
+    for label, cost in (("ekf", 0.004), ("pf", 0.001)):
+        rows.append({"scenario": "tracking", "estimator": label, "step_cost_mean": cost, "step_cost_mean_low": cost,
+                     "step_cost_mean_high": cost, "position_rmse": 0.01, "position_rmse_low": 0.009,
+                     "position_rmse_high": 0.011, "rmse_to_bound": 1.2, "success_rate": 1.0})
+    findings = part_i.findings(pd.DataFrame(rows))
+    assert findings[0].verdict == "contradicts"
+    assert "contradicts the assignment" in findings[0].text
+    assert "4" in findings[0].text and "1" in findings[0].text
+
+
+def test_trials_csv_is_the_store_summary(built):
+    exported = pd.read_csv(built["out"] / "trials.csv")
+    summary = built["store"].summary()
+    assert len(exported) == len(summary) == len(SCENARIOS) * len(ESTIMATORS) * 2
+    assert np.allclose(exported["position_rmse"], summary["position_rmse"])
+
+
+def test_footer_reproduces_the_run(built):
+    page = built["page"]
+    assert f'data-root-seed="{ROOT_SEED}"' in page
+    for package in ("numpy", "scipy", "filterpy", "pybullet", "matplotlib"):
+        assert f"<th class=\"text\">{package}</th>" in page
+    assert "filter-zoo report" in page and "--quick" in page
+    assert "CPU" in page
+
+
+def test_report_errors_are_one_line(tmp_path, capsys):
+    assert main(["report", str(tmp_path / "missing")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "does not exist" in error
+    assert main(["report", str(tmp_path), "--runs", "3"]) == 2
+    assert "cannot be used with DIR" in capsys.readouterr().err
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "not a results directory" in capsys.readouterr().err
