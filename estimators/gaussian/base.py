@@ -38,7 +38,7 @@ after every step
 Counters (``diagnostics()``): ``updates``, ``beams_used``, ``beams_unusable``
 (expected or measured beyond max range), ``gating_rejections``,
 ``beams_discontinuous`` (sigma points or members straddling a cylinder's
-silhouette, see :meth:`~estimators.gaussian.measurement.RangeMeasurement.continuous_beams`),
+silhouette, see :meth:`~estimators.gaussian.measurement.RangeMeasurement.expected_and_continuity`),
 ``truncations`` (steps the truncation changed the belief),
 ``truncated_constraints`` (constraint applications), ``recoveries``,
 ``failed_steps``.
@@ -61,7 +61,7 @@ from scipy import stats
 from estimators.gaussian.measurement import (
     BatchCache,
     MeasurementModel,
-    continuous_beams,
+    expected_and_continuity,
     RangeMeasurement,
     range_residual,
     usable_beams,
@@ -309,9 +309,12 @@ class GaussianEstimator(Estimator):
         """Run one filterpy step; on a linear-algebra failure repair ``P`` and retry once, else undo.
 
         Returns what ``action`` returned, or ``None`` if the step was undone.
+        Floating-point warnings are silenced: an overflow or NaN is caught as a
+        non-finite result by :meth:`_finish_step` and counted instead.
         """
         try:
-            return action()
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                return action()
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             self._restore(snapshot)
             self.counters["recoveries"] += 1
@@ -320,7 +323,8 @@ class GaussianEstimator(Estimator):
         floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.trace(cov)) / len(cov))
         self._set_state(mean, nearest_positive_definite(cov, floor=10 * floor))
         try:
-            return action()
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                return action()
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             self._restore(snapshot)
             self.counters["failed_steps"] += 1
@@ -343,6 +347,17 @@ class GaussianEstimator(Estimator):
             self.counters["truncations"] += int(applied > 0)
             self.counters["truncated_constraints"] += applied
         self._set_state(mean, cov)
+
+    def _factorisable(self, cov: np.ndarray) -> np.ndarray:
+        """``cov``, or its positive definite repair (counted in ``recoveries``) if Cholesky fails.
+
+        For ``_set_state`` of filters that factorise ``P`` to draw points.
+        """
+        repaired, changed = repair_covariance(cov)
+        if changed:
+            self.counters["recoveries"] += 1
+            return repaired
+        return np.asarray(cov, dtype=float)
 
     def _snapshot(self) -> Any:
         """Whatever is needed to undo a step (default: copies of mean and covariance)."""
@@ -391,9 +406,10 @@ class GaussianEstimator(Estimator):
         ``moments(h (N, m), R (m, m)) -> (mean (m,), S (m, m))``, over the beams
         that are finite and continuous at every point.
         """
-        expected = cache.prime(points)
+        expected, continuous = expected_and_continuity(self.measurement, points)
+        cache.prime(points, expected)
         finite = np.isfinite(expected).all(axis=0)
-        discontinuous = finite & ~continuous_beams(self.measurement, points)
+        discontinuous = finite & ~continuous
         kept = finite & ~discontinuous
         predicted = np.full(expected.shape[1], np.inf)
         variance = np.full(expected.shape[1], np.inf)

@@ -101,7 +101,7 @@ class CubatureKalman(GaussianEstimator):
 
     def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter.x = np.array(mean, dtype=float).reshape(3, 1)
-        self.filter.P = np.array(cov, dtype=float)
+        self.filter.P = self._factorisable(cov)
         # Redraw the cubature points from the belief as it now is: filterpy's
         # update would otherwise use the propagated points, which miss Q.
         self.filter.sigmas_f = spherical_radial_sigmas(self.filter.x, self.filter.P)

@@ -13,6 +13,15 @@ applies ``P = F P F^T + Q`` with ``F`` and ``Q`` set for the step. filterpy's
 ``update`` already uses the Joseph form ``P = (I - K H) P (I - K H)^T + K R K^T``,
 and is called with only the usable, ungated beams (``z``, ``H`` and ``R`` of the
 step's size), with ``H`` from the caster's exact derivatives.
+
+One guard beyond gating: a beam whose ray crosses a cylinder's silhouette
+within the belief (its range jumps from cylinder to wall) has no useful
+linearisation, and gating alone let such beams through often enough to make
+the filter overconfident (Bar-Shalom NEES test: 79 % of steps inside the 95 %
+band without the guard, 94 % with it, M = 30). The range's continuity is
+checked at the mean +- sqrt(3) standard deviations along each Cholesky
+direction (one extra batched cast of 7 points); a discontinuous beam is left
+out of that update and counted in ``beams_discontinuous``.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from estimators.gaussian.base import GaussianEstimator
+from estimators.gaussian.measurement import expected_and_continuity
 from estimators.model import Model
 from world.kinematics import unicycle_step
 
@@ -91,7 +101,13 @@ class ExtendedKalman(GaussianEstimator):
         self._linearisation = (expected, H)
         # S_bb = H_b P H_b^T + R_b, the innovation variance of each beam alone.
         variance = np.einsum("bi,ij,bj->b", H, self.filter.P, H) + self.measurement.variance
-        return expected, variance, np.zeros(len(expected), dtype=bool)
+        # The linearisation is only trusted where the range is continuous over the
+        # belief: probe it at the mean +- sqrt(3) standard deviations along each
+        # Cholesky direction (the points an unscented transform would use).
+        factor = np.linalg.cholesky(self.filter.P) * np.sqrt(3.0)
+        probes = np.vstack((self.filter.x, self.filter.x + factor.T, self.filter.x - factor.T))
+        _, continuous = expected_and_continuity(self.measurement, probes)
+        return expected, variance, ~continuous & np.isfinite(expected)
 
     def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
         expected, H = self._linearisation

@@ -154,7 +154,7 @@ class EnsembleKalman(GaussianEstimator):
         target_mean = np.array(mean, dtype=float)
         # Keep the members' heading branch: the target heading nearest the current one.
         target_mean[2] = current[0][2] + wrap_angle(target_mean[2] - current[0][2])
-        target_cov = np.array(cov, dtype=float)
+        target_cov = self._factorisable(cov)
         if np.array_equal(target_cov, current[1]):
             if np.array_equal(target_mean, current[0]):
                 return

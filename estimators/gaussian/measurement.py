@@ -18,7 +18,7 @@ vectorised call and serve the per-point calls from a table keyed on the
 point's bytes.
 
 Any object with the same ``expected``, ``expected_and_jacobian`` and
-``variance`` members (and optionally ``continuous_beams``) can stand in for :class:`RangeMeasurement` (the tests use
+``variance`` members (and optionally ``expected_and_continuity``) can stand in for :class:`RangeMeasurement` (the tests use
 a direct position measurement this way, to compare the filters with a plain
 linear Kalman filter).
 """
@@ -51,12 +51,12 @@ class MeasurementModel(Protocol):
         ...
 
 
-def continuous_beams(measurement: MeasurementModel, states: np.ndarray) -> np.ndarray:
-    """Components continuous across ``states`` (N, 3): ``measurement.continuous_beams`` if it has one, else all."""
-    check = getattr(measurement, "continuous_beams", None)
-    if check is None:
-        return np.ones(len(measurement.variance), dtype=bool)
-    return check(states)
+def expected_and_continuity(measurement: MeasurementModel, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``measurement.expected_and_continuity(states)`` if it has one, else its ``expected`` and all continuous."""
+    both = getattr(measurement, "expected_and_continuity", None)
+    if both is not None:
+        return both(states)
+    return measurement.expected(states), np.ones(len(measurement.variance), dtype=bool)
 
 
 def noise_variance(model: Model) -> float:
@@ -107,22 +107,18 @@ class RangeMeasurement:
         """Expected ranges, shape (N, B), for states (N, 3); ``inf`` beyond max range."""
         return self.arena.cast(np.atleast_2d(states), self.angles, self.max_range)
 
-    def continuous_beams(self, states: np.ndarray) -> np.ndarray:
-        """Beams whose range is a continuous function of the state across ``states`` (N, 3).
+    def expected_and_continuity(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Expected ranges (N, B) at ``states`` (N, 3), and which beams are continuous across them (B,).
 
-        A beam that hits a cylinder from some states and another surface from
-        others crosses the cylinder's silhouette, where the range jumps: moments
-        of sigma points or ensemble members on both sides of the jump describe
-        no Gaussian, so such a beam is left out of that update. Wall-to-wall
-        switches (a corner) are continuous and kept.
-
-        Returns
-        -------
-        numpy.ndarray of bool, shape (B,)
+        One ray cast gives both. A beam that hits a cylinder from some states and
+        another surface from others crosses the cylinder's silhouette, where the
+        range jumps: moments of sigma points or ensemble members on both sides
+        of the jump describe no Gaussian, so such a beam is left out of that
+        update. Wall-to-wall switches (a corner) are continuous and kept.
         """
-        _, surface = self.arena.cast(np.atleast_2d(states), self.angles, self.max_range, return_surface=True)
+        ranges, surface = self.arena.cast(np.atleast_2d(states), self.angles, self.max_range, return_surface=True)
         same = (surface == surface[0]).all(axis=0)
-        return same | ~(surface >= 4).any(axis=0)
+        return ranges, same | ~(surface >= 4).any(axis=0)
 
     def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Expected ranges (B,) and exact ``H = d range / d (x, y, theta)`` (B, 3) at one state.
@@ -181,10 +177,12 @@ class BatchCache:
         self.columns: np.ndarray | slice = slice(None)
         self.misses = 0
 
-    def prime(self, points: np.ndarray) -> np.ndarray:
-        """Evaluate all ``points`` (N, D) at once; returns the outputs (N, M)."""
+    def prime(self, points: np.ndarray, outputs: np.ndarray | None = None) -> np.ndarray:
+        """Evaluate all ``points`` (N, D) at once (or take ``outputs`` (N, M) already computed for them)."""
         points = np.ascontiguousarray(points, dtype=float)
-        self.outputs = np.asarray(self.batch_function(points), dtype=float)
+        if outputs is None:
+            outputs = self.batch_function(points)
+        self.outputs = np.asarray(outputs, dtype=float)
         self.table = {row.tobytes(): index for index, row in enumerate(points)}
         self.columns = slice(None)
         return self.outputs

@@ -85,8 +85,10 @@ def truncated_standard_normal_moments(upper: np.ndarray | float) -> tuple[np.nda
     d = np.asarray(upper, dtype=float)
     # Inverse Mills ratio, stable for every d (erfcx(x) = exp(x^2) erfc(x)).
     mills = _SQRT_2_OVER_PI / special.erfcx(-d / math.sqrt(2.0))
-    mean = -mills
-    exact = 1.0 - mills * (mills + d)
+    # The mean lies below d; round-off in lambda ~ -d could put it an ulp above.
+    mean = np.minimum(-mills, d)
+    with np.errstate(over="ignore", invalid="ignore"):
+        exact = 1.0 - mills * (mills + d)
     with np.errstate(over="ignore"):
         s = 1.0 / np.where(d < _SERIES_DISTANCE, d, _SERIES_DISTANCE) ** 2
     series = s * np.polyval(_VARIANCE_SERIES[::-1], s)

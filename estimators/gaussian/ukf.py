@@ -115,7 +115,7 @@ class UnscentedKalman(GaussianEstimator):
 
     def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter.x = np.array(mean, dtype=float)
-        self.filter.P = np.array(cov, dtype=float)
+        self.filter.P = self._factorisable(cov)
         # filterpy's update uses the sigma points its predict left; redraw them
         # from the belief as it now is (after truncation or a second update).
         self.filter.sigmas_f = self.points.sigma_points(self.filter.x, self.filter.P)

@@ -1,0 +1,419 @@
+"""The Gaussian filters (EKF, UKF, CKF, EnKF): measurement model, linear-Gaussian exactness,
+gating, repair, priors, reproducibility and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from filterpy.kalman import KalmanFilter
+from scipy import stats
+
+from estimators import registry
+from estimators.gaussian.base import process_noise
+from estimators.gaussian.ckf import CubatureKalman
+from estimators.gaussian.ekf import ExtendedKalman
+from estimators.gaussian.enkf import EnsembleKalman
+from estimators.gaussian.measurement import BatchCache, RangeMeasurement, noise_variance, usable_beams
+from estimators.gaussian.ukf import UnscentedKalman
+from estimators.model import Model
+from estimators.priors import GaussianPrior, UniformPrior
+from world.arena import Arena
+from world.kinematics import wrap_angle
+from world.noise import GaussianRangeNoise, StudentTRangeNoise
+from world.rangefinder import Rangefinder
+from world.simulation import simulate
+
+FILTERS = (ExtendedKalman, UnscentedKalman, CubatureKalman, EnsembleKalman)
+DETERMINISTIC = (ExtendedKalman, UnscentedKalman, CubatureKalman)
+
+
+@pytest.fixture(scope="module")
+def recording():
+    return simulate(seed=5, sensor="analytic", duration=12.0)
+
+
+def model_of(recording) -> Model:
+    return Model(recording.arena, recording.rangefinder, recording.odometry_noise)
+
+
+def run(estimator, recording, prior, seed: int = 0, steps: int | None = None):
+    estimator.reset(prior, np.random.default_rng(seed))
+    estimator.update(recording.ranges[0])
+    means, covs = [], []
+    for k in range(recording.steps if steps is None else steps):
+        estimator.predict(*recording.odometry[k], recording.dt)
+        estimator.update(recording.ranges[k + 1])
+        estimate = estimator.estimate()
+        means.append(estimate.mean)
+        covs.append(estimate.cov)
+    return np.array(means), np.array(covs)
+
+
+# ----------------------------------------------------------------- measurement model
+def test_jacobian_matches_central_finite_differences() -> None:
+    arena = Arena()
+    measurement = RangeMeasurement(Model(arena=arena))
+    rng = np.random.default_rng(3)
+    poses = arena.sample_valid(200, rng)
+    step = 1e-6
+    checked = 0
+    for pose in poses:
+        ranges, H = measurement.expected_and_jacobian(pose)
+        for axis in range(3):
+            offset = np.zeros(3)
+            offset[axis] = step
+            _, surface_plus = arena.cast(pose + offset, measurement.angles, measurement.max_range, return_surface=True)
+            _, surface_minus = arena.cast(pose - offset, measurement.angles, measurement.max_range, return_surface=True)
+            _, surface = arena.cast(pose, measurement.angles, measurement.max_range, return_surface=True)
+            # Only where the beam stays on one surface: across a jump there is no derivative.
+            smooth = (surface_plus == surface) & (surface_minus == surface) & np.isfinite(ranges)
+            with np.errstate(invalid="ignore"):  # inf - inf on beams with no return, excluded below
+                numeric = (measurement.expected(pose + offset)[0] - measurement.expected(pose - offset)[0]) / (2 * step)
+            np.testing.assert_allclose(H[smooth, axis], numeric[smooth], rtol=1e-5, atol=1e-6)
+            checked += int(smooth.sum())
+    assert checked > 2500
+
+
+def test_usable_beams_leave_out_inf_on_either_side() -> None:
+    expected = np.array([[1.0, np.inf, 2.0, 3.0], [1.1, 2.0, 2.1, np.inf]])
+    readings = np.array([1.0, 2.0, np.inf, 3.0])
+    np.testing.assert_array_equal(usable_beams(expected, readings), [True, False, False, False])
+
+
+def test_noise_variance_of_the_assumed_sensor() -> None:
+    assert noise_variance(Model(rangefinder=Rangefinder(noise=GaussianRangeNoise(0.07)))) == pytest.approx(0.0049)
+    t3 = StudentTRangeNoise(0.05, 3.0)
+    assert noise_variance(Model(rangefinder=Rangefinder(noise=t3))) == pytest.approx(0.05**2 * 3.0)
+    # dof <= 2 has no variance: the t's scale is used as the Gaussian's standard deviation.
+    t2 = StudentTRangeNoise(0.05, 2.0)
+    assert noise_variance(Model(rangefinder=Rangefinder(noise=t2))) == pytest.approx(0.05**2)
+
+
+def test_batch_cache_serves_points_from_one_evaluation() -> None:
+    calls = []
+
+    def batch(points):
+        calls.append(len(points))
+        return points * 2.0
+
+    cache = BatchCache(batch)
+    points = np.arange(12.0).reshape(4, 3)
+    cache.prime(points)
+    for point in points:
+        np.testing.assert_array_equal(cache(point), point * 2.0)
+    cache.select(np.array([True, False, True]))
+    np.testing.assert_array_equal(cache(points[1]), [6.0, 10.0])
+    np.testing.assert_array_equal(cache(np.array([100.0, 0.0, 1.0])), [200.0, 2.0])
+    assert calls == [4, 1] and cache.misses == 1
+
+
+# ----------------------------------------------------------------- linear-Gaussian toy model
+class PositionMeasurement:
+    """Direct, linear measurement of (x, y) with independent Gaussian noise."""
+
+    variance = np.array([0.03**2, 0.05**2])
+
+    def expected(self, states):
+        return np.atleast_2d(states)[:, :2].copy()
+
+    def expected_and_jacobian(self, state):
+        return np.asarray(state, dtype=float)[:2].copy(), np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _toy(cls):
+    class Toy(cls):
+        def make_measurement(self):
+            return PositionMeasurement()
+
+    Toy.__name__ = f"Toy{cls.__name__}"
+    return Toy
+
+
+@pytest.mark.parametrize("cls", DETERMINISTIC)
+def test_linear_gaussian_toy_matches_filterpy_kalman_filter(cls) -> None:
+    # A robot at rest (u = w = 0): the exact arc is the identity, so motion is linear
+    # (F = I, Q = G M G^T), and measuring (x, y) directly is linear too. The EKF, UKF
+    # and CKF must then all be the Kalman filter. The heading sits by +-pi, so the
+    # sigma points straddle the wrap and must be averaged as angles.
+    beams = Rangefinder(beam_angles=(0.0, 1.0))
+    model = Model(arena=Arena(half_size=50.0, cylinders=()), rangefinder=beams)
+    estimator = _toy(cls)(model, gate_probability=1.0, truncate=False)
+    mean0 = np.array([0.3, -0.2, np.pi - 0.01])
+    cov0 = np.array([[0.04, 0.01, 0.0], [0.01, 0.09, 0.0], [0.0, 0.0, 0.25]])
+    estimator.reset(GaussianPrior(mean0, cov0), np.random.default_rng(0))
+
+    kf = KalmanFilter(dim_x=3, dim_z=2)
+    kf.x = mean0.copy()
+    kf.P = cov0.copy()
+    kf.F = np.eye(3)
+    kf.H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    kf.R = np.diag(PositionMeasurement.variance)
+    rng = np.random.default_rng(1)
+    truth = np.array([0.5, 0.1, 3.0])
+    for step in range(40):
+        z = truth[:2] + rng.normal(0.0, np.sqrt(PositionMeasurement.variance))
+        if step:
+            _, kf.Q = process_noise(model, kf.x, 0.0, 0.0, 0.1)
+            kf.predict()
+            estimator.predict(0.0, 0.0, 0.1)
+        kf.update(z)
+        estimator.update(z)
+        estimate = estimator.estimate()
+        np.testing.assert_allclose(estimate.mean[:2], kf.x[:2], rtol=0, atol=1e-9)
+        assert abs(wrap_angle(estimate.mean[2] - kf.x[2])) < 1e-9
+        np.testing.assert_allclose(estimate.cov, kf.P, rtol=0, atol=1e-9)
+    assert estimator.diagnostics()["beams_used"] == 80
+
+
+# ----------------------------------------------------------------- gating and unusable beams
+def _tracking_start(recording):
+    return GaussianPrior(recording.poses[0], np.diag([0.02**2, 0.02**2, 0.02**2]))
+
+
+def _open_pose_readings():
+    """A pose from which every default beam hits a wall well away from the cylinder."""
+    arena = Arena()
+    pose = np.array([-1.2, -1.0, -np.pi / 4])
+    measurement = RangeMeasurement(Model(arena=arena))
+    ranges, continuous = measurement.expected_and_continuity(pose + np.diag([0.1, 0.1, 0.05]))
+    assert np.isfinite(ranges).all() and continuous.all()
+    return arena, pose, measurement.expected(pose)[0]
+
+
+def test_gate_rejects_exactly_beyond_the_chi_square_threshold() -> None:
+    arena, pose, ranges = _open_pose_readings()
+    assert np.isfinite(ranges).all()
+    model = Model(arena=arena)
+    cov = np.diag([0.01**2, 0.01**2, 0.005**2])
+    estimator = ExtendedKalman(model, truncate=False)
+    estimator.reset(GaussianPrior(pose, cov), np.random.default_rng(0))
+    _, H = RangeMeasurement(model).expected_and_jacobian(pose)
+    S = H[0] @ cov @ H[0] + 0.05**2
+    threshold = stats.chi2.ppf(0.99, 1)
+    for factor, rejected in ((0.999, 0), (1.001, 1)):
+        estimator.reset(GaussianPrior(pose, cov), np.random.default_rng(0))
+        readings = ranges.copy()
+        readings[0] += factor * np.sqrt(threshold * S)
+        estimator.update(readings)
+        counters = estimator.diagnostics()
+        assert counters["gating_rejections"] == rejected
+        assert counters["beams_used"] == 5 - rejected
+
+
+@pytest.mark.parametrize("cls", FILTERS)
+def test_a_gated_beam_counts_as_left_out(cls) -> None:
+    # Rejecting an outlier must give exactly the update without that beam (read as inf).
+    arena, pose, ranges = _open_pose_readings()
+    model = Model(arena=arena)
+    prior = GaussianPrior(pose + [0.01, -0.01, 0.005], np.diag([0.02**2, 0.02**2, 0.01**2]))
+    outlier = ranges.copy()
+    outlier[2] += 1.0
+    missing = ranges.copy()
+    missing[2] = np.inf
+    first, second = cls(model), cls(model)
+    first.reset(prior, np.random.default_rng(4))
+    second.reset(prior, np.random.default_rng(4))
+    first.update(outlier)
+    second.update(missing)
+    np.testing.assert_array_equal(first.estimate().mean, second.estimate().mean)
+    np.testing.assert_array_equal(first.estimate().cov, second.estimate().cov)
+    assert first.diagnostics()["gating_rejections"] == 1 and first.diagnostics()["beams_used"] == 4
+    assert second.diagnostics()["beams_unusable"] == 1 and second.diagnostics()["gating_rejections"] == 0
+
+
+@pytest.mark.parametrize("cls", FILTERS)
+def test_no_usable_beam_leaves_the_belief_alone(cls) -> None:
+    arena, pose, _ = _open_pose_readings()
+    estimator = cls(Model(arena=arena))
+    prior = GaussianPrior(pose, np.diag([0.02**2, 0.02**2, 0.01**2]))
+    estimator.reset(prior, np.random.default_rng(0))
+    before = estimator.estimate()
+    estimator.update(np.full(5, np.inf))
+    after = estimator.estimate()
+    np.testing.assert_array_equal(before.mean, after.mean)
+    np.testing.assert_array_equal(before.cov, after.cov)
+    assert estimator.diagnostics()["beams_unusable"] == 5
+
+
+# ----------------------------------------------------------------- truncation inside the filter
+@pytest.mark.parametrize("cls", FILTERS)
+def test_inactive_truncation_changes_nothing(cls, recording) -> None:
+    # Tracking well inside the arena, no constraint is ever active: truncate on and off agree bit for bit.
+    model = model_of(recording)
+    on = run(cls(model, truncate=True, truncate_after_predict=True), recording, _tracking_start(recording), steps=60)
+    off = run(cls(model, truncate=False), recording, _tracking_start(recording), steps=60)
+    np.testing.assert_array_equal(on[0], off[0])
+    np.testing.assert_array_equal(on[1], off[1])
+
+
+@pytest.mark.parametrize("cls", FILTERS)
+def test_truncation_pulls_a_belief_through_the_wall_back_inside(cls) -> None:
+    arena = Arena()
+    model = Model(arena=arena)
+    limit = arena.bounds[1] - arena.robot_radius
+    prior = GaussianPrior([limit + 0.3, 0.0, 0.0], np.diag([0.05**2, 0.05**2, 0.01**2]))
+    estimator = cls(model, truncate_after_predict=True)
+    estimator.reset(prior, np.random.default_rng(0))
+    estimator.predict(0.1, 0.0, 0.1)
+    estimate = estimator.estimate()
+    assert estimate.mean[0] <= limit
+    assert estimator.diagnostics()["truncations"] == 1
+    assert np.isfinite(estimate.cov).all() and np.linalg.eigvalsh(estimate.cov).min() > 0
+
+
+# ----------------------------------------------------------------- numerical safety
+@pytest.mark.parametrize("cls", FILTERS)
+def test_indefinite_covariance_is_repaired_and_counted(cls, recording) -> None:
+    estimator = cls(model_of(recording))
+    estimator.reset(_tracking_start(recording), np.random.default_rng(0))
+    estimator.update(recording.ranges[0])
+    mean, _ = estimator._state()
+    broken = np.array([[1e-4, 2e-4, 0.0], [2e-4, 1e-4, 0.0], [0.0, 0.0, 1e-4]])  # eigenvalue -1e-4
+    # Plant it in filterpy's filter directly: the EKF propagates it, the UKF and CKF
+    # fail to factorise it when drawing points, the EnKF recomputes P from its members.
+    estimator.filter.P = broken
+    estimator.predict(*recording.odometry[0], recording.dt)
+    estimator.update(recording.ranges[1])
+    estimate = estimator.estimate()
+    assert np.isfinite(estimate.mean).all()
+    assert np.linalg.eigvalsh(estimate.cov).min() > 0
+    if cls is not EnsembleKalman:
+        assert estimator.diagnostics()["recoveries"] >= 1
+    assert estimator.diagnostics()["failed_steps"] == 0
+
+
+class OverflowingMeasurement(RangeMeasurement):
+    """A broken measurement model: Jacobians so large the innovation covariance overflows to inf."""
+
+    def expected_and_jacobian(self, state):
+        ranges, H = super().expected_and_jacobian(state)
+        return ranges, H * 1e200
+
+
+def test_a_step_that_produces_nan_is_undone_and_counted(recording) -> None:
+    class Broken(ExtendedKalman):
+        def make_measurement(self):
+            return OverflowingMeasurement(self.model)
+
+    estimator = Broken(model_of(recording))
+    estimator.reset(_tracking_start(recording), np.random.default_rng(0))
+    before = estimator.estimate()
+    estimator.update(recording.ranges[0])
+    after = estimator.estimate()
+    assert np.isfinite(after.mean).all() and np.isfinite(after.cov).all()
+    np.testing.assert_array_equal(before.mean, after.mean)
+    np.testing.assert_array_equal(before.cov, after.cov)
+    assert estimator.diagnostics()["failed_steps"] == 1
+
+
+# ----------------------------------------------------------------- priors, reproducibility
+@pytest.mark.parametrize("name", ["ekf", "ukf", "ckf", "enkf"])
+def test_uniform_prior_starts_from_its_moments_and_never_breaks(name, recording) -> None:
+    model = model_of(recording)
+    estimator = registry.make(name, model)
+    estimator.reset(UniformPrior(), np.random.default_rng(0))
+    mean, cov = model.arena.uniform_moments()
+    start = estimator.estimate()
+    if name == "enkf":
+        # A sample of the moment-matched Gaussian: position moments within 4 standard errors.
+        members = estimator.ensemble_size
+        assert (np.abs(start.mean[:2] - mean[:2]) < 4 * np.sqrt(np.diag(cov)[:2] / members)).all()
+        assert (np.abs(np.diag(start.cov)[:2] / np.diag(cov)[:2] - 1) < 4 * np.sqrt(2 / members)).all()
+    else:
+        np.testing.assert_allclose(start.mean, mean, atol=1e-12)
+        np.testing.assert_allclose(start.cov, cov, atol=1e-12)
+    means, covs = run(estimator, recording, UniformPrior())
+    assert np.isfinite(means).all() and np.isfinite(covs).all()
+    assert np.abs(means[:, 2]).max() <= np.pi
+    assert model.arena.is_valid(means).all()
+    assert estimator.diagnostics()["failed_steps"] == 0
+
+
+def test_enkf_reproducible_with_the_same_generator_and_not_with_another(recording) -> None:
+    model = model_of(recording)
+    prior = _tracking_start(recording)
+    first = run(EnsembleKalman(model, ensemble_size=40), recording, prior, seed=9, steps=30)
+    again = run(EnsembleKalman(model, ensemble_size=40), recording, prior, seed=9, steps=30)
+    other = run(EnsembleKalman(model, ensemble_size=40), recording, prior, seed=10, steps=30)
+    np.testing.assert_array_equal(first[0], again[0])
+    np.testing.assert_array_equal(first[1], again[1])
+    assert np.abs(first[0] - other[0]).max() > 1e-6
+
+
+def test_enkf_leaves_numpy_global_random_state_alone(recording) -> None:
+    np.random.seed(123)
+    state = np.random.get_state()[1].copy()
+    run(EnsembleKalman(model_of(recording), ensemble_size=20), recording, _tracking_start(recording), steps=5)
+    np.testing.assert_array_equal(np.random.get_state()[1], state)
+
+
+def test_ukf_casts_all_sigma_points_at_once(recording, monkeypatch) -> None:
+    estimator = UnscentedKalman(model_of(recording))
+    casts = []
+    original = Arena.cast
+
+    def counting(self, poses, *args, **kwargs):
+        casts.append(len(np.atleast_2d(poses)))
+        return original(self, poses, *args, **kwargs)
+
+    monkeypatch.setattr(Arena, "cast", counting)
+    run(estimator, recording, _tracking_start(recording), steps=20)
+    assert casts == [7] * 21
+    assert estimator.cache.misses == 0
+
+
+@pytest.mark.parametrize("cls", DETERMINISTIC)
+def test_deterministic_filters_ignore_the_seed(cls, recording) -> None:
+    model = model_of(recording)
+    first = run(cls(model), recording, _tracking_start(recording), seed=1, steps=20)
+    second = run(cls(model), recording, _tracking_start(recording), seed=2, steps=20)
+    np.testing.assert_array_equal(first[0], second[0])
+
+
+# ----------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("cls", "params", "field"),
+    [
+        (ExtendedKalman, {"gate_probability": 0.0}, "gate_probability"),
+        (ExtendedKalman, {"gate_probability": 1.5}, "gate_probability"),
+        (ExtendedKalman, {"gate_probability": float("nan")}, "gate_probability"),
+        (ExtendedKalman, {"truncate": "yes"}, "truncate"),
+        (CubatureKalman, {"truncate_after_predict": 1}, "truncate_after_predict"),
+        (UnscentedKalman, {"alpha": 0.0}, "alpha"),
+        (UnscentedKalman, {"beta": -1.0}, "beta"),
+        (UnscentedKalman, {"kappa": -3.0}, "kappa"),
+        (EnsembleKalman, {"ensemble_size": 3}, "ensemble_size"),
+        (EnsembleKalman, {"ensemble_size": 10.5}, "ensemble_size"),
+    ],
+)
+def test_bad_parameters_are_rejected_by_name(cls, params, field) -> None:
+    with pytest.raises(ValueError, match=field):
+        cls(Model(), **params)
+
+
+@pytest.mark.parametrize("cls", FILTERS)
+def test_bad_readings_are_rejected_before_any_change(cls, recording) -> None:
+    estimator = cls(model_of(recording))
+    estimator.reset(_tracking_start(recording), np.random.default_rng(0))
+    before = estimator.estimate()
+    for readings in (np.ones(4), np.array([1.0, np.nan, 1.0, 1.0, 1.0]), -np.ones(5)):
+        with pytest.raises(ValueError, match="ranges"):
+            estimator.update(readings)
+    with pytest.raises(ValueError, match="dt"):
+        estimator.predict(0.1, 0.0, 0.0)
+    after = estimator.estimate()
+    np.testing.assert_array_equal(before.mean, after.mean)
+    np.testing.assert_array_equal(before.cov, after.cov)
+
+
+def test_a_noise_model_without_variance_is_rejected_at_reset() -> None:
+    class NoVariance:
+        def sample(self, true_ranges, rng):
+            return true_ranges
+
+        def logpdf(self, readings, expected):
+            return np.zeros(np.broadcast_shapes(np.shape(readings), np.shape(expected)))
+
+    estimator = ExtendedKalman(Model(rangefinder=Rangefinder(noise=NoVariance())))
+    with pytest.raises(ValueError, match="model.rangefinder.noise"):
+        estimator.reset(GaussianPrior([0.0, 0.0, 0.0], np.eye(3) * 0.01), np.random.default_rng(0))
