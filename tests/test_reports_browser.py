@@ -1,0 +1,61 @@
+"""The report renders in headless Chromium (skipped where Chromium is not installed)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from reports.figures import FigureWriter, new_figure
+from reports.html import Block, Paragraph, Section, make_footer, render, table_from_frame
+
+CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
+
+
+def _chromium() -> str | None:
+    for candidate in CANDIDATES:
+        if Path(candidate).exists():
+            return candidate
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+CHROMIUM = _chromium()
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="headless Chromium is not installed (looked for /usr/bin/chromium and on PATH); "
+                             "the report's HTML is still checked by tests/test_reports.py")
+
+
+def _page(tmp_path: Path) -> Path:
+    import pandas as pd
+
+    writer = FigureWriter(tmp_path)
+    figure, ax = new_figure()
+    ax.plot([0, 1], [0, 1], label="line")
+    ax.set_xlabel("x (m)")
+    saved = writer.save(figure, "line", "A line.")
+    table = table_from_frame("demo", pd.DataFrame({"estimator": ["a", "b"], "rmse": [0.1, 0.2]}), key="estimator",
+                             best={"rmse": "min"}, text_columns=("estimator",))
+    section = Section("summary", "Summary", [Paragraph("Hello <report> & friends")],
+                      [Block("Demo", tables=[table], figures=[saved])])
+    return render(tmp_path / "index.html", title="browser check", intro="intro", sections=[section],
+                  footer=make_footer(["filter-zoo", "report"], 1, ["line.png"]))
+
+
+def _dump_dom(path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-extensions", "--no-first-run", "--dump-dom", path.resolve().as_uri()],
+        capture_output=True, text=True, timeout=120,
+    )
+
+
+def test_report_renders_in_headless_chromium(tmp_path):
+    result = _dump_dom(_page(tmp_path))
+    assert result.returncode == 0, result.stderr
+    dom = result.stdout
+    assert 'id="summary"' in dom and 'id="reproducibility"' in dom
+    assert "Hello &lt;report&gt; &amp; friends" in dom
+    assert 'class="best"' in dom
+    assert "data:image/png;base64," in dom
