@@ -97,6 +97,8 @@ def register(name, entry_point=None, *, description=None, overwrite=False):
             raise ValueError(f"estimator name {name!r} is already registered; pass overwrite=True to replace it")
         if isinstance(target, str) and not _ENTRY_POINT_PATTERN.match(target):
             raise ValueError(f"entry point must look like 'package.module:ClassName', got {target!r}")
+        if not isinstance(target, str):
+            _resolve(target, name)
         text = description
         if text is None and isinstance(target, type):
             text = getattr(target, "description", "") or _first_line(target.__doc__)
@@ -104,7 +106,6 @@ def register(name, entry_point=None, *, description=None, overwrite=False):
 
     if entry_point is None:
         def decorator(cls: EstimatorClass) -> EstimatorClass:
-            _resolve(cls, name)
             add(cls)
             return cls
 
