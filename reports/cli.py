@@ -30,7 +30,7 @@ DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf
 FRONTIER_COUNTS = (50, 200, 500, 10000)
 FRONTIER_SCENARIO = "tracking"
 #: Runs per scenario of the default sweep, sized so ``filter-zoo report`` takes under 3 minutes on 2 cores.
-DEFAULT_RUNS = 4
+DEFAULT_RUNS = 5
 #: The smoke-sized ``--quick`` sweep: 10 s scenarios, 2 runs.
 QUICK_SCENARIOS = ("tracking", "global", "heavy-tailed")
 QUICK_ESTIMATORS = ("pf-seed", "pf:particle_count=300", "ekf", "ekf:truncate=False")

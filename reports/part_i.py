@@ -196,19 +196,35 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
                                  "missing")]
     cheap_k = table.best(scenario, kalman, "step_cost_mean")
     cheap_p = table.best(scenario, particle, "step_cost_mean")
-    cost_k, cost_p = table.value(scenario, cheap_k, "step_cost_mean"), table.value(scenario, cheap_p, "step_cost_mean")
+    cost_k = table.value(scenario, cheap_k, "step_cost_mean")
     dear_p = table.best(scenario, particle, "step_cost_mean", largest=True)
     text = (f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
-            f"{table.interval(scenario, cheap_k, 'step_cost_mean', 1000)} ms per step; the cheapest particle filter, "
-            f"{cheap_p}, takes {table.interval(scenario, cheap_p, 'step_cost_mean', 1000)} ms")
+            f"{table.interval(scenario, cheap_k, 'step_cost_mean', 1000)} ms per step and has position RMSE "
+            f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
+            f"{table.interval(scenario, cheap_p, 'step_cost_mean', 1000)} ms with RMSE "
+            f"{table.quote(scenario, cheap_p, 'position_rmse')} m")
     if dear_p != cheap_p:
-        text += f" and the dearest, {dear_p}, {table.quote(scenario, dear_p, 'step_cost_mean', 1000)} ms"
-    if cost_k < cost_p:
+        text += f", the dearest, {dear_p}, {table.quote(scenario, dear_p, 'step_cost_mean', 1000)} ms"
+    # A fair price comparison is at equal accuracy: the cheapest particle filter whose RMSE is
+    # within the cheapest Kalman filter's upper confidence limit.
+    limit = table.value(scenario, cheap_k, "position_rmse_high")
+    if not math.isfinite(limit):
+        limit = table.value(scenario, cheap_k, "position_rmse")
+    comparable = [label for label in particle if table.value(scenario, label, "position_rmse") <= limit]
+    rival = table.best(scenario, comparable, "step_cost_mean") if comparable else None
+    if rival is not None and rival != cheap_p:
+        text += (f"; the cheapest particle filter as accurate as {cheap_k}, {rival}, takes "
+                 f"{table.quote(scenario, rival, 'step_cost_mean', 1000)} ms")
+    elif rival is None:
+        text += f"; no particle filter reached {cheap_k}'s accuracy"
+        rival = cheap_p
+    if cost_k < table.value(scenario, rival, "step_cost_mean"):
         verdict = "agrees"
-        text += ". The Kalman filter is cheaper, as the assignment expects."
+        text += ". At comparable accuracy the Kalman filter is cheaper, as the assignment expects."
     else:
         verdict = "contradicts"
-        text += ". The particle filter is at least as cheap: this contradicts the assignment's expectation."
+        text += (". At comparable accuracy a particle filter is at least as cheap: this contradicts the "
+                 "assignment's expectation.")
     cost = Finding("cost", text, verdict, table.quotes)
 
     table = _Table(aggregate)
