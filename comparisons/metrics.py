@@ -260,7 +260,10 @@ def aggregate(
         ``success_low`` / ``success_high``, and for each metric ``<metric>``,
         ``<metric>_low``, ``<metric>_high``. ``convergence_time`` averages the
         runs that converged (an infinite time has no mean); its share is
-        ``converged_rate``.
+        ``converged_rate``. ``position_rmse_pooled`` is the RMS error over all
+        runs and steps, ``sqrt(mean(position_rmse^2))``: the quantity the
+        Cramer-Rao bound bounds (the mean of per-run RMSEs is smaller, by
+        Jensen's inequality).
     """
     rows = []
     for key, group in summary.groupby(list(by), sort=True):
@@ -273,6 +276,10 @@ def aggregate(
         row["success_rate"], row["success_low"], row["success_high"] = wilson_interval(successes, len(ok), confidence)
         if "convergence_time" in ok:
             row["converged_rate"] = float(np.isfinite(ok["convergence_time"].astype(float)).mean()) if len(ok) else math.nan
+        if "position_rmse" in ok:
+            # RMS over every run and step (runs of one scenario have equal length): what the bound bounds.
+            squares = ok["position_rmse"].astype(float) ** 2
+            row["position_rmse_pooled"] = float(np.sqrt(squares.mean())) if len(ok) else math.nan
         for metric in AGGREGATED_METRICS:
             if metric not in ok:
                 continue

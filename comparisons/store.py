@@ -44,7 +44,8 @@ Public API used by the report generator (kept stable):
 * ``.config() -> dict`` (empty if no sweep ran here)
 * ``.summary() -> pandas.DataFrame``: one row per trial, read from the trial files
 * ``.aggregate() -> pandas.DataFrame``: per scenario x estimator, see
-  :func:`comparisons.metrics.aggregate`, plus ``bound_position_rms``
+  :func:`comparisons.metrics.aggregate`, plus ``bound_position_rms`` and
+  ``pooled_rmse_to_bound`` (pooled RMSE over the bound: the headline ratio)
 * ``.trial(scenario, label, run) -> TrialResult``
 * ``.recording(scenario, run) -> Recording``
 * ``.bound(scenario) -> Bound``
@@ -328,6 +329,8 @@ class ResultsStore:
         table = aggregate_summary(summary, confidence)
         bounds = summary.groupby("scenario")["bound_position_rms"].first()
         table["bound_position_rms"] = table["scenario"].map(bounds)
+        if "position_rmse_pooled" in table:
+            table["pooled_rmse_to_bound"] = table["position_rmse_pooled"] / table["bound_position_rms"]
         return table
 
 

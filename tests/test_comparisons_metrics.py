@@ -143,6 +143,7 @@ def test_aggregate_groups_rates_and_intervals() -> None:
     assert row["success_rate"] == pytest.approx(2 / 3)
     assert (row["success_low"], row["success_high"]) == pytest.approx(metrics.wilson_interval(2, 3)[1:])
     assert row["position_rmse"] == pytest.approx(0.2)
+    assert row["position_rmse_pooled"] == pytest.approx(math.sqrt((0.01 + 0.09 + 0.04) / 3))
     assert row["convergence_time"] == pytest.approx(2.0)  # the converged runs only
     assert row["converged_rate"] == pytest.approx(2 / 3)
     assert table.loc["b", "success_rate"] == 1.0

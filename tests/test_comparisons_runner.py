@@ -261,5 +261,7 @@ def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path
     assert row["particles_mean"] == 300
     assert row["rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
     assert store.scenarios() == ["kidnapped"] and store.labels("kidnapped") == [label] and store.runs("kidnapped", label) == [0]
+    table = store.aggregate().iloc[0]
+    assert table["pooled_rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
     on_disk = (tmp_path / "summary.csv").read_text()
     assert on_disk == store.summary().to_csv(index=False)
