@@ -13,7 +13,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from comparisons.cli import CommandError
+# The comparisons CLI's argument types, so both halves of the command line validate alike.
+from comparisons.cli import CommandError, _positive_int, _seed
 
 #: Output directory of ``filter-zoo report`` (not ``reports/``, the package's name).
 DEFAULT_OUT = "filter-zoo-report"
@@ -114,22 +115,12 @@ def add_report_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
     parser.add_argument("--runs", type=_positive_int, help="Monte Carlo runs per scenario (default: sized to ~3 minutes)")
     parser.add_argument("--scenarios", help="comma-separated scenario names (default: the report's standard set)")
-    parser.add_argument("--estimators", help="comma-separated estimator specs, e.g. 'pf:particles=500,ekf'")
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"root seed (default: {DEFAULT_SEED})")
+    parser.add_argument("--estimators", help="comma-separated estimator specs, e.g. 'pf:particle_count=500,ekf'")
+    parser.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help=f"root seed (default: {DEFAULT_SEED})")
     parser.add_argument("--workers", type=_positive_int, help="worker processes (default: all cores)")
     parser.add_argument("--quick", action="store_true", help="smoke-sized run: 2 runs, short scenarios, few estimators")
     parser.set_defaults(handler=run_report)
     return parser
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
 
 
 def run_report(args: argparse.Namespace) -> int:

@@ -342,6 +342,17 @@ def trajectory_figure(
     return figure
 
 
+def nees_band(runs: int, dof: int = 3, confidence: float = 0.95) -> tuple[float, float]:
+    """Acceptance band of the run-averaged NEES of a consistent filter.
+
+    ``runs`` times the average NEES is chi-square with ``dof * runs`` degrees of
+    freedom (Bar-Shalom, Li and Kirubarajan's NEES test), so the band is
+    ``chi2.ppf((1 -+ confidence) / 2, dof * runs) / runs``.
+    """
+    return (float(stats.chi2.ppf((1 - confidence) / 2, dof * runs) / runs),
+            float(stats.chi2.ppf((1 + confidence) / 2, dof * runs) / runs))
+
+
 def nees_figure(
     times: np.ndarray,
     nees: dict[str, np.ndarray],
@@ -352,9 +363,7 @@ def nees_figure(
 ) -> plt.Figure:
     """Run-averaged NEES over time with the chi-square acceptance band of a consistent filter.
 
-    For ``N`` runs, ``N`` times the average NEES of a consistent filter is
-    chi-square with ``dof * N`` degrees of freedom, so the band is
-    ``chi2.ppf((1 -+ confidence) / 2, dof N) / N`` (Bar-Shalom's test).
+    The band is :func:`nees_band` for the number of runs.
 
     Parameters
     ----------
@@ -366,8 +375,7 @@ def nees_figure(
     for label, values in nees.items():
         ax.plot(times, np.nanmean(values, axis=0), color=palette.colour(label), linewidth=1.1, label=label)
     for count in sorted(runs):
-        low = stats.chi2.ppf((1 - confidence) / 2, dof * count) / count
-        high = stats.chi2.ppf((1 + confidence) / 2, dof * count) / count
+        low, high = nees_band(count, dof, confidence)
         ax.axhspan(low, high, color="#2ca02c", alpha=0.12,
                    label=f"{int(confidence * 100)} % chi-square band ({count} runs)")
     ax.axhline(dof, color=BOUND_COLOUR, linestyle=":", linewidth=1.0, label=f"expected value {dof}")

@@ -16,7 +16,6 @@ so tests (and anyone scraping the page) can compare them with the store.
 from __future__ import annotations
 
 import datetime as _datetime
-import html
 import importlib.metadata
 import math
 import os
@@ -301,11 +300,6 @@ def render(
         Path(temporary).unlink(missing_ok=True)
         raise
     return path
-
-
-def escape(text: str) -> str:
-    """HTML-escape (for callers composing attribute values outside the template)."""
-    return html.escape(text, quote=True)
 
 
 # --------------------------------------------------------------------------- section 7
@@ -873,7 +867,7 @@ class ReportContext:
 
     def consistency_section(self) -> Section:
         """Section 5: run-averaged NEES against the chi-square band."""
-        from reports.figures import nees_figure
+        from reports.figures import nees_band, nees_figure
 
         section = Section("consistency", SECTION_TITLES["consistency"], paragraphs=[Paragraph(
             "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
@@ -893,11 +887,7 @@ class ReportContext:
             figure = nees_figure(times, values, self.palette, f"NEES: {scenario}")
             fractions = []
             for label, nees_values in values.items():
-                count = nees_values.shape[0]
-                from scipy import stats
-
-                low = stats.chi2.ppf(0.025, 3 * count) / count
-                high = stats.chi2.ppf(0.975, 3 * count) / count
+                low, high = nees_band(nees_values.shape[0])
                 average = np.nanmean(nees_values, axis=0)
                 inside = float(np.mean((average >= low) & (average <= high)))
                 fractions.append(f"{label} {format_number(inside * 100)} %")

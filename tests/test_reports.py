@@ -245,3 +245,19 @@ def test_report_errors_are_one_line(tmp_path, capsys):
     assert "cannot be used with DIR" in capsys.readouterr().err
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "not a results directory" in capsys.readouterr().err
+
+
+def test_nees_band_covers_a_consistent_filter_at_its_confidence():
+    from scipy import stats
+
+    from reports.figures import nees_band
+
+    # Consistent 3-dof errors: each run's NEES is chi-square(3); average 6 runs at 4000 steps.
+    rng = np.random.default_rng(5)
+    runs, steps = 6, 4000
+    average = rng.chisquare(3, size=(runs, steps)).mean(axis=0)
+    low, high = nees_band(runs)
+    inside = int(np.count_nonzero((average >= low) & (average <= high)))
+    # The count inside is Binomial(steps, 0.95); accept its central 99.9 % range.
+    lower, upper = stats.binom.ppf([0.0005, 0.9995], steps, 0.95)
+    assert lower <= inside <= upper
