@@ -11,14 +11,15 @@ of the estimate after the last scan is below 0.2 m.
   uniform prior, then at t = 30 s the robot is teleported to a uniform random
   valid pose without telling the odometry; success is being found again by
   the end of the run (30 s later). The slow test also prints the rates when
-  the start is known instead (Gaussian prior, 0.1 m / 0.1 rad), which are
-  lower for amcl: amcl's long-term average (alpha_slow = 0.001, a 100 s time
-  constant at 10 Hz) never forgets its starting level within one run, and a
-  known start begins it high.
+  the start is known instead (Gaussian prior, 0.1 m / 0.1 rad); measured
+  over the 50 seeds, amcl relocalised in 46/50 runs after global
+  localisation and 40/50 from a known start (pf: 20/50 and 5/50, pf-seed
+  2/50, from the uniform prior).
 
 The default-run tests use a few seeds and a one-sided binomial test at the
-1 % level against the claimed rate; the slow ones (``-m slow``, about
-4 minutes on one core) run 50 seeds and require the claimed fraction itself.
+1 % level against the claimed rate; the slow ones (``-m slow``) run 50
+seeds per filter and require the claimed fraction itself. They took 13 min
+wall time on the shared 2-core machine (about 6 min of one core unloaded).
 """
 
 from __future__ import annotations
