@@ -14,6 +14,8 @@ from estimators.particle.resampling import effective_sample_size
 from estimators.particle.seed import SeedParticleFilter, replace_unlikely, replacement_threshold
 from estimators.particle.sir import ParticleFilter
 from world.kinematics import wrap_angle
+from world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
+from world.rangefinder import Rangefinder
 
 NAMES = ("pf-seed", "pf", "amcl")
 MODEL = Model()
@@ -375,3 +377,70 @@ def test_injection_draws_random_poses_with_probability_one_minus_fast_over_slow(
     assert moved.sum() == injected
     assert estimator._log_slow is None and estimator._log_fast is None  # restart after injecting
     assert estimator.injection_probability == 0.0
+
+
+# ---------------------------------------------------------------- pf specifics
+@pytest.mark.parametrize(
+    "noise",
+    [StudentTRangeNoise(0.05, 3.0), BeamMixtureNoise(), GaussianRangeNoise(0.2)],
+    ids=["student-t", "beam-mixture", "gaussian"],
+)
+def test_sir_weights_use_the_models_own_range_noise(noise):
+    model = Model(rangefinder=Rangefinder(noise=noise))
+    estimator = ParticleFilter(model, particle_count=3, resample_threshold=0.0)
+    estimator.reset(UniformPrior(), np.random.default_rng(0))
+    poses = np.array([[-1.0, -1.0, 0.3], [-1.05, -0.95, 0.35], [1.2, -1.3, 2.0]])
+    _place(estimator, poses)
+    scan = model.expected_ranges(np.array([-1.02, -1.0, 0.31]))
+    estimator.update(scan)
+    readings = np.minimum(scan, 3.5)
+    log_likelihood = noise.logpdf(readings, np.minimum(model.expected_ranges(poses), 3.5)).sum(axis=1)
+    expected = np.exp(log_likelihood - log_likelihood.max())
+    np.testing.assert_allclose(estimator.particles.weights, expected / expected.sum(), rtol=1e-9)
+
+
+def test_sir_weights_accumulate_between_resamples():
+    estimator = _reset("pf", particle_count=2, resample_threshold=0.0)
+    poses = np.array([[-1.0, -1.0, 0.3], [-1.03, -1.0, 0.3]])
+    _place(estimator, poses)
+    scan = MODEL.expected_ranges(poses[0])
+    estimator.update(scan)
+    once = estimator.particles.weights
+    estimator.update(scan)
+    twice = estimator.particles.weights
+    # Two identical scans: the weight ratio squares.
+    assert twice[1] / twice[0] == pytest.approx((once[1] / once[0]) ** 2, rel=1e-9)
+    assert estimator.counters["resamples"] == 0
+
+
+def test_sir_resamples_only_when_ess_below_threshold():
+    scan = MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3]))
+    never = _reset("pf", particle_count=500, resample_threshold=0.0)
+    always = _reset("pf", particle_count=500, resample_threshold=1.0)
+    for estimator in (never, always):
+        estimator.update(scan)
+    assert never.counters["resamples"] == 0
+    assert always.counters["resamples"] == 1
+    # After resampling the weights are equal and the set is drawn from the weighted particles.
+    np.testing.assert_allclose(always.particles.weights, 1 / 500)
+    default = _reset("pf", particle_count=500)
+    default.update(scan)
+    assert default.counters["resamples"] == 1  # a uniform prior against a sharp scan: ESS far below N/2
+
+
+@pytest.mark.parametrize("resampler", ["stratified", "residual", "multinomial"])
+def test_sir_accepts_every_scheme_and_a_callable(resampler):
+    scan = MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3]))
+    estimator = _reset("pf", particle_count=300, resampler=resampler)
+    estimator.update(scan)
+    assert estimator.counters["resamples"] == 1
+    calls = []
+
+    def keep_heaviest(weights, rng, count=None):
+        calls.append(len(weights))
+        return np.full(len(weights) if count is None else count, int(np.argmax(weights)))
+
+    custom = _reset("pf", particle_count=300, resampler=keep_heaviest)
+    custom.update(scan)
+    assert calls == [300]
+    assert len(np.unique(custom.particles.poses, axis=0)) == 1
