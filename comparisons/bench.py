@@ -16,9 +16,11 @@ One process, one run, the same inputs for everything that is compared:
    at 10,000 and 1,000,000 particles against ``rng.choice(N, N, p=w)``.
 4. ``gaussian_filters``: EKF and UKF steps (predict + update) with the real
    ray-cast measurement model, the same estimators with a trivial linear
-   measurement model, and bare filterpy filters (same motion model) with the
-   trivial model; the ratios show what the ray-cast model and what the
-   estimators' shared machinery (gating, repair, truncation) add to filterpy.
+   measurement model of the same dimension, and bare filterpy filters (same
+   motion model, no gating, repair or truncation) with the trivial model. The
+   issue's 1.5x target is reported both ways: ray-cast over linear in the same
+   estimator (what the measurement model costs) and ray-cast estimator over
+   bare filterpy (what the model and the shared machinery cost together).
 5. ``simulator``: closed-loop :func:`world.simulation.simulate` steps per second
    with each sensor back end (scene construction included).
 
@@ -403,7 +405,7 @@ def bench_gaussian_filters(sizes: dict[str, int | float], model: Model, recordin
             (f"bare filterpy {kind.upper()}, linear model", bare),
         ):
             rows.append({"filter": kind, "variant": label, "step_us": 1e6 * seconds,
-                         "ratio_to_bare_filterpy": seconds / bare})
+                         "ratio_to_bare_filterpy": seconds / bare, "ratio_to_linear_model": seconds / trivial})
         summary[f"{kind}_ray_cast_over_bare_filterpy"] = ray_cast / bare
         summary[f"{kind}_ray_cast_over_linear_model"] = ray_cast / trivial
     return {"title": "4. Gaussian filters: step (predict + update) by measurement model", "rows": rows, "summary": summary}
@@ -440,6 +442,8 @@ def _targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
         ("pf step growth 10k -> 100k", pf["growth_100k_over_10k"], "<=", 11.0),
         ("systematic vs rng.choice at 10k", resampling["systematic_speedup_10000"], ">=", 3.0),
         ("systematic vs rng.choice at 1M", resampling["systematic_speedup_1000000"], ">=", 8.0),
+        ("ekf ray-cast / linear model, same estimator", gaussian["ekf_ray_cast_over_linear_model"], "<=", 1.5),
+        ("ukf ray-cast / linear model, same estimator", gaussian["ukf_ray_cast_over_linear_model"], "<=", 1.5),
         ("ekf ray-cast model / bare filterpy linear", gaussian["ekf_ray_cast_over_bare_filterpy"], "<=", 1.5),
         ("ukf ray-cast model / bare filterpy linear", gaussian["ukf_ray_cast_over_bare_filterpy"], "<=", 1.5),
     ]

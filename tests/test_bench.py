@@ -23,7 +23,7 @@ EXPECTED_COLUMNS = {
     "ray_casting": {"caster", "rays", "median_ms", "rays_per_s", "speedup_vs_rayTestBatch"},
     "particle_filter": {"particles", "predict_ms", "update_ms", "step_ms", "us_per_particle", "resampled_every_step"},
     "resampling": {"particles", "scheme", "median_ms", "speedup"},
-    "gaussian_filters": {"filter", "variant", "step_us", "ratio_to_bare_filterpy"},
+    "gaussian_filters": {"filter", "variant", "step_us", "ratio_to_bare_filterpy", "ratio_to_linear_model"},
     "simulator": {"sensor", "steps", "median_ms", "steps_per_s"},
 }
 LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor"}
@@ -85,6 +85,7 @@ def test_rows_are_labelled_as_the_issue_asks(quick_run: tuple[int, str, dict]) -
     assert sections["ray_casting"]["rows"][1]["speedup_vs_rayTestBatch"] == 1.0
     assert [row["speedup"] for row in sections["resampling"]["rows"] if row["scheme"].startswith("rng.choice")] == [1.0, 1.0]
     assert [row["ratio_to_bare_filterpy"] for row in sections["gaussian_filters"]["rows"]][2::3] == [1.0, 1.0]
+    assert [row["ratio_to_linear_model"] for row in sections["gaussian_filters"]["rows"]][1::3] == [1.0, 1.0]
     assert [row["sensor"] for row in sections["simulator"]["rows"]] == ["pybullet", "analytic"]
 
 
@@ -102,7 +103,7 @@ def test_both_casters_agree_on_walls_and_surfaces(quick_run: tuple[int, str, dic
 
 def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict]) -> None:
     targets = quick_run[2]["targets"]
-    assert len(targets) == 9
+    assert len(targets) == 11
     for target in targets:
         assert set(target) == {"target", "measured", "bound", "met"}
         assert isinstance(target["met"], bool) and math.isfinite(target["measured"])
