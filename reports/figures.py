@@ -26,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.colors as mcolors  # noqa: E402
 import matplotlib.patches as mpatches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker as mticker  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
@@ -200,6 +201,13 @@ def new_figure(width: float = 6.4, height: float = 4.0, ncols: int = 1, nrows: i
     return plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), **kwargs)
 
 
+def plain_log_ticks(axis) -> None:
+    """Label a log axis with plain numbers (0.5, 1, 2, 5, ...) instead of ``m x 10^e``."""
+    axis.set_major_locator(mticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(mticker.FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(mticker.NullFormatter())
+
+
 def legend_outside(ax: plt.Axes, handles: Sequence | None = None, **kwargs) -> None:
     """A legend to the right of ``ax`` so it never hides data."""
     if handles is None:
@@ -253,6 +261,7 @@ def accuracy_cost_figure(
         ax.axhline(bound_rms, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label="Cramer-Rao bound")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    plain_log_ticks(ax.xaxis)
     ax.set_xlabel("mean step cost, predict + update (ms)")
     ax.set_ylabel("position RMSE (m)")
     ax.set_title(title)
