@@ -282,28 +282,56 @@ def test_indefinite_covariance_is_repaired_and_counted(cls, recording) -> None:
     assert estimator.diagnostics()["failed_steps"] == 0
 
 
-class OverflowingMeasurement(RangeMeasurement):
-    """A broken measurement model: Jacobians so large the innovation covariance overflows to inf."""
+class MisshapenMeasurement(RangeMeasurement):
+    """A broken measurement model: its Jacobian has the wrong shape, so filterpy's update raises."""
 
     def expected_and_jacobian(self, state):
         ranges, H = super().expected_and_jacobian(state)
-        return ranges, H * 1e200
+        return ranges, H[:, :2]
 
 
-def test_a_step_that_produces_nan_is_undone_and_counted(recording) -> None:
+def test_a_step_that_raises_is_undone_and_counted(recording) -> None:
     class Broken(ExtendedKalman):
         def make_measurement(self):
-            return OverflowingMeasurement(self.model)
+            return MisshapenMeasurement(self.model)
 
     estimator = Broken(model_of(recording))
     estimator.reset(_tracking_start(recording), np.random.default_rng(0))
     before = estimator.estimate()
     estimator.update(recording.ranges[0])
     after = estimator.estimate()
+    np.testing.assert_array_equal(before.mean, after.mean)
+    np.testing.assert_array_equal(before.cov, after.cov)
+    counters = estimator.diagnostics()
+    assert counters["failed_steps"] == 1 and counters["recoveries"] == 1
+
+
+@pytest.mark.parametrize("cls", FILTERS)
+def test_a_step_that_overflows_is_undone_and_counted(cls, recording) -> None:
+    # Finite but absurd odometry: the mean and the process noise overflow to inf.
+    estimator = cls(model_of(recording))
+    estimator.reset(_tracking_start(recording), np.random.default_rng(0))
+    before = estimator.estimate()
+    estimator.predict(1e308, 0.0, 10.0)
+    after = estimator.estimate()
     assert np.isfinite(after.mean).all() and np.isfinite(after.cov).all()
     np.testing.assert_array_equal(before.mean, after.mean)
     np.testing.assert_array_equal(before.cov, after.cov)
     assert estimator.diagnostics()["failed_steps"] == 1
+
+
+def test_beams_predicted_near_max_range_are_left_out() -> None:
+    # From (-1, 0) facing east the front beam expects 3.0 m: with max range 3.1 m that is
+    # within 3 innovation standard deviations (~0.05 m each) of the censoring limit.
+    model = Model(rangefinder=Rangefinder(max_range=3.1))
+    pose = np.array([-1.0, 0.0, 0.0])
+    estimator = ExtendedKalman(model)
+    estimator.reset(GaussianPrior(pose, np.diag([0.01**2, 0.01**2, 0.005**2])), np.random.default_rng(0))
+    readings = RangeMeasurement(model).expected(pose)[0]
+    assert readings[0] == pytest.approx(3.0) and np.isfinite(readings).all()
+    estimator.update(readings)
+    counters = estimator.diagnostics()
+    assert counters["beams_near_max_range"] == 1 and counters["beams_used"] == 4
 
 
 # ----------------------------------------------------------------- priors, reproducibility

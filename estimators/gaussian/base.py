@@ -78,12 +78,21 @@ from world.validation import require_probability
 RELATIVE_JITTER = 1e-9
 #: Absolute floor of the repair jitter (m^2 / rad^2).
 ABSOLUTE_JITTER = 1e-12
+#: A beam predicted within this many innovation standard deviations of max
+#: range is left out: the sensor reports inf beyond max range, so a finite
+#: reading there comes from a censored (short-biased) distribution.
+CENSORING_SIGMAS = 3.0
+
+# What a filterpy step raises when the numbers go bad (ArithmeticError covers
+# overflow and floating-point errors; scipy raises ValueError on non-finite input).
+_STEP_FAILURES = (np.linalg.LinAlgError, ValueError, ArithmeticError)
 
 _COUNTERS = (
     "updates",
     "beams_used",
     "beams_unusable",
     "beams_discontinuous",
+    "beams_near_max_range",
     "gating_rejections",
     "truncations",
     "truncated_constraints",
@@ -242,22 +251,28 @@ class GaussianEstimator(Estimator):
 
     # ----------------------------------------------------------- measurement model
     def make_measurement(self) -> MeasurementModel:
-        """The measurement model used from the next reset: the analytic ray caster.
+        """The measurement model built at each reset: the analytic ray caster.
 
-        Override (or assign ``self.measurement`` after ``reset``) to run the
-        filter with another model with the same members, e.g. a linear one in tests.
+        Override in a subclass to run the filter with another model with the
+        same members (:class:`~estimators.gaussian.measurement.MeasurementModel`),
+        e.g. a linear one in tests.
         """
         return RangeMeasurement(self.model)
 
     @property
     def gate_threshold(self) -> float:
         """Largest accepted normalised squared innovation ``nu^2 / S`` (``inf`` = no gate)."""
-        return float(stats.chi2.ppf(self.gate_probability, 1))
+        # Cached per probability: scipy's ppf costs more than the rest of an update.
+        if getattr(self, "_gate_for", None) != self.gate_probability:
+            self._gate_value = float(stats.chi2.ppf(self.gate_probability, 1))
+            self._gate_for = self.gate_probability
+        return self._gate_value
 
     # ----------------------------------------------------------- verbs
     def _reset(self, prior: Prior) -> None:
         self.counters.update({name: 0 for name in _COUNTERS})
         self.measurement = self.make_measurement()
+        self._max_range = float(getattr(self.measurement, "max_range", np.inf))
         mean, cov = prior.moments(self.model.arena)
         mean = np.array(mean, dtype=float)
         mean[2] = wrap_angle(mean[2])
@@ -265,9 +280,13 @@ class GaussianEstimator(Estimator):
 
     def _predict(self, u: float, w: float, dt: float) -> None:
         snapshot = self._snapshot()
-        mean, _ = self._state()
-        F, Q = process_noise(self.model, mean, u, w, dt)
-        self._guarded(lambda: self._propagate(u, w, dt, F, Q), snapshot)
+
+        def step() -> None:
+            mean, _ = self._state()
+            F, Q = process_noise(self.model, mean, u, w, dt)
+            self._propagate(u, w, dt, F, Q)
+
+        self._guarded(step, snapshot)
         self._finish_step(snapshot, self.truncate_after_predict)
 
     def _update(self, ranges: np.ndarray) -> None:
@@ -277,13 +296,18 @@ class GaussianEstimator(Estimator):
         def step() -> dict[str, int]:
             predicted, variance, discontinuous = self._predicted_measurement()
             usable = usable_beams(predicted, ranges) & ~discontinuous
+            # Near max range the sensor censors: a finite reading there is biased short.
+            with np.errstate(invalid="ignore"):
+                censored = usable & (predicted + CENSORING_SIGMAS * np.sqrt(variance) > self._max_range)
+            usable &= ~censored
             innovation = np.where(usable, range_residual(ranges, np.where(usable, predicted, 0.0)), 0.0)
             with np.errstate(invalid="ignore", divide="ignore"):
                 passed = usable & (innovation**2 <= self.gate_threshold * variance)
             if passed.any():
                 self._correct(ranges, passed)
             return {
-                "beams_unusable": int(np.count_nonzero(~usable & ~discontinuous)),
+                "beams_unusable": int(np.count_nonzero(~usable & ~discontinuous & ~censored)),
+                "beams_near_max_range": int(np.count_nonzero(censored)),
                 "beams_discontinuous": int(np.count_nonzero(discontinuous)),
                 "gating_rejections": int(np.count_nonzero(usable & ~passed)),
                 "beams_used": int(np.count_nonzero(passed)),
@@ -300,10 +324,6 @@ class GaussianEstimator(Estimator):
         mean[2] = wrap_angle(mean[2])
         return Estimate(mean, np.array(cov, dtype=float))
 
-    def diagnostics(self) -> dict[str, float]:
-        """Counters since reset (see the module docstring)."""
-        return super().diagnostics()
-
     # ----------------------------------------------------------- safety
     def _guarded(self, action: Callable[[], Any], snapshot: Any) -> Any:
         """Run one filterpy step; on a linear-algebra failure repair ``P`` and retry once, else undo.
@@ -315,7 +335,7 @@ class GaussianEstimator(Estimator):
         try:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 return action()
-        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        except _STEP_FAILURES:
             self._restore(snapshot)
             self.counters["recoveries"] += 1
         mean, cov = self._state()
@@ -325,7 +345,7 @@ class GaussianEstimator(Estimator):
         try:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 return action()
-        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        except _STEP_FAILURES:
             self._restore(snapshot)
             self.counters["failed_steps"] += 1
             return None

@@ -106,7 +106,7 @@ class ExtendedKalman(GaussianEstimator):
         # Cholesky direction (the points an unscented transform would use).
         factor = np.linalg.cholesky(self.filter.P) * np.sqrt(3.0)
         probes = np.vstack((self.filter.x, self.filter.x + factor.T, self.filter.x - factor.T))
-        _, continuous = expected_and_continuity(self.measurement, probes)
+        _, continuous = expected_and_continuity(self.measurement, probes, corners_continuous=False)
         return expected, variance, ~continuous & np.isfinite(expected)
 
     def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:

@@ -44,6 +44,7 @@ from estimators.gaussian.measurement import BatchCache
 from estimators.model import Model
 from estimators.statistics import circular_mean, symmetrise
 from world.kinematics import wrap_angle
+from world.validation import require_finite
 
 #: Smallest ensemble: the sample covariance of fewer than 4 members is singular in 3-D.
 MIN_ENSEMBLE_SIZE = 4
@@ -90,6 +91,14 @@ class EnsembleKalman(GaussianEstimator):
     model : Model
     ensemble_size : int
         Number of members, >= 4. Default 100.
+    inflation : float
+        Multiplicative covariance inflation applied to the forecast ensemble
+        after each prediction (members' deviations from the mean scaled by
+        ``sqrt(inflation)``, Anderson and Anderson 1999), >= 1; 1.0 is
+        filterpy's plain EnKF. A finite ensemble's noisy gain makes the
+        stochastic EnKF overconfident: with 100 members and no inflation the
+        run-averaged NEES (M = 30, 15 s runs) sat inside its 95 % band at only
+        53 % of steps, with 1.03 at 92 %. Default 1.03.
     gate_probability : float
         Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
     truncate : bool
@@ -106,6 +115,7 @@ class EnsembleKalman(GaussianEstimator):
         model: Model,
         *,
         ensemble_size: int = 100,
+        inflation: float = 1.03,
         gate_probability: float = 0.99,
         truncate: bool = True,
         truncate_after_predict: bool = False,
@@ -120,7 +130,11 @@ class EnsembleKalman(GaussianEstimator):
             raise ValueError(f"ensemble_size must be an integer, got {ensemble_size!r}")
         if ensemble_size < MIN_ENSEMBLE_SIZE:
             raise ValueError(f"ensemble_size must be >= {MIN_ENSEMBLE_SIZE}, got {ensemble_size!r}")
+        require_finite("inflation", inflation)
+        if not inflation >= 1.0:
+            raise ValueError(f"inflation must be >= 1, got {inflation!r}")
         self.ensemble_size = ensemble_size
+        self.inflation = inflation
 
     # ----------------------------------------------------------- state
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
@@ -179,6 +193,9 @@ class EnsembleKalman(GaussianEstimator):
         self.motion.prime(self.filter.sigmas)
         self.filter.dt = dt
         self.filter.predict()
+        if self.inflation != 1.0:
+            mean = self.filter.sigmas.mean(axis=0)
+            self.filter.sigmas = mean + np.sqrt(self.inflation) * (self.filter.sigmas - mean)
         self._recentre()
 
     def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -51,11 +51,13 @@ class MeasurementModel(Protocol):
         ...
 
 
-def expected_and_continuity(measurement: MeasurementModel, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``measurement.expected_and_continuity(states)`` if it has one, else its ``expected`` and all continuous."""
+def expected_and_continuity(
+    measurement: MeasurementModel, states: np.ndarray, corners_continuous: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """``measurement.expected_and_continuity(...)`` if it has one, else its ``expected`` and all continuous."""
     both = getattr(measurement, "expected_and_continuity", None)
     if both is not None:
-        return both(states)
+        return both(states, corners_continuous)
     return measurement.expected(states), np.ones(len(measurement.variance), dtype=bool)
 
 
@@ -107,17 +109,23 @@ class RangeMeasurement:
         """Expected ranges, shape (N, B), for states (N, 3); ``inf`` beyond max range."""
         return self.arena.cast(np.atleast_2d(states), self.angles, self.max_range)
 
-    def expected_and_continuity(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def expected_and_continuity(
+        self, states: np.ndarray, corners_continuous: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Expected ranges (N, B) at ``states`` (N, 3), and which beams are continuous across them (B,).
 
         One ray cast gives both. A beam that hits a cylinder from some states and
         another surface from others crosses the cylinder's silhouette, where the
         range jumps: moments of sigma points or ensemble members on both sides
         of the jump describe no Gaussian, so such a beam is left out of that
-        update. Wall-to-wall switches (a corner) are continuous and kept.
+        update. A wall-to-wall switch (a corner) is continuous, with a kink: kept
+        by default (a statistical linearisation copes with a kink), flagged too
+        when ``corners_continuous`` is False (one tangent at the mean does not).
         """
         ranges, surface = self.arena.cast(np.atleast_2d(states), self.angles, self.max_range, return_surface=True)
         same = (surface == surface[0]).all(axis=0)
+        if not corners_continuous:
+            return ranges, same
         return ranges, same | ~(surface >= 4).any(axis=0)
 
     def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -130,11 +130,15 @@ def truncate_half_plane(
         Whether the constraint changed anything.
     """
     normal = np.asarray(normal, dtype=float)
+    gap = float(bound - normal @ mean)
+    # |L^T a| = sqrt(a^T P a): decide whether the constraint matters before factorising.
+    spread_squared = float(normal @ cov @ normal)
+    if spread_squared > 0.0 and gap > INACTIVE_DISTANCE * np.sqrt(spread_squared):
+        return mean, cov, False
     factor = _whitening_factor(cov)
     # The constraint in whitened coordinates z = L^-1 (x - m): (L^T a) . z <= b - a . m.
     whitened_normal = factor.T @ normal
     spread = float(np.linalg.norm(whitened_normal))
-    gap = float(bound - normal @ mean)
     if spread == 0.0:
         # No uncertainty along the normal: nothing to truncate, only a point to move.
         if gap >= 0.0:

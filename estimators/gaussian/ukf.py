@@ -108,21 +108,33 @@ class UnscentedKalman(GaussianEstimator):
             residual_z=np.subtract,
             state_add=pose_add,
         )
+        self._drawn_from: tuple[np.ndarray, np.ndarray] | None = None
         self._set_state(mean, cov)
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.filter.x, self.filter.P
 
     def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        unchanged = np.array_equal(mean, self.filter.x) and np.array_equal(cov, self.filter.P)
+        if unchanged and self._drawn_from is not None and all(map(np.array_equal, (mean, cov), self._drawn_from)):
+            return  # the sigma points in place were drawn from exactly this belief
         self.filter.x = np.array(mean, dtype=float)
         self.filter.P = self._factorisable(cov)
         # filterpy's update uses the sigma points its predict left; redraw them
-        # from the belief as it now is (after truncation or a second update).
+        # from the belief as it now is (after an update or a truncation).
         self.filter.sigmas_f = self.points.sigma_points(self.filter.x, self.filter.P)
+        self._drawn_from = (self.filter.x.copy(), self.filter.P.copy())
 
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.Q = Q
         self.filter.predict(dt=dt, u=u, w=w)
+        # filterpy's predict ends by drawing sigma points from the predicted (x, P).
+        self._drawn_from = (self.filter.x.copy(), self.filter.P.copy())
+
+    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
+        self.cache.select(kept)
+        self.filter.update(readings[kept], R=np.diag(self.measurement.variance[kept]))
+        self._drawn_from = None
 
     def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self._batched_measurement(
@@ -131,6 +143,3 @@ class UnscentedKalman(GaussianEstimator):
             lambda h, R: unscented_transform(h, self.points.Wm, self.points.Wc, R),
         )
 
-    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
-        self.cache.select(kept)
-        self.filter.update(readings[kept], R=np.diag(self.measurement.variance[kept]))
