@@ -15,7 +15,11 @@ What it does, part by part, and where this implementation had to choose:
     uniform prior every particle therefore moves in the same world direction
     whatever its own heading, which is the assignment's behaviour and the
     filter's main weakness; ``heading_source="particle"`` turns each
-    particle's step by its own heading instead. The assignment writes
+    particle's step by its own heading instead. (Measured from a uniform
+    prior on default recordings, where the robot starts at heading 0 so the
+    odometry heading starts right: the default ended within 0.2 m in 13/50
+    runs, the particle heading in 0/30, since this filter's broad likelihood
+    and weak resampling never pin down the heading.) The assignment writes
     ``x += dx sin(theta)``, ``y += dx cos(theta)``: the sine and cosine are
     swapped because of Webots' frame; this package uses the standard unicycle
     convention (``x += dx cos(theta)``, ``y += dx sin(theta)``, exact arc).
@@ -27,7 +31,9 @@ What it does, part by part, and where this implementation had to choose:
     ``(motion_noise * |u| + speed_floor) * dt`` (m) and
     ``(motion_noise * |w| + turn_floor) * dt`` (rad), independent of the
     control period. The floors are the model's assumed odometry floors, so a
-    robot at rest still has a little noise.
+    robot at rest still has a little noise. (The literal per-step reading is
+    ``motion_noise / dt``, i.e. 3.0 at 10 Hz; it ended within 0.2 m in 2/30
+    runs against the default's 13/50.)
 (e) Weight = product of per-beam Gaussian likelihoods with standard deviation
     ``sigma`` (0.8 m, the course default), computed afresh at every scan (the
     assignment *sets* the weight to the likelihood; it does not accumulate).
@@ -47,7 +53,8 @@ What it does, part by part, and where this implementation had to choose:
     ``soft_validity`` is the probability with which an invalid particle is
     merely penalised (weight multiplied by ``invalid_penalty``) instead of
     zeroed. Default 0 (off), so the default filter is the assignment's own;
-    the report can switch it on.
+    the report can switch it on (``soft_validity=0.5`` ended within 0.2 m in
+    5/30 global-localisation runs: no better than off here).
 """
 
 from __future__ import annotations

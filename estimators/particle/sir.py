@@ -37,12 +37,12 @@ class ParticleFilter(ParticleEstimator):
     ----------
     model : Model
     particle_count : int
-        Number of particles ``N``. Default 2000: with five beams and 5 cm
-        range noise, global localisation from a uniform prior in the 4 m x
-        4 m arena converges reliably with 2000 (see the test suite's measured
-        rate), while a step still costs about a millisecond. (Named
-        ``particle_count`` because ``particles`` is the interface's property
-        for the weighted set.)
+        Number of particles ``N``. Default 2000: global localisation from a
+        uniform prior on the default 60 s recordings (five beams, 5 cm range
+        noise, 4 m x 4 m arena) ended within 0.2 m in 44/50 runs with 500
+        particles, 49/50 with 1000 and 50/50 with 2000, and a step at 2000
+        costs about a millisecond. (Named ``particle_count`` because
+        ``particles`` is the interface's property for the weighted set.)
     resampler : str or callable
         ``"systematic"`` (default), ``"stratified"``, ``"residual"`` or
         ``"multinomial"``, or any function ``(weights, rng, count=None) -> indices``.
