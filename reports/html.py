@@ -431,18 +431,32 @@ def exercise_three_block(writer, context: Any) -> Block:
     converged = np.isfinite(table["convergence time (s)"].astype(float))
     localised = int(table["localised"].sum())
     row = context.aggregate_row(scenario, "pf-seed")
-    block.paragraphs += [
-        Paragraph(f"The assignment's particle filter (pf-seed: threshold resampling with eta = 1/2, odometry-heading "
-                  f"motion) in the {scenario} scenario, {len(table)} runs from uniformly drawn starts with a uniform "
-                  f"prior."),
-        Paragraph(f"It converged (error below {result.threshold:g} m for the rest of the run) in {int(converged.sum())} "
-                  f"of {len(table)} runs and was localised at the end in {localised}"
-                  + (f" (success rate {format_number(row['success_rate'] * 100)} %, 95 % Wilson interval "
-                     f"{format_number(row['success_low'] * 100)} to {format_number(row['success_high'] * 100)} %)"
-                     if row is not None else "")
-                  + (f"; median convergence time {format_number(float(np.median(table.loc[converged, 'convergence time (s)'])))} s"
-                     if converged.any() else "") + "."),
-    ]
+    try:
+        settings = context._rebuild(scenario, "pf-seed", runs[0])[0].get_params()
+    except (ImportError, KeyError, ValueError):
+        settings = context.params.get("pf-seed", {})
+    setting_text = ", ".join(f"{key} = {value!r}" for key, value in settings.items())
+    block.paragraphs.append(Paragraph(
+        f"The assignment's particle filter (pf-seed: {setting_text}) in the {scenario} scenario, {len(table)} runs "
+        f"from uniformly drawn starts with a uniform prior."))
+    summary = (f"It converged (error below {result.threshold:g} m for the rest of the run) in {int(converged.sum())} "
+               f"of {len(table)} runs and was localised at the end in {localised}")
+    if row is not None:
+        summary += (f" (success rate {format_number(row['success_rate'] * 100)} %, 95 % Wilson interval "
+                    f"{format_number(row['success_low'] * 100)} to {format_number(row['success_high'] * 100)} %)")
+    if converged.any():
+        summary += (f"; median convergence time "
+                    f"{format_number(float(np.median(table.loc[converged, 'convergence time (s)'])))} s")
+    block.paragraphs.append(Paragraph(summary + "."))
+    # The assignment's part (f): "repetitions of the experiment lead to consistent convergence".
+    if 2 * localised < len(table):
+        block.paragraphs.append(Paragraph(
+            f"The assignment reports consistent convergence over repeated runs; here pf-seed localised in only "
+            f"{localised} of {len(table)}, which contradicts it.", "contradiction"))
+    else:
+        block.paragraphs.append(Paragraph(
+            f"This agrees with the assignment's report of consistent convergence over repeated runs "
+            f"({localised} of {len(table)} localised)."))
     block.tables.append(table_from_frame("exercise3", table, formats={"run": lambda v, _: str(int(v))}))
     block.figures += figures
     return block

@@ -198,13 +198,6 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
     cheap_p = table.best(scenario, particle, "step_cost_mean")
     cost_k = table.value(scenario, cheap_k, "step_cost_mean")
     dear_p = table.best(scenario, particle, "step_cost_mean", largest=True)
-    text = (f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
-            f"{table.interval(scenario, cheap_k, 'step_cost_mean', 1000)} ms per step and has position RMSE "
-            f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
-            f"{table.interval(scenario, cheap_p, 'step_cost_mean', 1000)} ms with RMSE "
-            f"{table.quote(scenario, cheap_p, 'position_rmse')} m")
-    if dear_p != cheap_p:
-        text += f", the dearest, {dear_p}, {table.quote(scenario, dear_p, 'step_cost_mean', 1000)} ms"
     # A fair price comparison is at equal accuracy: the cheapest particle filter whose RMSE is
     # within the cheapest Kalman filter's upper confidence limit.
     limit = table.value(scenario, cheap_k, "position_rmse_high")
@@ -212,6 +205,15 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
         limit = table.value(scenario, cheap_k, "position_rmse")
     comparable = [label for label in particle if table.value(scenario, label, "position_rmse") <= limit]
     rival = table.best(scenario, comparable, "step_cost_mean") if comparable else None
+    text = (f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
+            f"{table.interval(scenario, cheap_k, 'step_cost_mean', 1000)} ms per step and has position RMSE "
+            f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
+            f"{table.interval(scenario, cheap_p, 'step_cost_mean', 1000)} ms with RMSE "
+            f"{table.quote(scenario, cheap_p, 'position_rmse')} m")
+    if rival == cheap_p:
+        text += f" (within the upper confidence limit of {cheap_k}'s RMSE)"
+    if dear_p != cheap_p:
+        text += f"; the dearest, {dear_p}, takes {table.quote(scenario, dear_p, 'step_cost_mean', 1000)} ms"
     if rival is not None and rival != cheap_p:
         text += (f"; the cheapest particle filter as accurate as {cheap_k}, {rival}, takes "
                  f"{table.quote(scenario, rival, 'step_cost_mean', 1000)} ms")

@@ -199,9 +199,12 @@ def test_part_i_verdicts_follow_the_numbers(built):
     aggregate = built["store"].aggregate()
     findings = {f.topic: f for f in part_i.findings(aggregate, {"ekf[truncate=False]": {"truncate": False}})}
     tracking = aggregate[aggregate["scenario"] == "tracking"].set_index("estimator")
-    kalman_cost = tracking.loc[["ekf"], "step_cost_mean"].min()
-    particle_cost = tracking.loc[["pf-seed", "pf[particle_count=100]", "pf[particle_count=300]"], "step_cost_mean"].min()
-    assert findings["cost"].verdict == ("agrees" if kalman_cost < particle_cost else "contradicts")
+    kalman = tracking.loc["ekf"]  # the only default-configured Kalman filter in this sweep
+    particles = tracking.loc[["pf-seed", "pf[particle_count=100]", "pf[particle_count=300]"]]
+    # The claim is judged at comparable accuracy: particle filters within ekf's RMSE upper limit.
+    comparable = particles[particles["position_rmse"] <= kalman["position_rmse_high"]]
+    rival_cost = (comparable if len(comparable) else particles)["step_cost_mean"].min()
+    assert findings["cost"].verdict == ("agrees" if kalman["step_cost_mean"] < rival_cost else "contradicts")
     assert findings["truncation"].verdict != "missing"
     # Without the untruncated variant the truncation claim is reported as not checkable.
     trimmed = aggregate[aggregate["estimator"] != "ekf[truncate=False]"]
