@@ -525,7 +525,7 @@ def build_report(
                      "(`filter-zoo report` runs a sweep first; `filter-zoo report DIR` reads one).")
     steps.append(("assignment experiments", lambda: experiments_section(writer, quick=quick, context=context)))
     sections = []
-    with tqdm(steps, desc="report", unit="section", disable=progress is False if progress is not None else None,
+    with tqdm(steps, desc="report", unit="section", disable=None if progress is None else not progress,
               leave=False) as bar:
         for name, build in bar:
             bar.set_postfix_str(name)
