@@ -444,3 +444,24 @@ def test_sir_accepts_every_scheme_and_a_callable(resampler):
     custom.update(scan)
     assert calls == [300]
     assert len(np.unique(custom.particles.poses, axis=0)) == 1
+
+
+def test_amcl_particle_count_adapts_to_the_spread():
+    from world.simulation import simulate
+
+    recording = simulate(seed=3, sensor="analytic", duration=8.0)
+    estimator = AdaptiveMonteCarloLocalization(MODEL)
+    estimator.reset(UniformPrior(), np.random.default_rng(3))
+    estimator.update(recording.ranges[0])
+    # Spread over the whole arena the candidates occupy well over a thousand bins, whose bound
+    # (about 6e4 for k = 1000) is far above max_particles.
+    assert kld_bound(np.array([1000]), 0.01, stats.norm.ppf(0.99))[0] > 5000
+    counts = [estimator.diagnostics()["particles"]]
+    for k in range(recording.steps):
+        estimator.predict(*recording.odometry[k], recording.dt)
+        estimator.update(recording.ranges[k + 1])
+        counts.append(estimator.diagnostics()["particles"])
+    assert counts[0] == 5000
+    # Once converged the cloud fits in a few bins: k = 2 asks for 330, so the count falls below 1000.
+    assert min(counts[-40:]) < 1000
+    assert np.hypot(*(estimator.estimate().mean[:2] - recording.poses[-1, :2])) < 0.2
