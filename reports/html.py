@@ -431,10 +431,7 @@ def exercise_three_block(writer, context: Any) -> Block:
     converged = np.isfinite(table["convergence time (s)"].astype(float))
     localised = int(table["localised"].sum())
     row = context.aggregate_row(scenario, "pf-seed")
-    try:
-        settings = context._rebuild(scenario, "pf-seed", runs[0])[0].get_params()
-    except (ImportError, KeyError, ValueError):
-        settings = context.params.get("pf-seed", {})
+    settings = context.effective_params(scenario, "pf-seed")
     setting_text = ", ".join(f"{key} = {value!r}" for key, value in settings.items())
     block.paragraphs.append(Paragraph(
         f"The assignment's particle filter (pf-seed: {setting_text}) in the {scenario} scenario, {len(table)} runs "
@@ -655,6 +652,24 @@ class ReportContext:
             return int(round(float(rows["particles_mean"].mean())))
         return None
 
+    def effective_params(self, scenario: str, label: str) -> dict[str, Any]:
+        """Every parameter of ``label`` as it ran (defaults included), from a freshly built estimator.
+
+        Falls back to the parameters stored in ``sweep.json`` when the estimator cannot be built here.
+        """
+        try:
+            return self._rebuild_estimator(scenario, label).get_params()
+        except (ImportError, KeyError, ValueError):
+            return dict(self.params.get(label, {}))
+
+    def _rebuild_estimator(self, scenario: str, label: str) -> Any:
+        from comparisons.scenarios import scenario_from_dict
+        from comparisons.trials import EstimatorConfig
+
+        entry = self.config["estimators"][label]
+        config = EstimatorConfig(entry["name"], entry.get("params", {}), entry.get("label", label))
+        return config.build(scenario_from_dict(self.config["scenarios"][scenario]).model())
+
     def representative_run(self, scenario: str) -> int:
         """The run whose mean log position RMSE over estimators is the median one (ties: lowest run)."""
         rows = self.summary[(self.summary["scenario"] == scenario) & (self.summary["status"] == "ok")]
@@ -685,7 +700,7 @@ class ReportContext:
                 if row is None:
                     continue
                 record = {"estimator": label, "parameters": _parameters_text(self.names.get(label, label),
-                                                                              self.params.get(label, {}))}
+                                                                              self.effective_params(scenario, label))}
                 for title, (column, _, _) in SUMMARY_COLUMNS.items():
                     record[title] = row.get(column, math.nan)
                 records.append((record, row))
@@ -869,13 +884,10 @@ class ReportContext:
         """The estimator, prior, recording and generator of a stored trial, to re-run it (same stream)."""
         from comparisons.runner import estimator_seed
         from comparisons.scenarios import scenario_from_dict
-        from comparisons.trials import EstimatorConfig
 
-        entry = self.config["estimators"][label]
         scenario_object = scenario_from_dict(self.config["scenarios"][scenario])
-        config = EstimatorConfig(entry["name"], entry.get("params", {}), entry.get("label", label))
         recording = self.store.recording(scenario, run)
-        estimator = config.build(scenario_object.model())
+        estimator = self._rebuild_estimator(scenario, label)
         rng = np.random.default_rng(estimator_seed(int(self.root_seed), scenario, run, label))
         return estimator, scenario_object.prior(recording), recording, rng
 
@@ -926,7 +938,7 @@ class ReportContext:
 
 
 def _parameters_text(name: str, params: Mapping[str, Any]) -> str:
-    inner = ", ".join(f"{key}={value!r}" for key, value in params.items())
+    inner = ", ".join(f"{key}={value!r}" for key, value in params.items() if key != "model")
     return f"{name}({inner})"
 
 
