@@ -87,7 +87,7 @@ def write_animation(
     palette: Palette,
     *,
     fps: float = 4.0,
-    dpi: int = 60,
+    dpi: int = 75,
     seed: int = 0,
 ) -> Path:
     """Write the GIF.
