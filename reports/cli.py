@@ -20,8 +20,6 @@ from comparisons.cli import CommandError, _positive_int, _seed
 DEFAULT_OUT = "filter-zoo-report"
 #: Root seed of the default sweep.
 DEFAULT_SEED = 2026
-
-
 #: Scenarios of the default sweep: every part (i) question needs one of them.
 DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder")
 #: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question).
@@ -128,7 +126,6 @@ def run_report(args: argparse.Namespace) -> int:
     from reports.html import build_report
 
     out = Path(args.out)
-    command = ["filter-zoo", *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
     if args.directory is not None:
         results = Path(args.directory)
         if not results.is_dir():
@@ -137,9 +134,14 @@ def run_report(args: argparse.Namespace) -> int:
             raise ReportError("--runs, --scenarios and --estimators choose a new sweep; they cannot be used with DIR")
     else:
         results = _run_default_sweep(args, out)
-    index = build_report(results, out, command=command, quick=args.quick)
+    index = build_report(results, out, command=_command(args), quick=args.quick)
     print(f"report written to {index}")
     return 0
+
+
+def _command(args: argparse.Namespace) -> list[str]:
+    """The command line as typed (the comparisons CLI stores ``argv`` on ``args``)."""
+    return ["filter-zoo", *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
 
 
 def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
@@ -150,7 +152,6 @@ def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
 
     plan = sweep_plan(args.scenarios, args.estimators, args.runs, args.quick)
     results = out / ("results-quick" if args.quick else "results")
-    command = ["filter-zoo", *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
     trials = 0
     for scenario_names, estimator_text in plan.passes:
         scenarios = [get_scenario(name) for name in scenario_names]
@@ -163,8 +164,8 @@ def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
         trials += len(scenarios) * len(configs) * plan.runs
         print(f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
               f"into {results}", file=sys.stderr, flush=True)
-        run_sweep(scenarios, configs, plan.runs, args.seed, results, workers=args.workers, command=command)
-    print(f"filter-zoo: {trials} trials done; building the report in {out}", file=sys.stderr, flush=True)
+        run_sweep(scenarios, configs, plan.runs, args.seed, results, workers=args.workers, command=_command(args))
+    print(f"filter-zoo: all {trials} trials of the sweep are in {results}; building the report in {out}", file=sys.stderr, flush=True)
     return results
 
 
