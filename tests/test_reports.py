@@ -264,3 +264,22 @@ def test_nees_band_covers_a_consistent_filter_at_its_confidence():
     # The count inside is Binomial(steps, 0.95); accept its central 99.9 % range.
     lower, upper = stats.binom.ppf([0.0005, 0.9995], steps, 0.95)
     assert lower <= inside <= upper
+
+
+def test_sweep_plan_defaults_and_overrides():
+    from reports import cli
+
+    plan = cli.sweep_plan(None, None, None, quick=False)
+    (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators) = plan.passes
+    assert main_scenarios == cli.DEFAULT_SCENARIOS and plan.runs == cli.DEFAULT_RUNS and plan.duration is None
+    assert "ekf" in main_estimators.split(",") and "ekf:truncate=False" in main_estimators.split(",")
+    assert frontier_scenarios == (cli.FRONTIER_SCENARIO,)
+    assert frontier_estimators == ",".join(f"pf:particle_count={n}" for n in cli.FRONTIER_COUNTS)
+    quick = cli.sweep_plan(None, None, None, quick=True)
+    assert quick.runs == cli.QUICK_RUNS and quick.duration == cli.QUICK_DURATION
+    # Explicit estimators run exactly as given, and a scenario list without the frontier scenario has no frontier.
+    chosen = cli.sweep_plan("global,tracking", "ekf", 3, quick=False)
+    assert chosen.passes == [(("global", "tracking"), "ekf")] and chosen.runs == 3
+    assert len(cli.sweep_plan("global", None, None, quick=False).passes) == 1
+    with pytest.raises(cli.ReportError, match="empty"):
+        cli.sweep_plan("global,,tracking", None, None, quick=False)
