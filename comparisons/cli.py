@@ -125,8 +125,19 @@ def handle_run(args: argparse.Namespace) -> int:
     )
     summary = store.summary()
     failed = int((summary["status"] == "failed").sum()) if len(summary) else 0
+    table = store.aggregate()
+    columns = [c for c in _HEADLINE if c in table]
+    if len(table) and columns:
+        print(table[columns].to_string(index=False, float_format=lambda value: f"{value:.4g}"))
     print(f"{len(summary)} trials in {store.path} ({failed} failed); table: {store.summary_path}")
     return 0
+
+
+#: Columns of the table ``run`` prints when it finishes.
+_HEADLINE = (
+    "scenario", "estimator", "runs", "failed", "success_rate", "position_rmse_pooled",
+    "pooled_rmse_to_bound", "mean_nees", "step_cost_mean",
+)
 
 
 def handle_bench(args: argparse.Namespace) -> int:

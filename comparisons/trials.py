@@ -22,13 +22,16 @@ import time
 import traceback
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 import estimators
 from comparisons.metrics import TrialMetrics, heading_errors, nees, position_errors, trial_metrics
 from world.recording import Recording
+
+if TYPE_CHECKING:
+    from comparisons.scenarios import Scenario
 
 #: Fraction points of the run at which particle sets are kept for figures.
 SNAPSHOT_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -231,7 +234,7 @@ def snapshot_steps(steps: int, kidnap_step: int = -1) -> np.ndarray:
 
 
 def run_trial(
-    scenario: Any,
+    scenario: Scenario,
     estimator: EstimatorConfig,
     recording: Recording,
     seed: int | np.random.SeedSequence,
