@@ -4,6 +4,26 @@ State is a pose array (N, 3) and log-weights (N,) kept normalised (their
 ``logsumexp`` is 0), so that products of many likelihoods neither underflow
 nor overflow. Everything is vectorised over particles and beams.
 
+Cost (measured by ``filter-zoo bench``): three things keep a step linear in
+the particle count and cheap per particle.
+
+* Motion and the scan likelihood are computed in blocks of
+  :data:`PARTICLE_BLOCK` particles (each block fully vectorised), so the
+  temporaries of the unicycle step, of casting and of scoring stay in a core's
+  L2 cache; unblocked, 100,000 particles stream megabyte arrays through memory
+  at every operation, and motion and scoring took 1.35 and 1.5 times as long
+  (measured interleaved with the blocked version on the benchmark's 2-core machine).
+  The odometry noise is still drawn for all particles at once, so the random
+  stream, and every result, is the same as unblocked.
+* Weights are ``exp(log_weights)`` with every result below the smallest normal
+  double (``log w < log(tiny) = -708.4``) set to exactly 0: numpy's ``exp``
+  takes about 100 times longer for a subnormal result than for a normal one,
+  and after a sharp scan most particles' log-weights lie far below -708. They
+  are computed once per change of ``log_weights`` and cached.
+* Normalising fuses the log-sum-exp with that masked ``exp`` (same arithmetic
+  as :func:`scipy.special.logsumexp`, without its generic-array overhead,
+  which costs more than the rest of the normalisation at 10,000 particles).
+
 Degeneracy is never fatal: when no particle has a positive finite weight (all
 invalid, or every likelihood zero), :meth:`ParticleEstimator._recover`
 re-draws the particles from the prior and weighs them with the same scan; if
@@ -14,9 +34,9 @@ even those are all impossible it falls back to uniform weights. Either way
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
-from scipy.special import logsumexp
 
 from estimators.interface import Estimate, Estimator, Particles
 from estimators.particle.resampling import effective_sample_size
@@ -24,6 +44,62 @@ from estimators.priors import Prior
 from estimators.statistics import weighted_pose_moments
 from world.kinematics import unicycle_step
 from world.rangefinder import Rangefinder
+
+#: Particles moved and scored per block (see the module docstring): 16384 x 5
+#: beams x 8 bytes = 655 kB per temporary, inside a 2 MB L2 cache; 8192 and
+#: 16384 measured fastest of 2048-32768 at 100,000 particles, and 16384 leaves
+#: 10,000 particles in one block.
+PARTICLE_BLOCK = 16384
+#: ``log`` of the smallest normal double: weights below ``exp`` of it are zero.
+LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
+
+
+def particle_blocks(count: int) -> Iterator[slice]:
+    """Consecutive slices of at most :data:`PARTICLE_BLOCK` particles covering ``range(count)``.
+
+    A loop over blocks, each processed fully vectorised, not over particles.
+    """
+    return (slice(start, start + PARTICLE_BLOCK) for start in range(0, count, PARTICLE_BLOCK))
+
+
+def exp_weights(log_weights: np.ndarray) -> np.ndarray:
+    """``exp(log_weights)`` with results below the smallest normal double set to exactly 0.
+
+    Parameters
+    ----------
+    log_weights : numpy.ndarray, shape (N,)
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        Equal to ``numpy.exp(log_weights)`` wherever that is at least
+        ``numpy.finfo(float).tiny`` (about 2.2e-308), 0 elsewhere: skipping the
+        subnormal results, which numpy's ``exp`` computes on a slow path, makes
+        it up to 30 times faster on a typical particle set.
+    """
+    return np.exp(log_weights, out=np.zeros_like(log_weights), where=log_weights >= LOG_SMALLEST_WEIGHT)
+
+
+def normalising_log_constant(log_values: np.ndarray) -> float:
+    """``log sum exp(log_values)`` for a 1-D array, computed as :func:`scipy.special.logsumexp` does.
+
+    The largest values (``m`` of them) are taken out of the sum for precision:
+    ``log1p(s / m) + log(m) + max`` with ``s`` the sum of ``exp(v - max)`` over
+    the others, those below :data:`LOG_SMALLEST_WEIGHT` counting as 0 (they
+    cannot change ``s`` by more than 1e-308). ``-inf`` when every value is
+    ``-inf``; ``inf`` when any is ``inf``. No NaN may be passed.
+    """
+    peak = float(np.max(log_values))
+    if not math.isfinite(peak):
+        return peak
+    shifted = log_values - peak
+    others = np.exp(shifted, out=np.zeros_like(shifted), where=(shifted < 0.0) & (shifted >= LOG_SMALLEST_WEIGHT))
+    count = int(np.count_nonzero(shifted == 0.0))
+    total = float(others.sum())
+    if total != 0.0:
+        total /= count
+    # numpy's log1p and log, not math's: they round differently in the last bit.
+    return float(np.log1p(total) + np.log(float(count)) + peak)
 
 
 class ParticleEstimator(Estimator):
@@ -54,6 +130,16 @@ class ParticleEstimator(Estimator):
         return self.model.rangefinder
 
     # ----------------------------------------------------------- state
+    @property
+    def log_weights(self) -> np.ndarray:
+        """Normalised log-weights, shape (N,)."""
+        return self._log_weights
+
+    @log_weights.setter
+    def log_weights(self, value: np.ndarray) -> None:
+        self._log_weights = value
+        self._cached_weights: np.ndarray | None = None
+
     def _reset(self, prior: Prior) -> None:
         self._validate_parameters()
         self._prior = prior
@@ -77,8 +163,10 @@ class ParticleEstimator(Estimator):
 
     @property
     def weights(self) -> np.ndarray:
-        """Normalised weights (N,) (a fresh array)."""
-        return np.exp(self.log_weights)
+        """Normalised weights (N,) (a fresh array): :func:`exp_weights` of the log-weights."""
+        if self._cached_weights is None:
+            self._cached_weights = exp_weights(self._log_weights)
+        return self._cached_weights.copy()
 
     @property
     def particles(self) -> Particles | None:
@@ -95,7 +183,13 @@ class ParticleEstimator(Estimator):
         takes the exact unicycle arc: the standard sample motion model.
         """
         noisy_u, noisy_w = self.model.odometry.sample(u, w, self.rng, size=self.particle_total)
-        self.poses = unicycle_step(self.poses, noisy_u, noisy_w, dt)
+        if self.particle_total <= PARTICLE_BLOCK:
+            self.poses = unicycle_step(self.poses, noisy_u, noisy_w, dt)
+            return
+        moved = np.empty_like(self.poses)
+        for block in particle_blocks(self.particle_total):
+            moved[block] = unicycle_step(self.poses[block], noisy_u[block], noisy_w[block], dt)
+        self.poses = moved
 
     # ----------------------------------------------------------- weighting
     def _scan_log_likelihood(self, ranges: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
@@ -105,6 +199,15 @@ class ParticleEstimator(Estimator):
         the walls, so invalid particles get no weight (Thrun et al. 5.6).
         """
         poses = self.poses if poses is None else poses
+        if len(poses) <= PARTICLE_BLOCK:
+            return self._block_log_likelihood(ranges, poses)
+        log_likelihood = np.empty(len(poses))
+        for block in particle_blocks(len(poses)):
+            log_likelihood[block] = self._block_log_likelihood(ranges, poses[block])
+        return log_likelihood
+
+    def _block_log_likelihood(self, ranges: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """:meth:`_scan_log_likelihood` of one block of poses (M, 3) -> (M,)."""
         return self._scorer.logpdf(ranges, self.model.expected_ranges(poses)) + self._map_log_prior(poses)
 
     def _map_log_prior(self, poses: np.ndarray) -> np.ndarray:
@@ -137,9 +240,9 @@ class ParticleEstimator(Estimator):
         """Normalise ``unnormalised`` log-weights into the state, recovering when none is usable."""
         with np.errstate(invalid="ignore"):
             unnormalised = np.where(np.isnan(unnormalised), -np.inf, unnormalised)
-        total = logsumexp(unnormalised)
-        self._last_log_evidence = float(total) if not np.isnan(total) else -math.inf
-        if not np.isfinite(total):
+        total = normalising_log_constant(unnormalised)
+        self._last_log_evidence = total
+        if not math.isfinite(total):
             self._recover(ranges)
             return
         self.log_weights = unnormalised - total
@@ -149,8 +252,9 @@ class ParticleEstimator(Estimator):
         self.counters["recoveries"] += 1
         poses = self._draw_prior(self.particle_total)
         log_likelihood = self._scan_log_likelihood(ranges, poses)
-        total = logsumexp(log_likelihood)
-        if np.isfinite(total):
+        # A NaN anywhere makes the whole scan unusable here (as logsumexp's NaN did): equal weights.
+        total = math.nan if np.isnan(log_likelihood).any() else normalising_log_constant(log_likelihood)
+        if math.isfinite(total):
             self._set_particles(poses, log_likelihood - total)
         else:
             self.counters["uniform_weight_resets"] += 1
@@ -158,7 +262,8 @@ class ParticleEstimator(Estimator):
 
     def _resample_by(self, indices: np.ndarray) -> None:
         """Replace the set by the particles at ``indices``, with equal weights."""
-        self._set_particles(self.poses[indices])
+        # take copies whole rows; fancy indexing gathers element by element (6 times slower here).
+        self._set_particles(np.take(self.poses, indices, axis=0))
 
     # ----------------------------------------------------------- outputs
     def _estimate(self) -> Estimate:

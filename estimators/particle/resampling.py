@@ -13,7 +13,12 @@ The four schemes are the ones filterpy's ``monte_carlo`` module implements
 numpy's global random state and take no generator, so runs could not be
 reproduced from a seed. These are the same algorithms, vectorised with
 ``cumsum`` and ``searchsorted``: the test suite feeds both the same uniforms
-and requires identical indices.
+and requires identical indices. Systematic and stratified positions come out
+sorted, so they are located in one merge-like pass over the cumulative
+weights (:func:`_select_sorted`, compiled with numba) instead of one binary
+search each: ``numpy.searchsorted`` costs about 20 ns per position on this
+access pattern (a branch-mispredicting search over the whole array), which
+made it half the cost of systematic resampling.
 
 :class:`EffectiveSampleSizeTrigger` wraps any scheme so that it only resamples
 when the effective sample size falls below a fraction of the particle count,
@@ -24,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
 from world.validation import require_generator, require_probability
@@ -62,6 +68,26 @@ def _select(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return np.searchsorted(cumulative, positions, side="right")
 
 
+@numba.njit(cache=True, nogil=True)
+def _merge_select(cumulative: np.ndarray, positions: np.ndarray, indices: np.ndarray) -> None:
+    # For positions in increasing order the answers increase too, so the scan
+    # resumes where the previous position stopped: O(N + M) in all.
+    particle = 0
+    total = cumulative.shape[0]
+    for i in range(positions.shape[0]):
+        position = positions[i]
+        while particle < total and cumulative[particle] <= position:
+            particle += 1
+        indices[i] = particle
+
+
+def _select_sorted(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """:func:`_select` for positions in non-decreasing order (identical indices), in linear time."""
+    indices = np.empty(positions.shape[0], dtype=np.intp)
+    _merge_select(cumulative, positions, indices)
+    return indices
+
+
 def multinomial(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
     """Independent draws in proportion to weight (roulette wheel).
 
@@ -92,7 +118,7 @@ def stratified(weights: np.ndarray, rng: np.random.Generator, count: int | None 
     require_generator("rng", rng)
     cumulative = _normalised_cumulative(weights)
     m = _count(cumulative, count)
-    return _select(cumulative, (rng.random(m) + np.arange(m)) / m)
+    return _select_sorted(cumulative, (rng.random(m) + np.arange(m)) / m)
 
 
 def systematic(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
@@ -104,7 +130,7 @@ def systematic(weights: np.ndarray, rng: np.random.Generator, count: int | None 
     require_generator("rng", rng)
     cumulative = _normalised_cumulative(weights)
     m = _count(cumulative, count)
-    return _select(cumulative, (rng.random() + np.arange(m)) / m)
+    return _select_sorted(cumulative, (rng.random() + np.arange(m)) / m)
 
 
 def residual(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
@@ -166,7 +192,9 @@ def effective_sample_size(weights: np.ndarray) -> float:
     if not np.isfinite(total) or total <= 0:
         raise ValueError(f"weights must have a positive finite sum, got {total!r}")
     normalised = weights / total
-    return float(1.0 / np.dot(normalised, normalised))
+    # einsum, not dot: numpy hands dot to multi-threaded OpenBLAS, whose threads
+    # cost 100-1000 times the sum itself at 100,000 particles on a busy 2-core machine.
+    return float(1.0 / np.einsum("i,i->", normalised, normalised))
 
 
 class EffectiveSampleSizeTrigger:
