@@ -25,12 +25,16 @@ One process, one run, the same inputs for everything that is compared:
    with each sensor back end (scene construction included).
 
 Every figure is the median over repeats after a warm-up, timed with
-:func:`time.perf_counter` (through :class:`timeit.Timer` where the call has no
-state). Machine and library versions are reported with the figures, with the
-load average: other processes on the machine slow everything down, and the
-ratios, which compare runs made moments apart, are what carry over to other
-machines. Nothing here asserts a time; the targets are printed as met or
-missed, for the README.
+:func:`time.perf_counter`; fast calls are timed in batches long enough for
+the clock's resolution. Each is also taken on this process's CPU time
+(:func:`time.process_time`), which leaves out the time spent waiting for a
+core: on a machine busy with other work (as a shared CI runner or a
+parallel test run makes it), the wall time of a millisecond step is mostly
+preemption, and the CPU time is the better guide to what an idle machine
+gives. Machine, load average and library versions are printed with the
+figures; the ratios, comparing runs made moments apart, carry over to other
+machines better than the absolute times. Nothing here asserts a time; the
+targets are printed as met or missed, on both clocks, for the README.
 """
 
 from __future__ import annotations
@@ -42,10 +46,10 @@ import math
 import os
 import platform
 import statistics
-import timeit
+import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -113,22 +117,51 @@ def _sizes(quick: bool, repeats: int | None) -> dict[str, int | float]:
 
 
 # --------------------------------------------------------------------- timing
-def median_seconds(function: Callable[[], object], repeats: int, warmup: bool = True, budget: float = 2e-3) -> float:
-    """Median wall time of one call of ``function`` (s).
+class Timing(NamedTuple):
+    """One figure on two clocks (s): wall time (:func:`time.perf_counter`) and this process's CPU time.
+
+    The wall time is the benchmark's figure. The CPU time
+    (:func:`time.process_time`, all threads of the process) leaves out the
+    time the process waited for a core, so on a machine busy with other work
+    it stays close to what the wall time would be on an idle one.
+    """
+
+    wall: float
+    cpu: float
+
+
+def _now() -> Timing:
+    return Timing(time.perf_counter(), time.process_time())
+
+
+def _median(samples: list[Timing]) -> Timing:
+    return Timing(statistics.median(t.wall for t in samples), statistics.median(t.cpu for t in samples))
+
+
+def median_seconds(function: Callable[[], object], repeats: int, warmup: bool = True, budget: float = 2e-3) -> Timing:
+    """Median time of one call of ``function`` (s) on both clocks.
 
     A first call, timed, sizes the batches: calls are timed ``number`` at a
-    time so that a batch lasts about ``budget`` seconds (well above the timer's
-    resolution), and ``repeats`` batches are timed. With ``warmup`` the first
-    call is discarded (compilation, caches, first allocations); without it, it
-    is one of the samples and only ``repeats - 1`` more are taken (for calls too
-    slow to repeat in ``--quick``).
+    time so that a batch lasts about ``budget`` seconds (well above the
+    clocks' resolution), and ``repeats`` batches are timed. With ``warmup`` the
+    first call is discarded (compilation, caches, first allocations); without
+    it, it is one of the samples and only ``repeats - 1`` more are taken (for
+    calls too slow to repeat in ``--quick``).
     """
-    timer = timeit.Timer(function)
-    once = timer.timeit(1)
-    number = max(1, min(1000, int(budget / max(once, 1e-7))))
+    start = _now()
+    function()
+    end = _now()
+    once = Timing(end.wall - start.wall, end.cpu - start.cpu)
+    number = max(1, min(1000, int(budget / max(once.wall, 1e-7))))
     samples = [] if warmup else [once]
-    samples += [batch / number for batch in timer.repeat(repeat=repeats - len(samples), number=number)]
-    return statistics.median(samples)
+    calls = range(number)
+    while len(samples) < repeats:
+        start = _now()
+        for _ in calls:
+            function()
+        end = _now()
+        samples.append(Timing((end.wall - start.wall) / number, (end.cpu - start.cpu) / number))
+    return _median(samples)
 
 
 # --------------------------------------------------------------------- machine
@@ -191,13 +224,18 @@ def bench_ray_casting(sizes: dict[str, int | float], model: Model) -> dict[str, 
     wall_difference = float(np.max(np.abs(analytic_ranges[walls] - bullet_ranges[walls]), initial=0.0))
     cylinder_difference = float(np.median(np.abs(analytic_ranges[cylinders] - bullet_ranges[cylinders]))) if cylinders.any() else 0.0
     rows = [
-        {"caster": "Model.expected_ranges (Arena.cast, numba)", "rays": rays, "median_ms": 1e3 * analytic,
-         "rays_per_s": rays / analytic, "speedup_vs_rayTestBatch": bullet / analytic},
-        {"caster": "Scene.scan (PyBullet rayTestBatch)", "rays": rays, "median_ms": 1e3 * bullet,
-         "rays_per_s": rays / bullet, "speedup_vs_rayTestBatch": 1.0},
+        {"caster": caster, "rays": rays, "median_ms": 1e3 * timing.wall, "cpu_ms": 1e3 * timing.cpu,
+         "rays_per_s": rays / timing.wall, "speedup_vs_rayTestBatch": bullet.wall / timing.wall}
+        for caster, timing in (
+            ("Model.expected_ranges (Arena.cast, numba)", analytic),
+            ("Scene.scan (PyBullet rayTestBatch)", bullet),
+        )
     ]
+    rows[1]["speedup_vs_rayTestBatch"] = 1.0
     summary = {
-        "speedup": bullet / analytic,
+        "speedup": bullet.wall / analytic.wall,
+        "speedup_cpu": bullet.cpu / analytic.cpu,
+        "rays_per_cpu_s": rays / analytic.cpu,
         "max_wall_difference_m": wall_difference,
         "median_cylinder_difference_m": cylinder_difference,
         "surface_agreement": float(np.mean(analytic_surface == bullet_surface)),
@@ -206,11 +244,10 @@ def bench_ray_casting(sizes: dict[str, int | float], model: Model) -> dict[str, 
 
 
 # --------------------------------------------------------------------- 2. particle filter
-def time_filter_steps(estimator: Any, recording: Recording, prior: Any, steps: int, warmup: int = 2) -> dict[str, float]:
-    """Median predict, update and step (predict + update) times (s) of ``estimator`` over ``recording``.
+def time_filter_steps(estimator: Any, recording: Recording, prior: Any, steps: int, warmup: int = 2) -> dict[str, Any]:
+    """Median predict, update and step (predict + update) :class:`Timing` of ``estimator`` over ``recording``.
 
     Also returns ``"updates"``, the number of ``update`` calls made since reset.
-
     The estimator follows the recording's timeline (reset, first update, then
     predict/update per interval); the first ``warmup`` intervals are not timed.
     The recording is cycled if it is shorter than ``warmup + steps`` intervals
@@ -218,26 +255,20 @@ def time_filter_steps(estimator: Any, recording: Recording, prior: Any, steps: i
     """
     estimator.reset(prior, np.random.default_rng(SEED))
     estimator.update(recording.ranges[0])
-    predict_times, update_times = [], []
-    clock = timeit.default_timer
+    predicts, updates, totals = [], [], []
     for index in range(warmup + steps):
         k = index % recording.steps
         u, w = recording.odometry[k]
-        start = clock()
+        start = _now()
         estimator.predict(u, w, recording.dt)
-        middle = clock()
+        middle = _now()
         estimator.update(recording.ranges[k + 1])
-        end = clock()
+        end = _now()
         if index >= warmup:
-            predict_times.append(middle - start)
-            update_times.append(end - middle)
-    steps_total = [p + q for p, q in zip(predict_times, update_times)]
-    return {
-        "predict": statistics.median(predict_times),
-        "update": statistics.median(update_times),
-        "step": statistics.median(steps_total),
-        "updates": 1 + warmup + steps,
-    }
+            predicts.append(Timing(middle.wall - start.wall, middle.cpu - start.cpu))
+            updates.append(Timing(end.wall - middle.wall, end.cpu - middle.cpu))
+            totals.append(Timing(end.wall - start.wall, end.cpu - start.cpu))
+    return {"predict": _median(predicts), "update": _median(updates), "step": _median(totals), "updates": 1 + warmup + steps}
 
 
 def bench_particle_filter(sizes: dict[str, int | float], model: Model, recording: Recording) -> dict[str, Any]:
@@ -250,14 +281,20 @@ def bench_particle_filter(sizes: dict[str, int | float], model: Model, recording
         times = time_filter_steps(estimator, recording, _tracking_prior(recording), steps)
         rows.append({
             "particles": count,
-            "predict_ms": 1e3 * times["predict"],
-            "update_ms": 1e3 * times["update"],
-            "step_ms": 1e3 * times["step"],
-            "us_per_particle": 1e6 * times["step"] / count,
+            "predict_ms": 1e3 * times["predict"].wall,
+            "update_ms": 1e3 * times["update"].wall,
+            "step_ms": 1e3 * times["step"].wall,
+            "step_cpu_ms": 1e3 * times["step"].cpu,
+            "us_per_particle": 1e6 * times["step"].wall / count,
             "resampled_every_step": bool(estimator.counters["resamples"] == times["updates"]),
         })
-    step = {row["particles"]: row["step_ms"] for row in rows}
-    summary = {"step_10k_ms": step[10_000], "growth_100k_over_10k": step[100_000] / step[10_000]}
+    step = {row["particles"]: row for row in rows}
+    summary = {
+        "step_10k_ms": step[10_000]["step_ms"],
+        "growth_100k_over_10k": step[100_000]["step_ms"] / step[10_000]["step_ms"],
+        "step_10k_cpu_ms": step[10_000]["step_cpu_ms"],
+        "growth_100k_over_10k_cpu": step[100_000]["step_cpu_ms"] / step[10_000]["step_cpu_ms"],
+    }
     return {"title": "2. Particle-filter step, pf (predict + update + forced resample)", "rows": rows, "summary": summary}
 
 
@@ -281,11 +318,14 @@ def bench_resampling(sizes: dict[str, int | float]) -> dict[str, Any]:
         rng = np.random.default_rng(SEED)
         weights = _resampling_weights(count, rng)
         baseline = median_seconds(lambda: rng.choice(count, count, p=weights), repeats, warmup)
-        rows.append({"particles": count, "scheme": "rng.choice (baseline)", "median_ms": 1e3 * baseline, "speedup": 1.0})
+        rows.append({"particles": count, "scheme": "rng.choice (baseline)", "median_ms": 1e3 * baseline.wall,
+                     "cpu_ms": 1e3 * baseline.cpu, "speedup": 1.0, "speedup_cpu": 1.0})
         for name, scheme in RESAMPLERS.items():
-            seconds = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
-            rows.append({"particles": count, "scheme": name, "median_ms": 1e3 * seconds, "speedup": baseline / seconds})
-            summary[f"{name}_speedup_{count}"] = baseline / seconds
+            timing = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
+            rows.append({"particles": count, "scheme": name, "median_ms": 1e3 * timing.wall, "cpu_ms": 1e3 * timing.cpu,
+                         "speedup": baseline.wall / timing.wall, "speedup_cpu": baseline.cpu / timing.cpu})
+            summary[f"{name}_speedup_{count}"] = baseline.wall / timing.wall
+            summary[f"{name}_speedup_{count}_cpu"] = baseline.cpu / timing.cpu
     return {"title": "3. Resampling schemes vs rng.choice", "rows": rows, "summary": summary}
 
 
@@ -346,8 +386,8 @@ def _with_linear_model(estimator_class: type, model: Model, matrix: np.ndarray, 
 
 
 def _bare_filterpy_steps(kind: str, model: Model, recording: Recording, matrix: np.ndarray, variance: float,
-                         steps: int, warmup: int = 2) -> float:
-    """Median predict + update time (s) of a bare filterpy filter with ``hx(x) = A x``.
+                         steps: int, warmup: int = 2) -> Timing:
+    """Median predict + update :class:`Timing` of a bare filterpy filter with ``hx(x) = A x + c``.
 
     Same motion as the estimators (the exact unicycle arc, ``Q = G M G^T``),
     no gating, repair or truncation: filterpy's own cost.
@@ -377,13 +417,13 @@ def _bare_filterpy_steps(kind: str, model: Model, recording: Recording, matrix: 
             kalman.update(recording.ranges[k + 1])
 
     times = []
-    clock = timeit.default_timer
     for index in range(warmup + steps):
-        begin = clock()
+        begin = _now()
         step(index % recording.steps)
+        end = _now()
         if index >= warmup:
-            times.append(clock() - begin)
-    return statistics.median(times)
+            times.append(Timing(end.wall - begin.wall, end.cpu - begin.cpu))
+    return _median(times)
 
 
 def bench_gaussian_filters(sizes: dict[str, int | float], model: Model, recording: Recording) -> dict[str, Any]:
@@ -399,15 +439,18 @@ def bench_gaussian_filters(sizes: dict[str, int | float], model: Model, recordin
         trivial = time_filter_steps(_with_linear_model(estimator_class, model, matrix, variance), linear,
                                     _tracking_prior(recording), steps)["step"]
         bare = _bare_filterpy_steps(kind, model, linear, matrix, variance, steps)
-        for label, seconds in (
+        for label, timing in (
             (f"filter-zoo {kind}, ray-cast model", ray_cast),
             (f"filter-zoo {kind}, linear model", trivial),
             (f"bare filterpy {kind.upper()}, linear model", bare),
         ):
-            rows.append({"filter": kind, "variant": label, "step_us": 1e6 * seconds,
-                         "ratio_to_bare_filterpy": seconds / bare, "ratio_to_linear_model": seconds / trivial})
-        summary[f"{kind}_ray_cast_over_bare_filterpy"] = ray_cast / bare
-        summary[f"{kind}_ray_cast_over_linear_model"] = ray_cast / trivial
+            rows.append({"filter": kind, "variant": label, "step_us": 1e6 * timing.wall, "step_cpu_us": 1e6 * timing.cpu,
+                         "ratio_to_bare_filterpy": timing.wall / bare.wall,
+                         "ratio_to_linear_model": timing.wall / trivial.wall})
+        summary[f"{kind}_ray_cast_over_bare_filterpy"] = ray_cast.wall / bare.wall
+        summary[f"{kind}_ray_cast_over_linear_model"] = ray_cast.wall / trivial.wall
+        summary[f"{kind}_ray_cast_over_bare_filterpy_cpu"] = ray_cast.cpu / bare.cpu
+        summary[f"{kind}_ray_cast_over_linear_model_cpu"] = ray_cast.cpu / trivial.cpu
     return {"title": "4. Gaussian filters: step (predict + update) by measurement model", "rows": rows, "summary": summary}
 
 
@@ -419,38 +462,51 @@ def bench_simulator(sizes: dict[str, int | float]) -> dict[str, Any]:
     rows = []
     for sensor in ("pybullet", "analytic"):
         steps = simulate(duration=seconds, seed=SEED, sensor=sensor).steps
-        elapsed = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
-        rows.append({"sensor": sensor, "steps": steps, "median_ms": 1e3 * elapsed, "steps_per_s": steps / elapsed})
-    summary = {"pybullet_steps_per_s": rows[0]["steps_per_s"], "analytic_steps_per_s": rows[1]["steps_per_s"]}
+        timing = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
+        rows.append({"sensor": sensor, "steps": steps, "median_ms": 1e3 * timing.wall, "cpu_ms": 1e3 * timing.cpu,
+                     "steps_per_s": steps / timing.wall})
+    summary = {"pybullet_steps_per_s": rows[0]["steps_per_s"], "analytic_steps_per_s": rows[1]["steps_per_s"],
+               "pybullet_steps_per_cpu_s": rows[0]["steps"] / (1e-3 * rows[0]["cpu_ms"]),
+               "analytic_steps_per_cpu_s": rows[1]["steps"] / (1e-3 * rows[1]["cpu_ms"])}
     return {"title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)", "rows": rows,
             "summary": summary}
 
 
 # --------------------------------------------------------------------- targets
 def _targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
-    """Issue 7's targets against the measured figures."""
+    """Issue 7's targets against the measured figures, on the wall clock and on CPU time."""
     casting = sections["ray_casting"]
-    analytic_rate = casting["rows"][0]["rays_per_s"]
+    analytic = casting["rows"][0]
     pf = sections["particle_filter"]["summary"]
     resampling = sections["resampling"]["summary"]
     gaussian = sections["gaussian_filters"]["summary"]
     checks = [
-        ("ray casting rays/s (one thread)", analytic_rate, ">=", 25e6),
-        ("ray casting speed-up vs rayTestBatch", casting["summary"]["speedup"], ">=", 50.0),
-        ("ray casting max |wall difference| vs Bullet (m)", casting["summary"]["max_wall_difference_m"], "<=", 1e-9),
-        ("pf step at 10k particles (ms)", pf["step_10k_ms"], "<=", 2.0),
-        ("pf step growth 10k -> 100k", pf["growth_100k_over_10k"], "<=", 11.0),
-        ("systematic vs rng.choice at 10k", resampling["systematic_speedup_10000"], ">=", 3.0),
-        ("systematic vs rng.choice at 1M", resampling["systematic_speedup_1000000"], ">=", 8.0),
-        ("ekf ray-cast / linear model, same estimator", gaussian["ekf_ray_cast_over_linear_model"], "<=", 1.5),
-        ("ukf ray-cast / linear model, same estimator", gaussian["ukf_ray_cast_over_linear_model"], "<=", 1.5),
-        ("ekf ray-cast model / bare filterpy linear", gaussian["ekf_ray_cast_over_bare_filterpy"], "<=", 1.5),
-        ("ukf ray-cast model / bare filterpy linear", gaussian["ukf_ray_cast_over_bare_filterpy"], "<=", 1.5),
+        ("ray casting rays/s (one thread)", analytic["rays_per_s"], casting["summary"]["rays_per_cpu_s"], ">=", 25e6),
+        ("ray casting speed-up vs rayTestBatch", casting["summary"]["speedup"], casting["summary"]["speedup_cpu"], ">=", 50.0),
+        ("ray casting max |wall difference| vs Bullet (m)", casting["summary"]["max_wall_difference_m"],
+         casting["summary"]["max_wall_difference_m"], "<=", 1e-9),
+        ("pf step at 10k particles (ms)", pf["step_10k_ms"], pf["step_10k_cpu_ms"], "<=", 2.0),
+        ("pf step growth 10k -> 100k", pf["growth_100k_over_10k"], pf["growth_100k_over_10k_cpu"], "<=", 11.0),
+        ("systematic vs rng.choice at 10k", resampling["systematic_speedup_10000"],
+         resampling["systematic_speedup_10000_cpu"], ">=", 3.0),
+        ("systematic vs rng.choice at 1M", resampling["systematic_speedup_1000000"],
+         resampling["systematic_speedup_1000000_cpu"], ">=", 8.0),
     ]
+    for kind in ("ekf", "ukf"):
+        checks += [
+            (f"{kind} ray-cast / linear model, same estimator", gaussian[f"{kind}_ray_cast_over_linear_model"],
+             gaussian[f"{kind}_ray_cast_over_linear_model_cpu"], "<=", 1.5),
+            (f"{kind} ray-cast model / bare filterpy linear", gaussian[f"{kind}_ray_cast_over_bare_filterpy"],
+             gaussian[f"{kind}_ray_cast_over_bare_filterpy_cpu"], "<=", 1.5),
+        ]
+
+    def met(value: float, relation: str, bound: float) -> bool:
+        return bool(value >= bound if relation == ">=" else value <= bound)
+
     return [
-        {"target": name, "measured": value, "bound": f"{relation} {bound:g}",
-         "met": bool(value >= bound if relation == ">=" else value <= bound)}
-        for name, value, relation, bound in checks
+        {"target": name, "bound": f"{relation} {bound:g}", "measured": wall, "met": met(wall, relation, bound),
+         "measured_cpu": cpu, "met_cpu": met(cpu, relation, bound)}
+        for name, wall, cpu, relation, bound in checks
     ]
 
 
@@ -514,7 +570,8 @@ def format_results(results: dict[str, Any]) -> str:
         lines.append("  " + "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items()))
     lines += ["", "Targets (issue 7)"]
     targets = pd.DataFrame(results["targets"])
-    targets["met"] = targets["met"].map({True: "met", False: "MISSED"})
+    for column in ("met", "met_cpu"):
+        targets[column] = targets[column].map({True: "met", False: "MISSED"})
     lines.append(targets.to_string(index=False, float_format=_format_number))
     return "\n".join(lines)
 

@@ -20,11 +20,12 @@ from reports.cli import main
 #: Rows each section must have, and the columns of its rows.
 EXPECTED_ROWS = {"ray_casting": 2, "particle_filter": 3, "resampling": 10, "gaussian_filters": 6, "simulator": 2}
 EXPECTED_COLUMNS = {
-    "ray_casting": {"caster", "rays", "median_ms", "rays_per_s", "speedup_vs_rayTestBatch"},
-    "particle_filter": {"particles", "predict_ms", "update_ms", "step_ms", "us_per_particle", "resampled_every_step"},
-    "resampling": {"particles", "scheme", "median_ms", "speedup"},
-    "gaussian_filters": {"filter", "variant", "step_us", "ratio_to_bare_filterpy", "ratio_to_linear_model"},
-    "simulator": {"sensor", "steps", "median_ms", "steps_per_s"},
+    "ray_casting": {"caster", "rays", "median_ms", "cpu_ms", "rays_per_s", "speedup_vs_rayTestBatch"},
+    "particle_filter": {"particles", "predict_ms", "update_ms", "step_ms", "step_cpu_ms", "us_per_particle",
+                        "resampled_every_step"},
+    "resampling": {"particles", "scheme", "median_ms", "cpu_ms", "speedup", "speedup_cpu"},
+    "gaussian_filters": {"filter", "variant", "step_us", "step_cpu_us", "ratio_to_bare_filterpy", "ratio_to_linear_model"},
+    "simulator": {"sensor", "steps", "median_ms", "cpu_ms", "steps_per_s"},
 }
 LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor"}
 
@@ -83,7 +84,9 @@ def test_rows_are_labelled_as_the_issue_asks(quick_run: tuple[int, str, dict]) -
     ]
     # Speed-ups are relative to the row that is their own baseline.
     assert sections["ray_casting"]["rows"][1]["speedup_vs_rayTestBatch"] == 1.0
-    assert [row["speedup"] for row in sections["resampling"]["rows"] if row["scheme"].startswith("rng.choice")] == [1.0, 1.0]
+    for column in ("speedup", "speedup_cpu"):
+        baselines = [row[column] for row in sections["resampling"]["rows"] if row["scheme"].startswith("rng.choice")]
+        assert baselines == [1.0, 1.0]
     assert [row["ratio_to_bare_filterpy"] for row in sections["gaussian_filters"]["rows"]][2::3] == [1.0, 1.0]
     assert [row["ratio_to_linear_model"] for row in sections["gaussian_filters"]["rows"]][1::3] == [1.0, 1.0]
     assert [row["sensor"] for row in sections["simulator"]["rows"]] == ["pybullet", "analytic"]
@@ -105,8 +108,9 @@ def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict
     targets = quick_run[2]["targets"]
     assert len(targets) == 11
     for target in targets:
-        assert set(target) == {"target", "measured", "bound", "met"}
-        assert isinstance(target["met"], bool) and math.isfinite(target["measured"])
+        assert set(target) == {"target", "measured", "bound", "met", "measured_cpu", "met_cpu"}
+        assert isinstance(target["met"], bool) and isinstance(target["met_cpu"], bool)
+        assert math.isfinite(target["measured"]) and math.isfinite(target["measured_cpu"])
 
 
 def test_linear_measurement_is_affine_with_its_own_jacobian() -> None:
