@@ -135,3 +135,34 @@ def test_student_t_fisher_information_matches_quadrature(dof: float) -> None:
     assert bound.range_fisher_information(GaussianRangeNoise(0.05)) == pytest.approx(400.0)
     mixture = BeamMixtureNoise(z_hit=0.8, z_short=0.1, z_max=0.05, z_rand=0.05, sigma_hit=0.1)
     assert bound.range_fisher_information(mixture) == pytest.approx(0.8 / 0.01)
+
+
+@pytest.mark.slow
+def test_a_particle_filter_does_not_beat_the_bound_where_the_model_is_regular(tmp_path) -> None:
+    """Monte Carlo check of the whole bound pipeline (about 30 s on 2 cores).
+
+    In an arena without a cylinder (no silhouettes, so the range model is
+    differentiable almost everywhere) the bound says E[per-run MSE] >= the
+    bound's mean square. Per-run MSEs are independent across runs, so a
+    one-sided t-test at the 1 % level must not find the particle filter below it.
+    """
+    from comparisons.runner import run_sweep
+    from comparisons.scenarios import Scenario, StartDistribution
+    from comparisons.trials import EstimatorConfig
+    from world.controllers import Constant
+
+    scenario = Scenario(
+        name="walls-only",
+        arena=Arena(cylinders=()),
+        controller=Constant(0.2, 0.2 / 0.45),
+        duration=30.0,
+        start=StartDistribution("fixed", (0.0, -0.45, 0.0)),
+        sensor="analytic",
+    )
+    runs = 20
+    store = run_sweep([scenario], [EstimatorConfig("pf")], runs, 7, tmp_path, workers=2, progress=False)
+    bound_square = store.bound("walls-only").position_rms ** 2
+    relative = store.summary()["position_rmse"].to_numpy() ** 2 / bound_square
+    assert len(relative) == runs
+    result = stats.ttest_1samp(relative, 1.0, alternative="less")
+    assert result.pvalue > 0.01, (relative.mean(), result)
