@@ -18,7 +18,12 @@ update
     Measurement noise ``R = sigma^2 I`` from the model's assumed range noise
     (:func:`~estimators.gaussian.measurement.noise_variance`). Each beam is
     used only if its expected and measured readings are finite
-    (:func:`~estimators.gaussian.measurement.usable_beams`) and it passes a
+    (:func:`~estimators.gaussian.measurement.usable_beams`), its range is
+    continuous over the belief (no cylinder silhouette inside it), it is not
+    predicted within ``CENSORING_SIGMAS = 3`` innovation standard deviations of
+    max range (beyond max range the sensor reports ``inf``, so a finite reading
+    there is a short-biased, censored one: leaving these out took the EKF's
+    Bar-Shalom score at 60 s from 89 % to 92 % of steps), and it passes a
     per-beam chi-square innovation gate: ``nu_b^2 / S_bb <= chi2.ppf(p, 1)``
     with ``p = gate_probability`` (1.0 disables the gate). A beam that flips
     between wall and cylinder breaks the linearisation; the gate throws such a
@@ -36,7 +41,8 @@ after every step
     ``truncate_after_predict``.
 
 Counters (``diagnostics()``): ``updates``, ``beams_used``, ``beams_unusable``
-(expected or measured beyond max range), ``gating_rejections``,
+(expected or measured beyond max range), ``beams_near_max_range``,
+``gating_rejections``,
 ``beams_discontinuous`` (sigma points or members straddling a cylinder's
 silhouette, see :meth:`~estimators.gaussian.measurement.RangeMeasurement.expected_and_continuity`),
 ``truncations`` (steps the truncation changed the belief),
@@ -61,8 +67,8 @@ from scipy import stats
 from estimators.gaussian.measurement import (
     BatchCache,
     MeasurementModel,
-    expected_and_continuity,
     RangeMeasurement,
+    expected_and_continuity,
     range_residual,
     usable_beams,
 )

@@ -96,9 +96,11 @@ class EnsembleKalman(GaussianEstimator):
         after each prediction (members' deviations from the mean scaled by
         ``sqrt(inflation)``, Anderson and Anderson 1999), >= 1; 1.0 is
         filterpy's plain EnKF. A finite ensemble's noisy gain makes the
-        stochastic EnKF overconfident: with 100 members and no inflation the
-        run-averaged NEES (M = 30, 15 s runs) sat inside its 95 % band at only
-        53 % of steps, with 1.03 at 92 %. Default 1.03.
+        stochastic EnKF overconfident: with 100 members the run-averaged NEES
+        (Bar-Shalom test, M = 30 runs of 60 s) sat inside its 95 % band at 73 %
+        of steps without inflation (mean NEES 3.67), 91 % with 1.015 (3.08) and
+        84 % with 1.03 (2.70, now over-cautious). Default 1.015, chosen on those
+        runs; retune it with ``ensemble_size``.
     gate_probability : float
         Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
     truncate : bool
@@ -115,7 +117,7 @@ class EnsembleKalman(GaussianEstimator):
         model: Model,
         *,
         ensemble_size: int = 100,
-        inflation: float = 1.03,
+        inflation: float = 1.015,
         gate_probability: float = 0.99,
         truncate: bool = True,
         truncate_after_predict: bool = False,

@@ -7,13 +7,15 @@ Simon ("Kalman filtering with state constraints: a survey of linear and
 nonlinear algorithms", IET Control Theory and Applications 4(8), 2010, the
 PDF-truncation method):
 
-1. whiten the full ``(x, y, theta)`` state with a Cholesky factor ``L`` of
+1. whiten the full ``(x, y, theta)`` state with a square root ``L`` of
    ``P`` (``z = L^-1 (x - m)`` is standard normal);
 2. a constraint ``a . x <= b`` becomes ``c . z <= d`` with unit ``c = L^T a / |L^T a|``
    and ``d = (b - a . m) / |L^T a|``; along ``c`` the belief is a standard
    normal truncated above at ``d``, whose mean and variance are exact (below);
    the other whitened directions are untouched;
 3. transform back: ``m' = m + mu_t L c`` and ``P' = P + (var_t - 1) (L c)(L c)^T``;
+   since ``L c = P a / sqrt(a^T P a)`` for every square root ``L``, this is
+   computed without factorising ``P`` (so a singular ``P`` is handled too);
 4. repeat with the next constraint, starting from the new Gaussian.
 
 The constraints act on position only, but because the whitening is of the
@@ -96,15 +98,6 @@ def truncated_standard_normal_moments(upper: np.ndarray | float) -> tuple[np.nda
     return mean, np.clip(variance, 0.0, 1.0)
 
 
-def _whitening_factor(cov: np.ndarray) -> np.ndarray:
-    """A square root ``L`` with ``L L^T = P``: Cholesky, or eigen for a semi-definite ``P``."""
-    try:
-        return np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-        return vectors * np.sqrt(np.clip(values, 0.0, None))
-
-
 def truncate_half_plane(
     mean: np.ndarray, cov: np.ndarray, normal: np.ndarray, bound: float
 ) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -131,26 +124,22 @@ def truncate_half_plane(
     """
     normal = np.asarray(normal, dtype=float)
     gap = float(bound - normal @ mean)
-    # |L^T a| = sqrt(a^T P a): decide whether the constraint matters before factorising.
-    spread_squared = float(normal @ cov @ normal)
-    if spread_squared > 0.0 and gap > INACTIVE_DISTANCE * np.sqrt(spread_squared):
-        return mean, cov, False
-    factor = _whitening_factor(cov)
-    # The constraint in whitened coordinates z = L^-1 (x - m): (L^T a) . z <= b - a . m.
-    whitened_normal = factor.T @ normal
-    spread = float(np.linalg.norm(whitened_normal))
-    if spread == 0.0:
+    # For any square root L of P, |L^T a| = sqrt(a^T P a) and the whitened unit
+    # normal c = L^T a / |L^T a| maps back to L c = P a / sqrt(a^T P a): the
+    # whitened truncation needs no factorisation, and a semi-definite P is fine.
+    cov_normal = cov @ normal
+    spread_squared = float(normal @ cov_normal)
+    if spread_squared <= 0.0:
         # No uncertainty along the normal: nothing to truncate, only a point to move.
         if gap >= 0.0:
             return mean, cov, False
-        shifted = mean + gap * normal / float(normal @ normal)
-        return shifted, cov, True
+        return mean + gap * normal / float(normal @ normal), cov, True
+    spread = math.sqrt(spread_squared)
     distance = gap / spread
     if distance > INACTIVE_DISTANCE:
         return mean, cov, False
     shift, variance = truncated_standard_normal_moments(distance)
-    # Back from whitened coordinates: L c, with c the unit whitened normal.
-    direction = factor @ (whitened_normal / spread)
+    direction = cov_normal / spread
     new_mean = mean + float(shift) * direction
     new_cov = cov + (float(variance) - 1.0) * np.outer(direction, direction)
     return new_mean, 0.5 * (new_cov + new_cov.T), True
