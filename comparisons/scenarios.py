@@ -465,6 +465,9 @@ def scenario_from_dict(data: Mapping[str, Any], where: str = "scenario") -> Scen
     """Build a scenario from the tables of a scenario file (see :meth:`Scenario.to_dict`).
 
     ``base = "<built-in>"`` starts from a built-in and overrides only the keys given.
+    The ``model.rangefinder`` and ``model.odometry`` tables (what the estimators
+    assume) override the true rangefinder's and odometry's fields, so
+    ``[model.rangefinder] noise = {...}`` changes the assumed noise only.
 
     Raises
     ------
@@ -535,10 +538,18 @@ def scenario_from_dict(data: Mapping[str, Any], where: str = "scenario") -> Scen
         kwargs["prior_spec"] = PriorSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
     if "model" in data:
         table = _table(data, "model", {"rangefinder", "odometry"}, prefix)
-        if "rangefinder" in table:
-            kwargs["assumed_rangefinder"] = from_dict(table["rangefinder"], Rangefinder, f"{prefix}model.rangefinder")
-        if "odometry" in table:
-            kwargs["assumed_odometry"] = from_dict(table["odometry"], OdometryNoise, f"{prefix}model.odometry")
+        # Fields not given are the truth's: a model usually differs in its noise only.
+        truth = Scenario("truth") if base is None else base
+        for key, field_name, kind in (
+            ("rangefinder", "rangefinder", Rangefinder),
+            ("odometry", "odometry_noise", OdometryNoise),
+        ):
+            if key in table:
+                if not isinstance(table[key], Mapping):
+                    raise ValueError(f"{prefix}model.{key} must be a table, got {table[key]!r}")
+                true_value = kwargs.get(field_name, getattr(truth, field_name))
+                merged = {**to_dict(true_value), **table[key]}
+                kwargs[f"assumed_{key}"] = from_dict(merged, kind, f"{prefix}model.{key}")
     if "kidnap" in data:
         table = _table(data, "kidnap", {"time", "pose"}, prefix)
         if "time" not in table:

@@ -98,6 +98,7 @@ PYTHON_TWIN = Scenario(
     dt=0.2,
     start=StartDistribution("gaussian", (-0.8, -0.8, 0.5), (0.1, 0.1, 0.2)),
     prior_spec=PriorSpec("gaussian", (0.2, 0.2, 0.1)),
+    assumed_rangefinder=Rangefinder(max_range=2.5, noise=StudentTRangeNoise(0.08, 4.0)),
     assumed_odometry=OdometryNoise(speed_fraction=0.3, turn_fraction=0.3),
     kidnap_time=2.0,
     kidnap_pose=(0.8, 0.8, -1.0),
@@ -118,7 +119,8 @@ odometry = { speed_fraction = 0.15 }
 controller = { type = "rule-based", u_max = 0.15 }
 start = { kind = "gaussian", pose = [-0.8, -0.8, 0.5], std = [0.1, 0.1, 0.2] }
 prior = { kind = "gaussian", std = [0.2, 0.2, 0.1] }
-model = { odometry = { speed_fraction = 0.3, turn_fraction = 0.3 } }
+# Model tables override the truth's fields: max_range 2.5 is inherited.
+model = { odometry = { speed_fraction = 0.3, turn_fraction = 0.3 }, rangefinder = { noise = { type = "student-t", sigma = 0.08, dof = 4 } } }
 kidnap = { time = 2.0, pose = [0.8, 0.8, -1.0] }
 """
 
@@ -147,6 +149,10 @@ def test_the_shipped_example_loads() -> None:
     assert example.name == "tracking-rule-based" and isinstance(example.controller, RuleBased)
     assert example.model().odometry == OdometryNoise(speed_fraction=0.2, turn_fraction=0.2)
     assert example.odometry_noise == OdometryNoise()
+    untold = load_scenario(EXAMPLE.parent / "heavy-tailed-gaussian-model.toml")
+    truth = SCENARIOS["heavy-tailed"].rangefinder
+    assert untold.rangefinder == truth and untold.model().rangefinder.noise == GaussianRangeNoise(0.05 * math.sqrt(3))
+    assert untold.model().rangefinder.noise.variance == pytest.approx(truth.noise.variance)
     based = scenario_from_dict({"name": "mine", "base": "kidnapped", "sensor": "analytic"})
     assert based == dataclasses.replace(SCENARIOS["kidnapped"], name="mine", sensor="analytic")
 
