@@ -46,6 +46,7 @@ import math
 import os
 import platform
 import statistics
+import textwrap
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -567,7 +568,8 @@ def format_results(results: dict[str, Any]) -> str:
         lines += ["", section["title"]]
         frame = pd.DataFrame(section["rows"])
         lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
-        lines.append("  " + "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items()))
+        summary = "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items())
+        lines += textwrap.wrap(summary, width=118, initial_indent="  ", subsequent_indent="  ")
     lines += ["", "Targets (issue 7)"]
     targets = pd.DataFrame(results["targets"])
     for column in ("met", "met_cpu"):
