@@ -7,9 +7,9 @@ subcommand's parser sets ``handler(args) -> int``.
 Estimators are given as ``name`` or ``name:key=value:key=value`` (values are
 Python literals, else strings), ``package.module:ClassName`` and
 ``package.module:ClassName:key=value`` also work; several are separated by
-commas (``--estimators pf:particles=2000,ekf``; a comma followed by
+commas (``--estimators pf:particle_count=2000,ekf``; a comma followed by
 ``key=value`` continues the previous estimator's parameters). Results are
-filed under labels such as ``pf[particles=2000]``.
+filed under labels such as ``pf[particle_count=2000]``.
 
 Errors (unknown names, bad parameters, unwritable directories, bad scenario
 files) print one line on stderr and exit with status 2; no traceback.
@@ -241,7 +241,7 @@ def build_parser(
         ),
     )
     run.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="built-in names or .toml files")
-    run.add_argument("--estimators", required=True, help="comma-separated estimator specs, e.g. 'pf:particles=2000,ekf'")
+    run.add_argument("--estimators", required=True, help="comma-separated estimator specs, e.g. 'pf:particle_count=2000,ekf'")
     run.add_argument("--runs", type=_positive_int, default=10, help="runs per scenario (default: 10)")
     run.add_argument("--seed", type=_seed, default=0, help="root seed (default: 0)")
     run.add_argument("--out", required=True, metavar="DIR", help="results directory")

@@ -11,7 +11,7 @@ sweep never sees half a file)::
     DIR/bounds/<scenario>.npz                      the Cramer-Rao bound (times, covariance, runs)
     DIR/summary.csv                                one row per trial, regenerated from the trial files
 
-``<label>`` is the estimator label (``pf[particles=2000]``) with characters
+``<label>`` is the estimator label (``pf[particle_count=2000]``) with characters
 that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
 ``_``; the exact label is inside each file.
 

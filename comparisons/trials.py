@@ -12,7 +12,7 @@ predict costs of row 0 are NaN (there is no predict before the first update).
 
 :class:`EstimatorConfig` is an estimator choice: a registry name or
 ``"package.module:ClassName"``, its parameters, and the label that names its
-results (``pf[particles=2000]``).
+results (``pf[particle_count=2000]``).
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ class EstimatorConfig:
         """Parse ``name``, ``name:key=value:key=value`` or ``package.module:Class:key=value``.
 
         Parameter segments may also be separated by commas within one segment
-        (``pf:particles=2000,resampling=systematic``). Values are Python
+        (``pf:particle_count=2000,resampling=systematic``). Values are Python
         literals (``ast.literal_eval``), falling back to plain strings.
 
         Raises
