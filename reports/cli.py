@@ -147,12 +147,12 @@ def _command(args: argparse.Namespace) -> list[str]:
 def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
     """Run the sweep ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``)."""
     from comparisons.cli import split_estimators
-    from comparisons.runner import run_sweep
+    from comparisons.runner import make_executor, run_sweep
     from comparisons.scenarios import get_scenario
 
     plan = sweep_plan(args.scenarios, args.estimators, args.runs, args.quick)
     results = out / ("results-quick" if args.quick else "results")
-    trials = 0
+    passes = []
     for scenario_names, estimator_text in plan.passes:
         scenarios = [get_scenario(name) for name in scenario_names]
         if plan.duration is not None:
@@ -161,10 +161,18 @@ def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
         for config in configs:
             for scenario in scenarios:
                 config.build(scenario.model())  # unknown names or parameters fail before any work
-        trials += len(scenarios) * len(configs) * plan.runs
-        print(f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
-              f"into {results}", file=sys.stderr, flush=True)
-        run_sweep(scenarios, configs, plan.runs, args.seed, results, workers=args.workers, command=_command(args))
+        passes.append((scenario_names, scenarios, configs))
+    trials = 0
+    # One worker pool for every pass: starting spawned workers (imports, JIT) costs seconds each time.
+    executor, close = make_executor(args.workers)
+    try:
+        for scenario_names, scenarios, configs in passes:
+            trials += len(scenarios) * len(configs) * plan.runs
+            print(f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
+                  f"into {results}", file=sys.stderr, flush=True)
+            run_sweep(scenarios, configs, plan.runs, args.seed, results, executor=executor, command=_command(args))
+    finally:
+        close()
     print(f"filter-zoo: all {trials} trials of the sweep are in {results}; building the report in {out}", file=sys.stderr, flush=True)
     return results
 
