@@ -90,7 +90,7 @@ class EstimatorConfig:
         """Parse ``name``, ``name:key=value:key=value`` or ``package.module:Class:key=value``.
 
         Parameter segments may also be separated by commas within one segment
-        (``pf:particle_count=2000,resampling=systematic``). Values are Python
+        (``pf:particle_count=2000,resampler=systematic``). Values are Python
         literals (``ast.literal_eval``), falling back to plain strings.
 
         Raises
