@@ -548,7 +548,8 @@ def build_report(
 #: Summary table: displayed column -> (aggregate column, best direction or None, scale for display).
 SUMMARY_COLUMNS = {
     "position RMSE (m)": ("position_rmse", "min", 1.0),
-    "ratio to bound": ("rmse_to_bound", "min", 1.0),
+    "pooled RMSE (m)": ("position_rmse_pooled", "min", 1.0),
+    "ratio to bound": ("pooled_rmse_to_bound", "min", 1.0),
     "success rate (%)": ("success_rate", "max", 100.0),
     "convergence time (s)": ("convergence_time", "min", 1.0),
     "mean step cost (ms)": ("step_cost_mean", "min", 1000.0),
@@ -558,7 +559,6 @@ SUMMARY_COLUMNS = {
     "failed": ("failed", None, 1.0),
 }
 _INTERVALS = {"position_rmse": ("position_rmse_low", "position_rmse_high"),
-              "rmse_to_bound": ("rmse_to_bound_low", "rmse_to_bound_high"),
               "success_rate": ("success_low", "success_high"),
               "convergence_time": ("convergence_time_low", "convergence_time_high"),
               "step_cost_mean": ("step_cost_mean_low", "step_cost_mean_high")}
@@ -689,10 +689,12 @@ class ReportContext:
     def summary_section(self) -> Section:
         """Section 1: per scenario, every estimator's headline numbers; best values highlighted."""
         section = Section("summary", SECTION_TITLES["summary"], paragraphs=[Paragraph(
-            "Means over runs with 95 % Student-t intervals in brackets; success = localised (error below the "
-            "threshold over the last 10 % of the run) with a Wilson interval; convergence time averages the runs "
-            "that converged; ratio to bound = position RMSE / whole-run posterior Cramer-Rao bound. Step cost is "
-            "wall time of one predict plus one update. Best values per column are highlighted.")])
+            "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
+            "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
+            "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
+            "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
+            "the runs that converged. Step cost is wall time of one predict plus one update. Best values per "
+            "column are highlighted.")])
         for scenario in self.scenarios:
             records = []
             for label in self.scenario_labels(scenario):

@@ -30,6 +30,8 @@ import pandas as pd
 
 from reports.figures import family
 
+#: Aggregate column quoted as "times the bound": pooled RMSE over the whole-run bound.
+RATIO = "pooled_rmse_to_bound"
 #: Estimator families treated as Gaussian (Kalman-type) filters.
 KALMAN_FAMILIES = ("ekf", "ukf", "ckf", "enkf")
 #: Estimator families treated as particle filters.
@@ -233,9 +235,9 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
     best_k = table.best(scenario, kalman, "position_rmse")
     best_p = table.best(scenario, particle, "position_rmse")
     text = (f"Accuracy ({scenario}): the most accurate Kalman filter, {best_k}, has position RMSE "
-            f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, 'rmse_to_bound')} "
+            f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
             f"times the Cramer-Rao bound); the most accurate particle filter, {best_p}, "
-            f"{table.interval(scenario, best_p, 'position_rmse')} m ({table.quote(scenario, best_p, 'rmse_to_bound')} "
+            f"{table.interval(scenario, best_p, 'position_rmse')} m ({table.quote(scenario, best_p, RATIO)} "
             f"times the bound).")
     if table.separated(scenario, best_k, best_p, "position_rmse"):
         winner = best_k if table.value(scenario, best_k, "position_rmse") < table.value(scenario, best_p, "position_rmse") else best_p
@@ -298,8 +300,8 @@ def _non_gaussian(aggregate, scenarios, params) -> Finding:
     best_p = table.best(scenario, particle, "position_rmse")
     text = (f"Non-Gaussian noise ({scenario}, Student-t ranges known to every filter): the best particle filter, "
             f"{best_p}, has position RMSE {table.interval(scenario, best_p, 'position_rmse')} m "
-            f"({table.quote(scenario, best_p, 'rmse_to_bound')} times the bound); the best Kalman filter, {best_k}, "
-            f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, 'rmse_to_bound')} "
+            f"({table.quote(scenario, best_p, RATIO)} times the bound); the best Kalman filter, {best_k}, "
+            f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
             f"times the bound).")
     p_better = table.value(scenario, best_p, "position_rmse") < table.value(scenario, best_k, "position_rmse")
     if table.separated(scenario, best_p, best_k, "position_rmse"):

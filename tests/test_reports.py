@@ -217,7 +217,7 @@ def test_contradiction_is_flagged_on_synthetic_numbers():
     for label, cost in (("ekf", 0.004), ("pf", 0.001)):
         rows.append({"scenario": "tracking", "estimator": label, "step_cost_mean": cost, "step_cost_mean_low": cost,
                      "step_cost_mean_high": cost, "position_rmse": 0.01, "position_rmse_low": 0.009,
-                     "position_rmse_high": 0.011, "rmse_to_bound": 1.2, "success_rate": 1.0})
+                     "position_rmse_high": 0.011, "pooled_rmse_to_bound": 1.2, "success_rate": 1.0})
     findings = part_i.findings(pd.DataFrame(rows))
     assert findings[0].verdict == "contradicts"
     assert "contradicts the assignment" in findings[0].text
