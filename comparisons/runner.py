@@ -4,7 +4,8 @@ Seeds. Every stream is a ``numpy.random.SeedSequence(root_seed, spawn_key=...)``
 exactly what ``SeedSequence(root_seed).spawn`` builds, but with spawn keys
 made from stable names instead of list positions:
 
-* the world of scenario ``s``, run ``i``: ``(0, key(s), i)``;
+* the world of scenario ``s``, run ``i``: ``(0, key(s), i)`` (``s`` is the
+  scenario's ``world`` if set, so paired scenarios share recordings);
 * estimator ``e`` on that recording: ``(1, key(s), i, key(label of e))``,
 
 where ``key(name)`` is the first four bytes of the SHA-256 of the UTF-8 name,
@@ -94,7 +95,7 @@ class SerialExecutor(Executor):
 def simulate_task(scenario: Scenario, run: int, root_seed: int) -> tuple[str, Recording | str]:
     """Simulate one run: ``("ok", recording)`` or ``("failed", traceback)``."""
     try:
-        return "ok", scenario.simulate(world_seed(root_seed, scenario.name, run))
+        return "ok", scenario.simulate(world_seed(root_seed, scenario.world_name, run))
     except Exception:  # noqa: BLE001 - recorded as a failure of every trial of this run
         return "failed", traceback.format_exc()
 

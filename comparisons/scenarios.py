@@ -183,6 +183,11 @@ class Scenario:
     sensor : {"pybullet", "analytic"}
     integrator : str
         A name from :data:`world.integrators.INTEGRATORS`.
+    world : str
+        Whose world streams a sweep simulates this scenario with (default: its
+        own name). Two scenarios with the same truth that differ only in what
+        the estimators are told (their model or prior) and share ``world``
+        get identical recordings run for run: a paired comparison.
     """
 
     name: str
@@ -201,6 +206,7 @@ class Scenario:
     kidnap_pose: tuple[float, float, float] | None = None
     sensor: str = "pybullet"
     integrator: str = "rk4"
+    world: str = ""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or any(c in self.name for c in '/\\:*?"<>|'):
@@ -235,6 +241,8 @@ class Scenario:
         if self.sensor not in SENSORS:
             raise ValueError(f"scenario.sensor must be one of {list(SENSORS)}, got {self.sensor!r}")
         integrator_by_name(self.integrator)
+        if not isinstance(self.world, str):
+            raise ValueError(f"scenario.world must be a scenario name (a string), got {self.world!r}")
 
     def with_duration(self, duration: float) -> Scenario:
         """The same scenario over ``duration`` seconds, a kidnap moved to the same fraction of the run."""
@@ -244,6 +252,11 @@ class Scenario:
             # Kept on the control grid so the teleport lands on a step.
             kidnap_time = max(self.dt, round(self.kidnap_time / self.duration * duration / self.dt) * self.dt)
         return dataclasses.replace(self, duration=float(duration), kidnap_time=kidnap_time)
+
+    @property
+    def world_name(self) -> str:
+        """The name a sweep keys this scenario's world streams on (``world`` or, by default, ``name``)."""
+        return self.world or self.name
 
     # ------------------------------------------------------------ what estimators know
     def model(self) -> Model:
@@ -336,6 +349,8 @@ class Scenario:
             model["odometry"] = to_dict(self.assumed_odometry)
         if model:
             out["model"] = model
+        if self.world:
+            out["world"] = self.world
         if self.kidnap_time is not None:
             out["kidnap"] = {"time": self.kidnap_time}
             if self.kidnap_pose is not None:
@@ -448,6 +463,7 @@ _TOP_LEVEL = {
     "prior": f"a table with kind one of {list(PRIOR_KINDS)}, std",
     "model": "a table with optional rangefinder and odometry tables",
     "kidnap": "a table with time and optional pose",
+    "world": "the name of a scenario whose recordings to share",
 }
 
 
@@ -487,7 +503,7 @@ def scenario_from_dict(data: Mapping[str, Any], where: str = "scenario") -> Scen
         if data["base"] not in SCENARIOS:
             raise ValueError(f"{prefix}base = {data['base']!r} is not one of {list(SCENARIOS)}")
         base = SCENARIOS[data["base"]]
-    for key in ("name", "description", "sensor", "integrator"):
+    for key in ("name", "description", "sensor", "integrator", "world"):
         if key in data:
             if not isinstance(data[key], str):
                 raise ValueError(f"{prefix}{key} must be a string, got {data[key]!r}")

@@ -109,6 +109,12 @@ def test_adding_an_estimator_changes_no_other_stream(tmp_path: Path) -> None:
     extra = EstimatorConfig(NOISY, {"jitter": 2.0})
     together = run_sweep(chosen, [extra, EstimatorConfig(NOISY)], 2, 7, tmp_path / "together", workers=1, progress=False)
     assert_same_results(alone, together, ["tracking"], [NOISY], 2)
+    # A scenario that names another's world gets its recordings, run for run.
+    told = dataclasses.replace(chosen[0], name="tracking-told-more", world="tracking",
+                               prior_spec=dataclasses.replace(chosen[0].prior_spec, std=(0.1, 0.1, 0.1)))
+    paired = run_sweep([told], [EstimatorConfig(NOISY)], 2, 7, tmp_path / "paired", workers=1, progress=False)
+    for run in range(2):
+        assert paired.recording("tracking-told-more", run).equals(alone.recording("tracking", run))
     # Streams are keyed by names, not positions.
     assert world_seed(7, "tracking", 1).spawn_key != world_seed(7, "global", 1).spawn_key
     assert estimator_seed(7, "tracking", 0, NOISY).generate_state(4).tolist() != estimator_seed(

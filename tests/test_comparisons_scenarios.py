@@ -151,7 +151,7 @@ def test_the_shipped_example_loads() -> None:
     assert example.odometry_noise == OdometryNoise()
     untold = load_scenario(EXAMPLE.parent / "heavy-tailed-gaussian-model.toml")
     truth = SCENARIOS["heavy-tailed"].rangefinder
-    assert untold.rangefinder == truth and untold.model().rangefinder.noise == GaussianRangeNoise(0.05 * math.sqrt(3))
+    assert untold.world_name == "heavy-tailed" and untold.rangefinder == truth and untold.model().rangefinder.noise == GaussianRangeNoise(0.05 * math.sqrt(3))
     assert untold.model().rangefinder.noise.variance == pytest.approx(truth.noise.variance)
     based = scenario_from_dict({"name": "mine", "base": "kidnapped", "sensor": "analytic"})
     assert based == dataclasses.replace(SCENARIOS["kidnapped"], name="mine", sensor="analytic")
