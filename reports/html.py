@@ -554,6 +554,7 @@ SUMMARY_COLUMNS = {
     "convergence time (s)": ("convergence_time", "min", 1.0),
     "mean step cost (ms)": ("step_cost_mean", "min", 1000.0),
     "p95 step cost (ms)": ("step_cost_p95", "min", 1000.0),
+    "mean step CPU (ms)": ("step_cpu_mean", "min", 1000.0),
     "mean NEES": ("mean_nees", None, 1.0),
     "runs": ("runs", None, 1.0),
     "failed": ("failed", None, 1.0),
@@ -561,7 +562,8 @@ SUMMARY_COLUMNS = {
 _INTERVALS = {"position_rmse": ("position_rmse_low", "position_rmse_high"),
               "success_rate": ("success_low", "success_high"),
               "convergence_time": ("convergence_time_low", "convergence_time_high"),
-              "step_cost_mean": ("step_cost_mean_low", "step_cost_mean_high")}
+              "step_cost_mean": ("step_cost_mean_low", "step_cost_mean_high"),
+              "step_cpu_mean": ("step_cpu_mean_low", "step_cpu_mean_high")}
 
 
 class ReportContext:
@@ -693,8 +695,9 @@ class ReportContext:
             "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
             "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
             "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
-            "the runs that converged. Step cost is wall time of one predict plus one update. Best values per "
-            "column are highlighted.")])
+            "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
+            "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
+            "highlighted.")])
         for scenario in self.scenarios:
             records = []
             for label in self.scenario_labels(scenario):

@@ -30,6 +30,9 @@ import pandas as pd
 
 from reports.figures import family
 
+#: Cost column the cost claim is judged on: CPU time (``process_time``) of a predict plus an update,
+#: which other processes on a busy machine do not inflate as they do wall time (both are quoted).
+COST = "step_cpu_mean"
 #: Aggregate column quoted as "times the bound": pooled RMSE over the whole-run bound.
 RATIO = "pooled_rmse_to_bound"
 #: Estimator families treated as Gaussian (Kalman-type) filters.
@@ -196,33 +199,35 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
                                   "claim cannot be checked.", "missing")
         return [missing, Finding("accuracy", "Accuracy of Kalman vs particle filters: not measured in this sweep.",
                                  "missing")]
-    cheap_k = table.best(scenario, kalman, "step_cost_mean")
-    cheap_p = table.best(scenario, particle, "step_cost_mean")
-    cost_k = table.value(scenario, cheap_k, "step_cost_mean")
-    dear_p = table.best(scenario, particle, "step_cost_mean", largest=True)
+    cheap_k = table.best(scenario, kalman, COST)
+    cheap_p = table.best(scenario, particle, COST)
+    cost_k = table.value(scenario, cheap_k, COST)
+    dear_p = table.best(scenario, particle, COST, largest=True)
     # A fair price comparison is at equal accuracy: the cheapest particle filter whose RMSE is
     # within the cheapest Kalman filter's upper confidence limit.
     limit = table.value(scenario, cheap_k, "position_rmse_high")
     if not math.isfinite(limit):
         limit = table.value(scenario, cheap_k, "position_rmse")
     comparable = [label for label in particle if table.value(scenario, label, "position_rmse") <= limit]
-    rival = table.best(scenario, comparable, "step_cost_mean") if comparable else None
+    rival = table.best(scenario, comparable, COST) if comparable else None
     text = (f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
-            f"{table.interval(scenario, cheap_k, 'step_cost_mean', 1000)} ms per step and has position RMSE "
+            f"{table.interval(scenario, cheap_k, COST, 1000)} ms of CPU per step "
+            f"({table.quote(scenario, cheap_k, 'step_cost_mean', 1000)} ms wall) and has position RMSE "
             f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
-            f"{table.interval(scenario, cheap_p, 'step_cost_mean', 1000)} ms with RMSE "
+            f"{table.interval(scenario, cheap_p, COST, 1000)} ms of CPU "
+            f"({table.quote(scenario, cheap_p, 'step_cost_mean', 1000)} ms wall) with RMSE "
             f"{table.quote(scenario, cheap_p, 'position_rmse')} m")
     if rival == cheap_p:
         text += f" (within the upper confidence limit of {cheap_k}'s RMSE)"
     if dear_p != cheap_p:
-        text += f"; the dearest, {dear_p}, takes {table.quote(scenario, dear_p, 'step_cost_mean', 1000)} ms"
+        text += f"; the dearest, {dear_p}, takes {table.quote(scenario, dear_p, COST, 1000)} ms of CPU"
     if rival is not None and rival != cheap_p:
         text += (f"; the cheapest particle filter as accurate as {cheap_k}, {rival}, takes "
-                 f"{table.quote(scenario, rival, 'step_cost_mean', 1000)} ms")
+                 f"{table.quote(scenario, rival, COST, 1000)} ms of CPU")
     elif rival is None:
         text += f"; no particle filter reached {cheap_k}'s accuracy"
         rival = cheap_p
-    if cost_k < table.value(scenario, rival, "step_cost_mean"):
+    if cost_k < table.value(scenario, rival, COST):
         verdict = "agrees"
         text += ". At comparable accuracy the Kalman filter is cheaper, as the assignment expects."
     else:

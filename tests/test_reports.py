@@ -203,25 +203,32 @@ def test_part_i_verdicts_follow_the_numbers(built):
     particles = tracking.loc[["pf-seed", "pf[particle_count=100]", "pf[particle_count=300]"]]
     # The claim is judged at comparable accuracy: particle filters within ekf's RMSE upper limit.
     comparable = particles[particles["position_rmse"] <= kalman["position_rmse_high"]]
-    rival_cost = (comparable if len(comparable) else particles)["step_cost_mean"].min()
-    assert findings["cost"].verdict == ("agrees" if kalman["step_cost_mean"] < rival_cost else "contradicts")
+    rival_cost = (comparable if len(comparable) else particles)["step_cpu_mean"].min()
+    assert findings["cost"].verdict == ("agrees" if kalman["step_cpu_mean"] < rival_cost else "contradicts")
     assert findings["truncation"].verdict != "missing"
     # Without the untruncated variant the truncation claim is reported as not checkable.
     trimmed = aggregate[aggregate["estimator"] != "ekf[truncate=False]"]
     assert {f.topic: f for f in part_i.findings(trimmed, {})}["truncation"].verdict == "missing"
 
 
-def test_contradiction_is_flagged_on_synthetic_numbers():
-    # A Kalman filter slower than a particle filter must be reported as contradicting the assignment.
+def _synthetic(kalman_cost: float, particle_cost: float) -> pd.DataFrame:
     rows = []
-    for label, cost in (("ekf", 0.004), ("pf", 0.001)):
-        rows.append({"scenario": "tracking", "estimator": label, "step_cost_mean": cost, "step_cost_mean_low": cost,
-                     "step_cost_mean_high": cost, "position_rmse": 0.01, "position_rmse_low": 0.009,
-                     "position_rmse_high": 0.011, "pooled_rmse_to_bound": 1.2, "success_rate": 1.0})
-    findings = part_i.findings(pd.DataFrame(rows))
-    assert findings[0].verdict == "contradicts"
-    assert "contradicts the assignment" in findings[0].text
-    assert "4" in findings[0].text and "1" in findings[0].text
+    for label, cost in (("ekf", kalman_cost), ("pf", particle_cost)):
+        rows.append({"scenario": "tracking", "estimator": label, "step_cost_mean": cost, "step_cpu_mean": cost,
+                     "step_cpu_mean_low": cost, "step_cpu_mean_high": cost, "position_rmse": 0.01,
+                     "position_rmse_low": 0.009, "position_rmse_high": 0.011, "pooled_rmse_to_bound": 1.2,
+                     "success_rate": 1.0})
+    return pd.DataFrame(rows)
+
+
+def test_cost_verdict_on_synthetic_numbers():
+    # A Kalman filter slower than an equally accurate particle filter contradicts the assignment ...
+    slower = part_i.findings(_synthetic(0.004, 0.001))[0]
+    assert slower.verdict == "contradicts" and "contradicts the assignment" in slower.text
+    assert "4" in slower.text and "1" in slower.text
+    # ... and a faster one agrees with it.
+    faster = part_i.findings(_synthetic(0.001, 0.004))[0]
+    assert faster.verdict == "agrees" and "as the assignment expects" in faster.text
 
 
 def test_trials_csv_is_the_store_summary(built):
