@@ -303,7 +303,7 @@ def _non_gaussian(aggregate, scenarios, params) -> Finding:
         return Finding("non-gaussian", f"The {scenario} scenario lacks a Kalman or a particle filter.", "missing")
     best_k = table.best(scenario, kalman, "position_rmse")
     best_p = table.best(scenario, particle, "position_rmse")
-    text = (f"Non-Gaussian noise ({scenario}, Student-t ranges known to every filter): the best particle filter, "
+    text = (f"Non-Gaussian noise ({scenario} scenario, range noise as described in section 1): the best particle filter, "
             f"{best_p}, has position RMSE {table.interval(scenario, best_p, 'position_rmse')} m "
             f"({table.quote(scenario, best_p, RATIO)} times the bound); the best Kalman filter, {best_k}, "
             f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "

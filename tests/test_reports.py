@@ -185,11 +185,11 @@ def test_part_i_sentences_quote_the_aggregates(built):
             assert _same(quote.value, float(row.iloc[0][quote.column]))
             assert quote.text in finding.text
         # Parse the numbers back: every number in the sentence is one of the quoted values
-        # (after removing estimator labels, scenario names and the fixed "95 %" and "Student-t" wording).
+        # (after removing estimator labels, scenario names and the fixed "95 %" and section wording).
         text = finding.text
         for label in sorted(aggregate["estimator"].unique(), key=len, reverse=True):
             text = text.replace(label, "")
-        text = text.replace("95 %", "").replace("heavy-tailed", "")
+        text = text.replace("95 %", "").replace("heavy-tailed", "").replace("section 1", "")
         quoted = {quote.text for quote in finding.quotes}
         for number in _NUMBER.findall(text):
             assert number in quoted, (number, finding.text)
