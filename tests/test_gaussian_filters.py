@@ -412,6 +412,7 @@ def test_deterministic_filters_ignore_the_seed(cls, recording) -> None:
         (UnscentedKalman, {"kappa": -3.0}, "kappa"),
         (EnsembleKalman, {"ensemble_size": 3}, "ensemble_size"),
         (EnsembleKalman, {"ensemble_size": 10.5}, "ensemble_size"),
+        (EnsembleKalman, {"inflation": 0.9}, "inflation"),
     ],
 )
 def test_bad_parameters_are_rejected_by_name(cls, params, field) -> None:

@@ -372,7 +372,11 @@ class GaussianEstimator(Estimator):
             mean, cov, applied = truncate_to_arena(self.model.arena, mean, cov)
             self.counters["truncations"] += int(applied > 0)
             self.counters["truncated_constraints"] += applied
-        self._set_state(mean, cov)
+        try:
+            self._set_state(mean, cov)
+        except _STEP_FAILURES:
+            self._restore(snapshot)
+            self.counters["failed_steps"] += 1
 
     def _factorisable(self, cov: np.ndarray) -> np.ndarray:
         """``cov``, or its positive definite repair (counted in ``recoveries``) if Cholesky fails.
