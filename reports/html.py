@@ -637,9 +637,13 @@ class ReportContext:
         return None if rows.empty else rows.iloc[0]
 
     def is_particle(self, label: str) -> bool:
+        """Whether ``label`` is a particle filter: a built-in particle family, or it reported a particle count."""
         from reports.part_i import PARTICLE_FAMILIES
 
-        return self.names.get(label, label) in PARTICLE_FAMILIES or label.split("[")[0] in PARTICLE_FAMILIES
+        if self.names.get(label, label) in PARTICLE_FAMILIES or label.split("[")[0] in PARTICLE_FAMILIES:
+            return True
+        rows = self.summary[self.summary["estimator"] == label]
+        return "particles_mean" in rows and bool(rows["particles_mean"].notna().any())
 
     def particle_count(self, label: str) -> int | None:
         """The particle count of a particle filter label (its parameter, else the mean count it reported)."""
