@@ -12,13 +12,14 @@ The four schemes are the ones filterpy's ``monte_carlo`` module implements
 (Douc, Cappe & Moulines 2005 compare them); filterpy's versions draw from
 numpy's global random state and take no generator, so runs could not be
 reproduced from a seed. These are the same algorithms, vectorised with
-``cumsum`` and ``searchsorted``: the test suite feeds both the same uniforms
-and requires identical indices. Systematic and stratified positions come out
-sorted, so they are located in one merge-like pass over the cumulative
-weights (:func:`_select_sorted`, compiled with numba) instead of one binary
-search each: ``numpy.searchsorted`` costs about 20 ns per position on this
-access pattern (a branch-mispredicting search over the whole array), which
-made it half the cost of systematic resampling.
+``cumsum`` and a sorted search: the test suite feeds both the same uniforms
+and requires identical indices. Locating the positions in the cumulative
+weights is one compiled search (:func:`_select`, numba) that resumes where
+the previous position's ended: systematic and stratified positions come out
+sorted, so each costs O(1) instead of the full binary search
+``numpy.searchsorted`` makes (about 20 ns a position here, which was half the
+cost of systematic resampling); multinomial positions cost what
+``searchsorted``'s do.
 
 :class:`EffectiveSampleSizeTrigger` wraps any scheme so that it only resamples
 when the effective sample size falls below a fraction of the particle count,
@@ -61,30 +62,49 @@ def _count(weights: np.ndarray, count: int | None) -> int:
     return int(count)
 
 
-def _select(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    # side="right": the first particle whose cumulative weight exceeds the
-    # position, which is filterpy's ``positions[i] < cumulative_sum[j]`` test
-    # and can never land on a zero-weight particle.
-    return np.searchsorted(cumulative, positions, side="right")
-
-
 @numba.njit(cache=True, nogil=True)
-def _merge_select(cumulative: np.ndarray, positions: np.ndarray, indices: np.ndarray) -> None:
-    # For positions in increasing order the answers increase too, so the scan
-    # resumes where the previous position stopped: O(N + M) in all.
-    particle = 0
+def _select_kernel(cumulative: np.ndarray, positions: np.ndarray, indices: np.ndarray) -> None:
+    # indices[i] = first j with cumulative[j] > positions[i] (len(cumulative) if none).
+    # Each search starts from the previous answer: galloping forward (steps
+    # 1, 2, 4, ...) then bisecting the last step when the position did not
+    # decrease, bisecting [0, previous) when it did. Sorted positions cost
+    # O(1) amortised each, arbitrary ones O(log N).
     total = cumulative.shape[0]
+    particle = 0
     for i in range(positions.shape[0]):
         position = positions[i]
-        while particle < total and cumulative[particle] <= position:
-            particle += 1
-        indices[i] = particle
+        if particle > 0 and cumulative[particle - 1] > position:
+            low = 0
+            high = particle
+        else:
+            low = particle
+            bound = particle
+            step = 1
+            while bound < total and cumulative[bound] <= position:
+                low = bound + 1
+                bound = low + step
+                step *= 2
+            high = bound if bound < total else total
+        while low < high:
+            middle = (low + high) >> 1
+            if cumulative[middle] <= position:
+                low = middle + 1
+            else:
+                high = middle
+        particle = low
+        indices[i] = low
 
 
-def _select_sorted(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """:func:`_select` for positions in non-decreasing order (identical indices), in linear time."""
+def _select(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Index of the particle each position falls on: ``numpy.searchsorted(cumulative, positions, side="right")``.
+
+    side="right" means the first particle whose cumulative weight exceeds the
+    position, which is filterpy's ``positions[i] < cumulative_sum[j]`` test and
+    can never land on a zero-weight particle. Same indices as numpy's, from
+    one compiled search that resumes where the previous position's ended.
+    """
     indices = np.empty(positions.shape[0], dtype=np.intp)
-    _merge_select(cumulative, positions, indices)
+    _select_kernel(cumulative, np.ascontiguousarray(positions, dtype=float), indices)
     return indices
 
 
@@ -118,7 +138,7 @@ def stratified(weights: np.ndarray, rng: np.random.Generator, count: int | None 
     require_generator("rng", rng)
     cumulative = _normalised_cumulative(weights)
     m = _count(cumulative, count)
-    return _select_sorted(cumulative, (rng.random(m) + np.arange(m)) / m)
+    return _select(cumulative, (rng.random(m) + np.arange(m)) / m)
 
 
 def systematic(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
@@ -130,7 +150,7 @@ def systematic(weights: np.ndarray, rng: np.random.Generator, count: int | None 
     require_generator("rng", rng)
     cumulative = _normalised_cumulative(weights)
     m = _count(cumulative, count)
-    return _select_sorted(cumulative, (rng.random() + np.arange(m)) / m)
+    return _select(cumulative, (rng.random() + np.arange(m)) / m)
 
 
 def residual(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
