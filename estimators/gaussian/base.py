@@ -443,10 +443,13 @@ class GaussianEstimator(Estimator):
         kept = finite & ~discontinuous
         predicted = np.full(expected.shape[1], np.inf)
         variance = np.full(expected.shape[1], np.inf)
+        mean, S = np.zeros(0), np.zeros((0, 0))
         if kept.any():
             mean, S = moments(expected[:, kept], np.diag(self.measurement.variance[kept]))
             predicted[kept] = np.ravel(mean)
             variance[kept] = np.diag(S)
+        # Kept for filters that can reuse the moments in their update.
+        self._batched_moments = (kept, np.ravel(mean), S)
         return predicted, variance, discontinuous
 
     @abc.abstractmethod

@@ -115,15 +115,21 @@ class UnscentedKalman(GaussianEstimator):
         return self.filter.x, self.filter.P
 
     def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
-        unchanged = np.array_equal(mean, self.filter.x) and np.array_equal(cov, self.filter.P)
-        if unchanged and self._drawn_from is not None and all(map(np.array_equal, (mean, cov), self._drawn_from)):
-            return  # the sigma points in place were drawn from exactly this belief
         self.filter.x = np.array(mean, dtype=float)
         self.filter.P = self._factorisable(cov)
-        # filterpy's update uses the sigma points its predict left; redraw them
-        # from the belief as it now is (after an update or a truncation).
-        self.filter.sigmas_f = self.points.sigma_points(self.filter.x, self.filter.P)
-        self._drawn_from = (self.filter.x.copy(), self.filter.P.copy())
+
+    def _sigma_points(self) -> np.ndarray:
+        """filterpy's ``sigmas_f``, redrawn if the belief changed since they were drawn.
+
+        filterpy's update uses the points its predict left; after an update or
+        a truncation they no longer describe the belief, so they are redrawn
+        (lazily: a predict draws its own).
+        """
+        drawn = self._drawn_from
+        if drawn is None or not (np.array_equal(drawn[0], self.filter.x) and np.array_equal(drawn[1], self.filter.P)):
+            self.filter.sigmas_f = self.points.sigma_points(self.filter.x, self.filter.P)
+            self._drawn_from = (self.filter.x.copy(), self.filter.P.copy())
+        return self.filter.sigmas_f
 
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.Q = Q
@@ -131,15 +137,18 @@ class UnscentedKalman(GaussianEstimator):
         # filterpy's predict ends by drawing sigma points from the predicted (x, P).
         self._drawn_from = (self.filter.x.copy(), self.filter.P.copy())
 
-    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
-        self.cache.select(kept)
-        self.filter.update(readings[kept], R=np.diag(self.measurement.variance[kept]))
-        self._drawn_from = None
-
     def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self._batched_measurement(
             self.cache,
-            self.filter.sigmas_f,
+            self._sigma_points(),
             lambda h, R: unscented_transform(h, self.points.Wm, self.points.Wc, R),
         )
 
+    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
+        self.cache.select(kept)
+        # The unscented transform of the kept beams is a block of the one the gate
+        # already computed; hand it to filterpy's update instead of redoing it.
+        usable, predicted, S = self._batched_moments
+        index = np.flatnonzero(kept[usable])
+        moments = (predicted[index], S[np.ix_(index, index)])
+        self.filter.update(readings[kept], R=np.diag(self.measurement.variance[kept]), UT=lambda *_: moments)
