@@ -368,6 +368,17 @@ def test_enkf_reproducible_with_the_same_generator_and_not_with_another(recordin
     assert np.abs(first[0] - other[0]).max() > 1e-6
 
 
+def test_enkf_exposes_its_members_as_equally_weighted_particles(recording) -> None:
+    estimator = EnsembleKalman(model_of(recording), ensemble_size=50)
+    run(estimator, recording, _tracking_start(recording), steps=10)
+    particles = estimator.particles
+    assert particles.poses.shape == (50, 3)
+    np.testing.assert_allclose(particles.weights, 1 / 50)
+    estimate = estimator.estimate()
+    np.testing.assert_allclose(particles.poses[:, :2].mean(axis=0), estimate.mean[:2], atol=1e-12)
+    np.testing.assert_allclose(np.cov(particles.poses[:, :2], rowvar=False), estimate.cov[:2, :2], atol=1e-12)
+
+
 def test_enkf_leaves_numpy_global_random_state_alone(recording) -> None:
     np.random.seed(123)
     state = np.random.get_state()[1].copy()

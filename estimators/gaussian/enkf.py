@@ -41,6 +41,7 @@ from filterpy.kalman import EnsembleKalmanFilter
 
 from estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
 from estimators.gaussian.measurement import BatchCache
+from estimators.interface import Particles
 from estimators.model import Model
 from estimators.statistics import circular_mean, symmetrise
 from world.kinematics import wrap_angle
@@ -179,6 +180,15 @@ class EnsembleKalman(GaussianEstimator):
         else:
             self.filter.sigmas = _affine_remap(self.filter.sigmas, current, (target_mean, target_cov))
         self._recentre()
+
+    @property
+    def particles(self) -> Particles | None:
+        """The ensemble as equally weighted particles (headings wrapped), for plots and diagnostics."""
+        if not getattr(self, "_ready", False):
+            return None
+        members = self.filter.sigmas.copy()
+        members[:, 2] = wrap_angle(members[:, 2])
+        return Particles(members, np.full(len(members), 1.0 / len(members)))
 
     def _snapshot(self) -> Any:
         return self.filter.sigmas.copy(), self.filter.x.copy(), self.filter.P.copy()
