@@ -59,7 +59,7 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -70,6 +70,7 @@ from comparisons.bound import Bound, ratio_to_bound
 from comparisons.metrics import aggregate as aggregate_summary
 from comparisons.trials import TrialResult
 from world.recording import Recording
+from world.files import atomic_write
 
 _UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
 _ARRAYS = (
@@ -77,23 +78,6 @@ _ARRAYS = (
     "snapshot_steps", "snapshot_poses", "snapshot_weights",
 )
 _DIAGNOSTIC_PREFIX = "diagnostics/"
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
-    """Call ``write(stream)`` on a temporary file next to ``path``, then move it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            write(stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def safe_name(label: str) -> str:

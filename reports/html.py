@@ -22,7 +22,6 @@ import os
 import platform
 import shlex
 import sys
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from reports.figures import SavedFigure
+from world.files import atomic_write
 
 TEMPLATE = "report.html.j2"
 #: Section ids and titles, in page order (the footer is section 8).
@@ -289,17 +289,7 @@ def render(
     page = environment.get_template(TEMPLATE).render(
         title=title, intro=intro, sections=list(sections), footer=footer, palette=list(palette), notes=list(notes)
     )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(page)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda stream: stream.write(page.encode("utf-8")))
 
 
 # --------------------------------------------------------------------------- section 7

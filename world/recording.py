@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,6 +31,7 @@ import numpy as np
 
 from world.arena import Arena
 from world.config import from_dict, to_dict
+from world.files import atomic_write
 from world.noise import OdometryNoise
 from world.rangefinder import Rangefinder
 
@@ -118,16 +118,12 @@ class Recording:
             "extra": self.extra,
         }
         arrays = {name: getattr(self, name) for name in _ARRAYS}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(handle, "wb") as stream:
-                np.savez(stream, config=np.array(json.dumps(config)), kidnap_step=np.array(self.kidnap_step), **arrays)
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write(
+            path,
+            lambda stream: np.savez(
+                stream, config=np.array(json.dumps(config)), kidnap_step=np.array(self.kidnap_step), **arrays
+            ),
+        )
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Recording:
