@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import estimators
 from comparisons.metrics import TrialMetrics, heading_errors, nees, position_errors, trial_metrics
@@ -233,6 +234,7 @@ def snapshot_steps(steps: int, kidnap_step: int = -1) -> np.ndarray:
     return np.array(sorted(chosen), dtype=int)
 
 
+@threadpool_limits.wrap(limits=1)
 def run_trial(
     scenario: Scenario,
     estimator: EstimatorConfig,
@@ -262,6 +264,14 @@ def run_trial(
     Exception
         Whatever the estimator raises; :mod:`comparisons.runner` records it
         as a failed trial.
+
+    Notes
+    -----
+    The trial runs with BLAS and OpenMP thread pools limited to one thread,
+    so step costs compare algorithms rather than thread pools: with several
+    workers on a small machine, scipy's OpenBLAS threads otherwise spin
+    against each other and a 5x5 ``scipy.linalg.inv`` (which filterpy's EKF
+    calls every update) was measured 100x slower than single-threaded.
     """
     instance = estimator.build(scenario.model())
     prior = scenario.prior(recording)
