@@ -291,13 +291,22 @@ class Arena:
         surface : numpy.ndarray of int, same shape, if ``return_surface``
         """
         poses = np.asarray(poses, dtype=float)
-        single = poses.ndim == 1
-        poses = np.ascontiguousarray(np.atleast_2d(poses))
+        ranges, surface, _ = self._run_kernel(poses, beam_angles, max_range, jacobian=False)
+        if poses.ndim == 1:
+            ranges, surface = ranges[0], surface[0]
+        return (ranges, surface) if return_surface else ranges
+
+    def _run_kernel(
+        self, poses: np.ndarray, beam_angles: np.ndarray, max_range: float, jacobian: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        poses = np.ascontiguousarray(np.atleast_2d(np.asarray(poses, dtype=float)))
         if poses.ndim != 2 or poses.shape[1] != 3:
             raise ValueError(f"poses must have shape (N, 3) or (3,), got {np.shape(poses)}")
         angles = np.asarray(beam_angles, dtype=float).reshape(-1)
-        ranges = np.empty((poses.shape[0], angles.size))
-        surface = np.empty((poses.shape[0], angles.size), dtype=np.int64)
+        count, beams = poses.shape[0], angles.size
+        ranges = np.empty((count, beams))
+        surface = np.empty((count, beams), dtype=np.int64)
+        derivatives = np.empty((count, beams, 3) if jacobian else (0, 0, 3))
         cast_kernel(
             poses,
             np.cos(angles),
@@ -307,21 +316,17 @@ class Arena:
             float(max_range),
             ranges,
             surface,
+            derivatives,
         )
-        if single:
-            ranges, surface = ranges[0], surface[0]
-        return (ranges, surface) if return_surface else ranges
+        return ranges, surface, derivatives
 
     def cast_jacobian(
         self, poses: np.ndarray, beam_angles: np.ndarray, max_range: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ranges and their exact derivatives with respect to ``(x, y, theta)``.
 
-        For a ray ``p + r d(phi)`` that meets a surface with normal ``n`` at the
-        hit point, implicit differentiation of the surface equation gives
-        ``dr/dp = -n / (n . d)`` and ``dr/dtheta = -r (n . d') / (n . d)`` with
-        ``d' = (-sin phi, cos phi)``; one formula serves walls (constant normal)
-        and cylinders (normal from the centre to the hit point).
+        Computed in the same compiled pass as the ranges (the derivation is in
+        :func:`world.raycast.cast_kernel`).
 
         Parameters
         ----------
@@ -338,26 +343,5 @@ class Arena:
         surface : numpy.ndarray of int, shape (N, B)
             As :meth:`cast` with ``return_surface=True``.
         """
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        ranges, surface = self.cast(poses, beam_angles, max_range, return_surface=True)
-        phi = poses[:, 2:3] + np.asarray(beam_angles, dtype=float).reshape(1, -1)
-        dx, dy = np.cos(phi), np.sin(phi)
-        normal_x = np.select([surface == 0, surface == 1], [1.0, -1.0], 0.0)
-        normal_y = np.select([surface == 2, surface == 3], [1.0, -1.0], 0.0)
-        finite = np.where(np.isfinite(ranges), ranges, 0.0)
-        if self.cylinders:
-            cyl = self.cylinder_array
-            on_cylinder = surface >= 4
-            index = np.clip(surface - 4, 0, len(cyl) - 1)
-            hit_x = poses[:, 0:1] + finite * dx
-            hit_y = poses[:, 1:2] + finite * dy
-            normal_x = np.where(on_cylinder, hit_x - cyl[index, 0], normal_x)
-            normal_y = np.where(on_cylinder, hit_y - cyl[index, 1], normal_y)
-        facing = normal_x * dx + normal_y * dy
-        hit = surface != NO_SURFACE
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(hit & (facing != 0), -1.0 / facing, 0.0)
-        jacobian = np.stack(
-            (scale * normal_x, scale * normal_y, scale * finite * (normal_y * dx - normal_x * dy)), axis=-1
-        )
+        ranges, surface, jacobian = self._run_kernel(poses, beam_angles, max_range, jacobian=True)
         return ranges, jacobian, surface

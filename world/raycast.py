@@ -30,8 +30,9 @@ def cast_kernel(
     max_range: float,
     ranges: np.ndarray,
     surface: np.ndarray,
+    jacobian: np.ndarray,
 ) -> None:
-    """Fill ``ranges`` (N, B) and ``surface`` (N, B) in place.
+    """Fill ``ranges`` (N, B), ``surface`` (N, B) and optionally ``jacobian`` (N, B, 3) in place.
 
     Parameters
     ----------
@@ -47,7 +48,15 @@ def cast_kernel(
     ranges, surface : output arrays, shape (N, B)
         Surfaces are 0..3 for the east, west, north and south walls and
         ``4 + c`` for cylinder ``c``.
+    jacobian : output array, shape (N, B, 3), or (0, 0, 3) to skip it
+        ``d range / d (x, y, theta)``; zero where nothing is hit. For a ray
+        ``p + r d(phi)`` meeting a surface with normal ``n`` at the hit point,
+        implicit differentiation of the surface equation gives
+        ``dr/dp = -n / (n . d)`` and ``dr/dtheta = -r (n . d') / (n . d)``
+        with ``d' = (-sin phi, cos phi)``: one formula for walls (constant
+        normal) and cylinders (normal from the centre to the hit point).
     """
+    want_jacobian = jacobian.shape[0] > 0
     x_min, x_max, y_min, y_max = bounds[0], bounds[1], bounds[2], bounds[3]
     beams = cos_beam.shape[0]
     for i in range(poses.shape[0]):
@@ -105,3 +114,28 @@ def cast_kernel(
             else:
                 ranges[i, j] = math.inf
                 surface[i, j] = NO_SURFACE
+            if want_jacobian:
+                d_x = 0.0
+                d_y = 0.0
+                d_theta = 0.0
+                if best <= max_range:
+                    if hit == 0:
+                        normal_x, normal_y = 1.0, 0.0
+                    elif hit == 1:
+                        normal_x, normal_y = -1.0, 0.0
+                    elif hit == 2:
+                        normal_x, normal_y = 0.0, 1.0
+                    elif hit == 3:
+                        normal_x, normal_y = 0.0, -1.0
+                    else:
+                        normal_x = x + best * dx - cylinders[hit - 4, 0]
+                        normal_y = y + best * dy - cylinders[hit - 4, 1]
+                    facing = normal_x * dx + normal_y * dy
+                    if facing != 0.0:
+                        scale = -1.0 / facing
+                        d_x = scale * normal_x
+                        d_y = scale * normal_y
+                        d_theta = scale * best * (normal_y * dx - normal_x * dy)
+                jacobian[i, j, 0] = d_x
+                jacobian[i, j, 1] = d_y
+                jacobian[i, j, 2] = d_theta
