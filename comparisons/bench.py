@@ -53,6 +53,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 import pandas as pd
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
@@ -512,8 +513,13 @@ def _targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 # --------------------------------------------------------------------- entry points
+@threadpool_limits.wrap(limits=1)
 def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str, Any]:
-    """Run all five sections and return plain data (JSON-serialisable).
+    """Run all five sections on one thread and return plain data (JSON-serialisable).
+
+    BLAS and OpenMP pools are limited to one thread, as in every trial of a
+    sweep (:func:`comparisons.trials.run_trial`), so the figures are
+    one-thread costs and wall and CPU time measure the same work.
 
     Parameters
     ----------

@@ -184,7 +184,7 @@ def _add_world_options(parser: argparse.ArgumentParser) -> None:
 def _add_bench(subparsers: argparse._SubParsersAction, load: bool) -> None:
     if not load:
         # Not asked for: keep every other command's start-up free of the benchmark's imports.
-        parser = subparsers.add_parser("bench", help="time estimators' predict/update per particle count (comparisons.bench)")
+        parser = subparsers.add_parser("bench", help="measure ray casting, filter steps, resampling and the simulator against the issue-7 targets")
         parser.set_defaults(handler=lambda args: USAGE_ERROR)
         return
     try:
@@ -194,7 +194,7 @@ def _add_bench(subparsers: argparse._SubParsersAction, load: bool) -> None:
         bench = None
     parser = subparsers.add_parser(
         "bench",
-        help="time estimators' predict/update per particle count (comparisons.bench)",
+        help="measure ray casting, filter steps, resampling and the simulator against the issue-7 targets",
         description="Benchmark estimator step costs." if bench is not None else "comparisons.bench is not installed.",
     )
     if bench is None:
