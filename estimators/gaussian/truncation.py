@@ -129,20 +129,29 @@ def truncate_half_plane(
     # whitened truncation needs no factorisation, and a semi-definite P is fine.
     cov_normal = cov @ normal
     spread_squared = float(normal @ cov_normal)
+    if _inactive(gap, spread_squared):
+        return mean, cov, False
     if spread_squared <= 0.0:
         # No uncertainty along the normal: nothing to truncate, only a point to move.
-        if gap >= 0.0:
-            return mean, cov, False
         return mean + gap * normal / float(normal @ normal), cov, True
     spread = math.sqrt(spread_squared)
-    distance = gap / spread
-    if distance > INACTIVE_DISTANCE:
-        return mean, cov, False
-    shift, variance = truncated_standard_normal_moments(distance)
+    shift, variance = truncated_standard_normal_moments(gap / spread)
     direction = cov_normal / spread
     new_mean = mean + float(shift) * direction
     new_cov = cov + (float(variance) - 1.0) * np.outer(direction, direction)
     return new_mean, 0.5 * (new_cov + new_cov.T), True
+
+
+def _inactive(gap: float, spread_squared: float) -> bool:
+    """Whether ``a . x <= b`` leaves ``N(m, P)`` as it is, from ``gap = b - a . m`` and ``a^T P a``.
+
+    With no spread along ``a`` the constraint is inactive if the mean satisfies
+    it; otherwise if the boundary lies more than :data:`INACTIVE_DISTANCE`
+    standard deviations beyond the mean.
+    """
+    if spread_squared <= 0.0:
+        return gap >= 0.0
+    return gap / math.sqrt(spread_squared) > INACTIVE_DISTANCE
 
 
 def wall_constraints(arena: Arena, dim: int = 3) -> tuple[np.ndarray, np.ndarray]:
@@ -182,21 +191,28 @@ def cylinder_constraint(
         point nearest the mean, or ``None`` when the mean is outside the disc
         and its 3-sigma extent along the normal does not reach it.
     """
-    offset = mean[:2] - centre
-    gap = float(np.hypot(offset[0], offset[1]))
+    # Plain float maths: this runs for every belief at every step, on 2-vectors.
+    offset_x, offset_y = float(mean[0]) - float(centre[0]), float(mean[1]) - float(centre[1])
+    gap = math.hypot(offset_x, offset_y)
     if gap > 0.0:
-        outward = offset / gap
+        outward_x, outward_y = offset_x / gap, offset_y / gap
     else:
         # Mean on the centre: push out along the belief's widest position direction.
         values, vectors = np.linalg.eigh(cov[:2, :2])
-        outward = vectors[:, -1]
-    normal = np.zeros(len(mean))
-    normal[:2] = -outward
-    bound = -(float(outward @ centre) + clearance)
-    spread = math.sqrt(max(float(normal @ cov @ normal), 0.0))
+        outward_x, outward_y = float(vectors[0, -1]), float(vectors[1, -1])
+    # n^T P n with n = -(outward, 0, ...): only the position block of P enters.
+    spread_squared = (
+        outward_x * outward_x * float(cov[0, 0])
+        + 2.0 * outward_x * outward_y * float(cov[0, 1])
+        + outward_y * outward_y * float(cov[1, 1])
+    )
+    spread = math.sqrt(max(spread_squared, 0.0))
     inside = gap < clearance
     if not inside and gap - CYLINDER_SIGMA_REACH * spread >= clearance:
         return None
+    normal = np.zeros(len(mean))
+    normal[0], normal[1] = -outward_x, -outward_y
+    bound = -(outward_x * float(centre[0]) + outward_y * float(centre[1]) + clearance)
     return normal, bound
 
 
@@ -235,6 +251,28 @@ def _violations(arena: Arena, mean: np.ndarray) -> int:
     return outside
 
 
+def _all_inactive(arena: Arena, mean: np.ndarray, cov: np.ndarray) -> bool:
+    """Whether no constraint of the first sweep would touch ``N(mean, cov)`` (the usual case).
+
+    Every wall is then :func:`_inactive` (so the mean is strictly inside it) and
+    no cylinder is within reach (:func:`cylinder_constraint` gives ``None``, so
+    the mean is outside its disc): the first sweep of :func:`truncate_to_arena`
+    would return the belief unchanged and find no violation. Checking this
+    first gives the same result without the sweep's per-constraint algebra.
+    The wall normals are unit axis vectors, so ``a . m`` and ``a^T P a`` below
+    are exactly the values :func:`truncate_half_plane` computes.
+    """
+    normals, bounds = wall_constraints(arena, len(mean))
+    gaps = bounds - normals @ mean
+    spreads_squared = np.einsum("ij,jk,ik->i", normals, cov, normals)
+    if not all(_inactive(gap, spread) for gap, spread in zip(gaps.tolist(), spreads_squared.tolist())):
+        return False
+    return all(
+        cylinder_constraint(np.array([cylinder.x, cylinder.y]), cylinder.radius + arena.robot_radius, mean, cov) is None
+        for cylinder in arena.cylinders
+    )
+
+
 def truncate_to_arena(
     arena: Arena, mean: np.ndarray, cov: np.ndarray, max_sweeps: int = MAX_SWEEPS
 ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -268,6 +306,8 @@ def truncate_to_arena(
     applied : int
         How many constraint applications changed the belief.
     """
+    if _all_inactive(arena, mean, cov):
+        return mean, cov, 0
     applied = 0
     for sweep in range(max_sweeps):
         mean, cov, changed, outside = _sweep(arena, mean, cov, only_violated=sweep > 0)
