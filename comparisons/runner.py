@@ -263,6 +263,10 @@ def run_sweep(
     names = [scenario.name for scenario in scenarios]
     if len(set(names)) != len(names):
         raise ValueError(f"scenario names must be distinct, got {names}")
+    for scenario in scenarios:
+        model = scenario.model()
+        for estimator in estimators:
+            estimator.check(model)
     store = ResultsStore(out)
     store.check_writable()
     store.write_config(_merged_config(store, scenarios, estimators, runs, root_seed, command))

@@ -125,6 +125,28 @@ class EstimatorConfig:
         """A fresh estimator through :func:`estimators.make` (unknown name or parameter: ``ValueError``)."""
         return estimators.make(self.name, model, **self.params)
 
+    def check(self, model: estimators.Model) -> None:
+        """Build the estimator and reset it once, so bad parameters fail before a sweep starts.
+
+        Estimators validate their parameters in ``reset`` (constructors only
+        store them), so a plain ``build`` would accept ``particle_count=-3``
+        and every trial would then fail. The throwaway reset uses a uniform
+        prior, which every estimator accepts, and a fixed generator. Any other
+        exception is left for the trials, which record it with its traceback.
+
+        Raises
+        ------
+        ValueError
+            Naming this estimator's label and what is wrong.
+        """
+        instance = self.build(model)
+        try:
+            instance.reset(estimators.UniformPrior(), np.random.default_rng(0))
+        except ValueError as error:
+            raise ValueError(f"estimator {self.label!r}: {error}") from None
+        except Exception:  # noqa: BLE001 - a broken estimator is the trials' to record, not a parameter error
+            pass
+
     def to_dict(self) -> dict[str, Any]:
         """``{"name", "params", "label"}`` for sweep records (parameters must be JSON-friendly)."""
         return {"name": self.name, "params": dict(self.params), "label": self.label}

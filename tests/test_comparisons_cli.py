@@ -130,3 +130,13 @@ def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
 def test_module_entry_point() -> None:
     completed = subprocess.run([sys.executable, "-m", "comparisons.cli", "run", "x"], capture_output=True, text=True, check=False)
     assert completed.returncode == 2 and completed.stderr.count("\n") == 1
+
+
+def test_bad_estimator_parameter_value_fails_before_the_sweep(tmp_path, capsys) -> None:
+    out = tmp_path / "results"
+    code = cli.main(["run", "tracking", "--estimators", "pf:particle_count=-3", "--runs", "1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "particle_count must be an integer >= 1, got -3" in err
+    assert "Traceback" not in err
+    assert not out.exists()
