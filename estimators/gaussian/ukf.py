@@ -20,6 +20,15 @@ the per-point calls are table look-ups returning the step's kept beams. The
 number of beams changes per step (unusable and gated beams are left out), so
 ``z`` and ``R`` are passed at the step's size.
 
+filterpy's UKF also loops in Python over the sigma points when it draws them
+(one ``subtract`` per point, scipy's Cholesky), propagates them (one ``fx``
+per point) and forms the cross-covariance and, with a non-default
+``residual_x``, the predicted covariance (one ``numpy.outer`` per point).
+:class:`PoseSigmaPoints` and :class:`UnicycleUnscentedKalmanFilter` keep
+filterpy's algebra but do each of these for all points at once
+(:func:`broadcast_unscented_transform`), with numpy's Cholesky (the same
+factor; scipy's costs twice as much per call on a 3x3).
+
 Defaults ``alpha = 1, beta = 2, kappa = 0``: the points sit at
 ``sqrt(3)`` standard deviations with non-negative weights (the central mean
 weight is 0), so the predicted covariance stays positive semi-definite and the
@@ -28,6 +37,9 @@ points probe the wall/cylinder structure at the scale of the belief; a tiny
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
@@ -40,8 +52,84 @@ from world.validation import require_finite, require_non_negative, require_posit
 
 
 def unicycle_transition(state: np.ndarray, dt: float, u: float = 0.0, w: float = 0.0) -> np.ndarray:
-    """filterpy's ``fx(x, dt, **fx_args)``: the exact unicycle arc for one sigma point."""
+    """filterpy's ``fx(x, dt, **fx_args)``: the exact unicycle arc for one sigma point (3,) or all of them (N, 3)."""
     return unicycle_step(state, u, w, dt)
+
+
+def broadcast_unscented_transform(
+    sigmas: np.ndarray,
+    Wm: np.ndarray,
+    Wc: np.ndarray,
+    noise_cov: np.ndarray | None = None,
+    mean_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    residual_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """filterpy's :func:`~filterpy.kalman.unscented_transform` for a ``residual_fn`` that broadcasts.
+
+    filterpy calls a custom ``residual_fn`` once per point; here it is called
+    once on all points (``residual_fn((N, n), (n,)) -> (N, n)``, as
+    :func:`~estimators.gaussian.base.pose_residual` and ``numpy.subtract`` do).
+
+    Returns
+    -------
+    x : numpy.ndarray, shape (n,)
+        ``sum_i Wm_i chi_i`` (or ``mean_fn(sigmas, Wm)``).
+    P : numpy.ndarray, shape (n, n)
+        ``sum_i Wc_i (chi_i - x)(chi_i - x)^T + noise_cov``.
+    """
+    x = Wm @ sigmas if mean_fn is None else mean_fn(sigmas, Wm)
+    y = (residual_fn or np.subtract)(sigmas, x)
+    P = y.T @ (Wc[:, np.newaxis] * y)
+    if noise_cov is not None:
+        P = P + noise_cov
+    return x, P
+
+
+class PoseSigmaPoints(MerweScaledSigmaPoints):
+    """Merwe's scaled sigma points of a pose (3,), drawn for all points at once.
+
+    Same points as filterpy's ``MerweScaledSigmaPoints(3, alpha, beta, kappa,
+    subtract=pose_residual)`` and the same weights (filterpy's): the rows of
+    the upper Cholesky factor ``U`` of ``(lambda + n) P`` are added to and
+    subtracted from the mean in one broadcast ``pose_residual``.
+    """
+
+    def __init__(self, alpha: float, beta: float, kappa: float) -> None:
+        super().__init__(3, alpha, beta, kappa, sqrt_method=_upper_cholesky, subtract=pose_residual)
+
+    def sigma_points(self, x: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Sigma points (2n + 1, n): ``chi_0 = x``, ``chi_k = x + U_k``, ``chi_{n+k} = x - U_k``."""
+        x = np.asarray(x, dtype=float).reshape(self.n)
+        lambda_ = self.alpha**2 * (self.n + self.kappa) - self.n
+        U = self.sqrt((lambda_ + self.n) * np.asarray(P, dtype=float))
+        return np.vstack((x, self.subtract(x, -U), self.subtract(x, U)))
+
+
+def _upper_cholesky(A: np.ndarray) -> np.ndarray:
+    """Upper triangular ``U`` with ``U^T U = A`` (what filterpy's default, scipy's ``cholesky``, returns)."""
+    return np.linalg.cholesky(A).T
+
+
+class UnicycleUnscentedKalmanFilter(UnscentedKalmanFilter):
+    """filterpy's UKF propagating all sigma points in one ``fx`` call and forming ``P_xz`` at once.
+
+    ``fx`` must map points (N, 3) to (N, 3); ``residual_x`` and ``residual_z``
+    must broadcast over points. ``predict`` uses
+    :func:`broadcast_unscented_transform` unless another ``UT`` is given.
+    """
+
+    def predict(self, dt: float | None = None, UT: Callable | None = None, fx: Callable | None = None, **fx_args: Any) -> None:
+        super().predict(dt=dt, UT=UT or broadcast_unscented_transform, fx=fx, **fx_args)
+
+    def compute_process_sigmas(self, dt: float, fx: Callable | None = None, **fx_args: Any) -> None:
+        sigmas = self.points_fn.sigma_points(self.x, self.P)
+        self.sigmas_f = (fx or self.fx)(sigmas, dt, **fx_args)
+
+    def cross_variance(self, x: np.ndarray, z: np.ndarray, sigmas_f: np.ndarray, sigmas_h: np.ndarray) -> np.ndarray:
+        # P_xz = sum_i Wc_i (chi_i - x)(Z_i - z)^T
+        dx = self.residual_x(sigmas_f, x)
+        dz = self.residual_z(sigmas_h, z)
+        return (self.Wc[:, np.newaxis] * dx).T @ dz
 
 
 class UnscentedKalman(GaussianEstimator):
@@ -94,9 +182,9 @@ class UnscentedKalman(GaussianEstimator):
         self.kappa = kappa
 
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
-        self.points = MerweScaledSigmaPoints(3, self.alpha, self.beta, self.kappa, subtract=pose_residual)
+        self.points = PoseSigmaPoints(self.alpha, self.beta, self.kappa)
         self.cache = BatchCache(self.measurement.expected)
-        self.filter = UnscentedKalmanFilter(
+        self.filter = UnicycleUnscentedKalmanFilter(
             dim_x=3,
             dim_z=len(self.measurement.variance),
             dt=1.0,
