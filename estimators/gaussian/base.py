@@ -300,23 +300,27 @@ class GaussianEstimator(Estimator):
         self.counters["updates"] += 1
 
         def step() -> dict[str, int]:
+            # Runs under _guarded's errstate: comparisons with inf or NaN only give
+            # False, and every such beam is masked out by ``usable`` anyway.
             predicted, variance, discontinuous = self._predicted_measurement()
             usable = usable_beams(predicted, ranges) & ~discontinuous
             # Near max range the sensor censors: a finite reading there is biased short.
-            with np.errstate(invalid="ignore"):
-                censored = usable & (predicted + CENSORING_SIGMAS * np.sqrt(variance) > self._max_range)
+            censored = usable & (predicted + CENSORING_SIGMAS * np.sqrt(variance) > self._max_range)
             usable &= ~censored
-            innovation = np.where(usable, range_residual(ranges, np.where(usable, predicted, 0.0)), 0.0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                passed = usable & (innovation**2 <= self.gate_threshold * variance)
-            if passed.any():
+            # Per-beam chi-square(1) gate on the innovation nu_b = z_b - h_b(x): nu_b^2 <= gate S_bb.
+            innovation = range_residual(ranges, predicted)
+            passed = usable & (innovation**2 <= self.gate_threshold * variance)
+            used = int(np.count_nonzero(passed))
+            if used:
                 self._correct(ranges, passed)
+            kept, near_max_range, straddling = (int(np.count_nonzero(mask)) for mask in (usable, censored, discontinuous))
+            # The three reasons to leave a beam out are disjoint; the rest were unusable.
             return {
-                "beams_unusable": int(np.count_nonzero(~usable & ~discontinuous & ~censored)),
-                "beams_near_max_range": int(np.count_nonzero(censored)),
-                "beams_discontinuous": int(np.count_nonzero(discontinuous)),
-                "gating_rejections": int(np.count_nonzero(usable & ~passed)),
-                "beams_used": int(np.count_nonzero(passed)),
+                "beams_unusable": len(ranges) - kept - near_max_range - straddling,
+                "beams_near_max_range": near_max_range,
+                "beams_discontinuous": straddling,
+                "gating_rejections": kept - used,
+                "beams_used": used,
             }
 
         counts = self._guarded(step, snapshot)
@@ -365,7 +369,8 @@ class GaussianEstimator(Estimator):
             self.counters["failed_steps"] += 1
             mean, cov = self._state()
         mean = np.array(mean, dtype=float)
-        mean[2] = wrap_angle(mean[2])
+        if not -np.pi < mean[2] <= np.pi:
+            mean[2] = wrap_angle(mean[2])
         cov, repaired = repair_covariance(cov)
         self.counters["recoveries"] += int(repaired)
         if truncate:
