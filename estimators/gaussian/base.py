@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
+from scipy.linalg import lapack
 
 from estimators.gaussian.measurement import (
     BatchCache,
@@ -197,6 +198,26 @@ def process_noise(model: Model, mean: np.ndarray, u: float, w: float, dt: float)
     return F, symmetrise(G @ M @ G.T)
 
 
+def cholesky_factor(cov: np.ndarray, lower: bool = True) -> np.ndarray:
+    """Cholesky factor of a small positive definite matrix: ``L`` with ``L L^T = cov`` (or upper ``U^T U``).
+
+    Calls LAPACK's ``potrf`` directly: on a 3x3 covariance,
+    ``numpy.linalg.cholesky`` and ``scipy.linalg.cholesky`` spend about 3 us
+    validating and dispatching around a 0.2 us factorisation, and the filters
+    factorise several times per step. Like numpy, only the ``lower`` (or
+    upper) triangle is read.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``cov`` is not positive definite (a pivot is not positive, or NaN).
+    """
+    factor, info = lapack.dpotrf(np.asarray(cov, dtype=float), lower=lower, clean=True)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"matrix is not positive definite (LAPACK potrf info = {info})")
+    return factor
+
+
 def repair_covariance(cov: np.ndarray) -> tuple[np.ndarray, bool]:
     """Symmetrise ``cov``; if Cholesky fails, lift it to positive definite.
 
@@ -208,7 +229,7 @@ def repair_covariance(cov: np.ndarray) -> tuple[np.ndarray, bool]:
     """
     cov = symmetrise(cov)
     try:
-        np.linalg.cholesky(cov)
+        cholesky_factor(cov)
         return cov, False
     except np.linalg.LinAlgError:
         floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.abs(np.trace(cov))) / len(cov))

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from estimators.gaussian.base import GaussianEstimator
+from estimators.gaussian.base import GaussianEstimator, cholesky_factor
 from estimators.gaussian.measurement import expected_and_continuity
 from estimators.model import Model
 from world.kinematics import unicycle_step
@@ -106,7 +106,7 @@ class ExtendedKalman(GaussianEstimator):
         # The linearisation is only trusted where the range is continuous over the
         # belief: probe it at the mean +- sqrt(3) standard deviations along each
         # Cholesky direction (the points an unscented transform would use).
-        factor = np.linalg.cholesky(self.filter.P) * np.sqrt(3.0)
+        factor = cholesky_factor(self.filter.P) * np.sqrt(3.0)
         probes = np.vstack((self.filter.x, self.filter.x + factor.T, self.filter.x - factor.T))
         _, continuous = expected_and_continuity(self.measurement, probes, corners_continuous=False)
         return expected, variance, ~continuous & np.isfinite(expected)

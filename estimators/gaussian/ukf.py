@@ -26,8 +26,9 @@ per point) and forms the cross-covariance and, with a non-default
 ``residual_x``, the predicted covariance (one ``numpy.outer`` per point).
 :class:`PoseSigmaPoints` and :class:`UnicycleUnscentedKalmanFilter` keep
 filterpy's algebra but do each of these for all points at once
-(:func:`broadcast_unscented_transform`), with numpy's Cholesky (the same
-factor; scipy's costs twice as much per call on a 3x3).
+(:func:`broadcast_unscented_transform`), with LAPACK's Cholesky called directly
+(:func:`~estimators.gaussian.base.cholesky_factor`: the same factor, a fifth
+of scipy's per-call cost on a 3x3).
 
 Defaults ``alpha = 1, beta = 2, kappa = 0``: the points sit at
 ``sqrt(3)`` standard deviations with non-negative weights (the central mean
@@ -44,7 +45,7 @@ from typing import Any
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 
-from estimators.gaussian.base import GaussianEstimator, pose_add, pose_mean, pose_residual
+from estimators.gaussian.base import GaussianEstimator, cholesky_factor, pose_add, pose_mean, pose_residual
 from estimators.gaussian.measurement import BatchCache
 from estimators.model import Model
 from world.kinematics import unicycle_step
@@ -107,7 +108,7 @@ class PoseSigmaPoints(MerweScaledSigmaPoints):
 
 def _upper_cholesky(A: np.ndarray) -> np.ndarray:
     """Upper triangular ``U`` with ``U^T U = A`` (what filterpy's default, scipy's ``cholesky``, returns)."""
-    return np.linalg.cholesky(A).T
+    return cholesky_factor(A, lower=False)
 
 
 class UnicycleUnscentedKalmanFilter(UnscentedKalmanFilter):
