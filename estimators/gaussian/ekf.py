@@ -107,7 +107,7 @@ class ExtendedKalman(GaussianEstimator):
         # belief: probe it at the mean +- sqrt(3) standard deviations along each
         # Cholesky direction (the points an unscented transform would use).
         factor = cholesky_factor(self.filter.P) * np.sqrt(3.0)
-        probes = np.vstack((self.filter.x, self.filter.x + factor.T, self.filter.x - factor.T))
+        probes = self.filter.x + np.concatenate((np.zeros((1, 3)), factor.T, -factor.T))
         _, continuous = expected_and_continuity(self.measurement, probes, corners_continuous=False)
         return expected, variance, ~continuous & np.isfinite(expected)
 
