@@ -48,6 +48,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unsce
 from estimators.gaussian.base import GaussianEstimator, cholesky_factor, pose_add, pose_mean, pose_residual
 from estimators.gaussian.measurement import BatchCache
 from estimators.model import Model
+from estimators.statistics import symmetrise
 from world.kinematics import unicycle_step
 from world.validation import require_finite, require_non_negative, require_positive
 
@@ -76,14 +77,18 @@ def broadcast_unscented_transform(
     x : numpy.ndarray, shape (n,)
         ``sum_i Wm_i chi_i`` (or ``mean_fn(sigmas, Wm)``).
     P : numpy.ndarray, shape (n, n)
-        ``sum_i Wc_i (chi_i - x)(chi_i - x)^T + noise_cov``.
+        ``sum_i Wc_i (chi_i - x)(chi_i - x)^T + noise_cov``, symmetrised.
     """
     x = Wm @ sigmas if mean_fn is None else mean_fn(sigmas, Wm)
     y = (residual_fn or np.subtract)(sigmas, x)
     P = y.T @ (Wc[:, np.newaxis] * y)
     if noise_cov is not None:
         P = P + noise_cov
-    return x, P
+    # Exactly symmetric, as the estimator makes every covariance after a step
+    # (symmetrising twice changes nothing): the sigma points filterpy's predict
+    # draws from this P are then still those of the belief after the step, and
+    # need not be drawn again before the update.
+    return x, symmetrise(P)
 
 
 class PoseSigmaPoints(MerweScaledSigmaPoints):
