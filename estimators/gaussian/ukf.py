@@ -108,7 +108,9 @@ class PoseSigmaPoints(MerweScaledSigmaPoints):
         x = np.asarray(x, dtype=float).reshape(self.n)
         lambda_ = self.alpha**2 * (self.n + self.kappa) - self.n
         U = self.sqrt((lambda_ + self.n) * np.asarray(P, dtype=float))
-        return np.vstack((x, self.subtract(x, -U), self.subtract(x, U)))
+        sigmas = self.subtract(x, np.concatenate((np.zeros((1, self.n)), -U, U)))
+        sigmas[0] = x  # unwrapped, as filterpy leaves it
+        return sigmas
 
 
 def _upper_cholesky(A: np.ndarray) -> np.ndarray:
