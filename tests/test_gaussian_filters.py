@@ -5,16 +5,36 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from filterpy.kalman import KalmanFilter
+from filterpy.kalman import (
+    KalmanFilter,
+    MerweScaledSigmaPoints,
+    UnscentedKalmanFilter,
+    unscented_transform,
+)
 from scipy import stats
 
 from estimators import registry
-from estimators.gaussian.base import process_noise
+from estimators.gaussian.base import (
+    cholesky_factor,
+    pose_mean,
+    pose_residual,
+    process_noise,
+)
 from estimators.gaussian.ckf import CubatureKalman
 from estimators.gaussian.ekf import ExtendedKalman
 from estimators.gaussian.enkf import EnsembleKalman
-from estimators.gaussian.measurement import BatchCache, RangeMeasurement, noise_variance, usable_beams
-from estimators.gaussian.ukf import UnscentedKalman
+from estimators.gaussian.measurement import (
+    BatchCache,
+    RangeMeasurement,
+    noise_variance,
+    usable_beams,
+)
+from estimators.gaussian.ukf import (
+    PoseSigmaPoints,
+    UnicycleUnscentedKalmanFilter,
+    UnscentedKalman,
+    broadcast_unscented_transform,
+)
 from estimators.model import Model
 from estimators.priors import GaussianPrior, UniformPrior
 from world.arena import Arena
@@ -457,3 +477,58 @@ def test_a_noise_model_without_variance_is_rejected_at_reset() -> None:
     estimator = ExtendedKalman(Model(rangefinder=Rangefinder(noise=NoVariance())))
     with pytest.raises(ValueError, match="model.rangefinder.noise"):
         estimator.reset(GaussianPrior([0.0, 0.0, 0.0], np.eye(3) * 0.01), np.random.default_rng(0))
+
+
+# ----------------------------------------------------------------- batched filterpy pieces
+def _random_covariance(rng: np.random.Generator) -> np.ndarray:
+    factor = rng.normal(size=(3, 3)) * rng.uniform(0.01, 1.0)
+    return factor @ factor.T + 1e-6 * np.eye(3)
+
+
+def test_cholesky_factor_matches_numpy_and_refuses_what_is_not_positive_definite() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        cov = _random_covariance(rng)
+        np.testing.assert_allclose(cholesky_factor(cov), np.linalg.cholesky(cov), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(cholesky_factor(cov, lower=False), np.linalg.cholesky(cov).T, rtol=1e-12, atol=1e-15)
+    for bad in (np.diag([1.0, -1e-9, 1.0]), np.diag([1.0, np.nan, 1.0]), np.diag([np.inf, 1.0, 1.0]),
+                np.array([[1.0, 0.0, 0.0], [np.nan, 1.0, 0.0], [0.0, 0.0, 1.0]])):
+        with pytest.raises(np.linalg.LinAlgError):
+            cholesky_factor(bad)
+
+
+def test_pose_sigma_points_are_filterpys_merwe_points() -> None:
+    rng = np.random.default_rng(5)
+    for alpha, beta, kappa in ((1.0, 2.0, 0.0), (0.3, 2.0, 1.0)):
+        ours = PoseSigmaPoints(alpha, beta, kappa)
+        filterpys = MerweScaledSigmaPoints(3, alpha, beta, kappa, subtract=pose_residual)
+        np.testing.assert_array_equal(ours.Wm, filterpys.Wm)
+        np.testing.assert_array_equal(ours.Wc, filterpys.Wc)
+        for _ in range(50):
+            # Headings near +-pi, so the wrapped points are checked too.
+            mean = np.r_[rng.uniform(-2.0, 2.0, 2), rng.choice([-1.0, 1.0]) * rng.uniform(2.5, np.pi)]
+            cov = _random_covariance(rng)
+            np.testing.assert_allclose(ours.sigma_points(mean, cov), filterpys.sigma_points(mean, cov), rtol=0, atol=1e-14)
+
+
+def test_batched_unscented_transform_and_cross_covariance_match_filterpys_loops() -> None:
+    rng = np.random.default_rng(6)
+    points = MerweScaledSigmaPoints(3, 1.0, 2.0, 0.0, subtract=pose_residual)
+    def make(cls):
+        return cls(dim_x=3, dim_z=2, dt=1.0, hx=lambda x: x[:2], fx=lambda x, dt: x, points=points,
+                   x_mean_fn=pose_mean, residual_x=pose_residual, residual_z=np.subtract)
+
+    ours, filterpys = make(UnicycleUnscentedKalmanFilter), make(UnscentedKalmanFilter)
+    for _ in range(50):
+        mean = np.r_[rng.uniform(-2.0, 2.0, 2), rng.uniform(2.5, np.pi)]
+        sigmas = points.sigma_points(mean, _random_covariance(rng))
+        Q = _random_covariance(rng)
+        x, P = broadcast_unscented_transform(sigmas, points.Wm, points.Wc, Q, pose_mean, pose_residual)
+        x_loop, P_loop = unscented_transform(sigmas, points.Wm, points.Wc, Q, pose_mean, pose_residual)
+        np.testing.assert_allclose(x, x_loop, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(P, P_loop, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(P, P.T)
+        measured = sigmas[:, :2] + rng.normal(size=(7, 2))
+        z = points.Wm @ measured
+        np.testing.assert_allclose(ours.cross_variance(x, z, sigmas, measured),
+                                   filterpys.cross_variance(x, z, sigmas, measured), rtol=1e-12, atol=1e-15)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from estimators.gaussian import truncation
 from estimators.gaussian.truncation import (
     INACTIVE_DISTANCE,
     cylinder_constraint,
@@ -156,3 +157,45 @@ def test_wall_constraints_include_the_robot_radius() -> None:
     corner_outside = np.array([2.95, -2.95, 0.0])
     assert (normals @ corner_inside <= bounds).all()
     assert (normals @ corner_outside > bounds).sum() == 2
+
+
+def test_the_inactive_shortcut_gives_what_the_constraint_sweep_gives() -> None:
+    """``truncate_to_arena`` skips the sweep when no constraint is active; the sweep must agree.
+
+    Beliefs are drawn near walls and the cylinder at spreads around the
+    10-sigma inactivity distance and the 3-sigma cylinder reach, so both
+    sides of every decision are exercised.
+    """
+    arena = Arena()
+    rng = np.random.default_rng(7)
+    shortcut = 0
+    for _ in range(3_000):
+        mean = np.r_[rng.uniform(-2.0, 2.0, 2), rng.uniform(-np.pi, np.pi)]
+        factor = rng.normal(size=(3, 3)) * 10 ** rng.uniform(-3.0, -0.5)
+        cov = factor @ factor.T
+        swept_mean, swept_cov, swept_applied, outside = truncation._sweep(arena, mean, cov, only_violated=False)
+        if truncation._all_inactive(arena, mean, cov):
+            shortcut += 1
+            assert swept_applied == 0 and outside == 0
+            assert swept_mean is mean and swept_cov is cov
+    # Both branches must have been taken for the comparison to mean anything.
+    assert 300 < shortcut < 2_700
+
+
+def test_cylinder_constraint_matches_its_vector_definition() -> None:
+    """The float-maths tangent half-plane: ``n = -(m - c)/|m - c|``, ``b = n . c - R``, reach ``n^T P n``."""
+    rng = np.random.default_rng(11)
+    centre, clearance = np.array([0.5, 0.6]), 0.35
+    for _ in range(500):
+        mean = np.r_[centre + rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
+        factor = rng.normal(size=(3, 3)) * 0.1
+        cov = factor @ factor.T
+        offset = mean[:2] - centre
+        outward = offset / np.linalg.norm(offset)
+        normal = np.r_[-outward, 0.0]
+        reaches = np.linalg.norm(offset) - 3.0 * np.sqrt(normal @ cov @ normal) < clearance
+        constraint = cylinder_constraint(centre, clearance, mean, cov)
+        assert (constraint is not None) == reaches
+        if constraint is not None:
+            np.testing.assert_allclose(constraint[0], normal, rtol=0, atol=1e-15)
+            assert constraint[1] == pytest.approx(-(outward @ centre + clearance), abs=1e-15)

@@ -57,6 +57,7 @@ Pose helpers for sigma-point and ensemble filters live here too:
 from __future__ import annotations
 
 import abc
+import math
 import types
 from collections.abc import Callable
 from typing import Any
@@ -210,11 +211,13 @@ def cholesky_factor(cov: np.ndarray, lower: bool = True) -> np.ndarray:
     Raises
     ------
     numpy.linalg.LinAlgError
-        If ``cov`` is not positive definite (a pivot is not positive, or NaN).
+        If ``cov`` is not positive definite or that triangle is not finite.
     """
     factor, info = lapack.dpotrf(np.asarray(cov, dtype=float), lower=lower, clean=True)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"matrix is not positive definite (LAPACK potrf info = {info})")
+    # OpenBLAS's potrf reports success on NaN input; a non-finite entry of the
+    # triangle always reaches the factor's (positive) diagonal, so its sum tells.
+    if info != 0 or not math.isfinite(factor.trace()):
+        raise np.linalg.LinAlgError(f"matrix is not finite and positive definite (LAPACK potrf info = {info})")
     return factor
 
 

@@ -198,7 +198,7 @@ def cylinder_constraint(
         outward_x, outward_y = offset_x / gap, offset_y / gap
     else:
         # Mean on the centre: push out along the belief's widest position direction.
-        values, vectors = np.linalg.eigh(cov[:2, :2])
+        _, vectors = np.linalg.eigh(cov[:2, :2])
         outward_x, outward_y = float(vectors[0, -1]), float(vectors[1, -1])
     # n^T P n with n = -(outward, 0, ...): only the position block of P enters.
     spread_squared = (

@@ -43,9 +43,19 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
+from filterpy.kalman import (
+    MerweScaledSigmaPoints,
+    UnscentedKalmanFilter,
+    unscented_transform,
+)
 
-from estimators.gaussian.base import GaussianEstimator, cholesky_factor, pose_add, pose_mean, pose_residual
+from estimators.gaussian.base import (
+    GaussianEstimator,
+    cholesky_factor,
+    pose_add,
+    pose_mean,
+    pose_residual,
+)
 from estimators.gaussian.measurement import BatchCache
 from estimators.model import Model
 from estimators.statistics import symmetrise
