@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.raycast import NO_SURFACE, cast_kernel
+from world.raycast import NO_SURFACE, cast_kernel  # noqa: F401 - NO_SURFACE is part of the arena API
 from world.validation import require_finite, require_generator, require_positive
 
 #: Surface indices 0..3 are the walls in this order; cylinders follow from 4.

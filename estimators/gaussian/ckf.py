@@ -29,7 +29,6 @@ from filterpy.kalman.CubatureKalmanFilter import ckf_transform, spherical_radial
 
 from estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
 from estimators.gaussian.measurement import BatchCache
-from estimators.model import Model
 
 
 class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
@@ -73,21 +72,6 @@ class CubatureKalman(GaussianEstimator):
 
     description = "Cubature Kalman filter (filterpy), batched ray casting, gating, PDF truncation"
     stochastic = False
-
-    def __init__(
-        self,
-        model: Model,
-        *,
-        gate_probability: float = 0.99,
-        truncate: bool = True,
-        truncate_after_predict: bool = False,
-    ) -> None:
-        super().__init__(
-            model,
-            gate_probability=gate_probability,
-            truncate=truncate,
-            truncate_after_predict=truncate_after_predict,
-        )
 
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.cache = BatchCache(self.measurement.expected)

@@ -33,7 +33,6 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from estimators.gaussian.base import GaussianEstimator, cholesky_factor
 from estimators.gaussian.measurement import expected_and_continuity
-from estimators.model import Model
 from world.kinematics import unicycle_step
 
 
@@ -65,21 +64,6 @@ class ExtendedKalman(GaussianEstimator):
 
     description = "Extended Kalman filter (filterpy), exact ray-cast Jacobians, per-beam gating, PDF truncation"
     stochastic = False
-
-    def __init__(
-        self,
-        model: Model,
-        *,
-        gate_probability: float = 0.99,
-        truncate: bool = True,
-        truncate_after_predict: bool = False,
-    ) -> None:
-        super().__init__(
-            model,
-            gate_probability=gate_probability,
-            truncate=truncate,
-            truncate_after_predict=truncate_after_predict,
-        )
 
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=len(self.measurement.variance))
