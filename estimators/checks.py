@@ -952,19 +952,16 @@ def check_diagnostics(subject: _Subject, name: str, quick: bool) -> None:
 def check_tracks_straight_run(subject: _Subject, name: str, quick: bool) -> None:
     """From a tight Gaussian prior at the true start, the mean position error over the straight run is at most ``TRACKING_MEAN_ERROR`` (0.15 m)."""
     estimator = subject.build()
-    recording = straight_recording(estimator.model)
-    means, _ = replay(estimator, recording, tight_prior(recording.poses[0]), np.random.default_rng(_RUN_SEED))
-    errors = np.linalg.norm(means[:, :2] - recording.poses[:, :2], axis=1)
-    mean_error = float(np.mean(errors))
-    if not mean_error <= TRACKING_MEAN_ERROR:
-        worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
-        raise _fail(subject.label, name,
-                    f"on a straight, noise-free-odometry run of {recording.steps} steps from a tight prior at the true "
-                    f"start, the mean position error is {mean_error:.3f} m (bound {TRACKING_MEAN_ERROR} m; worst "
-                    f"{errors[worst]:.3f} m at step {worst}, final {errors[-1]:.3f} m)",
-                    "a filter given perfect odometry and near-perfect ranges must follow the robot: check that "
-                    "predict moves by unicycle_step(pose, u, w, dt), that headings are in radians, and that the "
-                    "likelihood uses model.expected_ranges of each hypothesis.")
+    _require_tracking(
+        subject,
+        name,
+        estimator,
+        straight_recording(estimator.model),
+        "a straight, noise-free-odometry run of {steps} steps",
+        "a filter given perfect odometry and near-perfect ranges must follow the robot: check that "
+        "predict moves by unicycle_step(pose, u, w, dt), that headings are in radians, and that the "
+        "likelihood uses model.expected_ranges of each hypothesis.",
+    )
 
 
 @_check("check the turn direction and units in the motion model (w > 0 turns counter-clockwise, radians) and the beam angles in the likelihood.")
@@ -975,19 +972,32 @@ def check_tracks_small_run(subject: _Subject, name: str, quick: bool) -> None:
     run turns both ways with 10 % odometry noise and 5 cm range noise.
     """
     estimator = subject.build()
-    recording = small_recording(estimator.model)
+    _require_tracking(
+        subject,
+        name,
+        estimator,
+        small_recording(estimator.model),
+        "the small Braitenberg run ({steps} steps, turning both ways)",
+        "a filter started at the truth must follow a gently turning robot: check the sign and units of "
+        "w in predict (world.kinematics.unicycle_step), the heading wrap, and that beam angles are "
+        "taken relative to each hypothesis' heading (model.expected_ranges).",
+    )
+
+
+def _require_tracking(
+    subject: _Subject, name: str, estimator: Estimator, recording: Recording, run: str, how_to_fix: str
+) -> None:
+    """Fail unless the mean position error replaying ``recording`` from a tight prior is within the bound."""
     means, _ = replay(estimator, recording, tight_prior(recording.poses[0]), np.random.default_rng(_RUN_SEED))
     errors = np.linalg.norm(means[:, :2] - recording.poses[:, :2], axis=1)
     mean_error = float(np.mean(errors))
     if not mean_error <= TRACKING_MEAN_ERROR:
         worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
         raise _fail(subject.label, name,
-                    f"on the small Braitenberg run ({recording.steps} steps, turning both ways) from a tight prior at "
-                    f"the true start, the mean position error is {mean_error:.3f} m (bound {TRACKING_MEAN_ERROR} m; "
-                    f"worst {errors[worst]:.3f} m at step {worst}, final {errors[-1]:.3f} m)",
-                    "a filter started at the truth must follow a gently turning robot: check the sign and units of "
-                    "w in predict (world.kinematics.unicycle_step), the heading wrap, and that beam angles are "
-                    "taken relative to each hypothesis' heading (model.expected_ranges).")
+                    f"on {run.format(steps=recording.steps)} from a tight prior at the true start, the mean position "
+                    f"error is {mean_error:.3f} m (bound {TRACKING_MEAN_ERROR} m; worst {errors[worst]:.3f} m at step "
+                    f"{worst}, final {errors[-1]:.3f} m)",
+                    how_to_fix)
 
 
 # =========================================================================== running them all
