@@ -2,15 +2,15 @@
 
 Modules (imported on demand, so ``import comparisons`` stays cheap):
 
-* :mod:`comparisons.scenarios`: :class:`~comparisons.scenarios.Scenario`, the
-  built-ins (:data:`~comparisons.scenarios.SCENARIOS`) and TOML scenario files;
-* :mod:`comparisons.trials`: one estimator over one recording
-  (:func:`~comparisons.trials.run_trial`, :class:`~comparisons.trials.TrialResult`);
-* :mod:`comparisons.metrics`: per-step, per-trial and across-seed metrics;
-* :mod:`comparisons.bound`: the posterior Cramer-Rao lower bound;
-* :mod:`comparisons.runner`: sweeps over scenarios x estimators x runs
-  (:func:`~comparisons.runner.run_sweep`);
-* :mod:`comparisons.store`: the results directory
-  (:class:`~comparisons.store.ResultsStore`);
-* :mod:`comparisons.cli`: ``filter-zoo list | simulate | run | bench``.
+* :mod:`filter_zoo.comparisons.scenarios`: :class:`~filter_zoo.comparisons.scenarios.Scenario`, the
+  built-ins (:data:`~filter_zoo.comparisons.scenarios.SCENARIOS`) and TOML scenario files;
+* :mod:`filter_zoo.comparisons.trials`: one estimator over one recording
+  (:func:`~filter_zoo.comparisons.trials.run_trial`, :class:`~filter_zoo.comparisons.trials.TrialResult`);
+* :mod:`filter_zoo.comparisons.metrics`: per-step, per-trial and across-seed metrics;
+* :mod:`filter_zoo.comparisons.bound`: the posterior Cramer-Rao lower bound;
+* :mod:`filter_zoo.comparisons.runner`: sweeps over scenarios x estimators x runs
+  (:func:`~filter_zoo.comparisons.runner.run_sweep`);
+* :mod:`filter_zoo.comparisons.store`: the results directory
+  (:class:`~filter_zoo.comparisons.store.ResultsStore`);
+* :mod:`filter_zoo.comparisons.cli`: ``filter-zoo list | simulate | run | bench``.
 """

@@ -3,16 +3,16 @@
 One process, one run, the same inputs for everything that is compared:
 
 1. ``ray_casting``: the estimators' expected-reading computation
-   (:meth:`estimators.model.Model.expected_ranges`, i.e. the compiled
-   :meth:`world.arena.Arena.cast`) against PyBullet's ``rayTestBatch``
-   (:meth:`world.scene.Scene.scan`) on the same uniform valid poses and beams:
+   (:meth:`filter_zoo.estimators.model.Model.expected_ranges`, i.e. the compiled
+   :meth:`filter_zoo.world.arena.Arena.cast`) against PyBullet's ``rayTestBatch``
+   (:meth:`filter_zoo.world.scene.Scene.scan`) on the same uniform valid poses and beams:
    rays per second, their ratio, and the largest disagreement on walls (where
    both are exact up to rounding).
 2. ``particle_filter``: one step of ``pf`` (predict + update + resample) for
    1,000, 10,000 and 100,000 particles, with ``resample_threshold=1`` so it
    resamples every step (the worst case); ``t(100k) / t(10k)`` shows how the
    cost grows.
-3. ``resampling``: the four schemes of :mod:`estimators.particle.resampling`
+3. ``resampling``: the four schemes of :mod:`filter_zoo.estimators.particle.resampling`
    at 10,000 and 1,000,000 particles against ``rng.choice(N, N, p=w)``.
 4. ``gaussian_filters``: EKF and UKF steps (predict + update) with the real
    ray-cast measurement model, the same estimators with a trivial linear
@@ -21,7 +21,7 @@ One process, one run, the same inputs for everything that is compared:
    issue's 1.5x target is reported both ways: ray-cast over linear in the same
    estimator (what the measurement model costs) and ray-cast estimator over
    bare filterpy (what the model and the shared machinery cost together).
-5. ``simulator``: closed-loop :func:`world.simulation.simulate` steps per second
+5. ``simulator``: closed-loop :func:`filter_zoo.world.simulation.simulate` steps per second
    with each sensor back end (scene construction included).
 
 Every figure is the median over repeats after a warm-up, timed with
@@ -57,16 +57,16 @@ from threadpoolctl import threadpool_limits
 import pandas as pd
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from estimators.gaussian.ekf import ExtendedKalman, UnicycleExtendedKalmanFilter
-from estimators.gaussian.ukf import UnscentedKalman, unicycle_transition
-from estimators.model import Model
-from estimators.particle.resampling import RESAMPLERS
-from estimators.particle.sir import ParticleFilter
-from estimators.priors import GaussianPrior
-from world.arena import Arena
-from world.kinematics import unicycle_jacobians
-from world.recording import Recording
-from world.simulation import simulate
+from filter_zoo.estimators.gaussian.ekf import ExtendedKalman, UnicycleExtendedKalmanFilter
+from filter_zoo.estimators.gaussian.ukf import UnscentedKalman, unicycle_transition
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.particle.resampling import RESAMPLERS
+from filter_zoo.estimators.particle.sir import ParticleFilter
+from filter_zoo.estimators.priors import GaussianPrior
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.kinematics import unicycle_jacobians
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.simulation import simulate
 
 #: Root seed of every input the bench draws.
 SEED = 2026
@@ -82,7 +82,7 @@ LIBRARIES = ("numpy", "scipy", "filterpy", "pybullet", "numba", "pandas")
 _TRACKING_SPREAD = np.array([0.1, 0.1, 0.1])
 #: Offset of the trivial linear measurement model (m): keeps its readings positive.
 LINEAR_OFFSET = 10.0
-#: Surfaces numbered below this are walls (see :meth:`world.arena.Arena.cast`).
+#: Surfaces numbered below this are walls (see :meth:`filter_zoo.world.arena.Arena.cast`).
 _FIRST_CYLINDER_SURFACE = 4
 
 
@@ -207,7 +207,7 @@ def _tracking_prior(recording: Recording) -> GaussianPrior:
 # --------------------------------------------------------------------- 1. ray casting
 def bench_ray_casting(sizes: dict[str, int | float], model: Model) -> dict[str, Any]:
     """Rays per second of :meth:`Model.expected_ranges` and :meth:`Scene.scan` on the same rays."""
-    from world.scene import Scene
+    from filter_zoo.world.scene import Scene
 
     rng = np.random.default_rng(SEED)
     arena, rangefinder = model.arena, model.rangefinder
@@ -335,7 +335,7 @@ def bench_resampling(sizes: dict[str, int | float]) -> dict[str, Any]:
 class LinearMeasurement:
     """A trivial measurement model with the rangefinder's dimension: ``z = A x + c`` for fixed ``A`` (B, 3).
 
-    Stands in for :class:`~estimators.gaussian.measurement.RangeMeasurement`
+    Stands in for :class:`~filter_zoo.estimators.gaussian.measurement.RangeMeasurement`
     (same members), so the estimators' own cost can be told from the ray
     caster's. The offset ``c`` (:data:`LINEAR_OFFSET` m) keeps the readings
     positive, as the estimator interface requires of ranges.
@@ -518,7 +518,7 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str,
     """Run all five sections on one thread and return plain data (JSON-serialisable).
 
     BLAS and OpenMP pools are limited to one thread, as in every trial of a
-    sweep (:func:`comparisons.trials.run_trial`), so the figures are
+    sweep (:func:`filter_zoo.comparisons.trials.run_trial`), so the figures are
     one-thread costs and wall and CPU time measure the same work.
 
     Parameters

@@ -12,10 +12,10 @@ form needs no ``Q^-1``, which matters here: odometry noise enters through
 What goes in, for a scenario (all from the *true* world, never the model an
 estimator assumes):
 
-* ``F_k``, ``G_k`` from :func:`world.kinematics.unicycle_jacobians` at the
+* ``F_k``, ``G_k`` from :func:`filter_zoo.world.kinematics.unicycle_jacobians` at the
   true pose and the executed ``(u, w)``; ``Q_k = G_k M G_k^T`` with ``M`` the
   true odometry noise covariance at that command.
-* ``H`` from :meth:`world.arena.Arena.cast_jacobian` at the true pose; a beam
+* ``H`` from :meth:`filter_zoo.world.arena.Arena.cast_jacobian` at the true pose; a beam
   with nothing within max range has a zero row, so it contributes nothing.
   Censoring (a reading pushed past max range by noise) is ignored, which only
   overstates the information and so keeps the bound a lower bound.
@@ -29,7 +29,7 @@ estimator assumes):
 * ``J_0``: the prior's information plus the first scan's. A Gaussian prior
   gives ``cov^-1``. A uniform prior has no Fisher information (its density is
   discontinuous at the walls); we use the inverse of its moment-matched
-  covariance (:meth:`world.arena.Arena.uniform_moments`), the least
+  covariance (:meth:`filter_zoo.world.arena.Arena.uniform_moments`), the least
   informative choice with that spread. A kidnap restarts the recursion there
   the same way, since the teleport is not part of the motion model.
 
@@ -64,12 +64,12 @@ from typing import Sequence
 
 import numpy as np
 
-from estimators.priors import GaussianPrior, Prior, UniformPrior
-from world.arena import Arena
-from world.kinematics import unicycle_jacobians
-from world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
-from world.rangefinder import Rangefinder
-from world.recording import Recording
+from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.kinematics import unicycle_jacobians
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.recording import Recording
 
 
 def information_recursion(

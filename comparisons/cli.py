@@ -1,6 +1,6 @@
 """The comparisons command line: ``list``, ``simulate``, ``run`` and ``bench``.
 
-The console script ``filter-zoo`` is :func:`reports.cli.main`, which calls
+The console script ``filter-zoo`` is :func:`filter_zoo.reports.cli.main`, which calls
 :func:`main` here with ``extend`` adding its ``report`` subcommand; each
 subcommand's parser sets ``handler(args) -> int``.
 
@@ -25,9 +25,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-import estimators
-from comparisons.scenarios import Scenario, get_scenario, list_scenarios
-from comparisons.trials import EstimatorConfig
+from filter_zoo import estimators
+from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenarios
+from filter_zoo.comparisons.trials import EstimatorConfig
 
 PROGRAM = "filter-zoo"
 #: Exit status of a user error.
@@ -106,7 +106,7 @@ def handle_simulate(args: argparse.Namespace) -> int:
 
 def handle_run(args: argparse.Namespace) -> int:
     """Run a sweep into a results directory."""
-    from comparisons.runner import run_sweep
+    from filter_zoo.comparisons.runner import run_sweep
 
     scenarios = _scenarios(args.scenarios, args.duration, args.sensor)
     configs = split_estimators(args.estimators)
@@ -141,7 +141,7 @@ _HEADLINE = (
 
 
 def handle_bench(args: argparse.Namespace) -> int:
-    """Delegate to :mod:`comparisons.bench`."""
+    """Delegate to :mod:`filter_zoo.comparisons.bench`."""
     return args.bench_run(args)
 
 
@@ -179,13 +179,13 @@ def _add_bench(subparsers: argparse._SubParsersAction, load: bool) -> None:
         return
     try:
         # Imported lazily, and through sys.modules, so a checkout without it still has every other command.
-        bench = importlib.import_module("comparisons.bench")
+        bench = importlib.import_module("filter_zoo.comparisons.bench")
     except ImportError:
         bench = None
     parser = subparsers.add_parser(
         "bench",
         help="measure ray casting, filter steps, resampling and the simulator against the issue-7 targets",
-        description="Benchmark estimator step costs." if bench is not None else "comparisons.bench is not installed.",
+        description="Benchmark estimator step costs." if bench is not None else "filter_zoo.comparisons.bench is not installed.",
     )
     if bench is None:
 
@@ -203,7 +203,7 @@ def build_parser(
 ) -> argparse.ArgumentParser:
     """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands.
 
-    ``load_bench=False`` leaves :mod:`comparisons.bench` unimported (its options then
+    ``load_bench=False`` leaves :mod:`filter_zoo.comparisons.bench` unimported (its options then
     are not parsed); :func:`main` loads it only for the ``bench`` command.
     """
     parser = _Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")

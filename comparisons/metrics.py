@@ -1,6 +1,6 @@
 """Accuracy, consistency and cost metrics: per step, per trial, and across seeds.
 
-Definitions (all used by :mod:`comparisons.store` and the report):
+Definitions (all used by :mod:`filter_zoo.comparisons.store` and the report):
 
 * **position error** ``|| (x, y)_est - (x, y)_true ||`` (m) and **heading
   error** ``wrap(theta_est - theta_true)`` in (-pi, pi] (rad), at every time
@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from world.kinematics import wrap_angle
+from filter_zoo.world.kinematics import wrap_angle
 
 #: Default convergence / lost threshold on the position error (m).
 DEFAULT_THRESHOLD = 0.2

@@ -51,11 +51,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from comparisons.bound import scenario_bound
-from comparisons.scenarios import Scenario
-from comparisons.store import ResultsStore, dumps
-from comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
-from world.recording import Recording
+from filter_zoo.comparisons.bound import scenario_bound
+from filter_zoo.comparisons.scenarios import Scenario
+from filter_zoo.comparisons.store import ResultsStore, dumps
+from filter_zoo.comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
+from filter_zoo.world.recording import Recording
 
 WORLD_STREAM = 0
 ESTIMATOR_STREAM = 1
@@ -228,7 +228,7 @@ def run_sweep(
     root_seed : int
         The root of every stream (>= 0).
     out : path
-        The results directory (:class:`~comparisons.store.ResultsStore`).
+        The results directory (:class:`~filter_zoo.comparisons.store.ResultsStore`).
     workers : int, optional
         Local processes (default ``os.cpu_count()``; 1 runs in this process).
     scheduler : str, optional

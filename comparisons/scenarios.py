@@ -3,8 +3,8 @@
 A :class:`Scenario` fixes the true world (arena, rangefinder with its true
 noise, odometry noise, controller, integrator, sensor back end), the run
 (duration, period, start-pose distribution, a kidnap), what the estimators are
-told (their prior and the :class:`~estimators.model.Model` they assume, which
-defaults to the truth), and draws one :class:`~world.recording.Recording` per
+told (their prior and the :class:`~filter_zoo.estimators.model.Model` they assume, which
+defaults to the truth), and draws one :class:`~filter_zoo.world.recording.Recording` per
 seed.
 
 Randomness: :meth:`Scenario.simulate` splits its seed into three independent
@@ -45,19 +45,19 @@ from typing import Any
 
 import numpy as np
 
-from estimators.model import Model
-from estimators.priors import GaussianPrior, Prior, UniformPrior
-from world.arena import Arena
-from world.config import from_dict, to_dict
-from world.controllers import Braitenberg, Constant, RuleBased
-from world.integrators import integrator_by_name
-from world.kinematics import wrap_angle
-from world.noise import OdometryNoise, StudentTRangeNoise
-from world.rangefinder import Rangefinder
-from world.recording import Recording
-from world.simulation import SENSORS, Kidnap
-from world.simulation import simulate as simulate_world
-from world.validation import require_finite, require_non_negative, require_positive
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.config import from_dict, to_dict
+from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
+from filter_zoo.world.integrators import integrator_by_name
+from filter_zoo.world.kinematics import wrap_angle
+from filter_zoo.world.noise import OdometryNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.simulation import SENSORS, Kidnap
+from filter_zoo.world.simulation import simulate as simulate_world
+from filter_zoo.world.validation import require_finite, require_non_negative, require_positive
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -182,7 +182,7 @@ class Scenario:
     kidnap_pose : (x, y, theta) or None
     sensor : {"pybullet", "analytic"}
     integrator : str
-        A name from :data:`world.integrators.INTEGRATORS`.
+        A name from :data:`filter_zoo.world.integrators.INTEGRATORS`.
     world : str
         Whose world streams a sweep simulates this scenario with (default: its
         own name). Two scenarios with the same truth that differ only in what
@@ -222,7 +222,7 @@ class Scenario:
                 raise ValueError(f"scenario.{key} must be a {kind.__name__}, got {getattr(self, key)!r}")
         if type(self.controller) not in _CONTROLLER_TAGS:
             raise ValueError(
-                f"scenario.controller must be one of {sorted(CONTROLLERS)} (world.controllers), got {self.controller!r}"
+                f"scenario.controller must be one of {sorted(CONTROLLERS)} (filter_zoo.world.controllers), got {self.controller!r}"
             )
         require_positive("scenario.duration", self.duration)
         require_positive("scenario.dt", self.dt)
@@ -260,7 +260,7 @@ class Scenario:
 
     # ------------------------------------------------------------ what estimators know
     def model(self) -> Model:
-        """The :class:`~estimators.model.Model` the estimators assume (the truth unless overridden)."""
+        """The :class:`~filter_zoo.estimators.model.Model` the estimators assume (the truth unless overridden)."""
         return Model(
             arena=self.arena,
             rangefinder=self.assumed_rangefinder or self.rangefinder,

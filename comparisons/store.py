@@ -16,24 +16,24 @@ that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
 ``_``; the exact label is inside each file.
 
 ``sweep.json`` holds ``root_seed``, ``runs``, ``scenarios`` (name -> the
-scenario's tables, :meth:`~comparisons.scenarios.Scenario.to_dict`),
+scenario's tables, :meth:`~filter_zoo.comparisons.scenarios.Scenario.to_dict`),
 ``estimators`` (label -> ``{"name", "params", "label"}``), ``spawn_keys``
 (how each stream's ``numpy.random.SeedSequence`` spawn key is formed),
 ``command`` (the command line) and ``versions`` (Python and package versions).
 
-A trial file's arrays are those of :class:`~comparisons.trials.TrialResult`
+A trial file's arrays are those of :class:`~filter_zoo.comparisons.trials.TrialResult`
 (``times``, ``true_poses``, ``means``, ``covs``, ``predict_wall``,
 ``predict_cpu``, ``update_wall``, ``update_cpu``, ``snapshot_steps``,
 ``snapshot_poses``, ``snapshot_weights``, and ``diagnostics/<key>`` for each
 diagnostic); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
 ``status`` (``"ok"`` or ``"failed"``), ``error`` (the traceback of a failed
 trial), ``kidnap_step``, ``info`` (estimator name, parameters, spawn keys) and
-``metrics`` (:class:`~comparisons.metrics.TrialMetrics`).
+``metrics`` (:class:`~filter_zoo.comparisons.metrics.TrialMetrics`).
 
 The summary is CSV rather than Parquet: every tool reads it, and it needs no
 pyarrow. Its columns: ``scenario``, ``estimator`` (the label),
 ``estimator_name``, ``run``, ``status``, ``error`` (last line of the
-traceback), every :class:`~comparisons.metrics.TrialMetrics` field,
+traceback), every :class:`~filter_zoo.comparisons.metrics.TrialMetrics` field,
 ``bound_position_rms`` and ``rmse_to_bound`` (position RMSE over the
 scenario's whole-run bound), and for each diagnostic ``<key>`` (final value:
 totals for counters) and ``<key>_mean`` (mean over the run, e.g. particle count).
@@ -44,7 +44,7 @@ Public API used by the report generator (kept stable):
 * ``.config() -> dict`` (empty if no sweep ran here)
 * ``.summary() -> pandas.DataFrame``: one row per trial, read from the trial files
 * ``.aggregate() -> pandas.DataFrame``: per scenario x estimator, see
-  :func:`comparisons.metrics.aggregate`, plus ``bound_position_rms`` and
+  :func:`filter_zoo.comparisons.metrics.aggregate`, plus ``bound_position_rms`` and
   ``pooled_rmse_to_bound`` (pooled RMSE over the bound: the headline ratio)
 * ``.trial(scenario, label, run) -> TrialResult``
 * ``.recording(scenario, run) -> Recording``
@@ -66,11 +66,11 @@ from typing import IO, Any
 import numpy as np
 import pandas as pd
 
-from comparisons.bound import Bound, ratio_to_bound
-from comparisons.metrics import aggregate as aggregate_summary
-from comparisons.trials import TrialResult
-from world.recording import Recording
-from world.files import atomic_write
+from filter_zoo.comparisons.bound import Bound, ratio_to_bound
+from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
+from filter_zoo.comparisons.trials import TrialResult
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.files import atomic_write
 
 _UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
 _ARRAYS = (
@@ -304,7 +304,7 @@ class ResultsStore:
         return atomic_write(self.summary_path, lambda stream: stream.write(frame.to_csv(index=False).encode()))
 
     def aggregate(self, confidence: float = 0.95) -> pd.DataFrame:
-        """Per scenario x estimator table (:func:`comparisons.metrics.aggregate`) with the bound's RMS."""
+        """Per scenario x estimator table (:func:`filter_zoo.comparisons.metrics.aggregate`) with the bound's RMS."""
         summary = self.summary()
         if summary.empty:
             return pd.DataFrame(columns=["scenario", "estimator", "runs"])

@@ -1,6 +1,6 @@
 """One trial: one estimator run step by step over one recording of one scenario.
 
-:func:`run_trial` follows the :class:`~world.recording.Recording` timeline:
+:func:`run_trial` follows the :class:`~filter_zoo.world.recording.Recording` timeline:
 ``reset(prior, rng)``, ``update(ranges[0])``, then for each step ``k``
 ``predict(*odometry[k], dt)`` and ``update(ranges[k + 1])``. After every
 update it keeps the estimate (mean, covariance) and the estimator's
@@ -27,12 +27,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-import estimators
-from comparisons.metrics import TrialMetrics, heading_errors, nees, position_errors, trial_metrics
-from world.recording import Recording
+from filter_zoo import estimators
+from filter_zoo.comparisons.metrics import TrialMetrics, heading_errors, nees, position_errors, trial_metrics
+from filter_zoo.world.recording import Recording
 
 if TYPE_CHECKING:
-    from comparisons.scenarios import Scenario
+    from filter_zoo.comparisons.scenarios import Scenario
 
 #: Fraction points of the run at which particle sets are kept for figures.
 SNAPSHOT_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -121,11 +121,11 @@ class EstimatorConfig:
                 params[key] = _parse_value(value.strip())
         return cls(":".join(name_parts), params)
 
-    def build(self, model: estimators.Model) -> estimators.Estimator:
-        """A fresh estimator through :func:`estimators.make` (unknown name or parameter: ``ValueError``)."""
+    def build(self, model: filter_zoo.estimators.Model) -> filter_zoo.estimators.Estimator:
+        """A fresh estimator through :func:`filter_zoo.estimators.make` (unknown name or parameter: ``ValueError``)."""
         return estimators.make(self.name, model, **self.params)
 
-    def check(self, model: estimators.Model) -> None:
+    def check(self, model: filter_zoo.estimators.Model) -> None:
         """Build the estimator and reset it once, so bad parameters fail before a sweep starts.
 
         Estimators validate their parameters in ``reset`` (constructors only
@@ -223,7 +223,7 @@ class TrialResult:
         return nees(self.true_poses, self.means, self.covs)
 
     def metrics(self, **options: Any) -> TrialMetrics | None:
-        """Per-trial metrics (:func:`comparisons.metrics.trial_metrics`); ``None`` for a failed trial."""
+        """Per-trial metrics (:func:`filter_zoo.comparisons.metrics.trial_metrics`); ``None`` for a failed trial."""
         if not self.ok:
             return None
         return trial_metrics(
@@ -284,7 +284,7 @@ def run_trial(
     Raises
     ------
     Exception
-        Whatever the estimator raises; :mod:`comparisons.runner` records it
+        Whatever the estimator raises; :mod:`filter_zoo.comparisons.runner` records it
         as a failed trial.
 
     Notes

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from estimators.interface import Estimate, Estimator, Particles
-from estimators.model import Model
-from estimators.priors import GaussianPrior, Prior, UniformPrior
-from estimators.registry import available, load, make, register, spec, unregister
+from filter_zoo.estimators.interface import Estimate, Estimator, Particles
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
+from filter_zoo.estimators.registry import available, load, make, register, spec, unregister
 
 __all__ = [
     "Estimate",

@@ -7,7 +7,7 @@ wrong and how to fix it; :func:`check_estimator` runs them all;
 :func:`parametrize_with_checks` turns them into one pytest case per
 (estimator, check) pair::
 
-    from estimators.checks import check_estimator, parametrize_with_checks
+    from filter_zoo.estimators.checks import check_estimator, parametrize_with_checks
 
     check_estimator("pf")                       # a registered name
     check_estimator(MyFilter(Model(), k=3))     # an instance (cloned, never mutated)
@@ -17,9 +17,9 @@ wrong and how to fix it; :func:`check_estimator` runs them all;
         check(estimator)
 
 ``estimator`` may be a registry name or ``"module:Class"`` string, an
-:class:`~estimators.interface.Estimator` subclass, an instance, or a
+:class:`~filter_zoo.estimators.interface.Estimator` subclass, an instance, or a
 zero-argument factory returning a fresh instance. Names and classes are built
-with the default :class:`~estimators.model.Model` and default parameters; an
+with the default :class:`~filter_zoo.estimators.model.Model` and default parameters; an
 instance or factory keeps its own model and parameters. The scenarios are
 simulated in the estimator's own arena with its own beam geometry.
 
@@ -52,14 +52,14 @@ from typing import Any
 
 import numpy as np
 
-from estimators.interface import Estimate, Estimator, Particles
-from estimators.model import Model
-from estimators.priors import GaussianPrior, Prior, UniformPrior
-from estimators.registry import load, make
-from world.arena import Arena
-from world.noise import GaussianRangeNoise, OdometryNoise
-from world.rangefinder import DEFAULT_BEAM_ANGLES, Rangefinder
-from world.recording import Recording
+from filter_zoo.estimators.interface import Estimate, Estimator, Particles
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
+from filter_zoo.estimators.registry import load, make
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.noise import GaussianRangeNoise, OdometryNoise
+from filter_zoo.world.rangefinder import DEFAULT_BEAM_ANGLES, Rangefinder
+from filter_zoo.world.recording import Recording
 
 #: Length of the small (Braitenberg) recording (s).
 SMALL_DURATION = 16.0
@@ -108,7 +108,7 @@ class _Subject:
 
 
 def kit_model() -> Model:
-    """The model names and classes are built with: the default :class:`~estimators.model.Model`."""
+    """The model names and classes are built with: the default :class:`~filter_zoo.estimators.model.Model`."""
     return Model()
 
 
@@ -131,8 +131,8 @@ def _subject(estimator: Any) -> _Subject:
     if isinstance(estimator, type):
         if not issubclass(estimator, Estimator):
             raise ConformanceError(
-                f"[{label}] is not a subclass of estimators.Estimator. "
-                "How to fix: subclass estimators.Estimator and implement _reset, _predict, _update and _estimate."
+                f"[{label}] is not a subclass of filter_zoo.estimators.Estimator. "
+                "How to fix: subclass filter_zoo.estimators.Estimator and implement _reset, _predict, _update and _estimate."
             )
         return _Subject(label, lambda: estimator(kit_model()), cls=estimator)
     if isinstance(estimator, Estimator):
@@ -142,7 +142,7 @@ def _subject(estimator: Any) -> _Subject:
             built = estimator()
             if not isinstance(built, Estimator):
                 raise ConformanceError(
-                    f"[{label}] the factory returned {built!r}, not an estimators.Estimator. "
+                    f"[{label}] the factory returned {built!r}, not a filter_zoo.estimators.Estimator. "
                     "How to fix: give a name, an Estimator subclass, an instance, or a zero-argument "
                     "callable returning a fresh instance."
                 )
@@ -238,8 +238,8 @@ def open_pose(arena: Arena) -> np.ndarray:
 @functools.lru_cache(maxsize=16)
 def _scenario(kind: str, arena: Arena, beam_angles: tuple[float, ...], max_range: float) -> Recording:
     # Imported here so that importing the kit (and the pytest plugin) stays light.
-    from world.controllers import Braitenberg, Constant
-    from world.simulation import simulate
+    from filter_zoo.world.controllers import Braitenberg, Constant
+    from filter_zoo.world.simulation import simulate
 
     if kind == "straight":
         rangefinder = Rangefinder(beam_angles, max_range, GaussianRangeNoise(STRAIGHT_RANGE_SIGMA))
@@ -368,7 +368,7 @@ def _require_reproducible(subject: _Subject, name: str) -> None:
 
 
 # =========================================================================== checks: construction
-@_check("make the class attributes and the constructor signature follow estimators.Estimator's conventions.")
+@_check("make the class attributes and the constructor signature follow filter_zoo.estimators.Estimator's conventions.")
 def check_class_attributes(subject: _Subject, name: str, quick: bool) -> None:
     """``description`` is a one-line string, ``stochastic`` a bool; every parameter is a keyword with a default."""
     cls = subject.estimator_class()
@@ -476,7 +476,7 @@ def check_clone_is_fresh(subject: _Subject, name: str, quick: bool) -> None:
 # =========================================================================== checks: estimates
 def _check_estimate_object(label: str, name: str, estimate: Any, where: str) -> None:
     if not isinstance(estimate, Estimate):
-        raise _fail(label, name, f"estimate() {where} returned {type(estimate).__name__}, not estimators.Estimate",
+        raise _fail(label, name, f"estimate() {where} returned {type(estimate).__name__}, not filter_zoo.estimators.Estimate",
                     "return Estimate(mean, cov) from _estimate.")
     for field_name, shape in (("mean", (3,)), ("cov", (3, 3))):
         value = getattr(estimate, field_name)
@@ -501,20 +501,20 @@ def _check_covariance(label: str, name: str, cov: np.ndarray, where: str) -> Non
     if asymmetry > _RELATIVE_TOLERANCE * scale:
         raise _fail(label, name,
                     f"estimate().cov {where} is not symmetric: max |P - P^T| = {asymmetry:.3g} (scale {scale:.3g})",
-                    "symmetrise after each step (estimators.statistics.symmetrise: P = (P + P.T) / 2) "
+                    "symmetrise after each step (filter_zoo.estimators.statistics.symmetrise: P = (P + P.T) / 2) "
                     "or use the Joseph-form update.")
     smallest = float(np.linalg.eigvalsh(0.5 * (cov + cov.T)).min())
     if smallest < -_RELATIVE_TOLERANCE * scale:
         raise _fail(label, name, f"estimate().cov {where} is not positive semi-definite: smallest eigenvalue {smallest:.3g}",
-                    "repair it (estimators.statistics.nearest_positive_definite) or use a numerically stable "
+                    "repair it (filter_zoo.estimators.statistics.nearest_positive_definite) or use a numerically stable "
                     "update (Joseph form, square-root filter).")
 
 
 def _check_heading(label: str, name: str, theta: float, where: str) -> None:
     if not -math.pi < theta <= math.pi:
         raise _fail(label, name, f"estimate().mean[2] {where} is {theta!r}, outside (-pi, pi]",
-                    "wrap the heading with world.kinematics.wrap_angle after every predict and update "
-                    "(and use a circular mean for particles: estimators.statistics.circular_mean).")
+                    "wrap the heading with filter_zoo.world.kinematics.wrap_angle after every predict and update "
+                    "(and use a circular mean for particles: filter_zoo.estimators.statistics.circular_mean).")
 
 
 @_check("return Estimate(mean (3,), cov (3, 3)) of finite floats from _estimate at every step.")
@@ -915,7 +915,7 @@ def check_particles(subject: _Subject, name: str, quick: bool) -> None:
     if particles is None:
         return
     if not isinstance(particles, Particles):
-        raise _fail(subject.label, name, f"particles is a {type(particles).__name__}, not estimators.Particles",
+        raise _fail(subject.label, name, f"particles is a {type(particles).__name__}, not filter_zoo.estimators.Particles",
                     "return Particles(poses, weights) or None.")
     poses, weights = np.asarray(particles.poses), np.asarray(particles.weights)
     if poses.ndim != 2 or poses.shape[1] != 3 or weights.shape != (poses.shape[0],) or poses.shape[0] < 1:
@@ -929,7 +929,7 @@ def check_particles(subject: _Subject, name: str, quick: bool) -> None:
     outside = (poses[:, 2] <= -math.pi) | (poses[:, 2] > math.pi)
     if outside.any():
         raise _fail(subject.label, name, f"{int(outside.sum())} particle headings lie outside (-pi, pi]",
-                    "wrap particle headings with world.kinematics.wrap_angle after each motion step.")
+                    "wrap particle headings with filter_zoo.world.kinematics.wrap_angle after each motion step.")
 
 
 @_check("return a dict of counter names to numbers from diagnostics().")
@@ -979,7 +979,7 @@ def check_tracks_small_run(subject: _Subject, name: str, quick: bool) -> None:
         small_recording(estimator.model),
         "the small Braitenberg run ({steps} steps, turning both ways)",
         "a filter started at the truth must follow a gently turning robot: check the sign and units of "
-        "w in predict (world.kinematics.unicycle_step), the heading wrap, and that beam angles are "
+        "w in predict (filter_zoo.world.kinematics.unicycle_step), the heading wrap, and that beam angles are "
         "taken relative to each hypothesis' heading (model.expected_ranges).",
     )
 

@@ -2,7 +2,7 @@
 
 Conventions, in the spirit of scikit-learn and Gymnasium:
 
-* The constructor takes the :class:`~estimators.model.Model` and keyword
+* The constructor takes the :class:`~filter_zoo.estimators.model.Model` and keyword
   parameters and only stores them (no work, no state); :meth:`Estimator.get_params`
   reads them back from the signature, and :meth:`Estimator.clone` builds a
   fresh copy for the next Monte Carlo run.
@@ -24,9 +24,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from estimators.model import Model
-from estimators.priors import GaussianPrior, Prior, UniformPrior
-from world.validation import require_generator
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
+from filter_zoo.world.validation import require_generator
 
 
 @dataclass(frozen=True, eq=False)

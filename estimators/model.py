@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from world.arena import Arena
-from world.noise import OdometryNoise
-from world.rangefinder import Rangefinder
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.noise import OdometryNoise
+from filter_zoo.world.rangefinder import Rangefinder
 
 
 @dataclass(frozen=True)

@@ -10,15 +10,15 @@ Fixtures
         ``@pytest.mark.filter_zoo_seed(N)`` or pytest runs with
         ``--filter-zoo-seed N`` (the marker wins).
     ``default_model``
-        :class:`estimators.model.Model` with the default arena, rangefinder
+        :class:`filter_zoo.estimators.model.Model` with the default arena, rangefinder
         and odometry noise.
     ``small_recording``
         The conformance kit's small recorded scenario (a Braitenberg run in
         the default arena, analytic sensor, default noise), simulated once per
-        process; see :func:`estimators.checks.small_recording`.
+        process; see :func:`filter_zoo.estimators.checks.small_recording`.
     ``straight_recording``
         The kit's straight run: 0.1 m/s for 16 s, noise-free odometry, 5 mm
-        range noise; see :func:`estimators.checks.straight_recording`.
+        range noise; see :func:`filter_zoo.estimators.checks.straight_recording`.
 
 Assertion helpers (plain functions; import them from this module)
     :func:`assert_nees_consistent`, :func:`assert_success_rate`,
@@ -36,10 +36,10 @@ import numpy as np
 import pytest
 
 if TYPE_CHECKING:
-    from estimators.interface import Estimator
-    from estimators.model import Model
-    from estimators.priors import Prior
-    from world.recording import Recording
+    from filter_zoo.estimators.interface import Estimator
+    from filter_zoo.estimators.model import Model
+    from filter_zoo.estimators.priors import Prior
+    from filter_zoo.world.recording import Recording
 
 #: Seed of the ``rng`` fixture when neither the marker nor the option sets one.
 DEFAULT_SEED = 20240917
@@ -85,8 +85,8 @@ def rng(request: pytest.FixtureRequest) -> np.random.Generator:
 
 @pytest.fixture
 def default_model() -> Model:
-    """The default :class:`~estimators.model.Model` (default arena, rangefinder, odometry noise)."""
-    from estimators.model import Model
+    """The default :class:`~filter_zoo.estimators.model.Model` (default arena, rangefinder, odometry noise)."""
+    from filter_zoo.estimators.model import Model
 
     return Model()
 
@@ -94,7 +94,7 @@ def default_model() -> Model:
 @pytest.fixture
 def small_recording() -> Recording:
     """The conformance kit's small scenario, simulated once per process (read-only arrays)."""
-    from estimators.checks import small_recording as kit_recording
+    from filter_zoo.estimators.checks import small_recording as kit_recording
 
     return kit_recording()
 
@@ -102,7 +102,7 @@ def small_recording() -> Recording:
 @pytest.fixture
 def straight_recording() -> Recording:
     """The kit's straight run (0.1 m/s, noise-free odometry, 5 mm range noise), simulated once per process."""
-    from estimators.checks import straight_recording as kit_recording
+    from filter_zoo.estimators.checks import straight_recording as kit_recording
 
     return kit_recording()
 
@@ -266,7 +266,7 @@ def assert_tracks(
     float
         The position RMSE (m).
     """
-    from estimators.checks import replay, tight_prior
+    from filter_zoo.estimators.checks import replay, tight_prior
 
     if not max_rmse > 0:
         raise ValueError(f"max_rmse must be > 0, got {max_rmse!r}")

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, TypeVar, overload
 
-from estimators.interface import Estimator
-from estimators.model import Model
+from filter_zoo.estimators.interface import Estimator
+from filter_zoo.estimators.model import Model
 
 ENTRY_POINT_GROUP = "filter_zoo.estimators"
 _ENTRY_POINT_PATTERN = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -53,17 +53,31 @@ def _resolve(target: str | type, name: str) -> type[Estimator]:
         try:
             module = importlib.import_module(module_name)
         except ImportError as error:
-            raise ValueError(f"estimator {name!r}: cannot import module {module_name!r} ({error})") from None
+            raise ValueError(f"estimator {name!r}: cannot import module {module_name!r} ({error}){_renamed_hint(error)}") from None
         try:
             target = getattr(module, attribute)
         except AttributeError:
             raise ValueError(f"estimator {name!r}: module {module_name!r} has no attribute {attribute!r}") from None
     if not (isinstance(target, type) and issubclass(target, Estimator)):
         raise ValueError(
-            f"estimator {name!r} resolves to {target!r}, which is not a subclass of estimators.Estimator; "
+            f"estimator {name!r} resolves to {target!r}, which is not a subclass of filter_zoo.estimators.Estimator; "
             "subclass it and implement _reset, _predict, _update and _estimate"
         )
     return target
+
+
+_OLD_TOP_LEVEL_PACKAGES = frozenset({"world", "estimators", "comparisons", "reports"})
+
+
+def _renamed_hint(error: ImportError) -> str:
+    """Advice for plug-ins written before filter-zoo moved under one namespace."""
+    missing = (getattr(error, "name", None) or "").split(".")[0]
+    if missing in _OLD_TOP_LEVEL_PACKAGES:
+        return (
+            f"; filter-zoo 0.2 installs everything under one namespace: "
+            f"replace 'import {missing}' / 'from {missing} import ...' with 'from filter_zoo.{missing} import ...'"
+        )
+    return ""
 
 
 def _first_line(text: str | None) -> str:
@@ -177,19 +191,19 @@ def available() -> dict[str, str]:
 
 def _register_builtins() -> None:
     builtins = [
-        ("pf-seed", "estimators.particle.seed:SeedParticleFilter",
+        ("pf-seed", "filter_zoo.estimators.particle.seed:SeedParticleFilter",
          "The reference assignment's particle filter: threshold resampling, odometry-heading motion"),
-        ("pf", "estimators.particle.sir:ParticleFilter",
+        ("pf", "filter_zoo.estimators.particle.sir:ParticleFilter",
          "Standard SIR particle filter with ESS-triggered resampling (systematic by default)"),
-        ("amcl", "estimators.particle.amcl:AdaptiveMonteCarloLocalization",
+        ("amcl", "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
          "ROS amcl-style filter: KLD-sampling particle count and augmented-MCL random injection"),
-        ("ekf", "estimators.gaussian.ekf:ExtendedKalman",
+        ("ekf", "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
          "Extended Kalman filter (filterpy) with analytic range Jacobians, gating and truncation"),
-        ("ukf", "estimators.gaussian.ukf:UnscentedKalman",
+        ("ukf", "filter_zoo.estimators.gaussian.ukf:UnscentedKalman",
          "Unscented Kalman filter (filterpy, Merwe sigma points) with gating and truncation"),
-        ("ckf", "estimators.gaussian.ckf:CubatureKalman",
+        ("ckf", "filter_zoo.estimators.gaussian.ckf:CubatureKalman",
          "Cubature Kalman filter (filterpy) with gating and truncation"),
-        ("enkf", "estimators.gaussian.enkf:EnsembleKalman",
+        ("enkf", "filter_zoo.estimators.gaussian.enkf:EnsembleKalman",
          "Ensemble Kalman filter (filterpy, seeded draws) with truncation"),
     ]
     for name, entry_point, description in builtins:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from world.kinematics import wrap_angle
+from filter_zoo.world.kinematics import wrap_angle
 
 
 def circular_mean(angles: np.ndarray, weights: np.ndarray | None = None, axis: int = 0) -> np.ndarray:

@@ -8,7 +8,7 @@ small.
 
 The particle filter is re-run here on the stored recording because the
 results store keeps particle sets at only a handful of instants; the run
-follows the :mod:`world.recording` timeline exactly (reset, update with
+follows the :mod:`filter_zoo.world.recording` timeline exactly (reset, update with
 ``ranges[0]``, then predict with ``odometry[k]`` and update with
 ``ranges[k + 1]``), so its estimates are the same as the stored trial's when
 given the same seed.
@@ -28,8 +28,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
-from reports.figures import TRUTH_COLOUR, Palette, draw_arena, ellipse_points  # noqa: E402
-from world.recording import Recording  # noqa: E402
+from filter_zoo.reports.figures import TRUTH_COLOUR, Palette, draw_arena, ellipse_points  # noqa: E402
+from filter_zoo.world.recording import Recording  # noqa: E402
 
 #: Most particles drawn per frame (a random subset, by index, keeps the GIF light).
 DRAWN_PARTICLES = 400
@@ -53,7 +53,7 @@ def particle_frames(
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Run ``estimator`` over ``recording`` and keep ``(poses, weights, mean)`` at ``steps``.
 
-    ``estimator`` must expose :attr:`estimators.Estimator.particles`.
+    ``estimator`` must expose :attr:`filter_zoo.estimators.Estimator.particles`.
     """
     keep = set(int(step) for step in steps)
     frames = []

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 # The comparisons CLI's argument types, so both halves of the command line validate alike.
-from comparisons.cli import CommandError, _positive_int, _seed
+from filter_zoo.comparisons.cli import CommandError, _positive_int, _seed
 
 #: Output directory of ``filter-zoo report`` (not ``reports/``, the package's name).
 DEFAULT_OUT = "filter-zoo-report"
@@ -58,8 +58,7 @@ class SweepPlan:
 
 def available_estimators(specs: Sequence[str]) -> list[str]:
     """The specs whose estimator class can be imported (a built-in still being written is left out)."""
-    import estimators
-
+    from filter_zoo import estimators
     chosen = []
     for spec in specs:
         try:
@@ -123,7 +122,7 @@ def add_report_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
 def run_report(args: argparse.Namespace) -> int:
     """Handler of ``filter-zoo report``."""
-    from reports.html import build_report
+    from filter_zoo.reports.html import build_report
 
     out = Path(args.out)
     if args.directory is not None:
@@ -146,9 +145,9 @@ def _command(args: argparse.Namespace) -> list[str]:
 
 def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
     """Run the sweep ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``)."""
-    from comparisons.cli import split_estimators
-    from comparisons.runner import make_executor, run_sweep
-    from comparisons.scenarios import get_scenario
+    from filter_zoo.comparisons.cli import split_estimators
+    from filter_zoo.comparisons.runner import make_executor, run_sweep
+    from filter_zoo.comparisons.scenarios import get_scenario
 
     plan = sweep_plan(args.scenarios, args.estimators, args.runs, args.quick)
     results = out / ("results-quick" if args.quick else "results")
@@ -184,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ``report`` subcommand added; its error handling prints user errors as one
     line (exit status 2) and never a traceback.
     """
-    from comparisons.cli import main as comparisons_main
+    from filter_zoo.comparisons.cli import main as comparisons_main
 
     return comparisons_main(argv, extend=add_report_parser)
 

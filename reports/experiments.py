@@ -24,9 +24,9 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from reports.figures import FigureWriter, SavedFigure, TRUTH_COLOUR, draw_arena, legend_outside, new_figure
-from world.integrators import RK4, Adaptive, Euler, Integrator, integrate
-from world.kinematics import exercise_one_system
+from filter_zoo.reports.figures import FigureWriter, SavedFigure, TRUTH_COLOUR, draw_arena, legend_outside, new_figure
+from filter_zoo.world.integrators import RK4, Adaptive, Euler, Integrator, integrate
+from filter_zoo.world.kinematics import exercise_one_system
 
 #: The step sizes of the assignment's figures 1-2 (continuous command).
 CONTINUOUS_STEPS = (1.0, 0.5, 0.1, 0.01)
@@ -346,7 +346,7 @@ class ExerciseTwo:
 
 
 def _controllers() -> dict:
-    from world.controllers import Braitenberg, RuleBased
+    from filter_zoo.world.controllers import Braitenberg, RuleBased
 
     return {"Braitenberg": Braitenberg(), "rule-based": RuleBased()}
 
@@ -379,13 +379,13 @@ def exercise_two(
     sensor : str
         ``"analytic"`` (default: the exact caster, which agrees with PyBullet's
         rays to well under 2 cm, and is several times faster) or ``"pybullet"``.
-    arena : world.arena.Arena or None
+    arena : filter_zoo.world.arena.Arena or None
         Default ``Arena()``.
     """
-    from world.arena import Arena
-    from world.noise import GaussianRangeNoise
-    from world.rangefinder import Rangefinder
-    from world.simulation import simulate
+    from filter_zoo.world.arena import Arena
+    from filter_zoo.world.noise import GaussianRangeNoise
+    from filter_zoo.world.rangefinder import Rangefinder
+    from filter_zoo.world.simulation import simulate
 
     if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)) or seeds < 1:
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
@@ -463,7 +463,7 @@ class ExerciseThree:
     scenario, label : str
         Where the trials come from.
     trials : list
-        :class:`comparisons.trials.TrialResult` of every successful run, in run order.
+        :class:`filter_zoo.comparisons.trials.TrialResult` of every successful run, in run order.
     runs : pandas.DataFrame
         One row per run: ``run``, ``convergence time (s)``, ``final error (m)``,
         ``RMSE after convergence (m)``, ``localised``.
@@ -480,7 +480,7 @@ class ExerciseThree:
 
 def exercise_three(scenario: str, label: str, trials: Sequence, threshold: float | None = None) -> ExerciseThree:
     """Per-run convergence figures of ``label``'s trials (from a results store)."""
-    from comparisons.metrics import DEFAULT_THRESHOLD
+    from filter_zoo.comparisons.metrics import DEFAULT_THRESHOLD
 
     threshold = DEFAULT_THRESHOLD if threshold is None else float(threshold)
     if not trials:
@@ -500,9 +500,9 @@ def exercise_three_figures(
     """Figure 12 (trajectory with the localisation output), figure 13 (error) and convergence over runs.
 
     ``representative`` is the run drawn in figure 12 (the first stored run if absent);
-    ``arena`` the scenario's :class:`world.arena.Arena`; ``palette`` a :class:`reports.figures.Palette`.
+    ``arena`` the scenario's :class:`filter_zoo.world.arena.Arena`; ``palette`` a :class:`filter_zoo.reports.figures.Palette`.
     """
-    from reports.figures import trajectory_figure
+    from filter_zoo.reports.figures import trajectory_figure
 
     colour = palette.colour(result.label)
     by_run = {int(trial.run): trial for trial in result.trials}

@@ -1,6 +1,6 @@
 """The HTML report: content model, section builders and the Jinja2 rendering.
 
-:func:`build_report` turns a results directory (see :mod:`comparisons.store`)
+:func:`build_report` turns a results directory (see :mod:`filter_zoo.comparisons.store`)
 into ``OUT/index.html`` - one self-contained file (figures embedded as base64,
 inline CSS, no scripts, no network) - plus every figure as a PNG, the
 animated GIF and the per-trial table ``trials.csv`` beside it.
@@ -31,8 +31,8 @@ import jinja2
 import numpy as np
 import pandas as pd
 
-from reports.figures import SavedFigure
-from world.files import atomic_write
+from filter_zoo.reports.figures import SavedFigure
+from filter_zoo.world.files import atomic_write
 
 TEMPLATE = "report.html.j2"
 #: Section ids and titles, in page order (the footer is section 8).
@@ -296,13 +296,13 @@ def render(
 
 
 def experiments_section(writer, *, quick: bool = False, context: ReportContext | None = None) -> Section:
-    """Section 7: Exercises 1-3 of the assignment (see :mod:`reports.experiments`).
+    """Section 7: Exercises 1-3 of the assignment (see :mod:`filter_zoo.reports.experiments`).
 
     ``quick`` shortens Exercise 2 (fewer seeds, shorter runs) for smoke runs;
     Exercise 1 always runs in full (it takes about two seconds). Exercise 3
     reads ``context``'s pf-seed trials.
     """
-    from reports import experiments
+    from filter_zoo.reports import experiments
 
     section = Section("experiments", SECTION_TITLES["experiments"])
     one = experiments.exercise_one()
@@ -398,7 +398,7 @@ def _exercise_two_findings(summary: pd.DataFrame) -> list[Paragraph]:
 
 def exercise_three_block(writer, context: Any) -> Block:
     """Exercise 3 from the store's ``pf-seed`` trials (a note when the sweep has none)."""
-    from reports import experiments
+    from filter_zoo.reports import experiments
 
     block = Block("Exercise 3: the seed particle filter")
     if context is None:
@@ -483,7 +483,7 @@ def build_report(
     """
     from tqdm import tqdm
 
-    from reports.figures import FigureWriter
+    from filter_zoo.reports.figures import FigureWriter
 
     out = Path(out)
     writer = FigureWriter(out)
@@ -568,7 +568,7 @@ class ReportContext:
     """
 
     def __init__(self, store: Any, out: Path, writer: Any) -> None:
-        from reports.figures import Palette
+        from filter_zoo.reports.figures import Palette
 
         self.store = store
         self.out = Path(out)
@@ -599,7 +599,7 @@ class ReportContext:
     @classmethod
     def open(cls, results: str | Path, out: str | Path, writer: Any) -> ReportContext:
         """Load the store at ``results`` (``ValueError`` if it is not a results directory)."""
-        from comparisons.store import ResultsStore
+        from filter_zoo.comparisons.store import ResultsStore
 
         path = Path(results)
         if not (path / "trials").is_dir():
@@ -628,7 +628,7 @@ class ReportContext:
 
     def is_particle(self, label: str) -> bool:
         """Whether ``label`` is a particle filter: a built-in particle family, or it reported a particle count."""
-        from reports.part_i import PARTICLE_FAMILIES
+        from filter_zoo.reports.part_i import PARTICLE_FAMILIES
 
         if self.names.get(label, label) in PARTICLE_FAMILIES or label.split("[")[0] in PARTICLE_FAMILIES:
             return True
@@ -659,8 +659,8 @@ class ReportContext:
             return dict(self.params.get(label, {}))
 
     def _rebuild_estimator(self, scenario: str, label: str) -> Any:
-        from comparisons.scenarios import scenario_from_dict
-        from comparisons.trials import EstimatorConfig
+        from filter_zoo.comparisons.scenarios import scenario_from_dict
+        from filter_zoo.comparisons.trials import EstimatorConfig
 
         entry = self.config["estimators"][label]
         config = EstimatorConfig(entry["name"], entry.get("params", {}), entry.get("label", label))
@@ -740,7 +740,7 @@ class ReportContext:
 
     def accuracy_cost_section(self) -> Section:
         """Section 2: RMSE vs step cost per scenario (particle counts as a frontier, bound as a line)."""
-        from reports.figures import accuracy_cost_figure, family
+        from filter_zoo.reports.figures import accuracy_cost_figure, family
 
         section = Section("accuracy-cost", SECTION_TITLES["accuracy-cost"], paragraphs=[Paragraph(
             "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
@@ -767,7 +767,7 @@ class ReportContext:
 
     def error_over_time_section(self) -> Section:
         """Section 3: median and inter-quartile band of the position error over time, with the bound."""
-        from reports.figures import error_over_time_figure
+        from filter_zoo.reports.figures import error_over_time_figure
 
         section = Section("error-over-time", SECTION_TITLES["error-over-time"], paragraphs=[Paragraph(
             "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
@@ -806,7 +806,7 @@ class ReportContext:
             trial = self.trial(scenario, label, run)
             steps = np.asarray(trial.snapshot_steps, dtype=int)
             if steps.size == 0:
-                from comparisons.trials import snapshot_steps
+                from filter_zoo.comparisons.trials import snapshot_steps
 
                 steps = snapshot_steps(len(trial.times) - 1, trial.kidnap_step)
             tracks[label] = {"means": trial.means, "covs": trial.covs, "snapshot_steps": steps,
@@ -815,7 +815,7 @@ class ReportContext:
 
     def trajectories_section(self) -> Section:
         """Section 4: one representative run per scenario, and the global-localisation animation."""
-        from reports.figures import trajectory_figure
+        from filter_zoo.reports.figures import trajectory_figure
 
         section = Section("trajectories", SECTION_TITLES["trajectories"], paragraphs=[Paragraph(
             "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
@@ -839,7 +839,7 @@ class ReportContext:
 
     def _trajectory_labels(self, scenario: str) -> list[str]:
         """At most one label per family (the default configuration if present) so the figure stays readable."""
-        from reports.figures import family
+        from filter_zoo.reports.figures import family
 
         chosen: dict[str, str] = {}
         for label in self.scenario_labels(scenario):
@@ -849,8 +849,8 @@ class ReportContext:
         return list(chosen.values())
 
     def _animation_block(self) -> Block | None:
-        from reports import animation
-        from reports.figures import file_data_uri
+        from filter_zoo.reports import animation
+        from filter_zoo.reports.figures import file_data_uri
 
         scenario = next((name for name in ("global", "offset-arena") if name in self.scenarios), None)
         if scenario is None:
@@ -881,8 +881,8 @@ class ReportContext:
 
     def _rebuild(self, scenario: str, label: str, run: int) -> tuple[Any, Any, Any, np.random.Generator]:
         """The estimator, prior, recording and generator of a stored trial, to re-run it (same stream)."""
-        from comparisons.runner import estimator_seed
-        from comparisons.scenarios import scenario_from_dict
+        from filter_zoo.comparisons.runner import estimator_seed
+        from filter_zoo.comparisons.scenarios import scenario_from_dict
 
         scenario_object = scenario_from_dict(self.config["scenarios"][scenario])
         recording = self.store.recording(scenario, run)
@@ -892,7 +892,7 @@ class ReportContext:
 
     def consistency_section(self) -> Section:
         """Section 5: run-averaged NEES against the chi-square band."""
-        from reports.figures import nees_band, nees_figure
+        from filter_zoo.reports.figures import nees_band, nees_figure
 
         section = Section("consistency", SECTION_TITLES["consistency"], paragraphs=[Paragraph(
             "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
@@ -922,8 +922,8 @@ class ReportContext:
         return section
 
     def part_i_section(self) -> Section:
-        """Section 6: the part (i) claims, checked (see :mod:`reports.part_i`)."""
-        from reports import part_i
+        """Section 6: the part (i) claims, checked (see :mod:`filter_zoo.reports.part_i`)."""
+        from filter_zoo.reports import part_i
 
         section = Section("part-i", SECTION_TITLES["part-i"], paragraphs=[Paragraph(
             "The assignment's part (i) argues that Kalman filters are cheaper, that truncating the Gaussian avoids "

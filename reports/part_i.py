@@ -28,7 +28,7 @@ from typing import Any
 
 import pandas as pd
 
-from reports.figures import family
+from filter_zoo.reports.figures import family
 
 #: Cost column the cost claim is judged on: CPU time (``process_time``) of a predict plus an update,
 #: which other processes on a busy machine do not inflate as they do wall time (both are quoted).
@@ -163,7 +163,7 @@ def findings(aggregate: pd.DataFrame, params: Mapping[str, Mapping[str, Any]] | 
     Parameters
     ----------
     aggregate : pandas.DataFrame
-        :meth:`comparisons.store.ResultsStore.aggregate` output (columns
+        :meth:`filter_zoo.comparisons.store.ResultsStore.aggregate` output (columns
         ``scenario``, ``estimator``, ``position_rmse`` with ``_low``/``_high``,
         ``success_rate`` with ``success_low``/``success_high``, ``step_cost_mean``...).
     params : mapping, optional

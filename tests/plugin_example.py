@@ -10,18 +10,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.interface import Estimate, Estimator
-from estimators.model import Model
-from estimators.priors import Prior
-from estimators.statistics import symmetrise
-from world.kinematics import unicycle_jacobians, unicycle_step
+from filter_zoo.estimators.interface import Estimate, Estimator
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import Prior
+from filter_zoo.estimators.statistics import symmetrise
+from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step
 
 
 class DeadReckoning(Estimator):
     """Dead reckoning: odometry integration with linearised covariance growth; ignores the rangefinder.
 
     A uniform prior is replaced by its moment-matched Gaussian
-    (:meth:`world.arena.Arena.uniform_moments`).
+    (:meth:`filter_zoo.world.arena.Arena.uniform_moments`).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """``filter-zoo bench``: the table's shape, never a time (a benchmark is not a test).
 
-One ``bench --quick`` run through the console entry point (``reports.cli:main``)
+One ``bench --quick`` run through the console entry point (``filter_zoo.reports.cli:main``)
 is shared by the shape checks; it takes about 5-15 s depending on the load.
 """
 
@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from comparisons import bench
-from reports.cli import main
+from filter_zoo.comparisons import bench
+from filter_zoo.reports.cli import main
 
 #: Rows each section must have, and the columns of its rows.
 EXPECTED_ROWS = {"ray_casting": 2, "particle_filter": 3, "resampling": 10, "gaussian_filters": 6, "simulator": 2}

@@ -10,10 +10,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import estimators
-from comparisons import cli
-from comparisons.scenarios import SCENARIOS
-from world.recording import Recording
+from filter_zoo import estimators
+from filter_zoo.comparisons import cli
+from filter_zoo.comparisons.scenarios import SCENARIOS
+from filter_zoo.world.recording import Recording
 
 TESTS = Path(__file__).resolve().parent
 NOISY = "test_comparisons_runner:NoisyOdometry"
@@ -76,11 +76,11 @@ def test_run_sweep_and_read_its_table(tmp_path: Path, capsys: pytest.CaptureFixt
 
 
 def test_estimator_specs_parse_params_and_module_paths() -> None:
-    parsed = cli.split_estimators("pf:particle_count=2000,resampler=systematic,ekf,estimators.particle.sir:ParticleFilter:particle_count=10")
+    parsed = cli.split_estimators("pf:particle_count=2000,resampler=systematic,ekf,filter_zoo.estimators.particle.sir:ParticleFilter:particle_count=10")
     assert [(p.name, p.params, p.label) for p in parsed] == [
         ("pf", {"particle_count": 2000, "resampler": "systematic"}, "pf[particle_count=2000,resampler=systematic]"),
         ("ekf", {}, "ekf"),
-        ("estimators.particle.sir:ParticleFilter", {"particle_count": 10}, "estimators.particle.sir:ParticleFilter[particle_count=10]"),
+        ("filter_zoo.estimators.particle.sir:ParticleFilter", {"particle_count": 10}, "filter_zoo.estimators.particle.sir:ParticleFilter[particle_count=10]"),
     ]
 
 
@@ -112,7 +112,7 @@ def test_errors_are_one_line_with_a_nonzero_exit(tmp_path: Path, capsys: pytest.
 
 
 def test_bench_missing_module_gives_a_clear_message(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setitem(sys.modules, "comparisons.bench", None)  # as if comparisons/bench.py were absent
+    monkeypatch.setitem(sys.modules, "filter_zoo.comparisons.bench", None)  # as if comparisons/bench.py were absent
     code, _, err = run(["bench"], capsys)
     assert code == 2 and err.count("\n") == 1 and "comparisons/bench.py" in err
 
@@ -128,7 +128,7 @@ def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_module_entry_point() -> None:
-    completed = subprocess.run([sys.executable, "-m", "comparisons.cli", "run", "x"], capture_output=True, text=True, check=False)
+    completed = subprocess.run([sys.executable, "-m", "filter_zoo.comparisons.cli", "run", "x"], capture_output=True, text=True, check=False)
     assert completed.returncode == 2 and completed.stderr.count("\n") == 1
 
 

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparisons.runner import estimator_seed, run_sweep, world_seed
-from comparisons.scenarios import SCENARIOS, Scenario
-from comparisons.store import ResultsStore
-from comparisons.trials import EstimatorConfig
-from estimators import Estimate, Estimator, Model
-from estimators.priors import Prior
-from world.kinematics import unicycle_jacobians, unicycle_step
+from filter_zoo.comparisons.runner import estimator_seed, run_sweep, world_seed
+from filter_zoo.comparisons.scenarios import SCENARIOS, Scenario
+from filter_zoo.comparisons.store import ResultsStore
+from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.estimators import Estimate, Estimator, Model
+from filter_zoo.estimators.priors import Prior
+from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step
 
 TESTS = Path(__file__).resolve().parent
 
@@ -169,7 +169,7 @@ def scenarios() -> list[Scenario]:
 _SWEEP_SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
-from comparisons.runner import run_sweep
+from filter_zoo.comparisons.runner import run_sweep
 from test_comparisons_runner import estimators, scenarios
 if __name__ == "__main__":
     run_sweep(scenarios(), estimators(), 4, 9, sys.argv[1], workers=2, progress=False)

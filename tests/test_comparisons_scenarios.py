@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import estimators
-from comparisons.scenarios import (
+from filter_zoo import estimators
+from filter_zoo.comparisons.scenarios import (
     SCENARIOS,
     PriorSpec,
     Scenario,
@@ -20,12 +20,12 @@ from comparisons.scenarios import (
     load_scenario,
     scenario_from_dict,
 )
-from comparisons.trials import EstimatorConfig, run_trial
-from estimators.priors import GaussianPrior, UniformPrior
-from world.arena import Arena, Cylinder
-from world.controllers import RuleBased
-from world.noise import GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
-from world.rangefinder import Rangefinder
+from filter_zoo.comparisons.trials import EstimatorConfig, run_trial
+from filter_zoo.estimators.priors import GaussianPrior, UniformPrior
+from filter_zoo.world.arena import Arena, Cylinder
+from filter_zoo.world.controllers import RuleBased
+from filter_zoo.world.noise import GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "comparisons" / "examples" / "tracking-rule-based.toml"
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-import estimators
-from estimators import Estimate, Model, Particles, UniformPrior
-from estimators.checks import (
+from filter_zoo import estimators
+from filter_zoo.estimators import Estimate, Model, Particles, UniformPrior
+from filter_zoo.estimators.checks import (
     QUICK_STEPS,
     TRACKING_MEAN_ERROR,
     ConformanceError,
@@ -47,8 +47,8 @@ from estimators.checks import (
     straight_recording,
     tight_prior,
 )
-from estimators.pytest_plugin import DEFAULT_SEED, assert_nees_consistent, assert_success_rate, assert_tracks
-from world.arena import Arena
+from filter_zoo.estimators.pytest_plugin import DEFAULT_SEED, assert_nees_consistent, assert_success_rate, assert_tracks
+from filter_zoo.world.arena import Arena
 
 # plugin_example is a plain module beside this file (tests/ is not a package); pytest's default
 # import mode already puts this directory on sys.path, other import modes do not.
@@ -371,7 +371,7 @@ def test_an_estimator_that_raises_is_reported_with_the_check_and_the_exception()
 
 
 def test_things_that_are_not_estimators_are_refused_with_advice():
-    with pytest.raises(ConformanceError, match="is not a subclass of estimators.Estimator.*How to fix"):
+    with pytest.raises(ConformanceError, match="is not a subclass of filter_zoo.estimators.Estimator.*How to fix"):
         check_heading_wrapped(dict)
     with pytest.raises(ConformanceError, match="the factory returned 42"):
         check_heading_wrapped(lambda: 42)
@@ -464,8 +464,8 @@ def test_default_model_and_recording_fixtures(default_model, small_recording, st
 
 def test_plugin_import_is_light():
     code = (
-        "import sys, estimators.pytest_plugin; "
-        "print(sorted(m for m in sys.modules if m in ('pybullet', 'world.scene', 'estimators.checks', 'filterpy')))"
+        "import sys, filter_zoo.estimators.pytest_plugin; "
+        "print(sorted(m for m in sys.modules if m in ('pybullet', 'filter_zoo.world.scene', 'filter_zoo.estimators.checks', 'filterpy')))"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"

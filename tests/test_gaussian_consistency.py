@@ -24,11 +24,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from estimators import registry
-from estimators.model import Model
-from estimators.priors import GaussianPrior
-from world.kinematics import wrap_angle
-from world.simulation import simulate
+from filter_zoo.estimators import registry
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior
+from filter_zoo.world.kinematics import wrap_angle
+from filter_zoo.world.simulation import simulate
 
 PRIOR_STD = 0.02
 PRIOR_COV = np.diag([PRIOR_STD**2] * 3)

@@ -13,35 +13,35 @@ from filterpy.kalman import (
 )
 from scipy import stats
 
-from estimators import registry
-from estimators.gaussian.base import (
+from filter_zoo.estimators import registry
+from filter_zoo.estimators.gaussian.base import (
     cholesky_factor,
     pose_mean,
     pose_residual,
     process_noise,
 )
-from estimators.gaussian.ckf import CubatureKalman
-from estimators.gaussian.ekf import ExtendedKalman
-from estimators.gaussian.enkf import EnsembleKalman
-from estimators.gaussian.measurement import (
+from filter_zoo.estimators.gaussian.ckf import CubatureKalman
+from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
+from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
+from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
     RangeMeasurement,
     noise_variance,
     usable_beams,
 )
-from estimators.gaussian.ukf import (
+from filter_zoo.estimators.gaussian.ukf import (
     PoseSigmaPoints,
     UnicycleUnscentedKalmanFilter,
     UnscentedKalman,
     broadcast_unscented_transform,
 )
-from estimators.model import Model
-from estimators.priors import GaussianPrior, UniformPrior
-from world.arena import Arena
-from world.kinematics import wrap_angle
-from world.noise import GaussianRangeNoise, StudentTRangeNoise
-from world.rangefinder import Rangefinder
-from world.simulation import simulate
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, UniformPrior
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.kinematics import wrap_angle
+from filter_zoo.world.noise import GaussianRangeNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.simulation import simulate
 
 FILTERS = (ExtendedKalman, UnscentedKalman, CubatureKalman, EnsembleKalman)
 DETERMINISTIC = (ExtendedKalman, UnscentedKalman, CubatureKalman)

@@ -1,4 +1,4 @@
-"""PDF truncation of Gaussian pose beliefs (estimators.gaussian.truncation)."""
+"""PDF truncation of Gaussian pose beliefs (filter_zoo.estimators.gaussian.truncation)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from estimators.gaussian import truncation
-from estimators.gaussian.truncation import (
+from filter_zoo.estimators.gaussian import truncation
+from filter_zoo.estimators.gaussian.truncation import (
     INACTIVE_DISTANCE,
     cylinder_constraint,
     truncate_half_plane,
@@ -15,7 +15,7 @@ from estimators.gaussian.truncation import (
     truncated_standard_normal_moments,
     wall_constraints,
 )
-from world.arena import Arena, Cylinder
+from filter_zoo.world.arena import Arena, Cylinder
 
 
 # ----------------------------------------------------------------- one dimension

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from estimators import GaussianPrior, Model, UniformPrior, make
-from estimators.particle.amcl import AdaptiveMonteCarloLocalization, kld_bound
-from estimators.particle.resampling import effective_sample_size
-from estimators.particle.seed import SeedParticleFilter, replace_unlikely, replacement_threshold
-from estimators.particle.sir import ParticleFilter
-from world.kinematics import wrap_angle
-from world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
-from world.rangefinder import Rangefinder
+from filter_zoo.estimators import GaussianPrior, Model, UniformPrior, make
+from filter_zoo.estimators.particle.amcl import AdaptiveMonteCarloLocalization, kld_bound
+from filter_zoo.estimators.particle.resampling import effective_sample_size
+from filter_zoo.estimators.particle.seed import SeedParticleFilter, replace_unlikely, replacement_threshold
+from filter_zoo.estimators.particle.sir import ParticleFilter
+from filter_zoo.world.kinematics import wrap_angle
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
 
 NAMES = ("pf-seed", "pf", "amcl")
 MODEL = Model()
@@ -447,7 +447,7 @@ def test_sir_accepts_every_scheme_and_a_callable(resampler):
 
 
 def test_amcl_particle_count_adapts_to_the_spread():
-    from world.simulation import simulate
+    from filter_zoo.world.simulation import simulate
 
     recording = simulate(seed=3, sensor="analytic", duration=8.0)
     estimator = AdaptiveMonteCarloLocalization(MODEL)

@@ -7,7 +7,7 @@ import pytest
 from filterpy.monte_carlo import resampling as filterpy_resampling
 from scipy import stats
 
-from estimators.particle.resampling import (
+from filter_zoo.estimators.particle.resampling import (
     RESAMPLERS,
     EffectiveSampleSizeTrigger,
     effective_sample_size,

@@ -29,10 +29,10 @@ import functools
 import numpy as np
 import pytest
 
-from estimators import GaussianPrior, Model, UniformPrior, make
-from estimators.pytest_plugin import assert_success_rate
-from world.recording import Recording
-from world.simulation import Kidnap, simulate
+from filter_zoo.estimators import GaussianPrior, Model, UniformPrior, make
+from filter_zoo.estimators.pytest_plugin import assert_success_rate
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.simulation import Kidnap, simulate
 
 SUCCESS_RADIUS = 0.2
 KIDNAP_TIME = 30.0

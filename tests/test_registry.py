@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import estimators
-from estimators import Estimator, GaussianPrior, Model, available, load, make, register, spec, unregister
-from estimators.checks import check_estimator
-from estimators.registry import ENTRY_POINT_GROUP
+from filter_zoo import estimators
+from filter_zoo.estimators import Estimator, GaussianPrior, Model, available, load, make, register, spec, unregister
+from filter_zoo.estimators.checks import check_estimator
+from filter_zoo.estimators.registry import ENTRY_POINT_GROUP
 
 TESTS_DIRECTORY = Path(__file__).resolve().parent
 BUILT_INS = ("amcl", "ckf", "ekf", "enkf", "pf", "pf-seed", "ukf")
@@ -107,9 +107,9 @@ def test_available_lists_every_built_in_with_a_one_line_description():
 def test_listing_built_ins_imports_no_estimator_module_and_no_pybullet():
     # Built-ins are registered by string, so listing them must stay cheap.
     code = (
-        "import sys, estimators; estimators.available(); "
-        "print(sorted(m for m in sys.modules if m.startswith('estimators.particle.') or "
-        "m.startswith('estimators.gaussian.') or m == 'pybullet'))"
+        "import sys, filter_zoo.estimators as estimators; estimators.available(); "
+        "print(sorted(m for m in sys.modules if m.startswith('filter_zoo.estimators.particle.') or "
+        "m.startswith('filter_zoo.estimators.gaussian.') or m == 'pybullet'))"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"
@@ -118,7 +118,7 @@ def test_listing_built_ins_imports_no_estimator_module_and_no_pybullet():
 def test_spec_of_a_built_in_names_its_module_without_importing_it():
     entry = spec("pf")
     assert entry.name == "pf"
-    assert entry.entry_point == "estimators.particle.sir:ParticleFilter"
+    assert entry.entry_point == "filter_zoo.estimators.particle.sir:ParticleFilter"
 
 
 # --------------------------------------------------------------------------- errors
@@ -153,27 +153,27 @@ def test_duplicate_name_is_rejected_unless_overwriting(example_module, registere
 def test_built_in_names_are_protected_from_accidental_replacement():
     with pytest.raises(ValueError, match="already registered"):
         register("pf", "plugin_example:DeadReckoning")
-    assert spec("pf").entry_point == "estimators.particle.sir:ParticleFilter"
+    assert spec("pf").entry_point == "filter_zoo.estimators.particle.sir:ParticleFilter"
 
 
 def test_non_estimator_targets_are_rejected(registered):
-    with pytest.raises(ValueError, match="not a subclass of estimators.Estimator"):
+    with pytest.raises(ValueError, match="not a subclass of filter_zoo.estimators.Estimator"):
         register("not-a-filter")(dict)
     assert "not-a-filter" not in available()
     register("sqrt", "math:sqrt")
     registered.append("sqrt")
-    with pytest.raises(ValueError, match="not a subclass of estimators.Estimator"):
+    with pytest.raises(ValueError, match="not a subclass of filter_zoo.estimators.Estimator"):
         make("sqrt", Model())
     assert available()["sqrt"].startswith("(cannot load:")
-    with pytest.raises(ValueError, match="not a subclass of estimators.Estimator"):
+    with pytest.raises(ValueError, match="not a subclass of filter_zoo.estimators.Estimator"):
         make("math:pi", Model())
 
 
 def test_unimportable_targets_name_the_module_or_attribute():
     with pytest.raises(ValueError, match=r"cannot import module 'no_such_package_xyz\.filters' \(No module named 'no_such_package_xyz'\)"):
         make("no_such_package_xyz.filters:Filter", Model())
-    with pytest.raises(ValueError, match="module 'estimators.registry' has no attribute 'Missing'"):
-        make("estimators.registry:Missing", Model())
+    with pytest.raises(ValueError, match="module 'filter_zoo.estimators.registry' has no attribute 'Missing'"):
+        make("filter_zoo.estimators.registry:Missing", Model())
 
 
 @pytest.mark.parametrize("bad_name", ["", "has space", "-leading-dash", "semi;colon", 3])
@@ -266,7 +266,7 @@ def test_route_entry_point_of_an_installed_distribution(plugin_site):
 
 def test_entry_point_to_a_non_estimator_is_listed_as_unloadable_and_refused(plugin_site):
     assert available()["demo-broken"].startswith("(cannot load:")
-    with pytest.raises(ValueError, match="demo-broken.*not a subclass of estimators.Estimator"):
+    with pytest.raises(ValueError, match="demo-broken.*not a subclass of filter_zoo.estimators.Estimator"):
         make("demo-broken", Model())
 
 

@@ -14,13 +14,13 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-from comparisons.runner import run_sweep
-from comparisons.scenarios import get_scenario
-from comparisons.store import ResultsStore
-from comparisons.trials import EstimatorConfig
-from reports import part_i
-from reports.cli import main
-from reports.html import SECTION_TITLES, SUMMARY_COLUMNS
+from filter_zoo.comparisons.runner import run_sweep
+from filter_zoo.comparisons.scenarios import get_scenario
+from filter_zoo.comparisons.store import ResultsStore
+from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.reports import part_i
+from filter_zoo.reports.cli import main
+from filter_zoo.reports.html import SECTION_TITLES, SUMMARY_COLUMNS
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SCENARIOS = ("tracking", "global", "heavy-tailed")
@@ -259,7 +259,7 @@ def test_report_errors_are_one_line(tmp_path, capsys):
 def test_nees_band_covers_a_consistent_filter_at_its_confidence():
     from scipy import stats
 
-    from reports.figures import nees_band
+    from filter_zoo.reports.figures import nees_band
 
     # Consistent 3-dof errors: each run's NEES is chi-square(3); average 6 runs at 4000 steps.
     rng = np.random.default_rng(5)
@@ -273,7 +273,7 @@ def test_nees_band_covers_a_consistent_filter_at_its_confidence():
 
 
 def test_sweep_plan_defaults_and_overrides():
-    from reports import cli
+    from filter_zoo.reports import cli
 
     plan = cli.sweep_plan(None, None, None, quick=False)
     (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators) = plan.passes

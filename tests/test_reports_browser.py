@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from reports.figures import FigureWriter, new_figure
-from reports.html import Block, Paragraph, Section, make_footer, render, table_from_frame
+from filter_zoo.reports.figures import FigureWriter, new_figure
+from filter_zoo.reports.html import Block, Paragraph, Section, make_footer, render, table_from_frame
 
 CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from reports import experiments
-from world.kinematics import exercise_one_exact
+from filter_zoo.reports import experiments
+from filter_zoo.world.kinematics import exercise_one_exact
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_adaptive_fixes_the_under_sampled_loop(exercise_one):
 
 
 def test_figures_are_written(exercise_one, tmp_path):
-    from reports.figures import FigureWriter
+    from filter_zoo.reports.figures import FigureWriter
 
     saved = experiments.exercise_one_figures(exercise_one, FigureWriter(tmp_path))
     assert len(saved) == 7

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from world.controllers import Braitenberg, Constant, RuleBased
+from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
 
 INF = math.inf
 W_MAX = math.pi / 4

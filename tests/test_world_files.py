@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from world.files import atomic_write
+from filter_zoo.world.files import atomic_write
 
 
 def test_writes_content_with_umask_permissions(tmp_path):

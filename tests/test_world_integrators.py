@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from world.integrators import INTEGRATORS, RK4, Adaptive, Euler, integrate, integrator_by_name
-from world.kinematics import exercise_one_system, unicycle_derivative
+from filter_zoo.world.integrators import INTEGRATORS, RK4, Adaptive, Euler, integrate, integrator_by_name
+from filter_zoo.world.kinematics import exercise_one_system, unicycle_derivative
 
 DURATION = 10.0
 SPEED = 1.0

@@ -11,15 +11,15 @@ import pytest
 from scipy import stats
 from scipy.integrate import solve_ivp
 
-import world
-from world.arena import Arena, Cylinder
-from world.controllers import Braitenberg, Constant, RuleBased
-from world.integrators import Adaptive, Euler
-from world.kinematics import unicycle_derivative, unicycle_jacobians, unicycle_step
-from world.noise import OdometryNoise
-from world.rangefinder import Rangefinder
-from world.recording import Recording
-from world.simulation import Kidnap, simulate
+from filter_zoo import world
+from filter_zoo.world.arena import Arena, Cylinder
+from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
+from filter_zoo.world.integrators import Adaptive, Euler
+from filter_zoo.world.kinematics import unicycle_derivative, unicycle_jacobians, unicycle_step
+from filter_zoo.world.noise import OdometryNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.simulation import Kidnap, simulate
 
 CIRCLE = Constant(0.2, 0.3)  # radius 0.67 m: from (-1, -1, 0) it stays clear of every obstacle
 
@@ -288,7 +288,7 @@ def test_range_readings_match_the_rangefinder_noise():
     assert stats.kstest(z, "norm").pvalue > 0.01
 
 
-# ---------------------------------------------------------------- kinematics (lead's world.kinematics)
+# ---------------------------------------------------------------- kinematics (lead's filter_zoo.world.kinematics)
 @pytest.mark.parametrize("u, w", [(0.2, 0.0), (0.2, 0.7), (-0.1, -1.3), (0.0, 0.5), (0.3, 1e-7)])
 def test_unicycle_step_matches_solve_ivp(u, w):
     poses = np.random.default_rng(5).uniform([-1, -1, -math.pi], [1, 1, math.pi], size=(8, 3))

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from world.arena import Arena, Cylinder
-from world.controllers import Braitenberg, Constant, RuleBased
-from world.integrators import RK4, Adaptive, Euler, integrate, integrator_by_name
-from world.kinematics import unicycle_step, wrap_angle
-from world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
-from world.rangefinder import BEAM_NAMES, DEFAULT_BEAM_ANGLES, Rangefinder
-from world.recording import Recording
-from world.simulation import Kidnap, simulate
+from filter_zoo.world.arena import Arena, Cylinder
+from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
+from filter_zoo.world.integrators import RK4, Adaptive, Euler, integrate, integrator_by_name
+from filter_zoo.world.kinematics import unicycle_step, wrap_angle
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import BEAM_NAMES, DEFAULT_BEAM_ANGLES, Rangefinder
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.simulation import Kidnap, simulate
 
 __all__ = [
     "Adaptive",

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.raycast import NO_SURFACE, cast_kernel  # noqa: F401 - NO_SURFACE is part of the arena API
-from world.validation import require_finite, require_generator, require_positive
+from filter_zoo.world.raycast import NO_SURFACE, cast_kernel  # noqa: F401 - NO_SURFACE is part of the arena API
+from filter_zoo.world.validation import require_finite, require_generator, require_positive
 
 #: Surface indices 0..3 are the walls in this order; cylinders follow from 4.
 WALL_NAMES = ("east", "west", "north", "south")
@@ -326,7 +326,7 @@ class Arena:
         """Ranges and their exact derivatives with respect to ``(x, y, theta)``.
 
         Computed in the same compiled pass as the ranges (the derivation is in
-        :func:`world.raycast.cast_kernel`).
+        :func:`filter_zoo.world.raycast.cast_kernel`).
 
         Parameters
         ----------

@@ -10,9 +10,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from world.arena import Arena, Cylinder
-from world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
-from world.rangefinder import Rangefinder
+from filter_zoo.world.arena import Arena, Cylinder
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
 
 #: The ``type`` tag of each configuration class, as written in files.
 CONFIG_TYPES: dict[str, type] = {

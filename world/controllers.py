@@ -1,8 +1,8 @@
 """Reactive controllers of Exercise 2: plain callables ``ranges (B,) -> (u, w)``.
 
 Readings arrive in the rangefinder's beam order (by default
-:data:`world.rangefinder.BEAM_NAMES`: front, front_right, front_left, right,
-left). Any callable with this signature can drive :func:`world.simulation.simulate`.
+:data:`filter_zoo.world.rangefinder.BEAM_NAMES`: front, front_right, front_left, right,
+left). Any callable with this signature can drive :func:`filter_zoo.world.simulation.simulate`.
 ``inf`` (no return within range) is read as the sensor's max range, as the
 assignment's Webots sensors saturate there.
 """
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from world.validation import require_finite, require_non_negative, require_positive
+from filter_zoo.world.validation import require_finite, require_non_negative, require_positive
 
 
 def _readings(ranges: np.ndarray, max_range: float, beams: int) -> np.ndarray:
@@ -66,7 +66,7 @@ class Braitenberg:
         assignment's weights need. Its stated intent ("closer to an obstacle on
         the right, it turns left") and its Figure 7 only hold if a positive
         output turns the robot clockwise, while this package's ``w`` (like
-        :func:`world.kinematics.unicycle_derivative`) is counter-clockwise
+        :func:`filter_zoo.world.kinematics.unicycle_derivative`) is counter-clockwise
         positive; so by default ``w = -w_max tanh(a2 . s + c2)``. Measured over
         8 random starts, 60 s each, in the default arena: with the default
         (True) the robot travels about 11.7 m and sweeps the arena; with False

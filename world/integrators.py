@@ -20,7 +20,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from world.validation import require_finite, require_positive
+from filter_zoo.world.validation import require_finite, require_positive
 
 Derivative = Callable[[float, np.ndarray], np.ndarray]
 

@@ -6,7 +6,7 @@ Range noise models share one small contract:
   ``inf`` true range (no surface within the sensor's range) stays ``inf``.
 * ``logpdf(readings, expected)`` is the elementwise log-density of a reading
   given the expected range. Both arguments are finite here: the
-  :class:`~world.rangefinder.Rangefinder` clips ``inf`` to its max range
+  :class:`~filter_zoo.world.rangefinder.Rangefinder` clips ``inf`` to its max range
   before calling it, so a missing return is scored as a max-range reading.
 
 The non-Gaussian models exist so the reference assignment's part (i) claim (a
@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy import special, stats
 
-from world.validation import require_non_negative, require_positive, require_probability
+from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 

@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.arena import Arena
-from world.noise import GaussianRangeNoise, RangeNoise
-from world.validation import require_finite, require_positive
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.noise import GaussianRangeNoise, RangeNoise
+from filter_zoo.world.validation import require_finite, require_positive
 
 #: Beam order used throughout, as in the assignment's controllers.
 BEAM_NAMES = ("front", "front_right", "front_left", "right", "left")

@@ -1,4 +1,4 @@
-"""The compiled ray-casting kernel behind :meth:`world.arena.Arena.cast`.
+"""The compiled ray-casting kernel behind :meth:`filter_zoo.world.arena.Arena.cast`.
 
 Estimators cast ``particles x beams`` rays every step, so this is the hottest
 loop in the project. A fused numba loop does it in one pass over memory with

@@ -15,7 +15,7 @@ File layout (``.npz``, written by :meth:`Recording.save`): arrays ``times``
 (K+1,), ``poses`` (K+1, 3), ``executed`` (K, 2), ``odometry`` (K, 2),
 ``ranges`` (K+1, B), ``collisions`` (K,) bool, ``kidnap_step`` () int (-1 for
 none), and ``config`` (), a JSON string with ``arena``, ``rangefinder``,
-``odometry_noise`` (tagged dicts from :mod:`world.config`), ``seed`` and
+``odometry_noise`` (tagged dicts from :mod:`filter_zoo.world.config`), ``seed`` and
 ``format`` (the layout version).
 """
 
@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from world.arena import Arena
-from world.config import from_dict, to_dict
-from world.files import atomic_write
-from world.noise import OdometryNoise
-from world.rangefinder import Rangefinder
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.config import from_dict, to_dict
+from filter_zoo.world.files import atomic_write
+from filter_zoo.world.noise import OdometryNoise
+from filter_zoo.world.rangefinder import Rangefinder
 
 FORMAT_VERSION = 1
 _ARRAYS = ("times", "poses", "executed", "odometry", "ranges", "collisions")

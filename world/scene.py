@@ -7,7 +7,7 @@ faces lie exactly on :attr:`Arena.bounds`; cylinders are Bullet cylinders; the
 robot is a visual-only body (no collision shape), so its own rays pass through
 it. Rays leave the robot centre horizontally at ``sensor_height``.
 
-Agreement with the analytic caster :meth:`world.arena.Arena.cast`, measured by
+Agreement with the analytic caster :meth:`filter_zoo.world.arena.Arena.cast`, measured by
 ``tests/test_world_scene.py`` on 20,000 rays per arena (4,000 uniform valid
 poses x 5 beams, max range 3.5 m; the default arena, and one centred at (1, 1)
 with two cylinders):
@@ -37,9 +37,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from world.arena import Arena
-from world.rangefinder import Rangefinder
-from world.validation import require_finite, require_positive
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.validation import require_finite, require_positive
 
 #: Wall box thickness and height, and cylinder height (m): anything above the
 #: sensor height works; they only need to be solid where the rays travel.
@@ -79,7 +79,7 @@ RAY_BATCH = pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE - 1
 
 
 class Scene:
-    """A headless PyBullet world built from an :class:`~world.arena.Arena`.
+    """A headless PyBullet world built from an :class:`~filter_zoo.world.arena.Arena`.
 
     Parameters
     ----------

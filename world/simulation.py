@@ -1,4 +1,4 @@
-"""The closed-loop simulator that produces every :class:`~world.recording.Recording`.
+"""The closed-loop simulator that produces every :class:`~filter_zoo.world.recording.Recording`.
 
 One control period ``dt`` (default 0.1 s, 10 Hz) at time ``t_k``:
 
@@ -30,14 +30,14 @@ from typing import Any
 
 import numpy as np
 
-from world.arena import Arena
-from world.controllers import Braitenberg
-from world.integrators import RK4, Integrator, integrator_by_name
-from world.kinematics import controlled, wrap_angle
-from world.noise import OdometryNoise
-from world.rangefinder import Rangefinder
-from world.recording import Recording
-from world.validation import require_finite, require_positive
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.controllers import Braitenberg
+from filter_zoo.world.integrators import RK4, Integrator, integrator_by_name
+from filter_zoo.world.kinematics import controlled, wrap_angle
+from filter_zoo.world.noise import OdometryNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.recording import Recording
+from filter_zoo.world.validation import require_finite, require_positive
 
 #: Sensor back ends :func:`simulate` accepts.
 SENSORS = ("pybullet", "analytic")
@@ -205,7 +205,7 @@ def simulate(
         Start pose, which must be valid in the arena.
     integrator : Integrator or str
         Integrates the unicycle ODE over each period. Default ``RK4()``; a
-        name from :data:`world.integrators.INTEGRATORS` is accepted.
+        name from :data:`filter_zoo.world.integrators.INTEGRATORS` is accepted.
     kidnap : Kidnap or None
         Teleport the robot once, unknown to its odometry.
     seed : int or None
@@ -213,7 +213,7 @@ def simulate(
     rng : numpy.random.Generator or None
         Use this generator instead of a seed (not both).
     sensor : {"pybullet", "analytic"}
-        Where true ranges come from: a PyBullet :class:`~world.scene.Scene`
+        Where true ranges come from: a PyBullet :class:`~filter_zoo.world.scene.Scene`
         (``rayTestBatch``), or :meth:`Arena.cast` (fast, for tests of other layers).
 
     Returns
@@ -244,7 +244,7 @@ def simulate(
     scene = None
     if sensor == "pybullet":
         # Imported here so runs on the analytic sensor never load PyBullet.
-        from world.scene import Scene
+        from filter_zoo.world.scene import Scene
 
         scene = Scene(arena, rangefinder)
 

@@ -1,1 +1,1 @@
-"""Example scenario files (TOML), shipped as package data; see :func:`comparisons.scenarios.load_scenario`."""
+"""Example scenario files (TOML), shipped as package data; see :func:`filter_zoo.comparisons.scenarios.load_scenario`."""

@@ -1,11 +1,11 @@
 """What the four Gaussian filters (EKF, UKF, CKF, EnKF) share, written once.
 
-:class:`GaussianEstimator` turns the :class:`~estimators.interface.Estimator`
+:class:`GaussianEstimator` turns the :class:`~filter_zoo.estimators.interface.Estimator`
 verbs into one template that each filter fills with its filterpy algebra:
 
 reset
-    A :class:`~estimators.priors.GaussianPrior` is used as given; a
-    :class:`~estimators.priors.UniformPrior` becomes its moment-matched Gaussian
+    A :class:`~filter_zoo.estimators.priors.GaussianPrior` is used as given; a
+    :class:`~filter_zoo.estimators.priors.UniformPrior` becomes its moment-matched Gaussian
     (``prior.moments(arena)``: the mean of the free space, its covariance, heading
     variance ``pi^2/3``). From that start a Gaussian filter usually fails at
     global localisation; that is the point of comparing it, and nothing crashes.
@@ -13,12 +13,12 @@ predict
     Process noise ``Q = G M G^T``: the model's *assumed* odometry covariance
     ``M = model.odometry.covariance(u, w)`` mapped through the Jacobian ``G`` of
     the exact unicycle arc with respect to ``(u, w)``, at the current mean
-    (:func:`world.kinematics.unicycle_jacobians`).
+    (:func:`filter_zoo.world.kinematics.unicycle_jacobians`).
 update
     Measurement noise ``R = sigma^2 I`` from the model's assumed range noise
-    (:func:`~estimators.gaussian.measurement.noise_variance`). Each beam is
+    (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`). Each beam is
     used only if its expected and measured readings are finite
-    (:func:`~estimators.gaussian.measurement.usable_beams`), its range is
+    (:func:`~filter_zoo.estimators.gaussian.measurement.usable_beams`), its range is
     continuous over the belief (no cylinder silhouette inside it), it is not
     predicted within ``CENSORING_SIGMAS = 3`` innovation standard deviations of
     max range (beyond max range the sensor reports ``inf``, so a finite reading
@@ -36,7 +36,7 @@ after every step
     (``recoveries`` and ``failed_steps``): a comparison never dies in the middle
     and ``estimate()`` never returns NaN. Then, if enabled, the belief is
     truncated to the arena's free space
-    (:func:`~estimators.gaussian.truncation.truncate_to_arena`): after each update
+    (:func:`~filter_zoo.estimators.gaussian.truncation.truncate_to_arena`): after each update
     when ``truncate`` (default on), after each prediction too when
     ``truncate_after_predict``.
 
@@ -44,7 +44,7 @@ Counters (``diagnostics()``): ``updates``, ``beams_used``, ``beams_unusable``
 (expected or measured beyond max range), ``beams_near_max_range``,
 ``gating_rejections``,
 ``beams_discontinuous`` (sigma points or members straddling a cylinder's
-silhouette, see :meth:`~estimators.gaussian.measurement.RangeMeasurement.expected_and_continuity`),
+silhouette, see :meth:`~filter_zoo.estimators.gaussian.measurement.RangeMeasurement.expected_and_continuity`),
 ``truncations`` (steps the truncation changed the belief),
 ``truncated_constraints`` (constraint applications), ``recoveries``,
 ``failed_steps``.
@@ -66,7 +66,7 @@ import numpy as np
 from scipy import stats
 from scipy.linalg import lapack
 
-from estimators.gaussian.measurement import (
+from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
     MeasurementModel,
     RangeMeasurement,
@@ -74,13 +74,13 @@ from estimators.gaussian.measurement import (
     range_residual,
     usable_beams,
 )
-from estimators.gaussian.truncation import truncate_to_arena
-from estimators.interface import Estimate, Estimator
-from estimators.model import Model
-from estimators.priors import Prior
-from estimators.statistics import nearest_positive_definite, symmetrise
-from world.kinematics import unicycle_jacobians, unicycle_step, wrap_angle
-from world.validation import require_probability
+from filter_zoo.estimators.gaussian.truncation import truncate_to_arena
+from filter_zoo.estimators.interface import Estimate, Estimator
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import Prior
+from filter_zoo.estimators.statistics import nearest_positive_definite, symmetrise
+from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step, wrap_angle
+from filter_zoo.world.validation import require_probability
 
 #: Smallest eigenvalue (relative to the mean variance) a repaired covariance keeps.
 RELATIVE_JITTER = 1e-9
@@ -154,7 +154,7 @@ def pose_mean(points: np.ndarray, weights: np.ndarray) -> np.ndarray:
 def propagate_poses(poses: np.ndarray, u: float, w: float, dt: float) -> np.ndarray:
     """The exact unicycle step for many poses, keeping each heading continuous.
 
-    :func:`world.kinematics.unicycle_step` wraps headings; an ensemble or point
+    :func:`filter_zoo.world.kinematics.unicycle_step` wraps headings; an ensemble or point
     set that straddles +-pi would then look spread over the whole circle to a
     plain average. Here each output heading is its input heading plus the
     (wrapped) turn, so arithmetic means and differences stay meaningful.
@@ -284,7 +284,7 @@ class GaussianEstimator(Estimator):
         """The measurement model built at each reset: the analytic ray caster.
 
         Override in a subclass to run the filter with another model with the
-        same members (:class:`~estimators.gaussian.measurement.MeasurementModel`),
+        same members (:class:`~filter_zoo.estimators.gaussian.measurement.MeasurementModel`),
         e.g. a linear one in tests.
         """
         return RangeMeasurement(self.model)

@@ -5,7 +5,7 @@ cubature rule (Arasaratnam and Haykin, 2009: ``2n = 6`` equally weighted
 points at ``+-sqrt(n)`` standard deviations) integrates the motion and the
 ray-cast ranges well enough; odometry and range noise are zero-mean Gaussian
 with the model's assumed spreads (shared machinery in
-:mod:`estimators.gaussian.base`).
+:mod:`filter_zoo.estimators.gaussian.base`).
 
 filterpy's CKF has no angle hooks in its algebra: it stores ``x_mean_fn`` and
 ``residual_x`` but never calls them, averages the propagated points with a
@@ -13,7 +13,7 @@ plain mean, and its ``update`` reuses the *propagated* points, so the process
 noise ``Q`` never reaches the state-measurement cross-covariance. The one
 documented override, :meth:`UnicycleCubatureKalmanFilter.predict`, keeps
 filterpy's ``spherical_radial_sigmas`` and ``ckf_transform`` but propagates
-with continuous headings (:func:`~estimators.gaussian.base.propagate_poses`),
+with continuous headings (:func:`~filter_zoo.estimators.gaussian.base.propagate_poses`),
 so the plain mean of the points is the circular mean for spreads below pi;
 the estimator then redraws the cubature points from the predicted ``(x, P)``
 before filterpy's unmodified ``update`` runs, as the published CKF does. The
@@ -27,8 +27,8 @@ import numpy as np
 from filterpy.kalman import CubatureKalmanFilter
 from filterpy.kalman.CubatureKalmanFilter import ckf_transform, spherical_radial_sigmas
 
-from estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
-from estimators.gaussian.measurement import BatchCache
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
+from filter_zoo.estimators.gaussian.measurement import BatchCache
 
 
 class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):

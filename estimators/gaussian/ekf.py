@@ -4,7 +4,7 @@ Assumptions: the belief is Gaussian; the unicycle motion and the ray-cast
 ranges are close to linear over the belief's spread (first-order Taylor
 expansion); odometry and range noise are zero-mean Gaussian with the model's
 assumed spreads. The shared machinery (priors, ``Q = G M G^T``, usable beams,
-gating, repair, truncation) is in :mod:`estimators.gaussian.base`.
+gating, repair, truncation) is in :mod:`filter_zoo.estimators.gaussian.base`.
 
 filterpy's EKF predicts linearly (``x = F x + B u``). Its documented extension
 point is ``predict_x``, which :class:`UnicycleExtendedKalmanFilter` overrides
@@ -31,9 +31,9 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from estimators.gaussian.base import GaussianEstimator, cholesky_factor
-from estimators.gaussian.measurement import expected_and_continuity
-from world.kinematics import unicycle_step
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, cholesky_factor
+from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
+from filter_zoo.world.kinematics import unicycle_step
 
 
 class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):

@@ -4,25 +4,25 @@ Assumptions: the belief is Gaussian and is represented by ``ensemble_size``
 members; the update is the stochastic (perturbed-observation) EnKF, a linear
 regression of state on predicted measurement across the ensemble; odometry
 and range noise are zero-mean Gaussian with the model's assumed spreads
-(shared machinery in :mod:`estimators.gaussian.base`).
+(shared machinery in :mod:`filter_zoo.estimators.gaussian.base`).
 
 Randomness. filterpy imports ``numpy.random.multivariate_normal`` into its
 module and draws the initial ensemble, the process noise and the observation
 perturbations from numpy's global generator. :class:`GeneratorEnsembleKalmanFilter`
 runs filterpy's own ``initialize``, ``predict`` and ``update`` rebound (per
-instance, :func:`~estimators.gaussian.base.with_globals`) so that name is the
+instance, :func:`~filter_zoo.estimators.gaussian.base.with_globals`) so that name is the
 instance's ``numpy.random.Generator.multivariate_normal`` (the one given to
 ``reset``). Runs are reproducible, two filters never share a stream, and
 filterpy's module is left untouched (safe under threads).
 
 Headings. Members keep continuous headings
-(:func:`~estimators.gaussian.base.propagate_poses`) and are re-centred
+(:func:`~filter_zoo.estimators.gaussian.base.propagate_poses`) and are re-centred
 within pi of their circular mean after every step, so filterpy's plain means
 and differences are the circular ones.
 
 Speed. filterpy calls ``fx`` and ``hx`` per member; both are served from one
 vectorised evaluation of the whole ensemble
-(:class:`~estimators.gaussian.measurement.BatchCache`).
+(:class:`~filter_zoo.estimators.gaussian.measurement.BatchCache`).
 
 The belief reported is the ensemble's sample mean and covariance (``N - 1``
 normalisation). Truncation and covariance repair act on that Gaussian and
@@ -39,13 +39,13 @@ from typing import Any
 import numpy as np
 from filterpy.kalman import EnsembleKalmanFilter
 
-from estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
-from estimators.gaussian.measurement import BatchCache
-from estimators.interface import Particles
-from estimators.model import Model
-from estimators.statistics import circular_mean, symmetrise
-from world.kinematics import wrap_angle
-from world.validation import require_finite
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
+from filter_zoo.estimators.gaussian.measurement import BatchCache
+from filter_zoo.estimators.interface import Particles
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.statistics import circular_mean, symmetrise
+from filter_zoo.world.kinematics import wrap_angle
+from filter_zoo.world.validation import require_finite
 
 #: Smallest ensemble: the sample covariance of fewer than 4 members is singular in 3-D.
 MIN_ENSEMBLE_SIZE = 4

@@ -6,7 +6,7 @@ A Gaussian filter sees the rangefinder through three questions:
   points or ensemble members at once for the others), by the arena's exact
   analytic caster;
 * how each reading changes with the state (the EKF's ``H``), from the caster's
-  exact derivatives (:meth:`world.arena.Arena.cast_jacobian`);
+  exact derivatives (:meth:`filter_zoo.world.arena.Arena.cast_jacobian`);
 * which beams carry information this step: a beam whose expected or measured
   reading is beyond max range (``inf``) says only "nothing within range", which
   is not a Gaussian observation of anything, so it is left out of the update
@@ -31,7 +31,7 @@ from typing import Protocol
 
 import numpy as np
 
-from estimators.model import Model
+from filter_zoo.estimators.model import Model
 
 
 class MeasurementModel(Protocol):

@@ -22,7 +22,7 @@ The constraints act on position only, but because the whitening is of the
 full 3x3 state, the heading is corrected through its correlation with
 position (``L c`` has a heading component whenever ``P`` correlates them).
 
-Constraints from an :class:`~world.arena.Arena` (robot radius included):
+Constraints from an :class:`~filter_zoo.world.arena.Arena` (robot radius included):
 
 * the four walls, ``x <= x_max - r``, ``x >= x_min + r``, ``y <= y_max - r``,
   ``y >= y_min + r``;
@@ -52,7 +52,7 @@ import math
 import numpy as np
 from scipy import special
 
-from world.arena import Arena
+from filter_zoo.world.arena import Arena
 
 #: A constraint whose boundary is further than this many standard deviations
 #: beyond the mean (on the valid side) cuts off less than 1e-23 of the mass
@@ -160,7 +160,7 @@ def wall_constraints(arena: Arena, dim: int = 3) -> tuple[np.ndarray, np.ndarray
     Returns
     -------
     normals : numpy.ndarray, shape (4, dim)
-        East, west, north, south, as in :data:`world.arena.WALL_NAMES`.
+        East, west, north, south, as in :data:`filter_zoo.world.arena.WALL_NAMES`.
     bounds : numpy.ndarray, shape (4,)
     """
     x_min, x_max, y_min, y_max = arena.bounds

@@ -3,19 +3,19 @@
 Assumptions: the belief is Gaussian and is represented well by Merwe's scaled
 sigma points (``2n + 1 = 7`` for the pose); odometry and range noise are
 zero-mean Gaussian with the model's assumed spreads (shared machinery in
-:mod:`estimators.gaussian.base`).
+:mod:`filter_zoo.estimators.gaussian.base`).
 
 Angles go through filterpy's hooks: ``x_mean_fn`` is
-:func:`~estimators.gaussian.base.pose_mean` (circular heading mean),
+:func:`~filter_zoo.estimators.gaussian.base.pose_mean` (circular heading mean),
 ``residual_x`` and the sigma points' ``subtract`` are
-:func:`~estimators.gaussian.base.pose_residual` (wrapped heading difference),
-``state_add`` is :func:`~estimators.gaussian.base.pose_add`. Ranges are not
+:func:`~filter_zoo.estimators.gaussian.base.pose_residual` (wrapped heading difference),
+``state_add`` is :func:`~filter_zoo.estimators.gaussian.base.pose_add`. Ranges are not
 angles, so ``residual_z`` is ``numpy.subtract``, which also keeps filterpy's
 unscented transform of the measurements on its vectorised path.
 
 filterpy calls ``hx`` once per sigma point. Here ``hx`` is a
-:class:`~estimators.gaussian.measurement.BatchCache`: before each update all
-sigma points are ray-cast in one :meth:`~world.arena.Arena.cast` call, and
+:class:`~filter_zoo.estimators.gaussian.measurement.BatchCache`: before each update all
+sigma points are ray-cast in one :meth:`~filter_zoo.world.arena.Arena.cast` call, and
 the per-point calls are table look-ups returning the step's kept beams. The
 number of beams changes per step (unusable and gated beams are left out), so
 ``z`` and ``R`` are passed at the step's size.
@@ -27,7 +27,7 @@ per point) and forms the cross-covariance and, with a non-default
 :class:`PoseSigmaPoints` and :class:`UnicycleUnscentedKalmanFilter` keep
 filterpy's algebra but do each of these for all points at once
 (:func:`broadcast_unscented_transform`), with LAPACK's Cholesky called directly
-(:func:`~estimators.gaussian.base.cholesky_factor`: the same factor, a fifth
+(:func:`~filter_zoo.estimators.gaussian.base.cholesky_factor`: the same factor, a fifth
 of scipy's per-call cost on a 3x3).
 
 Defaults ``alpha = 1, beta = 2, kappa = 0``: the points sit at
@@ -49,18 +49,18 @@ from filterpy.kalman import (
     unscented_transform,
 )
 
-from estimators.gaussian.base import (
+from filter_zoo.estimators.gaussian.base import (
     GaussianEstimator,
     cholesky_factor,
     pose_add,
     pose_mean,
     pose_residual,
 )
-from estimators.gaussian.measurement import BatchCache
-from estimators.model import Model
-from estimators.statistics import symmetrise
-from world.kinematics import unicycle_step
-from world.validation import require_finite, require_non_negative, require_positive
+from filter_zoo.estimators.gaussian.measurement import BatchCache
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.statistics import symmetrise
+from filter_zoo.world.kinematics import unicycle_step
+from filter_zoo.world.validation import require_finite, require_non_negative, require_positive
 
 
 def unicycle_transition(state: np.ndarray, dt: float, u: float = 0.0, w: float = 0.0) -> np.ndarray:
@@ -80,7 +80,7 @@ def broadcast_unscented_transform(
 
     filterpy calls a custom ``residual_fn`` once per point; here it is called
     once on all points (``residual_fn((N, n), (n,)) -> (N, n)``, as
-    :func:`~estimators.gaussian.base.pose_residual` and ``numpy.subtract`` do).
+    :func:`~filter_zoo.estimators.gaussian.base.pose_residual` and ``numpy.subtract`` do).
 
     Returns
     -------

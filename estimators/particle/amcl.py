@@ -41,12 +41,12 @@ from typing import ClassVar
 import numpy as np
 from scipy import stats
 
-from estimators.model import Model
-from estimators.particle.base import ParticleEstimator
-from estimators.particle.resampling import multinomial
-from estimators.particle.sir import require_particle_count
-from estimators.priors import Prior
-from world.validation import require_positive, require_probability
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.particle.base import ParticleEstimator
+from filter_zoo.estimators.particle.resampling import multinomial
+from filter_zoo.estimators.particle.sir import require_particle_count
+from filter_zoo.estimators.priors import Prior
+from filter_zoo.world.validation import require_positive, require_probability
 
 
 def kld_bound(occupied_bins: np.ndarray, kld_err: float, z: float) -> np.ndarray:

@@ -38,12 +38,12 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from estimators.interface import Estimate, Estimator, Particles
-from estimators.particle.resampling import effective_sample_size
-from estimators.priors import Prior
-from estimators.statistics import weighted_pose_moments
-from world.kinematics import unicycle_step
-from world.rangefinder import Rangefinder
+from filter_zoo.estimators.interface import Estimate, Estimator, Particles
+from filter_zoo.estimators.particle.resampling import effective_sample_size
+from filter_zoo.estimators.priors import Prior
+from filter_zoo.estimators.statistics import weighted_pose_moments
+from filter_zoo.world.kinematics import unicycle_step
+from filter_zoo.world.rangefinder import Rangefinder
 
 #: Particles moved and scored per block (see the module docstring): 16384 x 5
 #: beams x 8 bytes = 655 kB per temporary, inside a 2 MB L2 cache; 8192 and

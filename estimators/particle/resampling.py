@@ -33,7 +33,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from world.validation import require_generator, require_probability
+from filter_zoo.world.validation import require_generator, require_probability
 
 Resampler = Callable[..., np.ndarray]
 

@@ -65,15 +65,15 @@ from typing import ClassVar
 
 import numpy as np
 
-from estimators.model import Model
-from estimators.particle.base import ParticleEstimator
-from estimators.particle.resampling import multinomial
-from estimators.particle.sir import require_particle_count
-from estimators.priors import GaussianPrior, Prior
-from world.kinematics import unicycle_step, wrap_angle
-from world.noise import GaussianRangeNoise
-from world.rangefinder import Rangefinder
-from world.validation import require_non_negative, require_positive, require_probability
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.particle.base import ParticleEstimator
+from filter_zoo.estimators.particle.resampling import multinomial
+from filter_zoo.estimators.particle.sir import require_particle_count
+from filter_zoo.estimators.priors import GaussianPrior, Prior
+from filter_zoo.world.kinematics import unicycle_step, wrap_angle
+from filter_zoo.world.noise import GaussianRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
 HEADING_SOURCES = ("odometry", "particle")
 

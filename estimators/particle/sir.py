@@ -6,10 +6,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from estimators.model import Model
-from estimators.particle.base import ParticleEstimator
-from estimators.particle.resampling import EffectiveSampleSizeTrigger, Resampler, get_resampler
-from world.validation import require_probability
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.particle.base import ParticleEstimator
+from filter_zoo.estimators.particle.resampling import EffectiveSampleSizeTrigger, Resampler, get_resampler
+from filter_zoo.world.validation import require_probability
 
 
 def require_particle_count(name: str, value: object) -> int:

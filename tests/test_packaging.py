@@ -1,0 +1,83 @@
+"""Packaging: one import namespace, ``filter_zoo``, and nothing else at the top level."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+import venv
+from pathlib import Path
+
+import pytest
+
+import filter_zoo
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _package_folders() -> set[str]:
+    """Every folder below the four top-level packages that holds an ``__init__.py``."""
+    names = {"filter_zoo"}
+    for top in ("world", "estimators", "comparisons", "reports"):
+        for init in (ROOT / top).rglob("__init__.py"):
+            relative = init.parent.relative_to(ROOT)
+            names.add("filter_zoo." + ".".join(relative.parts))
+    return names
+
+
+def test_every_package_folder_is_listed_in_pyproject():
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    assert listed == _package_folders()
+
+
+def test_the_namespace_maps_onto_the_repository_folders():
+    from filter_zoo import comparisons, estimators, reports, world
+
+    for package in (world, estimators, comparisons, reports):
+        assert Path(package.__file__).resolve().parent == ROOT / package.__name__.split(".")[1]
+    assert filter_zoo.__version__
+
+
+def test_plugins_written_against_the_old_names_get_told_the_new_ones(tmp_path):
+    # In a subprocess run from an empty folder, so the repository root is not on sys.path.
+    (tmp_path / "old_style_plugin.py").write_text("from estimators import Estimator\n")
+    script = (
+        "from filter_zoo.estimators import load\n"
+        "try:\n    load('old_style_plugin:Anything')\n"
+        "except ValueError as error:\n    print(error)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, check=True,
+        env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"},
+    )
+    assert "cannot import module 'old_style_plugin'" in result.stdout
+    assert "from filter_zoo.estimators import" in result.stdout
+
+
+@pytest.mark.slow
+def test_the_wheel_adds_only_filter_zoo_to_site_packages(tmp_path):
+    """Build a real (non-editable) wheel, install it into a fresh venv, diff site-packages."""
+    wheels = tmp_path / "wheels"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(wheels), str(ROOT)],
+        check=True,
+    )
+    (wheel,) = wheels.glob("filter_zoo-*.whl")
+    environment = tmp_path / "venv"
+    venv.create(environment, with_pip=True)
+    python = environment / "bin" / "python"
+    site = Path(
+        subprocess.run(
+            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            check=True, capture_output=True, text=True,
+        ).stdout.strip()
+    )
+    before = {entry.name for entry in site.iterdir()}
+    subprocess.run([python, "-m", "pip", "install", "--quiet", "--no-deps", str(wheel)], check=True)
+    added = {entry.name for entry in site.iterdir()} - before
+    assert {name for name in added if not name.endswith(".dist-info")} == {"filter_zoo"}
+    installed = site / "filter_zoo"
+    for package in _package_folders():
+        assert (installed.joinpath(*package.split(".")[1:]) / "__init__.py").is_file(), package
+    assert (installed / "reports" / "templates" / "report.html.j2").is_file()
+    assert list((installed / "comparisons" / "examples").glob("*.toml"))
