@@ -53,9 +53,9 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 import pandas as pd
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from threadpoolctl import threadpool_limits
 
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman, UnicycleExtendedKalmanFilter
 from filter_zoo.estimators.gaussian.ukf import UnscentedKalman, unicycle_transition
@@ -217,17 +217,33 @@ def bench_ray_casting(sizes: dict[str, int | float], model: Model) -> dict[str, 
 
     analytic = median_seconds(lambda: model.expected_ranges(poses), repeats)
     with Scene(arena, rangefinder) as scene:
-        bullet = median_seconds(lambda: scene.scan(poses, rangefinder.angles, rangefinder.max_range), max(3, repeats // 3))
-        bullet_ranges, bullet_surface = scene.scan(poses, rangefinder.angles, rangefinder.max_range, return_surface=True)
-    analytic_ranges, analytic_surface = arena.cast(poses, rangefinder.angles, rangefinder.max_range, return_surface=True)
+        bullet = median_seconds(
+            lambda: scene.scan(poses, rangefinder.angles, rangefinder.max_range), max(3, repeats // 3)
+        )
+        bullet_ranges, bullet_surface = scene.scan(
+            poses, rangefinder.angles, rangefinder.max_range, return_surface=True
+        )
+    analytic_ranges, analytic_surface = arena.cast(
+        poses, rangefinder.angles, rangefinder.max_range, return_surface=True
+    )
 
-    walls = (analytic_surface == bullet_surface) & (analytic_surface >= 0) & (analytic_surface < _FIRST_CYLINDER_SURFACE)
+    walls = (
+        (analytic_surface == bullet_surface) & (analytic_surface >= 0) & (analytic_surface < _FIRST_CYLINDER_SURFACE)
+    )
     cylinders = (analytic_surface == bullet_surface) & (analytic_surface >= _FIRST_CYLINDER_SURFACE)
     wall_difference = float(np.max(np.abs(analytic_ranges[walls] - bullet_ranges[walls]), initial=0.0))
-    cylinder_difference = float(np.median(np.abs(analytic_ranges[cylinders] - bullet_ranges[cylinders]))) if cylinders.any() else 0.0
+    cylinder_difference = (
+        float(np.median(np.abs(analytic_ranges[cylinders] - bullet_ranges[cylinders]))) if cylinders.any() else 0.0
+    )
     rows = [
-        {"caster": caster, "rays": rays, "median_ms": 1e3 * timing.wall, "cpu_ms": 1e3 * timing.cpu,
-         "rays_per_s": rays / timing.wall, "speedup_vs_rayTestBatch": bullet.wall / timing.wall}
+        {
+            "caster": caster,
+            "rays": rays,
+            "median_ms": 1e3 * timing.wall,
+            "cpu_ms": 1e3 * timing.cpu,
+            "rays_per_s": rays / timing.wall,
+            "speedup_vs_rayTestBatch": bullet.wall / timing.wall,
+        }
         for caster, timing in (
             ("Model.expected_ranges (Arena.cast, numba)", analytic),
             ("Scene.scan (PyBullet rayTestBatch)", bullet),
@@ -270,7 +286,12 @@ def time_filter_steps(estimator: Any, recording: Recording, prior: Any, steps: i
             predicts.append(Timing(middle.wall - start.wall, middle.cpu - start.cpu))
             updates.append(Timing(end.wall - middle.wall, end.cpu - middle.cpu))
             totals.append(Timing(end.wall - start.wall, end.cpu - start.cpu))
-    return {"predict": _median(predicts), "update": _median(updates), "step": _median(totals), "updates": 1 + warmup + steps}
+    return {
+        "predict": _median(predicts),
+        "update": _median(updates),
+        "step": _median(totals),
+        "updates": 1 + warmup + steps,
+    }
 
 
 def bench_particle_filter(sizes: dict[str, int | float], model: Model, recording: Recording) -> dict[str, Any]:
@@ -281,15 +302,17 @@ def bench_particle_filter(sizes: dict[str, int | float], model: Model, recording
         steps = int(sizes["pf_steps"]) if count <= 10_000 else max(3, int(sizes["pf_steps"]) // 2)
         estimator = ParticleFilter(model, particle_count=count, resample_threshold=1.0)
         times = time_filter_steps(estimator, recording, _tracking_prior(recording), steps)
-        rows.append({
-            "particles": count,
-            "predict_ms": 1e3 * times["predict"].wall,
-            "update_ms": 1e3 * times["update"].wall,
-            "step_ms": 1e3 * times["step"].wall,
-            "step_cpu_ms": 1e3 * times["step"].cpu,
-            "us_per_particle": 1e6 * times["step"].wall / count,
-            "resampled_every_step": bool(estimator.counters["resamples"] == times["updates"]),
-        })
+        rows.append(
+            {
+                "particles": count,
+                "predict_ms": 1e3 * times["predict"].wall,
+                "update_ms": 1e3 * times["update"].wall,
+                "step_ms": 1e3 * times["step"].wall,
+                "step_cpu_ms": 1e3 * times["step"].cpu,
+                "us_per_particle": 1e6 * times["step"].wall / count,
+                "resampled_every_step": bool(estimator.counters["resamples"] == times["updates"]),
+            }
+        )
     step = {row["particles"]: row for row in rows}
     summary = {
         "step_10k_ms": step[10_000]["step_ms"],
@@ -297,7 +320,11 @@ def bench_particle_filter(sizes: dict[str, int | float], model: Model, recording
         "step_10k_cpu_ms": step[10_000]["step_cpu_ms"],
         "growth_100k_over_10k_cpu": step[100_000]["step_cpu_ms"] / step[10_000]["step_cpu_ms"],
     }
-    return {"title": "2. Particle-filter step, pf (predict + update + forced resample)", "rows": rows, "summary": summary}
+    return {
+        "title": "2. Particle-filter step, pf (predict + update + forced resample)",
+        "rows": rows,
+        "summary": summary,
+    }
 
 
 # --------------------------------------------------------------------- 3. resampling
@@ -320,12 +347,28 @@ def bench_resampling(sizes: dict[str, int | float]) -> dict[str, Any]:
         rng = np.random.default_rng(SEED)
         weights = _resampling_weights(count, rng)
         baseline = median_seconds(lambda: rng.choice(count, count, p=weights), repeats, warmup)
-        rows.append({"particles": count, "scheme": "rng.choice (baseline)", "median_ms": 1e3 * baseline.wall,
-                     "cpu_ms": 1e3 * baseline.cpu, "speedup": 1.0, "speedup_cpu": 1.0})
+        rows.append(
+            {
+                "particles": count,
+                "scheme": "rng.choice (baseline)",
+                "median_ms": 1e3 * baseline.wall,
+                "cpu_ms": 1e3 * baseline.cpu,
+                "speedup": 1.0,
+                "speedup_cpu": 1.0,
+            }
+        )
         for name, scheme in RESAMPLERS.items():
             timing = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
-            rows.append({"particles": count, "scheme": name, "median_ms": 1e3 * timing.wall, "cpu_ms": 1e3 * timing.cpu,
-                         "speedup": baseline.wall / timing.wall, "speedup_cpu": baseline.cpu / timing.cpu})
+            rows.append(
+                {
+                    "particles": count,
+                    "scheme": name,
+                    "median_ms": 1e3 * timing.wall,
+                    "cpu_ms": 1e3 * timing.cpu,
+                    "speedup": baseline.wall / timing.wall,
+                    "speedup_cpu": baseline.cpu / timing.cpu,
+                }
+            )
             summary[f"{name}_speedup_{count}"] = baseline.wall / timing.wall
             summary[f"{name}_speedup_{count}_cpu"] = baseline.cpu / timing.cpu
     return {"title": "3. Resampling schemes vs rng.choice", "rows": rows, "summary": summary}
@@ -369,11 +412,23 @@ def _linear_matrix(beams: int) -> np.ndarray:
 def _linear_recording(recording: Recording, matrix: np.ndarray, sigma: float) -> Recording:
     """``recording`` with its scans replaced by ``A x + c + noise`` from the true poses."""
     rng = np.random.default_rng(SEED + 1)
-    readings = recording.poses @ matrix.T + LINEAR_OFFSET + sigma * rng.standard_normal((len(recording.poses), matrix.shape[0]))
+    readings = (
+        recording.poses @ matrix.T
+        + LINEAR_OFFSET
+        + sigma * rng.standard_normal((len(recording.poses), matrix.shape[0]))
+    )
     return Recording(
-        times=recording.times, poses=recording.poses, executed=recording.executed, odometry=recording.odometry,
-        ranges=readings, collisions=recording.collisions, arena=recording.arena, rangefinder=recording.rangefinder,
-        odometry_noise=recording.odometry_noise, kidnap_step=recording.kidnap_step, seed=recording.seed,
+        times=recording.times,
+        poses=recording.poses,
+        executed=recording.executed,
+        odometry=recording.odometry,
+        ranges=readings,
+        collisions=recording.collisions,
+        arena=recording.arena,
+        rangefinder=recording.rangefinder,
+        odometry_noise=recording.odometry_noise,
+        kidnap_step=recording.kidnap_step,
+        seed=recording.seed,
     )
 
 
@@ -387,8 +442,9 @@ def _with_linear_model(estimator_class: type, model: Model, matrix: np.ndarray, 
     return subclass(model)
 
 
-def _bare_filterpy_steps(kind: str, model: Model, recording: Recording, matrix: np.ndarray, variance: float,
-                         steps: int, warmup: int = 2) -> Timing:
+def _bare_filterpy_steps(
+    kind: str, model: Model, recording: Recording, matrix: np.ndarray, variance: float, steps: int, warmup: int = 2
+) -> Timing:
     """Median predict + update :class:`Timing` of a bare filterpy filter with ``hx(x) = A x + c``.
 
     Same motion as the estimators (the exact unicycle arc, ``Q = G M G^T``),
@@ -402,8 +458,9 @@ def _bare_filterpy_steps(kind: str, model: Model, recording: Recording, matrix: 
         kalman = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=matrix.shape[0])
     else:
         points = MerweScaledSigmaPoints(3, alpha=1.0, beta=2.0, kappa=0.0)
-        kalman = UnscentedKalmanFilter(dim_x=3, dim_z=matrix.shape[0], dt=recording.dt, hx=hx,
-                                       fx=unicycle_transition, points=points)
+        kalman = UnscentedKalmanFilter(
+            dim_x=3, dim_z=matrix.shape[0], dt=recording.dt, hx=hx, fx=unicycle_transition, points=points
+        )
     kalman.x, kalman.P, kalman.R = start.copy(), cov.copy(), R
 
     def step(k: int) -> None:
@@ -438,22 +495,34 @@ def bench_gaussian_filters(sizes: dict[str, int | float], model: Model, recordin
     summary: dict[str, float] = {}
     for kind, estimator_class in (("ekf", ExtendedKalman), ("ukf", UnscentedKalman)):
         ray_cast = time_filter_steps(estimator_class(model), recording, _tracking_prior(recording), steps)["step"]
-        trivial = time_filter_steps(_with_linear_model(estimator_class, model, matrix, variance), linear,
-                                    _tracking_prior(recording), steps)["step"]
+        trivial = time_filter_steps(
+            _with_linear_model(estimator_class, model, matrix, variance), linear, _tracking_prior(recording), steps
+        )["step"]
         bare = _bare_filterpy_steps(kind, model, linear, matrix, variance, steps)
         for label, timing in (
             (f"filter-zoo {kind}, ray-cast model", ray_cast),
             (f"filter-zoo {kind}, linear model", trivial),
             (f"bare filterpy {kind.upper()}, linear model", bare),
         ):
-            rows.append({"filter": kind, "variant": label, "step_us": 1e6 * timing.wall, "step_cpu_us": 1e6 * timing.cpu,
-                         "ratio_to_bare_filterpy": timing.wall / bare.wall,
-                         "ratio_to_linear_model": timing.wall / trivial.wall})
+            rows.append(
+                {
+                    "filter": kind,
+                    "variant": label,
+                    "step_us": 1e6 * timing.wall,
+                    "step_cpu_us": 1e6 * timing.cpu,
+                    "ratio_to_bare_filterpy": timing.wall / bare.wall,
+                    "ratio_to_linear_model": timing.wall / trivial.wall,
+                }
+            )
         summary[f"{kind}_ray_cast_over_bare_filterpy"] = ray_cast.wall / bare.wall
         summary[f"{kind}_ray_cast_over_linear_model"] = ray_cast.wall / trivial.wall
         summary[f"{kind}_ray_cast_over_bare_filterpy_cpu"] = ray_cast.cpu / bare.cpu
         summary[f"{kind}_ray_cast_over_linear_model_cpu"] = ray_cast.cpu / trivial.cpu
-    return {"title": "4. Gaussian filters: step (predict + update) by measurement model", "rows": rows, "summary": summary}
+    return {
+        "title": "4. Gaussian filters: step (predict + update) by measurement model",
+        "rows": rows,
+        "summary": summary,
+    }
 
 
 # --------------------------------------------------------------------- 5. simulator
@@ -465,13 +534,26 @@ def bench_simulator(sizes: dict[str, int | float]) -> dict[str, Any]:
     for sensor in ("pybullet", "analytic"):
         steps = simulate(duration=seconds, seed=SEED, sensor=sensor).steps
         timing = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
-        rows.append({"sensor": sensor, "steps": steps, "median_ms": 1e3 * timing.wall, "cpu_ms": 1e3 * timing.cpu,
-                     "steps_per_s": steps / timing.wall})
-    summary = {"pybullet_steps_per_s": rows[0]["steps_per_s"], "analytic_steps_per_s": rows[1]["steps_per_s"],
-               "pybullet_steps_per_cpu_s": rows[0]["steps"] / (1e-3 * rows[0]["cpu_ms"]),
-               "analytic_steps_per_cpu_s": rows[1]["steps"] / (1e-3 * rows[1]["cpu_ms"])}
-    return {"title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)", "rows": rows,
-            "summary": summary}
+        rows.append(
+            {
+                "sensor": sensor,
+                "steps": steps,
+                "median_ms": 1e3 * timing.wall,
+                "cpu_ms": 1e3 * timing.cpu,
+                "steps_per_s": steps / timing.wall,
+            }
+        )
+    summary = {
+        "pybullet_steps_per_s": rows[0]["steps_per_s"],
+        "analytic_steps_per_s": rows[1]["steps_per_s"],
+        "pybullet_steps_per_cpu_s": rows[0]["steps"] / (1e-3 * rows[0]["cpu_ms"]),
+        "analytic_steps_per_cpu_s": rows[1]["steps"] / (1e-3 * rows[1]["cpu_ms"]),
+    }
+    return {
+        "title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)",
+        "rows": rows,
+        "summary": summary,
+    }
 
 
 # --------------------------------------------------------------------- targets
@@ -484,30 +566,67 @@ def _targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
     gaussian = sections["gaussian_filters"]["summary"]
     checks = [
         ("ray casting rays/s (one thread)", analytic["rays_per_s"], casting["summary"]["rays_per_cpu_s"], ">=", 25e6),
-        ("ray casting speed-up vs rayTestBatch", casting["summary"]["speedup"], casting["summary"]["speedup_cpu"], ">=", 50.0),
-        ("ray casting max |wall difference| vs Bullet (m)", casting["summary"]["max_wall_difference_m"],
-         casting["summary"]["max_wall_difference_m"], "<=", 1e-9),
+        (
+            "ray casting speed-up vs rayTestBatch",
+            casting["summary"]["speedup"],
+            casting["summary"]["speedup_cpu"],
+            ">=",
+            50.0,
+        ),
+        (
+            "ray casting max |wall difference| vs Bullet (m)",
+            casting["summary"]["max_wall_difference_m"],
+            casting["summary"]["max_wall_difference_m"],
+            "<=",
+            1e-9,
+        ),
         ("pf step at 10k particles (ms)", pf["step_10k_ms"], pf["step_10k_cpu_ms"], "<=", 2.0),
         ("pf step growth 10k -> 100k", pf["growth_100k_over_10k"], pf["growth_100k_over_10k_cpu"], "<=", 11.0),
-        ("systematic vs rng.choice at 10k", resampling["systematic_speedup_10000"],
-         resampling["systematic_speedup_10000_cpu"], ">=", 3.0),
-        ("systematic vs rng.choice at 1M", resampling["systematic_speedup_1000000"],
-         resampling["systematic_speedup_1000000_cpu"], ">=", 8.0),
+        (
+            "systematic vs rng.choice at 10k",
+            resampling["systematic_speedup_10000"],
+            resampling["systematic_speedup_10000_cpu"],
+            ">=",
+            3.0,
+        ),
+        (
+            "systematic vs rng.choice at 1M",
+            resampling["systematic_speedup_1000000"],
+            resampling["systematic_speedup_1000000_cpu"],
+            ">=",
+            8.0,
+        ),
     ]
     for kind in ("ekf", "ukf"):
         checks += [
-            (f"{kind} ray-cast / linear model, same estimator", gaussian[f"{kind}_ray_cast_over_linear_model"],
-             gaussian[f"{kind}_ray_cast_over_linear_model_cpu"], "<=", 1.5),
-            (f"{kind} ray-cast model / bare filterpy linear", gaussian[f"{kind}_ray_cast_over_bare_filterpy"],
-             gaussian[f"{kind}_ray_cast_over_bare_filterpy_cpu"], "<=", 1.5),
+            (
+                f"{kind} ray-cast / linear model, same estimator",
+                gaussian[f"{kind}_ray_cast_over_linear_model"],
+                gaussian[f"{kind}_ray_cast_over_linear_model_cpu"],
+                "<=",
+                1.5,
+            ),
+            (
+                f"{kind} ray-cast model / bare filterpy linear",
+                gaussian[f"{kind}_ray_cast_over_bare_filterpy"],
+                gaussian[f"{kind}_ray_cast_over_bare_filterpy_cpu"],
+                "<=",
+                1.5,
+            ),
         ]
 
     def met(value: float, relation: str, bound: float) -> bool:
         return bool(value >= bound if relation == ">=" else value <= bound)
 
     return [
-        {"target": name, "bound": f"{relation} {bound:g}", "measured": wall, "met": met(wall, relation, bound),
-         "measured_cpu": cpu, "met_cpu": met(cpu, relation, bound)}
+        {
+            "target": name,
+            "bound": f"{relation} {bound:g}",
+            "measured": wall,
+            "met": met(wall, relation, bound),
+            "measured_cpu": cpu,
+            "met_cpu": met(cpu, relation, bound),
+        }
         for name, wall, cpu, relation, bound in checks
     ]
 
@@ -544,8 +663,13 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str,
         "gaussian_filters": bench_gaussian_filters(sizes, model, recording),
         "simulator": bench_simulator(sizes),
     }
-    return {"quick": bool(quick), "sizes": sizes, "machine": machine_info(), "sections": sections,
-            "targets": _targets(sections)}
+    return {
+        "quick": bool(quick),
+        "sizes": sizes,
+        "machine": machine_info(),
+        "sections": sections,
+        "targets": _targets(sections),
+    }
 
 
 def _format_number(value: float) -> str:
@@ -565,8 +689,10 @@ def format_results(results: dict[str, Any]) -> str:
     """The benchmark as printed: machine, one aligned table per section with its summary, the targets."""
     lines = ["filter-zoo bench" + (" --quick" if results["quick"] else ""), ""]
     machine = results["machine"]
-    lines.append(f"machine: {machine['cpu']}, {machine['usable_cores']} usable of {machine['logical_cores']} cores, "
-                 f"load average {machine['load_average_1min']:.2f} (1 min)")
+    lines.append(
+        f"machine: {machine['cpu']}, {machine['usable_cores']} usable of {machine['logical_cores']} cores, "
+        f"load average {machine['load_average_1min']:.2f} (1 min)"
+    )
     lines.append(f"  Python {machine['python']}; " + ", ".join(f"{name} {machine[name]}" for name in LIBRARIES))
     formatters = {"rays_per_s": _format_number}
     for name in SECTIONS:

@@ -59,8 +59,8 @@ the Kalman filter's covariance (the test checks this against filterpy).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

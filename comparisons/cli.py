@@ -135,8 +135,15 @@ def handle_run(args: argparse.Namespace) -> int:
 
 #: Columns of the table ``run`` prints when it finishes.
 _HEADLINE = (
-    "scenario", "estimator", "runs", "failed", "success_rate", "position_rmse_pooled",
-    "pooled_rmse_to_bound", "mean_nees", "step_cost_mean",
+    "scenario",
+    "estimator",
+    "runs",
+    "failed",
+    "success_rate",
+    "position_rmse_pooled",
+    "pooled_rmse_to_bound",
+    "mean_nees",
+    "step_cost_mean",
 )
 
 
@@ -146,7 +153,9 @@ def handle_bench(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- parser
-def _argument_type(convert: Callable[[str], Any], accept: Callable[[Any], bool], requirement: str) -> Callable[[str], Any]:
+def _argument_type(
+    convert: Callable[[str], Any], accept: Callable[[Any], bool], requirement: str
+) -> Callable[[str], Any]:
     """An argparse ``type`` that converts the text and checks it, with a message naming the requirement."""
 
     def parse(text: str) -> Any:
@@ -174,7 +183,9 @@ def _add_world_options(parser: argparse.ArgumentParser) -> None:
 def _add_bench(subparsers: argparse._SubParsersAction, load: bool) -> None:
     if not load:
         # Not asked for: keep every other command's start-up free of the benchmark's imports.
-        parser = subparsers.add_parser("bench", help="measure ray casting, filter steps, resampling and the simulator against the issue-7 targets")
+        parser = subparsers.add_parser(
+            "bench", help="measure ray casting, filter steps, resampling and the simulator against the issue-7 targets"
+        )
         parser.set_defaults(handler=lambda args: USAGE_ERROR)
         return
     try:
@@ -185,12 +196,16 @@ def _add_bench(subparsers: argparse._SubParsersAction, load: bool) -> None:
     parser = subparsers.add_parser(
         "bench",
         help="measure ray casting, filter steps, resampling and the simulator against the issue-7 targets",
-        description="Benchmark estimator step costs." if bench is not None else "filter_zoo.comparisons.bench is not installed.",
+        description="Benchmark estimator step costs."
+        if bench is not None
+        else "filter_zoo.comparisons.bench is not installed.",
     )
     if bench is None:
 
         def missing(args: argparse.Namespace) -> int:
-            raise CommandError("the bench subcommand needs comparisons/bench.py, which is not installed in this checkout")
+            raise CommandError(
+                "the bench subcommand needs comparisons/bench.py, which is not installed in this checkout"
+            )
 
         parser.set_defaults(handler=missing)
         return
@@ -209,12 +224,18 @@ def build_parser(
     parser = _Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
-    listing = subparsers.add_parser("list", help="list scenarios and estimators (plug-ins included)",
-                                    description="List built-in scenarios and every registered or installed estimator.")
+    listing = subparsers.add_parser(
+        "list",
+        help="list scenarios and estimators (plug-ins included)",
+        description="List built-in scenarios and every registered or installed estimator.",
+    )
     listing.set_defaults(handler=handle_list)
 
-    simulate = subparsers.add_parser("simulate", help="simulate one run of a scenario into a recording (.npz)",
-                                     description="Simulate one run of SCENARIO (a built-in name or a .toml file).")
+    simulate = subparsers.add_parser(
+        "simulate",
+        help="simulate one run of a scenario into a recording (.npz)",
+        description="Simulate one run of SCENARIO (a built-in name or a .toml file).",
+    )
     simulate.add_argument("scenario", metavar="SCENARIO", help="built-in name (see `list`) or path to a .toml file")
     simulate.add_argument("--seed", type=_seed, default=0, help="seed of the run (default: 0)")
     simulate.add_argument("--out", required=True, help="recording file to write (.npz)")
@@ -231,7 +252,9 @@ def build_parser(
         ),
     )
     run.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="built-in names or .toml files")
-    run.add_argument("--estimators", required=True, help="comma-separated estimator specs, e.g. 'pf:particle_count=2000,ekf'")
+    run.add_argument(
+        "--estimators", required=True, help="comma-separated estimator specs, e.g. 'pf:particle_count=2000,ekf'"
+    )
     run.add_argument("--runs", type=_positive_int, default=10, help="runs per scenario (default: 10)")
     run.add_argument("--seed", type=_seed, default=0, help="root seed (default: 0)")
     run.add_argument("--out", required=True, metavar="DIR", help="results directory")
@@ -248,7 +271,9 @@ def build_parser(
     return parser
 
 
-def main(argv: Sequence[str] | None = None, extend: Callable[[argparse._SubParsersAction], object] | None = None) -> int:
+def main(
+    argv: Sequence[str] | None = None, extend: Callable[[argparse._SubParsersAction], object] | None = None
+) -> int:
     """Run the command line; returns the exit status (never raises for user errors)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     positional = [token for token in argv if not token.startswith("-")]

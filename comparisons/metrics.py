@@ -275,7 +275,9 @@ def aggregate(
         successes = int((~ok["lost"].astype(bool)).sum()) if len(ok) else 0
         row["success_rate"], row["success_low"], row["success_high"] = wilson_interval(successes, len(ok), confidence)
         if "convergence_time" in ok:
-            row["converged_rate"] = float(np.isfinite(ok["convergence_time"].astype(float)).mean()) if len(ok) else math.nan
+            row["converged_rate"] = (
+                float(np.isfinite(ok["convergence_time"].astype(float)).mean()) if len(ok) else math.nan
+            )
         if "position_rmse" in ok:
             # RMS over every run and step (runs of one scenario have equal length): what the bound bounds.
             squares = ok["position_rmse"].astype(float) ** 2
@@ -283,6 +285,8 @@ def aggregate(
         for metric in AGGREGATED_METRICS:
             if metric not in ok:
                 continue
-            row[metric], row[f"{metric}_low"], row[f"{metric}_high"] = mean_interval(ok[metric].astype(float), confidence)
+            row[metric], row[f"{metric}_low"], row[f"{metric}_high"] = mean_interval(
+                ok[metric].astype(float), confidence
+            )
         rows.append(row)
     return pd.DataFrame(rows)

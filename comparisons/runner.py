@@ -284,7 +284,9 @@ def run_sweep(
     by_name = {scenario.name: scenario for scenario in scenarios}
     total = sum(len(todo) for todo in pending.values())
 
-    close: Callable[[], None] = lambda: None
+    def close() -> None:
+        return None
+
     if executor is None:
         executor, close = make_executor(workers, scheduler)
     futures: dict[Future, tuple[str, str, int]] = {}
@@ -313,7 +315,9 @@ def run_sweep(
                             submit_trials(name, run, store.recording(name, run))
                         else:
                             for estimator in pending[(name, run)]:
-                                store.save_trial(failed_trial(name, estimator.label, run, f"simulation failed:\n{value}"))
+                                store.save_trial(
+                                    failed_trial(name, estimator.label, run, f"simulation failed:\n{value}")
+                                )
                                 bar.update()
                     else:
                         store.save_trial(future.result())
@@ -338,7 +342,9 @@ def run_sweep(
 def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario], runs: int) -> None:
     """Recompute each scenario's bound over its stored recordings ``0 .. runs-1``."""
     for scenario in scenarios:
-        recordings = [store.recording(scenario.name, run) for run in range(runs) if store.has_recording(scenario.name, run)]
+        recordings = [
+            store.recording(scenario.name, run) for run in range(runs) if store.has_recording(scenario.name, run)
+        ]
         if recordings:
             store.save_bound(scenario.name, scenario_bound(recordings, [scenario.prior(r) for r in recordings]))
 

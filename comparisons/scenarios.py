@@ -602,4 +602,3 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         return scenario_from_dict(data)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
-

@@ -69,13 +69,22 @@ import pandas as pd
 from filter_zoo.comparisons.bound import Bound, ratio_to_bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
 from filter_zoo.comparisons.trials import TrialResult
-from filter_zoo.world.recording import Recording
 from filter_zoo.world.files import atomic_write
+from filter_zoo.world.recording import Recording
 
 _UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
 _ARRAYS = (
-    "times", "true_poses", "means", "covs", "predict_wall", "predict_cpu", "update_wall", "update_cpu",
-    "snapshot_steps", "snapshot_poses", "snapshot_weights",
+    "times",
+    "true_poses",
+    "means",
+    "covs",
+    "predict_wall",
+    "predict_cpu",
+    "update_wall",
+    "update_cpu",
+    "snapshot_steps",
+    "snapshot_poses",
+    "snapshot_weights",
 )
 _DIAGNOSTIC_PREFIX = "diagnostics/"
 
@@ -142,7 +151,9 @@ class ResultsStore:
 
     def write_config(self, config: dict[str, Any]) -> None:
         """Replace ``sweep.json`` atomically."""
-        atomic_write(self.config_path, lambda stream: stream.write(json.dumps(config, indent=2, default=_json_default).encode()))
+        atomic_write(
+            self.config_path, lambda stream: stream.write(json.dumps(config, indent=2, default=_json_default).encode())
+        )
 
     def check_writable(self) -> None:
         """Raise ``ValueError`` naming the directory unless files can be created in it."""
@@ -151,7 +162,9 @@ class ResultsStore:
             with tempfile.NamedTemporaryFile(dir=self.path, prefix=".write-test-"):
                 pass
         except OSError as error:
-            raise ValueError(f"output directory {str(self.path)!r} is not writable: {error.strerror or error}") from None
+            raise ValueError(
+                f"output directory {str(self.path)!r} is not writable: {error.strerror or error}"
+            ) from None
 
     # ------------------------------------------------------------ recordings
     def has_recording(self, scenario: str, run: int) -> bool:
@@ -185,7 +198,8 @@ class ResultsStore:
             "info": result.info,
             "metrics": None if metrics is None else metrics.as_dict(),
             "diagnostics": {
-                key: {"final": _last_finite(values), "mean": _nanmean(values)} for key, values in result.diagnostics.items()
+                key: {"final": _last_finite(values), "mean": _nanmean(values)}
+                for key, values in result.diagnostics.items()
             },
         }
         arrays = {name: getattr(result, name) for name in _ARRAYS}
@@ -209,16 +223,25 @@ class ResultsStore:
         """One stored trial with its per-step arrays."""
         path = self.trial_path(scenario, label, run)
         if not path.exists():
-            raise ValueError(f"no trial for scenario {scenario!r}, estimator {label!r}, run {run} in {str(self.path)!r}")
+            raise ValueError(
+                f"no trial for scenario {scenario!r}, estimator {label!r}, run {run} in {str(self.path)!r}"
+            )
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {name: data[name] for name in _ARRAYS}
             diagnostics = {
-                key[len(_DIAGNOSTIC_PREFIX):]: data[key] for key in data.files if key.startswith(_DIAGNOSTIC_PREFIX)
+                key[len(_DIAGNOSTIC_PREFIX) :]: data[key] for key in data.files if key.startswith(_DIAGNOSTIC_PREFIX)
             }
         return TrialResult(
-            scenario=meta["scenario"], label=meta["label"], run=meta["run"], status=meta["status"],
-            error=meta["error"], kidnap_step=meta["kidnap_step"], info=meta["info"], diagnostics=diagnostics, **arrays,
+            scenario=meta["scenario"],
+            label=meta["label"],
+            run=meta["run"],
+            status=meta["status"],
+            error=meta["error"],
+            kidnap_step=meta["kidnap_step"],
+            info=meta["info"],
+            diagnostics=diagnostics,
+            **arrays,
         )
 
     def _trial_files(self) -> Iterator[Path]:

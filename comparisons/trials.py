@@ -121,11 +121,11 @@ class EstimatorConfig:
                 params[key] = _parse_value(value.strip())
         return cls(":".join(name_parts), params)
 
-    def build(self, model: filter_zoo.estimators.Model) -> filter_zoo.estimators.Estimator:
+    def build(self, model: estimators.Model) -> estimators.Estimator:
         """A fresh estimator through :func:`filter_zoo.estimators.make` (unknown name or parameter: ``ValueError``)."""
         return estimators.make(self.name, model, **self.params)
 
-    def check(self, model: filter_zoo.estimators.Model) -> None:
+    def check(self, model: estimators.Model) -> None:
         """Build the estimator and reset it once, so bad parameters fail before a sweep starts.
 
         Estimators validate their parameters in ``reset`` (constructors only
@@ -227,8 +227,15 @@ class TrialResult:
         if not self.ok:
             return None
         return trial_metrics(
-            self.times, self.true_poses, self.means, self.covs,
-            self.predict_wall, self.update_wall, self.predict_cpu, self.update_cpu, **options,
+            self.times,
+            self.true_poses,
+            self.means,
+            self.covs,
+            self.predict_wall,
+            self.update_wall,
+            self.predict_cpu,
+            self.update_cpu,
+            **options,
         )
 
     def same_estimates(self, other: TrialResult) -> bool:
@@ -242,7 +249,9 @@ class TrialResult:
         )
 
 
-def failed_trial(scenario: str, label: str, run: int, error: BaseException | str, info: dict | None = None) -> TrialResult:
+def failed_trial(
+    scenario: str, label: str, run: int, error: BaseException | str, info: dict | None = None
+) -> TrialResult:
     """A ``status="failed"`` result carrying the traceback of ``error``."""
     text = error if isinstance(error, str) else "".join(traceback.format_exception(error))
     return TrialResult(scenario=scenario, label=label, run=run, status="failed", error=text, info=dict(info or {}))

@@ -138,6 +138,7 @@ def _subject(estimator: Any) -> _Subject:
     if isinstance(estimator, Estimator):
         return _Subject(label, estimator.clone, original=estimator, cls=type(estimator))
     if callable(estimator):
+
         def build() -> Estimator:
             built = estimator()
             if not isinstance(built, Estimator):
@@ -177,7 +178,9 @@ def _check(fix: str) -> Callable[[Callable[..., None]], Callable[..., None]]:
             except ConformanceError:
                 raise
             except Exception as error:  # the point of a check is to report any failure helpfully
-                raise _fail(subject.label, name, f"the estimator raised {type(error).__name__}: {error}", fix) from error
+                raise _fail(
+                    subject.label, name, f"the estimator raised {type(error).__name__}: {error}", fix
+                ) from error
 
         check.__doc__ = function.__doc__
         return check
@@ -215,9 +218,7 @@ def straight_start(arena: Arena, distance: float) -> np.ndarray:
     candidates = _candidate_poses(arena, headings=8)
     reach = 4 * arena.half_size
     lanes = [0.0, arena.robot_radius + 0.1, -(arena.robot_radius + 0.1)]
-    ahead = np.min(
-        [arena.cast(_lateral_offsets(candidates, lane), np.zeros(1), reach)[:, 0] for lane in lanes], axis=0
-    )
+    ahead = np.min([arena.cast(_lateral_offsets(candidates, lane), np.zeros(1), reach)[:, 0] for lane in lanes], axis=0)
     sides = arena.cast(candidates, np.array([-math.pi / 2, math.pi / 2]), reach).min(axis=1)
     usable = ahead >= distance + 0.3
     if not usable.any():
@@ -245,9 +246,15 @@ def _scenario(kind: str, arena: Arena, beam_angles: tuple[float, ...], max_range
         rangefinder = Rangefinder(beam_angles, max_range, GaussianRangeNoise(STRAIGHT_RANGE_SIGMA))
         start = straight_start(arena, STRAIGHT_SPEED * STRAIGHT_DURATION)
         return simulate(
-            arena=arena, rangefinder=rangefinder, odometry_noise=OdometryNoise(0.0, 0.0, 0.0, 0.0),
-            controller=Constant(STRAIGHT_SPEED, 0.0), duration=STRAIGHT_DURATION, dt=DT,
-            start=tuple(start), seed=_SEED_STRAIGHT, sensor="analytic",
+            arena=arena,
+            rangefinder=rangefinder,
+            odometry_noise=OdometryNoise(0.0, 0.0, 0.0, 0.0),
+            controller=Constant(STRAIGHT_SPEED, 0.0),
+            duration=STRAIGHT_DURATION,
+            dt=DT,
+            start=tuple(start),
+            seed=_SEED_STRAIGHT,
+            sensor="analytic",
         )
     rangefinder = Rangefinder(beam_angles, max_range, GaussianRangeNoise(0.05))
     if len(beam_angles) == len(DEFAULT_BEAM_ANGLES) and np.allclose(beam_angles, DEFAULT_BEAM_ANGLES):
@@ -257,8 +264,15 @@ def _scenario(kind: str, arena: Arena, beam_angles: tuple[float, ...], max_range
         controller = Constant(0.1, 0.25)
     start = straight_start(arena, 0.5)
     return simulate(
-        arena=arena, rangefinder=rangefinder, odometry_noise=OdometryNoise(), controller=controller,
-        duration=SMALL_DURATION, dt=DT, start=tuple(start), seed=_SEED_SMALL, sensor="analytic",
+        arena=arena,
+        rangefinder=rangefinder,
+        odometry_noise=OdometryNoise(),
+        controller=controller,
+        duration=SMALL_DURATION,
+        dt=DT,
+        start=tuple(start),
+        seed=_SEED_SMALL,
+        sensor="analytic",
     )
 
 
@@ -286,7 +300,9 @@ def straight_recording(model: Model | None = None) -> Recording:
     return _scenario("straight", *_model_key(model))
 
 
-def tight_prior(pose: np.ndarray, position_std: float = TIGHT_POSITION_STD, heading_std: float = TIGHT_HEADING_STD) -> GaussianPrior:
+def tight_prior(
+    pose: np.ndarray, position_std: float = TIGHT_POSITION_STD, heading_std: float = TIGHT_HEADING_STD
+) -> GaussianPrior:
     """A diagonal Gaussian prior centred on ``pose`` (3,) with the given standard deviations."""
     return GaussianPrior(np.asarray(pose, dtype=float), np.diag([position_std**2, position_std**2, heading_std**2]))
 
@@ -339,7 +355,9 @@ def _quick_steps(quick: bool) -> int | None:
     return QUICK_STEPS if quick else None
 
 
-def _small_run(estimator: Estimator, quick: bool, seed: int = _RUN_SEED, prior: Prior | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _small_run(
+    estimator: Estimator, quick: bool, seed: int = _RUN_SEED, prior: Prior | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     recording = small_recording(estimator.model)
     prior = tight_prior(recording.poses[0], 0.05, 0.05) if prior is None else prior
     return replay(estimator, recording, prior, np.random.default_rng(seed), steps=_quick_steps(quick))
@@ -361,10 +379,13 @@ def _require_reproducible(subject: _Subject, name: str) -> None:
     first = _small_run(subject.build(), quick=True)
     second = _small_run(subject.build(), quick=True)
     if not _same(first, second):
-        raise _fail(subject.label, name,
-                    "two fresh instances with the same seed already differ, so this check cannot compare the "
-                    f"estimator with an identical twin; {_first_difference(first, second)}",
-                    "make runs reproducible first (see check_same_seed_reproducible): draw all randomness from self.rng.")
+        raise _fail(
+            subject.label,
+            name,
+            "two fresh instances with the same seed already differ, so this check cannot compare the "
+            f"estimator with an identical twin; {_first_difference(first, second)}",
+            "make runs reproducible first (see check_same_seed_reproducible): draw all randomness from self.rng.",
+        )
 
 
 # =========================================================================== checks: construction
@@ -373,11 +394,19 @@ def check_class_attributes(subject: _Subject, name: str, quick: bool) -> None:
     """``description`` is a one-line string, ``stochastic`` a bool; every parameter is a keyword with a default."""
     cls = subject.estimator_class()
     if not isinstance(cls.description, str) or "\n" in cls.description.strip():
-        raise _fail(subject.label, name, f"description is {cls.description!r}, not a one-line string",
-                    "set the class attribute description = 'One line for listings'.")
+        raise _fail(
+            subject.label,
+            name,
+            f"description is {cls.description!r}, not a one-line string",
+            "set the class attribute description = 'One line for listings'.",
+        )
     if not isinstance(cls.stochastic, bool):
-        raise _fail(subject.label, name, f"stochastic is {cls.stochastic!r}, not a bool",
-                    "set the class attribute stochastic = True (uses the rng) or False (deterministic).")
+        raise _fail(
+            subject.label,
+            name,
+            f"stochastic is {cls.stochastic!r}, not a bool",
+            "set the class attribute stochastic = True (uses the rng) or False (deterministic).",
+        )
     try:
         names = cls.parameter_names()
     except TypeError as error:
@@ -386,11 +415,19 @@ def check_class_attributes(subject: _Subject, name: str, quick: bool) -> None:
     for parameter_name in names:
         parameter = signature.parameters[parameter_name]
         if parameter.default is inspect.Parameter.empty:
-            raise _fail(subject.label, name, f"parameter {parameter_name!r} has no default",
-                        f"give it one (def __init__(self, model, *, {parameter_name}=...)) so make(name, model) works.")
+            raise _fail(
+                subject.label,
+                name,
+                f"parameter {parameter_name!r} has no default",
+                f"give it one (def __init__(self, model, *, {parameter_name}=...)) so make(name, model) works.",
+            )
         if parameter.kind is not inspect.Parameter.KEYWORD_ONLY:
-            raise _fail(subject.label, name, f"parameter {parameter_name!r} may be passed by position",
-                        "make the parameters keyword-only: def __init__(self, model, *, ...).")
+            raise _fail(
+                subject.label,
+                name,
+                f"parameter {parameter_name!r} may be passed by position",
+                "make the parameters keyword-only: def __init__(self, model, *, ...).",
+            )
 
 
 @_check("store each constructor argument unchanged under its own name and do all work in _reset.")
@@ -402,33 +439,55 @@ def check_constructor_stores_params(subject: _Subject, name: str, quick: bool) -
     attributes = set(vars(estimator))
     expected = {"model", *names}
     if "model" not in attributes:
-        raise _fail(subject.label, name, "the constructor did not store the model",
-                    "call super().__init__(model) first in __init__.")
+        raise _fail(
+            subject.label,
+            name,
+            "the constructor did not store the model",
+            "call super().__init__(model) first in __init__.",
+        )
     missing = sorted(set(names) - attributes)
     if missing:
-        raise _fail(subject.label, name, f"parameters {missing} are not stored under their own names",
-                    f"write self.{missing[0]} = {missing[0]} in __init__ (get_params reads them back by name).")
+        raise _fail(
+            subject.label,
+            name,
+            f"parameters {missing} are not stored under their own names",
+            f"write self.{missing[0]} = {missing[0]} in __init__ (get_params reads them back by name).",
+        )
     extra = sorted(attributes - expected)
     if extra:
-        raise _fail(subject.label, name,
-                    f"the constructor set attributes {extra} besides the model and the parameters {list(names)}",
-                    "the constructor must only store parameters; create state (particles, means, caches, "
-                    "derived values) in _reset(prior), which every Monte Carlo run calls.")
+        raise _fail(
+            subject.label,
+            name,
+            f"the constructor set attributes {extra} besides the model and the parameters {list(names)}",
+            "the constructor must only store parameters; create state (particles, means, caches, "
+            "derived values) in _reset(prior), which every Monte Carlo run calls.",
+        )
     params = estimator.get_params()
     if set(params) != set(names):
-        raise _fail(subject.label, name, f"get_params() returned keys {sorted(params)}, not {sorted(names)}",
-                    "do not override get_params; store each parameter under its own name.")
+        raise _fail(
+            subject.label,
+            name,
+            f"get_params() returned keys {sorted(params)}, not {sorted(names)}",
+            "do not override get_params; store each parameter under its own name.",
+        )
     for parameter_name, value in params.items():
         rebuilt = cls(estimator.model, **{parameter_name: value})
         if getattr(rebuilt, parameter_name) is not value:
-            raise _fail(subject.label, name,
-                        f"{cls.__name__}(model, {parameter_name}={value!r}) stored {getattr(rebuilt, parameter_name)!r}, "
-                        "not the object passed",
-                        "store the argument unchanged (no conversion or validation in __init__); "
-                        "convert and validate it in _reset.")
+            raise _fail(
+                subject.label,
+                name,
+                f"{cls.__name__}(model, {parameter_name}={value!r}) stored {getattr(rebuilt, parameter_name)!r}, "
+                "not the object passed",
+                "store the argument unchanged (no conversion or validation in __init__); "
+                "convert and validate it in _reset.",
+            )
         if rebuilt.model is not estimator.model:
-            raise _fail(subject.label, name, "the constructor stored a different model object than it was given",
-                        "store the model unchanged: super().__init__(model).")
+            raise _fail(
+                subject.label,
+                name,
+                "the constructor stored a different model object than it was given",
+                "store the model unchanged: super().__init__(model).",
+            )
 
 
 @_check("rely on Estimator.clone (type(self)(self.model, **self.get_params())) and keep state out of __init__.")
@@ -438,26 +497,41 @@ def check_clone_is_fresh(subject: _Subject, name: str, quick: bool) -> None:
     _small_run(estimator, quick=True)
     clone = estimator.clone()
     if clone is estimator or type(clone) is not type(estimator):
-        raise _fail(subject.label, name, f"clone() returned {clone!r}, not a new {type(estimator).__name__}",
-                    "do not override clone.")
+        raise _fail(
+            subject.label,
+            name,
+            f"clone() returned {clone!r}, not a new {type(estimator).__name__}",
+            "do not override clone.",
+        )
     if clone.model is not estimator.model:
         raise _fail(subject.label, name, "the clone has a different model object", "do not override clone.")
     for key, value in estimator.get_params().items():
         if clone.get_params()[key] is not value:
-            raise _fail(subject.label, name, f"the clone's parameter {key!r} is not the original's object",
-                        "do not override clone or get_params.")
+            raise _fail(
+                subject.label,
+                name,
+                f"the clone's parameter {key!r} is not the original's object",
+                "do not override clone or get_params.",
+            )
     fresh = subject.build()
     if set(vars(clone)) != set(vars(fresh)):
-        raise _fail(subject.label, name,
-                    f"a clone of a used estimator carries attributes {sorted(set(vars(clone)) - set(vars(fresh)))}",
-                    "do not copy state in clone; it must be as fresh as a newly built estimator.")
+        raise _fail(
+            subject.label,
+            name,
+            f"a clone of a used estimator carries attributes {sorted(set(vars(clone)) - set(vars(fresh)))}",
+            "do not copy state in clone; it must be as fresh as a newly built estimator.",
+        )
     try:
         clone.estimate()
     except RuntimeError:
         pass
     else:
-        raise _fail(subject.label, name, "estimate() on a clone that was never reset did not raise RuntimeError",
-                    "do not override the public estimate(); it refuses to run before reset(prior, rng).")
+        raise _fail(
+            subject.label,
+            name,
+            "estimate() on a clone that was never reset did not raise RuntimeError",
+            "do not override the public estimate(); it refuses to run before reset(prior, rng).",
+        )
     parameters = estimator.parameter_names()
     if parameters:
         first = parameters[0]
@@ -469,52 +543,87 @@ def check_clone_is_fresh(subject: _Subject, name: str, quick: bool) -> None:
     except ValueError:
         pass
     else:
-        raise _fail(subject.label, name, "clone(not_a_parameter_of_anything=1) did not raise ValueError",
-                    "do not override clone; unknown parameters must be rejected.")
+        raise _fail(
+            subject.label,
+            name,
+            "clone(not_a_parameter_of_anything=1) did not raise ValueError",
+            "do not override clone; unknown parameters must be rejected.",
+        )
 
 
 # =========================================================================== checks: estimates
 def _check_estimate_object(label: str, name: str, estimate: Any, where: str) -> None:
     if not isinstance(estimate, Estimate):
-        raise _fail(label, name, f"estimate() {where} returned {type(estimate).__name__}, not filter_zoo.estimators.Estimate",
-                    "return Estimate(mean, cov) from _estimate.")
+        raise _fail(
+            label,
+            name,
+            f"estimate() {where} returned {type(estimate).__name__}, not filter_zoo.estimators.Estimate",
+            "return Estimate(mean, cov) from _estimate.",
+        )
     for field_name, shape in (("mean", (3,)), ("cov", (3, 3))):
         value = getattr(estimate, field_name)
         if not isinstance(value, np.ndarray):
-            raise _fail(label, name, f"estimate().{field_name} {where} is a {type(value).__name__}, not a numpy array",
-                        f"return numpy arrays: np.asarray({field_name}, dtype=float).")
+            raise _fail(
+                label,
+                name,
+                f"estimate().{field_name} {where} is a {type(value).__name__}, not a numpy array",
+                f"return numpy arrays: np.asarray({field_name}, dtype=float).",
+            )
         if value.shape != shape:
-            raise _fail(label, name, f"estimate().{field_name} {where} has shape {value.shape}, not {shape}",
-                        f"return {field_name} with shape {shape} (x, y, theta).")
+            raise _fail(
+                label,
+                name,
+                f"estimate().{field_name} {where} has shape {value.shape}, not {shape}",
+                f"return {field_name} with shape {shape} (x, y, theta).",
+            )
         if not np.issubdtype(value.dtype, np.floating):
-            raise _fail(label, name, f"estimate().{field_name} {where} has dtype {value.dtype}, not float",
-                        "build it with dtype=float.")
+            raise _fail(
+                label,
+                name,
+                f"estimate().{field_name} {where} has dtype {value.dtype}, not float",
+                "build it with dtype=float.",
+            )
         if not np.all(np.isfinite(value)):
-            raise _fail(label, name, f"estimate().{field_name} {where} is not finite: {value.tolist()}",
-                        "guard degenerate cases (all weights zero, singular innovation covariance, inf readings): "
-                        "recover (re-initialise from the prior, reset weights, skip the update) instead of emitting NaN/inf.")
+            raise _fail(
+                label,
+                name,
+                f"estimate().{field_name} {where} is not finite: {value.tolist()}",
+                "guard degenerate cases (all weights zero, singular innovation covariance, inf readings): "
+                "recover (re-initialise from the prior, reset weights, skip the update) instead of emitting NaN/inf.",
+            )
 
 
 def _check_covariance(label: str, name: str, cov: np.ndarray, where: str) -> None:
     scale = max(float(np.max(np.abs(cov))), 1e-12)
     asymmetry = float(np.max(np.abs(cov - cov.T)))
     if asymmetry > _RELATIVE_TOLERANCE * scale:
-        raise _fail(label, name,
-                    f"estimate().cov {where} is not symmetric: max |P - P^T| = {asymmetry:.3g} (scale {scale:.3g})",
-                    "symmetrise after each step (filter_zoo.estimators.statistics.symmetrise: P = (P + P.T) / 2) "
-                    "or use the Joseph-form update.")
+        raise _fail(
+            label,
+            name,
+            f"estimate().cov {where} is not symmetric: max |P - P^T| = {asymmetry:.3g} (scale {scale:.3g})",
+            "symmetrise after each step (filter_zoo.estimators.statistics.symmetrise: P = (P + P.T) / 2) "
+            "or use the Joseph-form update.",
+        )
     smallest = float(np.linalg.eigvalsh(0.5 * (cov + cov.T)).min())
     if smallest < -_RELATIVE_TOLERANCE * scale:
-        raise _fail(label, name, f"estimate().cov {where} is not positive semi-definite: smallest eigenvalue {smallest:.3g}",
-                    "repair it (filter_zoo.estimators.statistics.nearest_positive_definite) or use a numerically stable "
-                    "update (Joseph form, square-root filter).")
+        raise _fail(
+            label,
+            name,
+            f"estimate().cov {where} is not positive semi-definite: smallest eigenvalue {smallest:.3g}",
+            "repair it (filter_zoo.estimators.statistics.nearest_positive_definite) or use a numerically stable "
+            "update (Joseph form, square-root filter).",
+        )
 
 
 def _check_heading(label: str, name: str, theta: float, where: str) -> None:
     if not -math.pi < theta <= math.pi:
-        raise _fail(label, name, f"estimate().mean[2] {where} is {theta!r}, outside (-pi, pi]",
-                    "wrap the heading with filter_zoo.world.kinematics.wrap_angle after every predict and update "
-                    "(and use a circular mean for particles: filter_zoo.estimators.statistics.circular_mean).")
+        raise _fail(
+            label,
+            name,
+            f"estimate().mean[2] {where} is {theta!r}, outside (-pi, pi]",
+            "wrap the heading with filter_zoo.world.kinematics.wrap_angle after every predict and update "
+            "(and use a circular mean for particles: filter_zoo.estimators.statistics.circular_mean).",
+        )
 
 
 @_check("return Estimate(mean (3,), cov (3, 3)) of finite floats from _estimate at every step.")
@@ -555,14 +664,26 @@ def check_heading_wrapped(subject: _Subject, name: str, quick: bool) -> None:
     for start_heading, turn in ((math.pi - 0.05, 1.0), (-math.pi + 0.05, -1.0), (math.pi, 0.5), (-math.pi, -0.5)):
         pose[2] = start_heading
         estimator.reset(tight_prior(pose), np.random.default_rng(_RUN_SEED))
-        _check_heading(subject.label, name, float(estimator.estimate().mean[2]), f"after reset at heading {start_heading:.4f}")
+        _check_heading(
+            subject.label, name, float(estimator.estimate().mean[2]), f"after reset at heading {start_heading:.4f}"
+        )
         truth = pose.copy()
         for step in range(12):
             estimator.predict(0.0, turn, DT)
             truth[2] += turn * DT
-            _check_heading(subject.label, name, float(estimator.estimate().mean[2]), f"after predict {step} (turning {turn:+} rad/s)")
+            _check_heading(
+                subject.label,
+                name,
+                float(estimator.estimate().mean[2]),
+                f"after predict {step} (turning {turn:+} rad/s)",
+            )
             estimator.update(model.expected_ranges(truth[None, :])[0])
-            _check_heading(subject.label, name, float(estimator.estimate().mean[2]), f"after update {step} (turning {turn:+} rad/s)")
+            _check_heading(
+                subject.label,
+                name,
+                float(estimator.estimate().mean[2]),
+                f"after update {step} (turning {turn:+} rad/s)",
+            )
     means, _ = _small_run(estimator.clone(), quick)
     for step, theta in enumerate(means[:, 2]):
         _check_heading(subject.label, name, float(theta), f"at step {step} of the small recording")
@@ -581,10 +702,13 @@ def check_estimate_not_aliased(subject: _Subject, name: str, quick: bool) -> Non
         estimator.predict(*map(float, recording.odometry[k]), DT)
         estimator.update(recording.ranges[k + 1])
         if not (np.array_equal(returned.mean, snapshot[0]) and np.array_equal(returned.cov, snapshot[1])):
-            raise _fail(subject.label, name,
-                        f"an Estimate returned before step {k} changed when the filter moved on "
-                        f"(mean {snapshot[0].tolist()} became {returned.mean.tolist()})",
-                        "return copies of the internal arrays from _estimate, not the arrays themselves.")
+            raise _fail(
+                subject.label,
+                name,
+                f"an Estimate returned before step {k} changed when the filter moved on "
+                f"(mean {snapshot[0].tolist()} became {returned.mean.tolist()})",
+                "return copies of the internal arrays from _estimate, not the arrays themselves.",
+            )
     current = estimator.estimate()
     before = (current.mean.copy(), current.cov.copy())
     if current.mean.flags.writeable:
@@ -593,8 +717,12 @@ def check_estimate_not_aliased(subject: _Subject, name: str, quick: bool) -> Non
         current.cov[:] += 1.0
     again = estimator.estimate()
     if not (np.array_equal(again.mean, before[0]) and np.array_equal(again.cov, before[1])):
-        raise _fail(subject.label, name, "writing into a returned Estimate changed the filter's next estimate",
-                    "return copies of the internal arrays from _estimate (or read-only arrays).")
+        raise _fail(
+            subject.label,
+            name,
+            "writing into a returned Estimate changed the filter's next estimate",
+            "return copies of the internal arrays from _estimate (or read-only arrays).",
+        )
 
 
 # =========================================================================== checks: randomness
@@ -604,9 +732,13 @@ def check_same_seed_reproducible(subject: _Subject, name: str, quick: bool) -> N
     first = _small_run(subject.build(), quick)
     second = _small_run(subject.build(), quick)
     if not _same(first, second):
-        raise _fail(subject.label, name, f"two runs with the same seed differ; {_first_difference(first, second)}",
-                    "draw all randomness from self.rng (never np.random.<fn>, random, time or unseeded "
-                    "default_rng()), and avoid iteration over sets or dicts keyed by ids.")
+        raise _fail(
+            subject.label,
+            name,
+            f"two runs with the same seed differ; {_first_difference(first, second)}",
+            "draw all randomness from self.rng (never np.random.<fn>, random, time or unseeded "
+            "default_rng()), and avoid iteration over sets or dicts keyed by ids.",
+        )
 
 
 @_check("use self.rng for every random draw; a deterministic filter sets stochastic = False.")
@@ -616,13 +748,20 @@ def check_seed_dependence(subject: _Subject, name: str, quick: bool) -> None:
     first = _small_run(estimator, quick, seed=_RUN_SEED)
     second = _small_run(estimator.clone(), quick, seed=_OTHER_RUN_SEED)
     if type(estimator).stochastic and _same(first, second):
-        raise _fail(subject.label, name, "stochastic = True but two different seeds gave identical estimates",
-                    "draw the randomness from self.rng (reset's generator), not from a generator made in the "
-                    "constructor or a fixed seed; or set stochastic = False if the filter is deterministic.")
+        raise _fail(
+            subject.label,
+            name,
+            "stochastic = True but two different seeds gave identical estimates",
+            "draw the randomness from self.rng (reset's generator), not from a generator made in the "
+            "constructor or a fixed seed; or set stochastic = False if the filter is deterministic.",
+        )
     if not type(estimator).stochastic and not _same(first, second):
-        raise _fail(subject.label, name,
-                    f"stochastic = False but different seeds gave different estimates; {_first_difference(first, second)}",
-                    "set stochastic = True, since the output depends on the generator.")
+        raise _fail(
+            subject.label,
+            name,
+            f"stochastic = False but different seeds gave different estimates; {_first_difference(first, second)}",
+            "set stochastic = True, since the output depends on the generator.",
+        )
 
 
 @_check("never use numpy's or Python's global random state; use self.rng.")
@@ -635,13 +774,18 @@ def check_no_global_random_state(subject: _Subject, name: str, quick: bool) -> N
     _small_run(estimator, quick=True)
     _small_run(estimator.clone(), quick=True, prior=UniformPrior())
     after = np.random.get_state()
-    numpy_same = numpy_state[0] == after[0] and np.array_equal(numpy_state[1], after[1]) and numpy_state[2:] == after[2:]
+    numpy_same = (
+        numpy_state[0] == after[0] and np.array_equal(numpy_state[1], after[1]) and numpy_state[2:] == after[2:]
+    )
     if not numpy_same or random.getstate() != python_state:
-        raise _fail(subject.label, name,
-                    f"the global {'numpy.random' if not numpy_same else 'random'} state changed",
-                    "replace np.random.<fn>(...) and random.<fn>(...) by self.rng.<fn>(...); libraries that "
-                    "only use the global state (e.g. filterpy.monte_carlo resamplers) need a generator-based "
-                    "replacement.")
+        raise _fail(
+            subject.label,
+            name,
+            f"the global {'numpy.random' if not numpy_same else 'random'} state changed",
+            "replace np.random.<fn>(...) and random.<fn>(...) by self.rng.<fn>(...); libraries that "
+            "only use the global state (e.g. filterpy.monte_carlo resamplers) need a generator-based "
+            "replacement.",
+        )
 
 
 # =========================================================================== checks: inputs
@@ -664,14 +808,19 @@ def check_inputs_not_mutated(subject: _Subject, name: str, quick: bool) -> None:
         given = readings.copy()
         estimator.update(readings)
         if not np.array_equal(readings, given):
-            raise _fail(subject.label, name,
-                        f"update() changed the ranges it was given: {given.tolist()} became {readings.tolist()}",
-                        "work on a copy (np.minimum(ranges, max_range) makes one) instead of writing in place.")
+            raise _fail(
+                subject.label,
+                name,
+                f"update() changed the ranges it was given: {given.tolist()} became {readings.tolist()}",
+                "work on a copy (np.minimum(ranges, max_range) makes one) instead of writing in place.",
+            )
         readings[:] = 0.123  # a filter that kept a reference would now see these
         estimate = estimator.estimate()
         outputs.append((estimate.mean.copy(), estimate.cov.copy()))
     if not (np.array_equal(prior.mean, prior_mean) and np.array_equal(prior.cov, prior_cov)):
-        raise _fail(subject.label, name, "the prior's mean or covariance changed", "copy prior.moments() before editing.")
+        raise _fail(
+            subject.label, name, "the prior's mean or covariance changed", "copy prior.moments() before editing."
+        )
     _require_reproducible(subject, name)
     twin = subject.build()
     twin.reset(prior, np.random.default_rng(_RUN_SEED))
@@ -684,12 +833,17 @@ def check_inputs_not_mutated(subject: _Subject, name: str, quick: bool) -> None:
         twin.update(readings)
         estimate = twin.estimate()
         if not (np.array_equal(estimate.mean, outputs[k][0]) and np.array_equal(estimate.cov, outputs[k][1])):
-            raise _fail(subject.label, name,
-                        f"overwriting a ranges array after update() changed later estimates (step {k})",
-                        "copy the readings you keep: self._last = np.array(ranges) rather than self._last = ranges.")
+            raise _fail(
+                subject.label,
+                name,
+                f"overwriting a ranges array after update() changed later estimates (step {k})",
+                "copy the readings you keep: self._last = np.array(ranges) rather than self._last = ranges.",
+            )
 
 
-@_check("treat inf (no return) and max-range readings as valid: clip to max range or gate them, and recover from degenerate weights.")
+@_check(
+    "treat inf (no return) and max-range readings as valid: clip to max range or gate them, and recover from degenerate weights."
+)
 def check_inf_and_max_range_readings(subject: _Subject, name: str, quick: bool) -> None:
     """All-``inf``, all-max-range, all-zero and mixed scans are accepted and the estimate stays finite and PSD."""
     estimator = subject.build()
@@ -720,7 +874,9 @@ def check_inf_and_max_range_readings(subject: _Subject, name: str, quick: bool) 
             _check_estimate_object(subject.label, name, estimate, f"after a predict following the {scan_name} scan")
         # The filter must still work normally after the extremes.
         estimator.update(model.expected_ranges(pose[None, :])[0])
-        _check_estimate_object(subject.label, name, estimator.estimate(), f"after a normal scan following the extremes ({prior_name})")
+        _check_estimate_object(
+            subject.label, name, estimator.estimate(), f"after a normal scan following the extremes ({prior_name})"
+        )
 
 
 def _bad_calls(beams: int, prior: Prior) -> list[tuple[str, str, Callable[[Estimator], Any]]]:
@@ -755,7 +911,9 @@ def _bad_calls(beams: int, prior: Prior) -> list[tuple[str, str, Callable[[Estim
     ]
 
 
-@_check("validate in the public verbs (do not override reset/predict/update) and change nothing before validation passes.")
+@_check(
+    "validate in the public verbs (do not override reset/predict/update) and change nothing before validation passes."
+)
 def check_bad_input_rejected(subject: _Subject, name: str, quick: bool) -> None:
     """Malformed calls raise ``ValueError`` naming the argument, and leave the state exactly as it was."""
     estimator = subject.build()
@@ -766,8 +924,12 @@ def check_bad_input_rejected(subject: _Subject, name: str, quick: bool) -> None:
     except RuntimeError:
         pass
     else:
-        raise _fail(subject.label, name, "predict() before reset() did not raise RuntimeError",
-                    "do not override the public predict(); it refuses to run before reset(prior, rng).")
+        raise _fail(
+            subject.label,
+            name,
+            "predict() before reset() did not raise RuntimeError",
+            "do not override the public predict(); it refuses to run before reset(prior, rng).",
+        )
     _require_reproducible(subject, name)
     twin = subject.build()
     for instance in (estimator, twin):
@@ -779,25 +941,40 @@ def check_bad_input_rejected(subject: _Subject, name: str, quick: bool) -> None:
             call(estimator)
         except ValueError as error:
             if argument not in str(error):
-                raise _fail(subject.label, name, f"{description} raised ValueError({str(error)!r}), which does not name {argument!r}",
-                            f"name the argument in the message, e.g. ValueError(f'{argument} must ..., got {{value!r}}').") from error
+                raise _fail(
+                    subject.label,
+                    name,
+                    f"{description} raised ValueError({str(error)!r}), which does not name {argument!r}",
+                    f"name the argument in the message, e.g. ValueError(f'{argument} must ..., got {{value!r}}').",
+                ) from error
         except Exception as error:
-            raise _fail(subject.label, name, f"{description} raised {type(error).__name__}: {error}, not ValueError",
-                        "validate the arguments first and raise ValueError naming the argument.") from error
+            raise _fail(
+                subject.label,
+                name,
+                f"{description} raised {type(error).__name__}: {error}, not ValueError",
+                "validate the arguments first and raise ValueError naming the argument.",
+            ) from error
         else:
-            raise _fail(subject.label, name, f"{description} was accepted",
-                        "reject it with ValueError naming the argument (the base class's public verbs do this; "
-                        "do not override them).")
+            raise _fail(
+                subject.label,
+                name,
+                f"{description} was accepted",
+                "reject it with ValueError naming the argument (the base class's public verbs do this; "
+                "do not override them).",
+            )
     for k in range(1, 6):
         for instance in (estimator, twin):
             instance.update(recording.ranges[k])
             instance.predict(*map(float, recording.odometry[k]), DT)
         mine, theirs = estimator.estimate(), twin.estimate()
         if not (np.array_equal(mine.mean, theirs.mean) and np.array_equal(mine.cov, theirs.cov)):
-            raise _fail(subject.label, name,
-                        f"after rejected calls the estimator no longer matches an identical twin that never got them "
-                        f"(step {k}: mean {mine.mean.tolist()} vs {theirs.mean.tolist()})",
-                        "validate every argument before touching state or drawing from self.rng.")
+            raise _fail(
+                subject.label,
+                name,
+                f"after rejected calls the estimator no longer matches an identical twin that never got them "
+                f"(step {k}: mean {mine.mean.tolist()} vs {theirs.mean.tolist()})",
+                "validate every argument before touching state or drawing from self.rng.",
+            )
 
 
 # =========================================================================== checks: priors
@@ -815,18 +992,26 @@ def check_gaussian_prior(subject: _Subject, name: str, quick: bool) -> None:
     distance = float(np.sqrt(residual @ np.linalg.solve(prior.cov, residual)))
     # One prior standard deviation: a particle set of 20 or more draws lands well inside it.
     if distance > 1.0:
-        raise _fail(subject.label, name,
-                    f"the estimate right after reset is {distance:.2f} prior standard deviations from the prior mean "
-                    f"({estimate.mean.tolist()} vs {prior.mean.tolist()})",
-                    "start from the prior: particles = prior.sample(n, self.rng, arena), or mean, cov = prior.moments(arena).")
+        raise _fail(
+            subject.label,
+            name,
+            f"the estimate right after reset is {distance:.2f} prior standard deviations from the prior mean "
+            f"({estimate.mean.tolist()} vs {prior.mean.tolist()})",
+            "start from the prior: particles = prior.sample(n, self.rng, arena), or mean, cov = prior.moments(arena).",
+        )
     ratio = float(np.trace(estimate.cov) / np.trace(prior.cov))
     if not 0.5 <= ratio <= 2.0:
-        raise _fail(subject.label, name,
-                    f"the covariance right after reset has {ratio:.2f} times the prior's trace (expected about 1)",
-                    "start from the prior's covariance (or samples of it).")
+        raise _fail(
+            subject.label,
+            name,
+            f"the covariance right after reset has {ratio:.2f} times the prior's trace (expected about 1)",
+            "start from the prior's covariance (or samples of it).",
+        )
     means, covs = _small_run(estimator.clone(), quick, prior=prior)
     for step in range(len(means)):
-        _check_estimate_object(subject.label, name, Estimate(means[step], covs[step]), f"at step {step} from a Gaussian prior")
+        _check_estimate_object(
+            subject.label, name, Estimate(means[step], covs[step]), f"at step {step} from a Gaussian prior"
+        )
 
 
 @_check("accept UniformPrior: sample it (particles) or use prior.moments(arena) (moment matching) in _reset.")
@@ -839,18 +1024,27 @@ def check_uniform_prior(subject: _Subject, name: str, quick: bool) -> None:
     _check_estimate_object(subject.label, name, estimate, "right after reset from a uniform prior")
     x_min, x_max, y_min, y_max = arena.bounds
     if not (x_min <= estimate.mean[0] <= x_max and y_min <= estimate.mean[1] <= y_max):
-        raise _fail(subject.label, name, f"the uniform prior's estimate {estimate.mean.tolist()} lies outside the arena {arena.bounds}",
-                    "sample the prior with prior.sample(n, self.rng, arena) or use prior.moments(arena).")
+        raise _fail(
+            subject.label,
+            name,
+            f"the uniform prior's estimate {estimate.mean.tolist()} lies outside the arena {arena.bounds}",
+            "sample the prior with prior.sample(n, self.rng, arena) or use prior.moments(arena).",
+        )
     _, uniform_cov = arena.uniform_moments()
     ratio = float(np.trace(estimate.cov[:2, :2]) / np.trace(uniform_cov[:2, :2]))
     if ratio < 0.5:
-        raise _fail(subject.label, name,
-                    f"right after a uniform reset the position covariance has only {ratio:.2f} times the uniform "
-                    "distribution's trace: the filter claims knowledge it does not have",
-                    "represent the uniform prior honestly: samples of it, or its moment-matched Gaussian prior.moments(arena).")
+        raise _fail(
+            subject.label,
+            name,
+            f"right after a uniform reset the position covariance has only {ratio:.2f} times the uniform "
+            "distribution's trace: the filter claims knowledge it does not have",
+            "represent the uniform prior honestly: samples of it, or its moment-matched Gaussian prior.moments(arena).",
+        )
     means, covs = _small_run(estimator.clone(), quick, prior=UniformPrior())
     for step in range(len(means)):
-        _check_estimate_object(subject.label, name, Estimate(means[step], covs[step]), f"at step {step} from a uniform prior")
+        _check_estimate_object(
+            subject.label, name, Estimate(means[step], covs[step]), f"at step {step} from a uniform prior"
+        )
 
 
 # =========================================================================== checks: lifecycle
@@ -863,9 +1057,12 @@ def check_reset_restarts(subject: _Subject, name: str, quick: bool) -> None:
     again = _small_run(used, quick)
     fresh = _small_run(subject.build(), quick)
     if not _same(again, fresh):
-        raise _fail(subject.label, name,
-                    f"a run after an earlier run differs from the same run on a fresh instance; {_first_difference(again, fresh)}",
-                    "make every piece of run state in _reset, not lazily on first use or in the constructor.")
+        raise _fail(
+            subject.label,
+            name,
+            f"a run after an earlier run differs from the same run on a fresh instance; {_first_difference(again, fresh)}",
+            "make every piece of run state in _reset, not lazily on first use or in the constructor.",
+        )
 
 
 @_check("keep all run state out of the constructor and out of clone.")
@@ -879,13 +1076,20 @@ def check_clone_behaves_like_original(subject: _Subject, name: str, quick: bool)
     clone_after = clone_before.clone()
     repeated = _small_run(clone_after, quick)
     if not _same(reference, repeated):
-        raise _fail(subject.label, name,
-                    f"a clone of a used estimator behaves differently from the estimator; {_first_difference(reference, repeated)}",
-                    "clone must give a fresh estimator: keep state in _reset, parameters in the constructor.")
+        raise _fail(
+            subject.label,
+            name,
+            f"a clone of a used estimator behaves differently from the estimator; {_first_difference(reference, repeated)}",
+            "clone must give a fresh estimator: keep state in _reset, parameters in the constructor.",
+        )
     built = subject.build()
     if not _same(reference, _small_run(built, quick)):
-        raise _fail(subject.label, name, "a clone behaves differently from a freshly built instance",
-                    "do not let parameters be changed by running (store them unchanged and never reassign them).")
+        raise _fail(
+            subject.label,
+            name,
+            "a clone behaves differently from a freshly built instance",
+            "do not let parameters be changed by running (store them unchanged and never reassign them).",
+        )
 
 
 @_check("propagate uncertainty through predict: add the assumed odometry noise (model.odometry).")
@@ -901,9 +1105,12 @@ def check_predict_grows_uncertainty(subject: _Subject, name: str, quick: bool) -
         _check_estimate_object(subject.label, name, estimate, f"after predict {step} without updates")
     end = float(np.trace(estimate.cov[:2, :2]))
     if end < start * (1 - 1e-6):
-        raise _fail(subject.label, name,
-                    f"20 predicts without updates shrank the position covariance trace from {start:.3g} to {end:.3g} m^2",
-                    "add the process noise from model.odometry (covariance(u, w) or sample(u, w, self.rng)) in _predict.")
+        raise _fail(
+            subject.label,
+            name,
+            f"20 predicts without updates shrank the position covariance trace from {start:.3g} to {end:.3g} m^2",
+            "add the process noise from model.odometry (covariance(u, w) or sample(u, w, self.rng)) in _predict.",
+        )
 
 
 @_check("expose particles as Particles(poses (N, 3), weights (N,) normalised) built from copies.")
@@ -915,21 +1122,42 @@ def check_particles(subject: _Subject, name: str, quick: bool) -> None:
     if particles is None:
         return
     if not isinstance(particles, Particles):
-        raise _fail(subject.label, name, f"particles is a {type(particles).__name__}, not filter_zoo.estimators.Particles",
-                    "return Particles(poses, weights) or None.")
+        raise _fail(
+            subject.label,
+            name,
+            f"particles is a {type(particles).__name__}, not filter_zoo.estimators.Particles",
+            "return Particles(poses, weights) or None.",
+        )
     poses, weights = np.asarray(particles.poses), np.asarray(particles.weights)
     if poses.ndim != 2 or poses.shape[1] != 3 or weights.shape != (poses.shape[0],) or poses.shape[0] < 1:
-        raise _fail(subject.label, name, f"particles have poses {poses.shape} and weights {weights.shape}",
-                    "poses must be (N, 3) and weights (N,) with N >= 1.")
+        raise _fail(
+            subject.label,
+            name,
+            f"particles have poses {poses.shape} and weights {weights.shape}",
+            "poses must be (N, 3) and weights (N,) with N >= 1.",
+        )
     if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(weights))):
-        raise _fail(subject.label, name, "particle poses or weights are not finite", "recover degenerate weights before exposing them.")
+        raise _fail(
+            subject.label,
+            name,
+            "particle poses or weights are not finite",
+            "recover degenerate weights before exposing them.",
+        )
     if (weights < 0).any() or not math.isclose(float(weights.sum()), 1.0, rel_tol=0, abs_tol=1e-9):
-        raise _fail(subject.label, name, f"weights are not a normalised distribution (sum {weights.sum():.12g}, min {weights.min():.3g})",
-                    "normalise: weights = np.exp(log_weights - scipy.special.logsumexp(log_weights)).")
+        raise _fail(
+            subject.label,
+            name,
+            f"weights are not a normalised distribution (sum {weights.sum():.12g}, min {weights.min():.3g})",
+            "normalise: weights = np.exp(log_weights - scipy.special.logsumexp(log_weights)).",
+        )
     outside = (poses[:, 2] <= -math.pi) | (poses[:, 2] > math.pi)
     if outside.any():
-        raise _fail(subject.label, name, f"{int(outside.sum())} particle headings lie outside (-pi, pi]",
-                    "wrap particle headings with filter_zoo.world.kinematics.wrap_angle after each motion step.")
+        raise _fail(
+            subject.label,
+            name,
+            f"{int(outside.sum())} particle headings lie outside (-pi, pi]",
+            "wrap particle headings with filter_zoo.world.kinematics.wrap_angle after each motion step.",
+        )
 
 
 @_check("return a dict of counter names to numbers from diagnostics().")
@@ -939,16 +1167,31 @@ def check_diagnostics(subject: _Subject, name: str, quick: bool) -> None:
     _small_run(estimator, quick=True)
     report = estimator.diagnostics()
     if not isinstance(report, dict):
-        raise _fail(subject.label, name, f"diagnostics() returned {type(report).__name__}, not dict",
-                    "return a dict (the base class returns dict(self.counters)).")
+        raise _fail(
+            subject.label,
+            name,
+            f"diagnostics() returned {type(report).__name__}, not dict",
+            "return a dict (the base class returns dict(self.counters)).",
+        )
     for key, value in report.items():
-        if not isinstance(key, str) or isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
-            raise _fail(subject.label, name, f"diagnostics() entry {key!r}: {value!r} is not a string mapped to a finite number",
-                        "report counts and sizes as plain numbers, e.g. self.counters['recoveries'] += 1.")
+        if (
+            not isinstance(key, str)
+            or isinstance(value, bool)
+            or not isinstance(value, (int, float, np.integer, np.floating))
+            or not np.isfinite(value)
+        ):
+            raise _fail(
+                subject.label,
+                name,
+                f"diagnostics() entry {key!r}: {value!r} is not a string mapped to a finite number",
+                "report counts and sizes as plain numbers, e.g. self.counters['recoveries'] += 1.",
+            )
 
 
 # =========================================================================== checks: accuracy
-@_check("check the motion model (unicycle_step with the reported odometry) and the measurement model (model.expected_ranges).")
+@_check(
+    "check the motion model (unicycle_step with the reported odometry) and the measurement model (model.expected_ranges)."
+)
 def check_tracks_straight_run(subject: _Subject, name: str, quick: bool) -> None:
     """From a tight Gaussian prior at the true start, the mean position error over the straight run is at most ``TRACKING_MEAN_ERROR`` (0.15 m)."""
     estimator = subject.build()
@@ -964,7 +1207,9 @@ def check_tracks_straight_run(subject: _Subject, name: str, quick: bool) -> None
     )
 
 
-@_check("check the turn direction and units in the motion model (w > 0 turns counter-clockwise, radians) and the beam angles in the likelihood.")
+@_check(
+    "check the turn direction and units in the motion model (w > 0 turns counter-clockwise, radians) and the beam angles in the likelihood."
+)
 def check_tracks_small_run(subject: _Subject, name: str, quick: bool) -> None:
     """From a tight Gaussian prior, the mean position error over the whole small (turning, noisy) run is at most ``TRACKING_MEAN_ERROR``.
 
@@ -993,11 +1238,14 @@ def _require_tracking(
     mean_error = float(np.mean(errors))
     if not mean_error <= TRACKING_MEAN_ERROR:
         worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
-        raise _fail(subject.label, name,
-                    f"on {run.format(steps=recording.steps)} from a tight prior at the true start, the mean position "
-                    f"error is {mean_error:.3f} m (bound {TRACKING_MEAN_ERROR} m; worst {errors[worst]:.3f} m at step "
-                    f"{worst}, final {errors[-1]:.3f} m)",
-                    how_to_fix)
+        raise _fail(
+            subject.label,
+            name,
+            f"on {run.format(steps=recording.steps)} from a tight prior at the true start, the mean position "
+            f"error is {mean_error:.3f} m (bound {TRACKING_MEAN_ERROR} m; worst {errors[worst]:.3f} m at step "
+            f"{worst}, final {errors[-1]:.3f} m)",
+            how_to_fix,
+        )
 
 
 # =========================================================================== running them all
@@ -1060,7 +1308,9 @@ class ConformanceReport:
         return tuple(result for result in self.results if not result.passed)
 
     def __str__(self) -> str:
-        lines = [f"conformance of {self.estimator}: {len(self.results) - len(self.failures)}/{len(self.results)} checks passed"]
+        lines = [
+            f"conformance of {self.estimator}: {len(self.results) - len(self.failures)}/{len(self.results)} checks passed"
+        ]
         for result in self.results:
             lines.append(f"  {'PASS' if result.passed else 'FAIL'}  {result.check}  ({result.seconds:.2f} s)")
         for result in self.failures:

@@ -93,9 +93,7 @@ class Estimator(abc.ABC):
             if name in ("self", "model"):
                 continue
             if parameter.kind in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD):
-                raise TypeError(
-                    f"{cls.__name__}.__init__ must list its parameters explicitly (no *args or **kwargs)"
-                )
+                raise TypeError(f"{cls.__name__}.__init__ must list its parameters explicitly (no *args or **kwargs)")
             names.append(name)
         return tuple(names)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 
@@ -76,4 +75,4 @@ class UniformPrior:
         return arena.sample_valid(n, rng)
 
 
-Prior = Union[GaussianPrior, UniformPrior]
+Prior = GaussianPrior | UniformPrior

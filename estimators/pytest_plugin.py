@@ -67,7 +67,9 @@ def _requested_seed(request: pytest.FixtureRequest) -> int:
     marker = request.node.get_closest_marker(_MARKER)
     if marker is not None:
         if len(marker.args) != 1 or marker.kwargs:
-            raise ValueError(f"@pytest.mark.{_MARKER} takes exactly one seed, got args={marker.args} kwargs={marker.kwargs}")
+            raise ValueError(
+                f"@pytest.mark.{_MARKER} takes exactly one seed, got args={marker.args} kwargs={marker.kwargs}"
+            )
         seed = marker.args[0]
     else:
         option = request.config.getoption("--filter-zoo-seed", default=None)
@@ -213,7 +215,9 @@ def assert_success_rate(successes: Any, runs: int | None = None, at_least: float
     else:
         flags = np.asarray(successes)
         if flags.ndim != 1 or flags.dtype != bool:
-            raise ValueError(f"successes must be a count or a 1-D array of bools, got dtype {flags.dtype} shape {flags.shape}")
+            raise ValueError(
+                f"successes must be a count or a 1-D array of bools, got dtype {flags.dtype} shape {flags.shape}"
+            )
         count = int(flags.sum())
         if runs is not None and runs != flags.size:
             raise ValueError(f"runs={runs!r} does not match the {flags.size} flags given")

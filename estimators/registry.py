@@ -53,7 +53,9 @@ def _resolve(target: str | type, name: str) -> type[Estimator]:
         try:
             module = importlib.import_module(module_name)
         except ImportError as error:
-            raise ValueError(f"estimator {name!r}: cannot import module {module_name!r} ({error}){_renamed_hint(error)}") from None
+            raise ValueError(
+                f"estimator {name!r}: cannot import module {module_name!r} ({error}){_renamed_hint(error)}"
+            ) from None
         try:
             target = getattr(module, attribute)
         except AttributeError:
@@ -85,9 +87,13 @@ def _first_line(text: str | None) -> str:
 
 
 @overload
-def register(name: str, entry_point: None = None, *, description: str | None = None, overwrite: bool = False) -> Callable[[EstimatorClass], EstimatorClass]: ...
+def register(
+    name: str, entry_point: None = None, *, description: str | None = None, overwrite: bool = False
+) -> Callable[[EstimatorClass], EstimatorClass]: ...
 @overload
-def register(name: str, entry_point: str | type, *, description: str | None = None, overwrite: bool = False) -> None: ...
+def register(
+    name: str, entry_point: str | type, *, description: str | None = None, overwrite: bool = False
+) -> None: ...
 
 
 def register(name, entry_point=None, *, description=None, overwrite=False):
@@ -119,6 +125,7 @@ def register(name, entry_point=None, *, description=None, overwrite=False):
         _REGISTRY[name] = EstimatorSpec(name, target, text or "")
 
     if entry_point is None:
+
         def decorator(cls: EstimatorClass) -> EstimatorClass:
             add(cls)
             return cls
@@ -191,20 +198,41 @@ def available() -> dict[str, str]:
 
 def _register_builtins() -> None:
     builtins = [
-        ("pf-seed", "filter_zoo.estimators.particle.seed:SeedParticleFilter",
-         "The reference assignment's particle filter: threshold resampling, odometry-heading motion"),
-        ("pf", "filter_zoo.estimators.particle.sir:ParticleFilter",
-         "Standard SIR particle filter with ESS-triggered resampling (systematic by default)"),
-        ("amcl", "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
-         "ROS amcl-style filter: KLD-sampling particle count and augmented-MCL random injection"),
-        ("ekf", "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
-         "Extended Kalman filter (filterpy) with analytic range Jacobians, gating and truncation"),
-        ("ukf", "filter_zoo.estimators.gaussian.ukf:UnscentedKalman",
-         "Unscented Kalman filter (filterpy, Merwe sigma points) with gating and truncation"),
-        ("ckf", "filter_zoo.estimators.gaussian.ckf:CubatureKalman",
-         "Cubature Kalman filter (filterpy) with gating and truncation"),
-        ("enkf", "filter_zoo.estimators.gaussian.enkf:EnsembleKalman",
-         "Ensemble Kalman filter (filterpy, seeded draws) with truncation"),
+        (
+            "pf-seed",
+            "filter_zoo.estimators.particle.seed:SeedParticleFilter",
+            "The reference assignment's particle filter: threshold resampling, odometry-heading motion",
+        ),
+        (
+            "pf",
+            "filter_zoo.estimators.particle.sir:ParticleFilter",
+            "Standard SIR particle filter with ESS-triggered resampling (systematic by default)",
+        ),
+        (
+            "amcl",
+            "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
+            "ROS amcl-style filter: KLD-sampling particle count and augmented-MCL random injection",
+        ),
+        (
+            "ekf",
+            "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
+            "Extended Kalman filter (filterpy) with analytic range Jacobians, gating and truncation",
+        ),
+        (
+            "ukf",
+            "filter_zoo.estimators.gaussian.ukf:UnscentedKalman",
+            "Unscented Kalman filter (filterpy, Merwe sigma points) with gating and truncation",
+        ),
+        (
+            "ckf",
+            "filter_zoo.estimators.gaussian.ckf:CubatureKalman",
+            "Cubature Kalman filter (filterpy) with gating and truncation",
+        ),
+        (
+            "enkf",
+            "filter_zoo.estimators.gaussian.enkf:EnsembleKalman",
+            "Ensemble Kalman filter (filterpy, seeded draws) with truncation",
+        ),
     ]
     for name, entry_point, description in builtins:
         register(name, entry_point, description=description, overwrite=True)

@@ -59,13 +59,13 @@ class SweepPlan:
 def available_estimators(specs: Sequence[str]) -> list[str]:
     """The specs whose estimator class can be imported (a built-in still being written is left out)."""
     from filter_zoo import estimators
+
     chosen = []
     for spec in specs:
         try:
             estimators.load(spec.split(":", 1)[0])
         except (ImportError, ValueError):
-            print(f"filter-zoo: estimator {spec.split(':', 1)[0]!r} is not available; leaving it out",
-                  file=sys.stderr)
+            print(f"filter-zoo: estimator {spec.split(':', 1)[0]!r} is not available; leaving it out", file=sys.stderr)
             continue
         chosen.append(spec)
     return chosen
@@ -79,8 +79,11 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
     frontier scenario when it is among the scenarios. With ``--estimators``
     exactly those run, everywhere.
     """
-    names = tuple(name.strip() for name in scenarios.split(",")) if scenarios else (
-        QUICK_SCENARIOS if quick else DEFAULT_SCENARIOS)
+    names = (
+        tuple(name.strip() for name in scenarios.split(","))
+        if scenarios
+        else (QUICK_SCENARIOS if quick else DEFAULT_SCENARIOS)
+    )
     if any(not name for name in names):
         raise ReportError(f"--scenarios has an empty name: {scenarios!r}")
     runs = runs or (QUICK_RUNS if quick else DEFAULT_RUNS)
@@ -108,9 +111,13 @@ def add_report_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
             "OUT/index.html. With DIR: build the report from that results directory without re-running anything."
         ),
     )
-    parser.add_argument("directory", nargs="?", help="an existing results directory (from `filter-zoo run` or a previous report)")
+    parser.add_argument(
+        "directory", nargs="?", help="an existing results directory (from `filter-zoo run` or a previous report)"
+    )
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
-    parser.add_argument("--runs", type=_positive_int, help="Monte Carlo runs per scenario (default: sized to ~3 minutes)")
+    parser.add_argument(
+        "--runs", type=_positive_int, help="Monte Carlo runs per scenario (default: sized to ~3 minutes)"
+    )
     parser.add_argument("--scenarios", help="comma-separated scenario names (default: the report's standard set)")
     parser.add_argument("--estimators", help="comma-separated estimator specs, e.g. 'pf:particle_count=500,ekf'")
     parser.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help=f"root seed (default: {DEFAULT_SEED})")
@@ -167,12 +174,20 @@ def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
     try:
         for scenario_names, scenarios, configs in passes:
             trials += len(scenarios) * len(configs) * plan.runs
-            print(f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
-                  f"into {results}", file=sys.stderr, flush=True)
+            print(
+                f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
+                f"into {results}",
+                file=sys.stderr,
+                flush=True,
+            )
             run_sweep(scenarios, configs, plan.runs, args.seed, results, executor=executor, command=_command(args))
     finally:
         close()
-    print(f"filter-zoo: all {trials} trials of the sweep are in {results}; building the report in {out}", file=sys.stderr, flush=True)
+    print(
+        f"filter-zoo: all {trials} trials of the sweep are in {results}; building the report in {out}",
+        file=sys.stderr,
+        flush=True,
+    )
     return results
 
 

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from filter_zoo.reports.figures import FigureWriter, SavedFigure, TRUTH_COLOUR, draw_arena, legend_outside, new_figure
+from filter_zoo.reports.figures import TRUTH_COLOUR, FigureWriter, SavedFigure, draw_arena, legend_outside, new_figure
 from filter_zoo.world.integrators import RK4, Adaptive, Euler, Integrator, integrate
 from filter_zoo.world.kinematics import exercise_one_system
 
@@ -140,7 +140,9 @@ def reference_solution(
     return evaluate
 
 
-def _held(derivative: Callable[[float, np.ndarray], np.ndarray], t0: float) -> Callable[[float, np.ndarray], np.ndarray]:
+def _held(
+    derivative: Callable[[float, np.ndarray], np.ndarray], t0: float
+) -> Callable[[float, np.ndarray], np.ndarray]:
     return lambda t, state: derivative(t0, state)
 
 
@@ -197,20 +199,47 @@ def exercise_one_figures(result: ExerciseOne, writer: FigureWriter) -> list[Save
     panels = [
         ("continuous", "Euler", "exercise1-euler", "Figure 1: Euler integration of theta' = cos(t) for several steps."),
         ("continuous", "RK4", "exercise1-rk4", "Figure 2: RK4 integration of theta' = cos(t) for several steps."),
-        ("1 Hz loop", "Euler", "exercise1-loop-euler", "Figure 3: Euler with a 1 Hz perception-action loop, w = cos(floor t)."),
-        ("1 Hz loop", "RK4", "exercise1-loop-rk4", "Figure 4: RK4 with a 1 Hz perception-action loop, w = cos(floor t)."),
-        ("1 Hz loop", "adaptive Euler", "exercise1-adaptive-euler", "Figure 5: adaptive step doubling on Euler, 1 Hz loop."),
+        (
+            "1 Hz loop",
+            "Euler",
+            "exercise1-loop-euler",
+            "Figure 3: Euler with a 1 Hz perception-action loop, w = cos(floor t).",
+        ),
+        (
+            "1 Hz loop",
+            "RK4",
+            "exercise1-loop-rk4",
+            "Figure 4: RK4 with a 1 Hz perception-action loop, w = cos(floor t).",
+        ),
+        (
+            "1 Hz loop",
+            "adaptive Euler",
+            "exercise1-adaptive-euler",
+            "Figure 5: adaptive step doubling on Euler, 1 Hz loop.",
+        ),
         ("1 Hz loop", "adaptive RK4", "exercise1-adaptive-rk4", "Figure 6: adaptive step doubling on RK4, 1 Hz loop."),
     ]
     saved = []
     for system, method, name, caption in panels:
         figure, ax = new_figure(5.5, 4.0)
         reference_times, reference_states = result.references[system]
-        ax.plot(reference_states[:, 0], reference_states[:, 1], color=TRUTH_COLOUR, linewidth=2.5, alpha=0.35,
-                label="solve_ivp reference")
+        ax.plot(
+            reference_states[:, 0],
+            reference_states[:, 1],
+            color=TRUTH_COLOUR,
+            linewidth=2.5,
+            alpha=0.35,
+            label="solve_ivp reference",
+        )
         for style, run in zip(_STEP_STYLES, result.select(system, method)):
-            ax.plot(run.states[:, 0], run.states[:, 1], style, markersize=3, linewidth=1,
-                    label=f"dt = {run.dt:g} s ({run.evaluations} evaluations)")
+            ax.plot(
+                run.states[:, 0],
+                run.states[:, 1],
+                style,
+                markersize=3,
+                linewidth=1,
+                label=f"dt = {run.dt:g} s ({run.evaluations} evaluations)",
+            )
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal", adjustable="datalim")
@@ -220,15 +249,24 @@ def exercise_one_figures(result: ExerciseOne, writer: FigureWriter) -> list[Save
     figure, ax = new_figure(5.5, 4.0)
     for method, marker in (("Euler", "o"), ("RK4", "s")):
         runs = result.select("continuous", method)
-        ax.loglog([run.dt for run in runs], [max(run.final_error, 1e-16) for run in runs], marker + "-",
-                  label=f"{method} (observed order {observed_order(runs[-2:] if method == 'Euler' else runs[1:3]):.2f})")
+        ax.loglog(
+            [run.dt for run in runs],
+            [max(run.final_error, 1e-16) for run in runs],
+            marker + "-",
+            label=f"{method} (observed order {observed_order(runs[-2:] if method == 'Euler' else runs[1:3]):.2f})",
+        )
     ax.set_xlabel("step dt (s)")
     ax.set_ylabel("final position error (m)")
     ax.set_title("Convergence, continuous system")
     ax.grid(True, which="both", alpha=0.3)
     legend_outside(ax)
-    saved.append(writer.save(figure, "exercise1-convergence",
-                             "Final-position error against step size (log-log); the slope is the observed order."))
+    saved.append(
+        writer.save(
+            figure,
+            "exercise1-convergence",
+            "Final-position error against step size (log-log); the slope is the observed order.",
+        )
+    )
     return saved
 
 
@@ -405,12 +443,24 @@ def exercise_two(
             start = arena.sample_valid(1, np.random.default_rng(start_stream))[0]
             for name, controller in controllers.items():
                 recording = simulate(
-                    arena=arena, rangefinder=rangefinder, controller=controller, duration=duration,
-                    start=tuple(start), rng=np.random.default_rng(run_stream), sensor=sensor,
+                    arena=arena,
+                    rangefinder=rangefinder,
+                    controller=controller,
+                    duration=duration,
+                    start=tuple(start),
+                    rng=np.random.default_rng(run_stream),
+                    sensor=sensor,
                 )
                 metrics = robustness_metrics(recording.times, recording.poses, recording.executed, recording.collisions)
-                rows.append({"controller": name, "range noise sigma (m)": float(sigma), "seed": seed,
-                             "start": tuple(np.round(start, 3)), **metrics})
+                rows.append(
+                    {
+                        "controller": name,
+                        "range noise sigma (m)": float(sigma),
+                        "seed": seed,
+                        "start": tuple(np.round(start, 3)),
+                        **metrics,
+                    }
+                )
     return ExerciseTwo(paths, pd.DataFrame(rows), float(duration))
 
 
@@ -429,12 +479,20 @@ def exercise_two_figures(result: ExerciseTwo, writer: FigureWriter) -> list[Save
         ax.set_title(f"{name} controller, {result.duration:g} s from (0, 0, 0)")
         legend_outside(ax)
         number = 7 + index
-        saved.append(writer.save(figure, f"exercise2-{name.lower()}-path",
-                                 f"Figure {number}: path of the robot with the {name} controller."))
+        saved.append(
+            writer.save(
+                figure,
+                f"exercise2-{name.lower()}-path",
+                f"Figure {number}: path of the robot with the {name} controller.",
+            )
+        )
     table = result.table()
-    metrics = [("time stuck (s)", "time stuck (s)"), ("collisions", "collision episodes per run"),
-               ("mean |dtheta/dt| (rad/s)", "heading-change rate (rad/s)"),
-               ("mean |dw/dt| (rad/s^2)", "command change rate (rad/s²)")]
+    metrics = [
+        ("time stuck (s)", "time stuck (s)"),
+        ("collisions", "collision episodes per run"),
+        ("mean |dtheta/dt| (rad/s)", "heading-change rate (rad/s)"),
+        ("mean |dw/dt| (rad/s^2)", "command change rate (rad/s²)"),
+    ]
     figure, axes = new_figure(3.6, 3.0, ncols=len(metrics))
     for ax, (column, label) in zip(axes, metrics):
         for name, group in table.groupby("controller", sort=False):
@@ -444,10 +502,14 @@ def exercise_two_figures(result: ExerciseTwo, writer: FigureWriter) -> list[Save
         ax.set_ylabel(label)
     axes[-1].legend(fontsize="small")
     figure.tight_layout()
-    saved.append(writer.save(
-        figure, "exercise2-robustness",
-        f"Robustness against sensor noise: means over {int(table['seeds'].iloc[0])} random valid starts per point, "
-        f"{result.duration:g} s each. Stuck = moved less than {STUCK_DISTANCE} m in {STUCK_WINDOW:g} s."))
+    saved.append(
+        writer.save(
+            figure,
+            "exercise2-robustness",
+            f"Robustness against sensor noise: means over {int(table['seeds'].iloc[0])} random valid starts per point, "
+            f"{result.duration:g} s each. Stuck = moved less than {STUCK_DISTANCE} m in {STUCK_WINDOW:g} s.",
+        )
+    )
     return saved
 
 
@@ -488,9 +550,15 @@ def exercise_three(scenario: str, label: str, trials: Sequence, threshold: float
     rows = []
     for trial in trials:
         metrics = trial.metrics(threshold=threshold)
-        rows.append({"run": int(trial.run), "convergence time (s)": metrics.convergence_time,
-                     "final error (m)": metrics.final_error,
-                     "RMSE after convergence (m)": metrics.position_rmse_converged, "localised": not metrics.lost})
+        rows.append(
+            {
+                "run": int(trial.run),
+                "convergence time (s)": metrics.convergence_time,
+                "final error (m)": metrics.final_error,
+                "RMSE after convergence (m)": metrics.position_rmse_converged,
+                "localised": not metrics.lost,
+            }
+        )
     return ExerciseThree(scenario, label, list(trials), pd.DataFrame(rows), threshold)
 
 
@@ -508,13 +576,26 @@ def exercise_three_figures(
     by_run = {int(trial.run): trial for trial in result.trials}
     trial = by_run.get(representative, result.trials[0])
     saved = []
-    track = {result.label: {"means": trial.means, "covs": trial.covs, "snapshot_steps": trial.snapshot_steps,
-                            "snapshot_poses": trial.snapshot_poses, "particles": True}}
-    figure = trajectory_figure(arena, trial.true_poses, track, palette,
-                               f"{result.label} in {result.scenario}, run {trial.run}")
-    saved.append(writer.save(figure, "exercise3-trajectory",
-                             "Figure 12: trajectory of the robot with the seed particle filter's localisation output "
-                             "and its particle cloud at a few instants."))
+    track = {
+        result.label: {
+            "means": trial.means,
+            "covs": trial.covs,
+            "snapshot_steps": trial.snapshot_steps,
+            "snapshot_poses": trial.snapshot_poses,
+            "particles": True,
+        }
+    }
+    figure = trajectory_figure(
+        arena, trial.true_poses, track, palette, f"{result.label} in {result.scenario}, run {trial.run}"
+    )
+    saved.append(
+        writer.save(
+            figure,
+            "exercise3-trajectory",
+            "Figure 12: trajectory of the robot with the seed particle filter's localisation output "
+            "and its particle cloud at a few instants.",
+        )
+    )
     figure, ax = new_figure(6.4, 3.8)
     for other in result.trials:
         ax.plot(other.times, other.position_errors, color=colour, alpha=0.25, linewidth=0.7)
@@ -536,6 +617,11 @@ def exercise_three_figures(
     ax.set_ylabel("runs converged (%)")
     ax.set_title(f"Convergence over {len(result.trials)} repeated runs ({result.scenario})")
     legend_outside(ax)
-    saved.append(writer.save(figure, "exercise3-convergence",
-                             "Share of runs whose error has dropped below the threshold for good, by time."))
+    saved.append(
+        writer.save(
+            figure,
+            "exercise3-convergence",
+            "Share of runs whose error has dropped below the threshold for good, by time.",
+        )
+    )
     return saved

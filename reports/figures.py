@@ -77,7 +77,9 @@ class Palette:
     def colour(self, label: str) -> str:
         """Hex colour of ``label`` (a label not given at construction gets its family's base colour)."""
         if label not in self._colours:
-            self._colours[label] = FAMILY_COLOURS.get(family(label), _SPARE_COLOURS[len(self._colours) % len(_SPARE_COLOURS)])
+            self._colours[label] = FAMILY_COLOURS.get(
+                family(label), _SPARE_COLOURS[len(self._colours) % len(_SPARE_COLOURS)]
+            )
         return self._colours[label]
 
     def items(self) -> list[tuple[str, str]]:
@@ -246,17 +248,38 @@ def accuracy_cost_figure(
         low = max(row["rmse"] - row["rmse_low"], 0.0) if np.isfinite(row["rmse_low"]) else 0.0
         high = max(row["rmse_high"] - row["rmse"], 0.0) if np.isfinite(row["rmse_high"]) else 0.0
         marker = "o" if row["particles"] is not None else "s"
-        ax.errorbar([cost_ms], [row["rmse"]], yerr=[[low], [high]], fmt=marker, color=colour, markersize=7,
-                    capsize=3, label=row["label"], zorder=3)
+        ax.errorbar(
+            [cost_ms],
+            [row["rmse"]],
+            yerr=[[low], [high]],
+            fmt=marker,
+            color=colour,
+            markersize=7,
+            capsize=3,
+            label=row["label"],
+            zorder=3,
+        )
         if row["particles"] is not None:
             frontiers.setdefault(row["family"], []).append(row)
-            ax.annotate(f"{int(row['particles'])}", (cost_ms, row["rmse"]), textcoords="offset points",
-                        xytext=(5, 4), fontsize="x-small", color=colour)
-    for name, members in frontiers.items():
+            ax.annotate(
+                f"{int(row['particles'])}",
+                (cost_ms, row["rmse"]),
+                textcoords="offset points",
+                xytext=(5, 4),
+                fontsize="x-small",
+                color=colour,
+            )
+    for members in frontiers.values():
         if len(members) > 1:
             members = sorted(members, key=lambda member: member["particles"])
-            ax.plot([m["cost"] * 1000 for m in members], [m["rmse"] for m in members], "-",
-                    color=palette.colour(members[0]["label"]), alpha=0.5, zorder=2)
+            ax.plot(
+                [m["cost"] * 1000 for m in members],
+                [m["rmse"] for m in members],
+                "-",
+                color=palette.colour(members[0]["label"]),
+                alpha=0.5,
+                zorder=2,
+            )
     if np.isfinite(bound_rms):
         ax.axhline(bound_rms, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label="Cramer-Rao bound")
     ax.set_xscale("log")
@@ -336,7 +359,7 @@ def trajectory_figure(
         ax.plot(means[:, 0], means[:, 1], color=colour, linewidth=1.0, alpha=0.9, label=label)
         steps = np.asarray(track["snapshot_steps"], dtype=int)
         if track["particles"] and np.size(track["snapshot_poses"]):
-            for index, step in enumerate(steps):
+            for index in range(len(steps)):
                 cloud = track["snapshot_poses"][index]
                 cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
                 ax.scatter(cloud[:, 0], cloud[:, 1], s=2, color=colour, alpha=0.25, linewidths=0)
@@ -358,8 +381,10 @@ def nees_band(runs: int, dof: int = 3, confidence: float = 0.95) -> tuple[float,
     freedom (Bar-Shalom, Li and Kirubarajan's NEES test), so the band is
     ``chi2.ppf((1 -+ confidence) / 2, dof * runs) / runs``.
     """
-    return (float(stats.chi2.ppf((1 - confidence) / 2, dof * runs) / runs),
-            float(stats.chi2.ppf((1 + confidence) / 2, dof * runs) / runs))
+    return (
+        float(stats.chi2.ppf((1 - confidence) / 2, dof * runs) / runs),
+        float(stats.chi2.ppf((1 + confidence) / 2, dof * runs) / runs),
+    )
 
 
 def nees_figure(
@@ -385,8 +410,9 @@ def nees_figure(
         ax.plot(times, np.nanmean(values, axis=0), color=palette.colour(label), linewidth=1.1, label=label)
     for count in sorted(runs):
         low, high = nees_band(count, dof, confidence)
-        ax.axhspan(low, high, color="#2ca02c", alpha=0.12,
-                   label=f"{int(confidence * 100)} % chi-square band ({count} runs)")
+        ax.axhspan(
+            low, high, color="#2ca02c", alpha=0.12, label=f"{int(confidence * 100)} % chi-square band ({count} runs)"
+        )
     ax.axhline(dof, color=BOUND_COLOUR, linestyle=":", linewidth=1.0, label=f"expected value {dof}")
     ax.set_yscale("log")
     ax.set_xlabel("time (s)")

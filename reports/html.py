@@ -158,7 +158,7 @@ def format_number(value: Any, digits: int = 3) -> str:
         return "never" if number > 0 else "-inf"
     if number == 0:
         return "0"
-    if abs(number) >= 10 ** digits or abs(number) < 1e-3:
+    if abs(number) >= 10**digits or abs(number) < 1e-3:
         return f"{number:.{digits - 1}e}"
     return f"{number:.{digits}g}"
 
@@ -280,7 +280,7 @@ def render(
 ) -> Path:
     """Render the template to ``path`` atomically (temp file, then rename)."""
     environment = jinja2.Environment(
-        loader=jinja2.PackageLoader("reports", "templates"),
+        loader=jinja2.PackageLoader("filter_zoo.reports", "templates"),
         autoescape=jinja2.select_autoescape(["html", "j2"], default=True),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
@@ -336,8 +336,14 @@ def experiments_section(writer, *, quick: bool = False, context: ReportContext |
                 f"{int(adaptive_rk4['derivative evaluations'])} evaluations: it refines around every jump of the command."
             ),
         ],
-        tables=[table_from_frame("exercise1", table, text_columns=("system", "method"),
-                                 formats={"derivative evaluations": lambda v, _: str(int(v))})],
+        tables=[
+            table_from_frame(
+                "exercise1",
+                table,
+                text_columns=("system", "method"),
+                formats={"derivative evaluations": lambda v, _: str(int(v))},
+            )
+        ],
         figures=experiments.exercise_one_figures(one, writer),
     )
     section.blocks.append(block)
@@ -356,8 +362,11 @@ def experiments_section(writer, *, quick: bool = False, context: ReportContext |
                 ),
                 *_exercise_two_findings(summary),
             ],
-            tables=[table_from_frame("exercise2", summary, text_columns=("controller",),
-                                     formats={"seeds": lambda v, _: str(int(v))})],
+            tables=[
+                table_from_frame(
+                    "exercise2", summary, text_columns=("controller",), formats={"seeds": lambda v, _: str(int(v))}
+                )
+            ],
             figures=experiments.exercise_two_figures(two, writer),
         )
     )
@@ -371,28 +380,34 @@ def _exercise_two_findings(summary: pd.DataFrame) -> list[Paragraph]:
     means = summary.groupby("controller", sort=False).mean(numeric_only=True)
     if len(means) == 2:
         (first, a), (second, b) = means.iterrows()
-        for column, what in (("mean |dw/dt| (rad/s^2)", "command change rate"),
-                             ("mean |dtheta/dt| (rad/s)", "heading-change rate"),
-                             ("time stuck (s)", "time stuck per run"),
-                             ("collisions", "collision episodes per run")):
+        for column, what in (
+            ("mean |dw/dt| (rad/s^2)", "command change rate"),
+            ("mean |dtheta/dt| (rad/s)", "heading-change rate"),
+            ("time stuck (s)", "time stuck per run"),
+            ("collisions", "collision episodes per run"),
+        ):
             if a[column] == b[column]:
                 paragraphs.append(Paragraph(f"Both controllers have {format_number(a[column])} {what} on average."))
                 continue
             smaller, larger = (first, second) if a[column] < b[column] else (second, first)
             low, high = sorted((a[column], b[column]))
-            paragraphs.append(Paragraph(
-                f"Averaged over noise levels, the {smaller} controller has the lower {what} "
-                f"({format_number(low)} vs {format_number(high)} for {larger})."
-            ))
+            paragraphs.append(
+                Paragraph(
+                    f"Averaged over noise levels, the {smaller} controller has the lower {what} "
+                    f"({format_number(low)} vs {format_number(high)} for {larger})."
+                )
+            )
     for controller, group in summary.groupby("controller", sort=False):
         ordered = group.sort_values("range noise sigma (m)")
         low, high = ordered.iloc[0], ordered.iloc[-1]
-        paragraphs.append(Paragraph(
-            f"{controller}: raising the range noise from {low['range noise sigma (m)']:g} m to "
-            f"{high['range noise sigma (m)']:g} m changes the command change rate from "
-            f"{format_number(low['mean |dw/dt| (rad/s^2)'])} to {format_number(high['mean |dw/dt| (rad/s^2)'])} rad/s^2 "
-            f"and the time stuck from {format_number(low['time stuck (s)'])} to {format_number(high['time stuck (s)'])} s."
-        ))
+        paragraphs.append(
+            Paragraph(
+                f"{controller}: raising the range noise from {low['range noise sigma (m)']:g} m to "
+                f"{high['range noise sigma (m)']:g} m changes the command change rate from "
+                f"{format_number(low['mean |dw/dt| (rad/s^2)'])} to {format_number(high['mean |dw/dt| (rad/s^2)'])} rad/s^2 "
+                f"and the time stuck from {format_number(low['time stuck (s)'])} to {format_number(high['time stuck (s)'])} s."
+            )
+        )
     return paragraphs
 
 
@@ -402,14 +417,25 @@ def exercise_three_block(writer, context: Any) -> Block:
 
     block = Block("Exercise 3: the seed particle filter")
     if context is None:
-        block.paragraphs.append(Paragraph(
-            "No comparison results were available, so Exercise 3 (which reads the pf-seed trials) is not shown.",
-            "contradiction"))
+        block.paragraphs.append(
+            Paragraph(
+                "No comparison results were available, so Exercise 3 (which reads the pf-seed trials) is not shown.",
+                "contradiction",
+            )
+        )
         return block
-    scenario = next((name for name in ("global", "offset-arena", *context.scenarios)
-                     if name in context.scenarios and "pf-seed" in context.scenario_labels(name)), None)
+    scenario = next(
+        (
+            name
+            for name in ("global", "offset-arena", *context.scenarios)
+            if name in context.scenarios and "pf-seed" in context.scenario_labels(name)
+        ),
+        None,
+    )
     if scenario is None:
-        block.paragraphs.append(Paragraph("The sweep did not run pf-seed, so Exercise 3 is not shown.", "contradiction"))
+        block.paragraphs.append(
+            Paragraph("The sweep did not run pf-seed, so Exercise 3 is not shown.", "contradiction")
+        )
         return block
     runs = context.ok_runs(scenario, "pf-seed")
     trials = [context.trial(scenario, "pf-seed", run) for run in runs]
@@ -423,27 +449,43 @@ def exercise_three_block(writer, context: Any) -> Block:
     row = context.aggregate_row(scenario, "pf-seed")
     settings = context.effective_params(scenario, "pf-seed")
     setting_text = ", ".join(f"{key} = {value!r}" for key, value in settings.items())
-    block.paragraphs.append(Paragraph(
-        f"The assignment's particle filter (pf-seed: {setting_text}) in the {scenario} scenario, {len(table)} runs "
-        f"from uniformly drawn starts with a uniform prior."))
-    summary = (f"It converged (error below {result.threshold:g} m for the rest of the run) in {int(converged.sum())} "
-               f"of {len(table)} runs and was localised at the end in {localised}")
+    block.paragraphs.append(
+        Paragraph(
+            f"The assignment's particle filter (pf-seed: {setting_text}) in the {scenario} scenario, {len(table)} runs "
+            f"from uniformly drawn starts with a uniform prior."
+        )
+    )
+    summary = (
+        f"It converged (error below {result.threshold:g} m for the rest of the run) in {int(converged.sum())} "
+        f"of {len(table)} runs and was localised at the end in {localised}"
+    )
     if row is not None:
-        summary += (f" (success rate {format_number(row['success_rate'] * 100)} %, 95 % Wilson interval "
-                    f"{format_number(row['success_low'] * 100)} to {format_number(row['success_high'] * 100)} %)")
+        summary += (
+            f" (success rate {format_number(row['success_rate'] * 100)} %, 95 % Wilson interval "
+            f"{format_number(row['success_low'] * 100)} to {format_number(row['success_high'] * 100)} %)"
+        )
     if converged.any():
-        summary += (f"; median convergence time "
-                    f"{format_number(float(np.median(table.loc[converged, 'convergence time (s)'])))} s")
+        summary += (
+            f"; median convergence time "
+            f"{format_number(float(np.median(table.loc[converged, 'convergence time (s)'])))} s"
+        )
     block.paragraphs.append(Paragraph(summary + "."))
     # The assignment's part (f): "repetitions of the experiment lead to consistent convergence".
     if 2 * localised < len(table):
-        block.paragraphs.append(Paragraph(
-            f"The assignment reports consistent convergence over repeated runs; here pf-seed localised in only "
-            f"{localised} of {len(table)}, which contradicts it.", "contradiction"))
+        block.paragraphs.append(
+            Paragraph(
+                f"The assignment reports consistent convergence over repeated runs; here pf-seed localised in only "
+                f"{localised} of {len(table)}, which contradicts it.",
+                "contradiction",
+            )
+        )
     else:
-        block.paragraphs.append(Paragraph(
-            f"This agrees with the assignment's report of consistent convergence over repeated runs "
-            f"({localised} of {len(table)} localised)."))
+        block.paragraphs.append(
+            Paragraph(
+                f"This agrees with the assignment's report of consistent convergence over repeated runs "
+                f"({localised} of {len(table)} localised)."
+            )
+        )
     block.tables.append(table_from_frame("exercise3", table, formats={"run": lambda v, _: str(int(v))}))
     block.figures += figures
     return block
@@ -508,12 +550,15 @@ def build_report(
         ]
         notes += context.notes
     else:
-        notes.append("No comparison results were given: sections 1-6 need a results directory "
-                     "(`filter-zoo report` runs a sweep first; `filter-zoo report DIR` reads one).")
+        notes.append(
+            "No comparison results were given: sections 1-6 need a results directory "
+            "(`filter-zoo report` runs a sweep first; `filter-zoo report DIR` reads one)."
+        )
     steps.append(("assignment experiments", lambda: experiments_section(writer, quick=quick, context=context)))
     sections = []
-    with tqdm(steps, desc="report", unit="section", disable=None if progress is None else not progress,
-              leave=False) as bar:
+    with tqdm(
+        steps, desc="report", unit="section", disable=None if progress is None else not progress, leave=False
+    ) as bar:
         for name, build in bar:
             bar.set_postfix_str(name)
             section = build()
@@ -524,8 +569,10 @@ def build_report(
     return render(
         out / "index.html",
         title="filter-zoo report",
-        intro=("Which estimator should you trust, how accurate is it, and what does it cost? Each estimator ran on "
-               "identical simulated recordings; accuracy is compared with the posterior Cramer-Rao bound."),
+        intro=(
+            "Which estimator should you trust, how accurate is it, and what does it cost? Each estimator ran on "
+            "identical simulated recordings; accuracy is compared with the posterior Cramer-Rao bound."
+        ),
         sections=sections,
         footer=make_footer(command, root_seed, files),
         palette=palette,
@@ -549,11 +596,13 @@ SUMMARY_COLUMNS = {
     "runs": ("runs", None, 1.0),
     "failed": ("failed", None, 1.0),
 }
-_INTERVALS = {"position_rmse": ("position_rmse_low", "position_rmse_high"),
-              "success_rate": ("success_low", "success_high"),
-              "convergence_time": ("convergence_time_low", "convergence_time_high"),
-              "step_cost_mean": ("step_cost_mean_low", "step_cost_mean_high"),
-              "step_cpu_mean": ("step_cpu_mean_low", "step_cpu_mean_high")}
+_INTERVALS = {
+    "position_rmse": ("position_rmse_low", "position_rmse_high"),
+    "success_rate": ("success_low", "success_high"),
+    "convergence_time": ("convergence_time_low", "convergence_time_high"),
+    "step_cost_mean": ("step_cost_mean_low", "step_cost_mean_high"),
+    "step_cpu_mean": ("step_cpu_mean_low", "step_cpu_mean_high"),
+}
 
 
 class ReportContext:
@@ -586,14 +635,19 @@ class ReportContext:
         self.names = {label: entry.get("name", label) for label, entry in self.config.get("estimators", {}).items()}
         configured_scenarios = list(self.config.get("scenarios", {}))
         stored_scenarios = list(dict.fromkeys(self.summary["scenario"]))
-        self.scenarios = [name for name in configured_scenarios if name in stored_scenarios] + \
-                         [name for name in stored_scenarios if name not in configured_scenarios]
+        self.scenarios = [name for name in configured_scenarios if name in stored_scenarios] + [
+            name for name in stored_scenarios if name not in configured_scenarios
+        ]
         self.palette = Palette(self.labels)
         self.notes: list[str] = []
         failed = self.summary[self.summary["status"] != "ok"]
         if len(failed):
-            self.notes.append(f"{len(failed)} trial(s) failed and are excluded from the statistics: " + "; ".join(
-                f"{row.scenario}/{row.estimator}/run {row.run}: {row.error}" for row in failed.head(5).itertuples()))
+            self.notes.append(
+                f"{len(failed)} trial(s) failed and are excluded from the statistics: "
+                + "; ".join(
+                    f"{row.scenario}/{row.estimator}/run {row.run}: {row.error}" for row in failed.head(5).itertuples()
+                )
+            )
         self._trials: dict[tuple[str, str, int], Any] = {}
 
     @classmethod
@@ -614,8 +668,11 @@ class ReportContext:
         return self._trials[key]
 
     def ok_runs(self, scenario: str, label: str) -> list[int]:
-        rows = self.summary[(self.summary["scenario"] == scenario) & (self.summary["estimator"] == label)
-                            & (self.summary["status"] == "ok")]
+        rows = self.summary[
+            (self.summary["scenario"] == scenario)
+            & (self.summary["estimator"] == label)
+            & (self.summary["status"] == "ok")
+        ]
         return sorted(int(run) for run in rows["run"])
 
     def scenario_labels(self, scenario: str) -> list[str]:
@@ -684,22 +741,33 @@ class ReportContext:
     # ------------------------------------------------------------ sections
     def summary_section(self) -> Section:
         """Section 1: per scenario, every estimator's headline numbers; best values highlighted."""
-        section = Section("summary", SECTION_TITLES["summary"], paragraphs=[Paragraph(
-            "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
-            "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
-            "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
-            "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
-            "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
-            "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
-            "highlighted.")])
+        section = Section(
+            "summary",
+            SECTION_TITLES["summary"],
+            paragraphs=[
+                Paragraph(
+                    "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
+                    "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
+                    "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
+                    "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
+                    "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
+                    "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
+                    "highlighted."
+                )
+            ],
+        )
         for scenario in self.scenarios:
             records = []
             for label in self.scenario_labels(scenario):
                 row = self.aggregate_row(scenario, label)
                 if row is None:
                     continue
-                record = {"estimator": label, "parameters": _parameters_text(self.names.get(label, label),
-                                                                              self.effective_params(scenario, label))}
+                record = {
+                    "estimator": label,
+                    "parameters": _parameters_text(
+                        self.names.get(label, label), self.effective_params(scenario, label)
+                    ),
+                }
                 for title, (column, _, _) in SUMMARY_COLUMNS.items():
                     record[title] = row.get(column, math.nan)
                 records.append((record, row))
@@ -724,54 +792,96 @@ class ReportContext:
                         if np.isfinite(rate) and rate < 1:
                             text += f" ({format_number(rate * 100)} % converged)"
                     return text
+
                 return show
 
             formats = {title: formatter(column, scale) for title, (column, _, scale) in SUMMARY_COLUMNS.items()}
             best = {title: direction for title, (_, direction, _) in SUMMARY_COLUMNS.items() if direction}
-            table = table_from_frame(f"summary-{scenario}", frame, key="estimator", formats=formats, best=best,
-                                     text_columns=("estimator", "parameters"))
+            table = table_from_frame(
+                f"summary-{scenario}",
+                frame,
+                key="estimator",
+                formats=formats,
+                best=best,
+                text_columns=("estimator", "parameters"),
+            )
             description = self.config.get("scenarios", {}).get(scenario, {}).get("description", "")
             bound = self.aggregate.loc[self.aggregate["scenario"] == scenario, "bound_position_rms"]
-            bound_text = f" Whole-run position bound: {format_number(float(bound.iloc[0]))} m." \
-                if len(bound) and np.isfinite(bound.iloc[0]) else ""
-            section.blocks.append(Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))],
-                                        tables=[table]))
+            bound_text = (
+                f" Whole-run position bound: {format_number(float(bound.iloc[0]))} m."
+                if len(bound) and np.isfinite(bound.iloc[0])
+                else ""
+            )
+            section.blocks.append(
+                Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))], tables=[table])
+            )
         return section
 
     def accuracy_cost_section(self) -> Section:
         """Section 2: RMSE vs step cost per scenario (particle counts as a frontier, bound as a line)."""
         from filter_zoo.reports.figures import accuracy_cost_figure, family
 
-        section = Section("accuracy-cost", SECTION_TITLES["accuracy-cost"], paragraphs=[Paragraph(
-            "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
-            "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
-            "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound.")])
+        section = Section(
+            "accuracy-cost",
+            SECTION_TITLES["accuracy-cost"],
+            paragraphs=[
+                Paragraph(
+                    "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
+                    "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
+                    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound."
+                )
+            ],
+        )
         for scenario in self.scenarios:
             rows = []
             for label in self.scenario_labels(scenario):
                 row = self.aggregate_row(scenario, label)
                 if row is None or not np.isfinite(row.get("position_rmse", math.nan)):
                     continue
-                rows.append({"label": label, "family": family(label), "cost": float(row["step_cost_mean"]),
-                             "rmse": float(row["position_rmse"]), "rmse_low": float(row["position_rmse_low"]),
-                             "rmse_high": float(row["position_rmse_high"]), "particles": self.particle_count(label)})
+                rows.append(
+                    {
+                        "label": label,
+                        "family": family(label),
+                        "cost": float(row["step_cost_mean"]),
+                        "rmse": float(row["position_rmse"]),
+                        "rmse_low": float(row["position_rmse_low"]),
+                        "rmse_high": float(row["position_rmse_high"]),
+                        "particles": self.particle_count(label),
+                    }
+                )
             if not rows:
                 continue
             bound = self.aggregate.loc[self.aggregate["scenario"] == scenario, "bound_position_rms"]
-            figure = accuracy_cost_figure(rows, float(bound.iloc[0]) if len(bound) else math.nan, self.palette,
-                                          f"Accuracy vs cost: {scenario}")
-            section.blocks.append(Block(figures=[self.writer.save(
-                figure, f"accuracy-cost-{_slug(scenario)}",
-                f"Accuracy vs cost in {scenario} ({int(self.aggregate_row(scenario, rows[0]['label'])['runs'])} runs).")]))
+            figure = accuracy_cost_figure(
+                rows, float(bound.iloc[0]) if len(bound) else math.nan, self.palette, f"Accuracy vs cost: {scenario}"
+            )
+            section.blocks.append(
+                Block(
+                    figures=[
+                        self.writer.save(
+                            figure,
+                            f"accuracy-cost-{_slug(scenario)}",
+                            f"Accuracy vs cost in {scenario} ({int(self.aggregate_row(scenario, rows[0]['label'])['runs'])} runs).",
+                        )
+                    ]
+                )
+            )
         return section
 
     def error_over_time_section(self) -> Section:
         """Section 3: median and inter-quartile band of the position error over time, with the bound."""
         from filter_zoo.reports.figures import error_over_time_figure
 
-        section = Section("error-over-time", SECTION_TITLES["error-over-time"], paragraphs=[Paragraph(
-            "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
-            "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step.")])
+        section = Section(
+            "error-over-time",
+            SECTION_TITLES["error-over-time"],
+            paragraphs=[
+                Paragraph(
+                    "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
+                    "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step."
+                )
+            ],
+        )
         for scenario in self.scenarios:
             errors, times, kidnap = {}, None, None
             for label in self.scenario_labels(scenario):
@@ -786,10 +896,23 @@ class ReportContext:
             if not errors:
                 continue
             bound = self._bound(scenario)
-            figure = error_over_time_figure(times, errors, None if bound is None else bound.position, self.palette,
-                                            f"Position error: {scenario}", kidnap)
-            section.blocks.append(Block(figures=[self.writer.save(
-                figure, f"error-over-time-{_slug(scenario)}", f"Position error over time in {scenario}.")]))
+            figure = error_over_time_figure(
+                times,
+                errors,
+                None if bound is None else bound.position,
+                self.palette,
+                f"Position error: {scenario}",
+                kidnap,
+            )
+            section.blocks.append(
+                Block(
+                    figures=[
+                        self.writer.save(
+                            figure, f"error-over-time-{_slug(scenario)}", f"Position error over time in {scenario}."
+                        )
+                    ]
+                )
+            )
         return section
 
     def _bound(self, scenario: str) -> Any:
@@ -809,18 +932,30 @@ class ReportContext:
                 from filter_zoo.comparisons.trials import snapshot_steps
 
                 steps = snapshot_steps(len(trial.times) - 1, trial.kidnap_step)
-            tracks[label] = {"means": trial.means, "covs": trial.covs, "snapshot_steps": steps,
-                             "snapshot_poses": trial.snapshot_poses, "particles": self.is_particle(label)}
+            tracks[label] = {
+                "means": trial.means,
+                "covs": trial.covs,
+                "snapshot_steps": steps,
+                "snapshot_poses": trial.snapshot_poses,
+                "particles": self.is_particle(label),
+            }
         return tracks
 
     def trajectories_section(self) -> Section:
         """Section 4: one representative run per scenario, and the global-localisation animation."""
         from filter_zoo.reports.figures import trajectory_figure
 
-        section = Section("trajectories", SECTION_TITLES["trajectories"], paragraphs=[Paragraph(
-            "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
-            "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
-            "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path).")])
+        section = Section(
+            "trajectories",
+            SECTION_TITLES["trajectories"],
+            paragraphs=[
+                Paragraph(
+                    "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
+                    "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
+                    "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
+                )
+            ],
+        )
         for scenario in self.scenarios:
             run = self.representative_run(scenario)
             labels = self._trajectory_labels(scenario)
@@ -828,10 +963,16 @@ class ReportContext:
             if not tracks:
                 continue
             recording = self.store.recording(scenario, run)
-            figure = trajectory_figure(recording.arena, recording.poses, tracks, self.palette,
-                                       f"{scenario}, run {run}")
-            section.blocks.append(Block(figures=[self.writer.save(
-                figure, f"trajectory-{_slug(scenario)}", f"Trajectories in {scenario}, run {run}.")]))
+            figure = trajectory_figure(recording.arena, recording.poses, tracks, self.palette, f"{scenario}, run {run}")
+            section.blocks.append(
+                Block(
+                    figures=[
+                        self.writer.save(
+                            figure, f"trajectory-{_slug(scenario)}", f"Trajectories in {scenario}, run {run}."
+                        )
+                    ]
+                )
+            )
         animation = self._animation_block()
         if animation is not None:
             section.blocks.append(animation)
@@ -856,9 +997,14 @@ class ReportContext:
         if scenario is None:
             return None
         labels = self._trajectory_labels(scenario)
-        particle = next((label for label in labels if self.is_particle(label) and label.startswith("pf") and
-                         not label.startswith("pf-seed")), None) or next(
-            (label for label in labels if self.is_particle(label)), None)
+        particle = next(
+            (
+                label
+                for label in labels
+                if self.is_particle(label) and label.startswith("pf") and not label.startswith("pf-seed")
+            ),
+            None,
+        ) or next((label for label in labels if self.is_particle(label)), None)
         if particle is None:
             return None
         run = self.representative_run(scenario)
@@ -869,15 +1015,22 @@ class ReportContext:
             return None
         steps = animation.frame_steps(recording.steps, 16)
         frames = animation.particle_frames(estimator, prior, recording, steps, rng)
-        gaussian = {label: (self.trial(scenario, label, run).means, self.trial(scenario, label, run).covs)
-                    for label in labels if not self.is_particle(label) and run in self.ok_runs(scenario, label)}
-        path = animation.write_animation(self.out / f"animation-{_slug(scenario)}.gif", recording, particle, frames,
-                                         steps, gaussian, self.palette)
-        caption = (f"Global localisation ({scenario}, run {run}): {particle}'s particle cloud collapsing onto the "
-                   f"robot (left) and the Gaussian filters' 95 % ellipses (right), {len(steps)} frames spaced "
-                   f"geometrically in time.")
-        return Block("Animation: global localisation",
-                     animation=Animation(file_data_uri(path, "image/gif"), caption, path.name))
+        gaussian = {
+            label: (self.trial(scenario, label, run).means, self.trial(scenario, label, run).covs)
+            for label in labels
+            if not self.is_particle(label) and run in self.ok_runs(scenario, label)
+        }
+        path = animation.write_animation(
+            self.out / f"animation-{_slug(scenario)}.gif", recording, particle, frames, steps, gaussian, self.palette
+        )
+        caption = (
+            f"Global localisation ({scenario}, run {run}): {particle}'s particle cloud collapsing onto the "
+            f"robot (left) and the Gaussian filters' 95 % ellipses (right), {len(steps)} frames spaced "
+            f"geometrically in time."
+        )
+        return Block(
+            "Animation: global localisation", animation=Animation(file_data_uri(path, "image/gif"), caption, path.name)
+        )
 
     def _rebuild(self, scenario: str, label: str, run: int) -> tuple[Any, Any, Any, np.random.Generator]:
         """The estimator, prior, recording and generator of a stored trial, to re-run it (same stream)."""
@@ -894,10 +1047,17 @@ class ReportContext:
         """Section 5: run-averaged NEES against the chi-square band."""
         from filter_zoo.reports.figures import nees_band, nees_figure
 
-        section = Section("consistency", SECTION_TITLES["consistency"], paragraphs=[Paragraph(
-            "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
-            "stays inside the shaded band most of the time; above it, the filter is over-confident (its "
-            "covariance is too small for its errors); below, it is pessimistic.")])
+        section = Section(
+            "consistency",
+            SECTION_TITLES["consistency"],
+            paragraphs=[
+                Paragraph(
+                    "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
+                    "stays inside the shaded band most of the time; above it, the filter is over-confident (its "
+                    "covariance is too small for its errors); below, it is pessimistic."
+                )
+            ],
+        )
         for scenario in self.scenarios:
             values, times = {}, None
             for label in self._trajectory_labels(scenario):
@@ -916,20 +1076,34 @@ class ReportContext:
                 average = np.nanmean(nees_values, axis=0)
                 inside = float(np.mean((average >= low) & (average <= high)))
                 fractions.append(f"{label} {format_number(inside * 100)} %")
-            section.blocks.append(Block(
-                paragraphs=[Paragraph(f"{scenario}: share of steps inside the band: " + ", ".join(fractions) + ".")],
-                figures=[self.writer.save(figure, f"nees-{_slug(scenario)}", f"Average NEES over time in {scenario}.")]))
+            section.blocks.append(
+                Block(
+                    paragraphs=[
+                        Paragraph(f"{scenario}: share of steps inside the band: " + ", ".join(fractions) + ".")
+                    ],
+                    figures=[
+                        self.writer.save(figure, f"nees-{_slug(scenario)}", f"Average NEES over time in {scenario}.")
+                    ],
+                )
+            )
         return section
 
     def part_i_section(self) -> Section:
         """Section 6: the part (i) claims, checked (see :mod:`filter_zoo.reports.part_i`)."""
         from filter_zoo.reports import part_i
 
-        section = Section("part-i", SECTION_TITLES["part-i"], paragraphs=[Paragraph(
-            "The assignment's part (i) argues that Kalman filters are cheaper, that truncating the Gaussian avoids "
-            "collapse near obstacles, that a particle filter can exploit non-Gaussian noise, and (by the Gaussian "
-            "prior) that a uniform prior hurts Kalman filters. Each statement below is generated from this run's "
-            "aggregate table.")])
+        section = Section(
+            "part-i",
+            SECTION_TITLES["part-i"],
+            paragraphs=[
+                Paragraph(
+                    "The assignment's part (i) argues that Kalman filters are cheaper, that truncating the Gaussian avoids "
+                    "collapse near obstacles, that a particle filter can exploit non-Gaussian noise, and (by the Gaussian "
+                    "prior) that a uniform prior hurts Kalman filters. Each statement below is generated from this run's "
+                    "aggregate table."
+                )
+            ],
+        )
         for finding in part_i.findings(self.aggregate, self.params):
             css = {"contradicts": "contradiction"}.get(finding.verdict, "")
             section.paragraphs.append(Paragraph(f"{finding.text} [verdict: {finding.verdict}]", css))

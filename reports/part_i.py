@@ -127,8 +127,10 @@ class _Table:
         low, high = self.value(scenario, label, f"{column}_low"), self.value(scenario, label, f"{column}_high")
         if math.isnan(low) or math.isnan(high):
             return text
-        return f"{text} (95 % CI {self.quote(scenario, label, column + '_low', scale)} to " \
-               f"{self.quote(scenario, label, column + '_high', scale)})"
+        return (
+            f"{text} (95 % CI {self.quote(scenario, label, column + '_low', scale)} to "
+            f"{self.quote(scenario, label, column + '_high', scale)})"
+        )
 
     def best(self, scenario: str, labels: Sequence[str], column: str, largest: bool = False) -> str | None:
         values = {label: self.value(scenario, label, column) for label in labels}
@@ -195,10 +197,15 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
     kalman = _default_kalman(table, scenario, params) if scenario else []
     particle = table.labels(scenario, PARTICLE_FAMILIES) if scenario else []
     if not kalman or not particle:
-        missing = Finding("cost", "The sweep has no scenario with both a Kalman and a particle filter, so the cost "
-                                  "claim cannot be checked.", "missing")
-        return [missing, Finding("accuracy", "Accuracy of Kalman vs particle filters: not measured in this sweep.",
-                                 "missing")]
+        missing = Finding(
+            "cost",
+            "The sweep has no scenario with both a Kalman and a particle filter, so the cost claim cannot be checked.",
+            "missing",
+        )
+        return [
+            missing,
+            Finding("accuracy", "Accuracy of Kalman vs particle filters: not measured in this sweep.", "missing"),
+        ]
     cheap_k = table.best(scenario, kalman, COST)
     cheap_p = table.best(scenario, particle, COST)
     cost_k = table.value(scenario, cheap_k, COST)
@@ -210,20 +217,24 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
         limit = table.value(scenario, cheap_k, "position_rmse")
     comparable = [label for label in particle if table.value(scenario, label, "position_rmse") <= limit]
     rival = table.best(scenario, comparable, COST) if comparable else None
-    text = (f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
-            f"{table.interval(scenario, cheap_k, COST, 1000)} ms of CPU per step "
-            f"({table.quote(scenario, cheap_k, 'step_cost_mean', 1000)} ms wall) and has position RMSE "
-            f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
-            f"{table.interval(scenario, cheap_p, COST, 1000)} ms of CPU "
-            f"({table.quote(scenario, cheap_p, 'step_cost_mean', 1000)} ms wall) with RMSE "
-            f"{table.quote(scenario, cheap_p, 'position_rmse')} m")
+    text = (
+        f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
+        f"{table.interval(scenario, cheap_k, COST, 1000)} ms of CPU per step "
+        f"({table.quote(scenario, cheap_k, 'step_cost_mean', 1000)} ms wall) and has position RMSE "
+        f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
+        f"{table.interval(scenario, cheap_p, COST, 1000)} ms of CPU "
+        f"({table.quote(scenario, cheap_p, 'step_cost_mean', 1000)} ms wall) with RMSE "
+        f"{table.quote(scenario, cheap_p, 'position_rmse')} m"
+    )
     if rival == cheap_p:
         text += f" (within the upper confidence limit of {cheap_k}'s RMSE)"
     if dear_p != cheap_p:
         text += f"; the dearest, {dear_p}, takes {table.quote(scenario, dear_p, COST, 1000)} ms of CPU"
     if rival is not None and rival != cheap_p:
-        text += (f"; the cheapest particle filter as accurate as {cheap_k}, {rival}, takes "
-                 f"{table.quote(scenario, rival, COST, 1000)} ms of CPU")
+        text += (
+            f"; the cheapest particle filter as accurate as {cheap_k}, {rival}, takes "
+            f"{table.quote(scenario, rival, COST, 1000)} ms of CPU"
+        )
     elif rival is None:
         text += f"; no particle filter reached {cheap_k}'s accuracy"
         rival = cheap_p
@@ -232,20 +243,28 @@ def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
         text += ". At comparable accuracy the Kalman filter is cheaper, as the assignment expects."
     else:
         verdict = "contradicts"
-        text += (". At comparable accuracy a particle filter is at least as cheap: this contradicts the "
-                 "assignment's expectation.")
+        text += (
+            ". At comparable accuracy a particle filter is at least as cheap: this contradicts the "
+            "assignment's expectation."
+        )
     cost = Finding("cost", text, verdict, table.quotes)
 
     table = _Table(aggregate)
     best_k = table.best(scenario, kalman, "position_rmse")
     best_p = table.best(scenario, particle, "position_rmse")
-    text = (f"Accuracy ({scenario}): the most accurate Kalman filter, {best_k}, has position RMSE "
-            f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
-            f"times the Cramer-Rao bound); the most accurate particle filter, {best_p}, "
-            f"{table.interval(scenario, best_p, 'position_rmse')} m ({table.quote(scenario, best_p, RATIO)} "
-            f"times the bound).")
+    text = (
+        f"Accuracy ({scenario}): the most accurate Kalman filter, {best_k}, has position RMSE "
+        f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
+        f"times the Cramer-Rao bound); the most accurate particle filter, {best_p}, "
+        f"{table.interval(scenario, best_p, 'position_rmse')} m ({table.quote(scenario, best_p, RATIO)} "
+        f"times the bound)."
+    )
     if table.separated(scenario, best_k, best_p, "position_rmse"):
-        winner = best_k if table.value(scenario, best_k, "position_rmse") < table.value(scenario, best_p, "position_rmse") else best_p
+        winner = (
+            best_k
+            if table.value(scenario, best_k, "position_rmse") < table.value(scenario, best_p, "position_rmse")
+            else best_p
+        )
         text += f" The intervals do not overlap: {winner} is more accurate here."
     else:
         text += " The intervals overlap: neither is clearly more accurate at this number of runs."
@@ -265,20 +284,28 @@ def _truncation(aggregate, scenarios, params) -> Finding:
                 if family(off) == family(on) and not _truncated(params.get(off)):
                     pairs.append((scenario, on, off))
     if not pairs:
-        return Finding("truncation", "The sweep has no Kalman filter both with and without truncation "
-                                     "(e.g. ekf and ekf:truncate=False), so the truncation claim cannot be checked.",
-                       "missing")
+        return Finding(
+            "truncation",
+            "The sweep has no Kalman filter both with and without truncation "
+            "(e.g. ekf and ekf:truncate=False), so the truncation claim cannot be checked.",
+            "missing",
+        )
     sentences, verdicts = [], []
     for scenario, on, off in pairs[:3]:
         better_rmse = table.value(scenario, on, "position_rmse") < table.value(scenario, off, "position_rmse")
-        sentence = (f"Truncation ({scenario}): {on} has position RMSE {table.interval(scenario, on, 'position_rmse')} m "
-                    f"and success rate {table.quote(scenario, on, 'success_rate', 100)} %; without truncation, {off} has "
-                    f"{table.interval(scenario, off, 'position_rmse')} m and "
-                    f"{table.quote(scenario, off, 'success_rate', 100)} %.")
+        sentence = (
+            f"Truncation ({scenario}): {on} has position RMSE {table.interval(scenario, on, 'position_rmse')} m "
+            f"and success rate {table.quote(scenario, on, 'success_rate', 100)} %; without truncation, {off} has "
+            f"{table.interval(scenario, off, 'position_rmse')} m and "
+            f"{table.quote(scenario, off, 'success_rate', 100)} %."
+        )
         if table.separated(scenario, on, off, "position_rmse"):
             verdicts.append("agrees" if better_rmse else "contradicts")
-            sentence += (" Truncation clearly helps here." if better_rmse else
-                         " Truncation clearly hurts here, contradicting the assignment's expectation.")
+            sentence += (
+                " Truncation clearly helps here."
+                if better_rmse
+                else " Truncation clearly hurts here, contradicting the assignment's expectation."
+            )
         else:
             verdicts.append("undecided")
             sentence += " The intervals overlap: truncation makes no measurable difference here."
@@ -295,25 +322,33 @@ def _non_gaussian(aggregate, scenarios, params) -> Finding:
     table = _Table(aggregate)
     scenario = _pick(scenarios, ("heavy-tailed",))
     if scenario is None:
-        return Finding("non-gaussian", "The sweep has no heavy-tailed scenario, so the non-Gaussian claim cannot be "
-                                       "checked.", "missing")
+        return Finding(
+            "non-gaussian",
+            "The sweep has no heavy-tailed scenario, so the non-Gaussian claim cannot be checked.",
+            "missing",
+        )
     kalman = table.labels(scenario, KALMAN_FAMILIES)
     particle = table.labels(scenario, PARTICLE_FAMILIES)
     if not kalman or not particle:
         return Finding("non-gaussian", f"The {scenario} scenario lacks a Kalman or a particle filter.", "missing")
     best_k = table.best(scenario, kalman, "position_rmse")
     best_p = table.best(scenario, particle, "position_rmse")
-    text = (f"Non-Gaussian noise ({scenario} scenario, range noise as described in section 1): the best particle filter, "
-            f"{best_p}, has position RMSE {table.interval(scenario, best_p, 'position_rmse')} m "
-            f"({table.quote(scenario, best_p, RATIO)} times the bound); the best Kalman filter, {best_k}, "
-            f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
-            f"times the bound).")
+    text = (
+        f"Non-Gaussian noise ({scenario} scenario, range noise as described in section 1): the best particle filter, "
+        f"{best_p}, has position RMSE {table.interval(scenario, best_p, 'position_rmse')} m "
+        f"({table.quote(scenario, best_p, RATIO)} times the bound); the best Kalman filter, {best_k}, "
+        f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
+        f"times the bound)."
+    )
     p_better = table.value(scenario, best_p, "position_rmse") < table.value(scenario, best_k, "position_rmse")
     if table.separated(scenario, best_p, best_k, "position_rmse"):
         verdict = "agrees" if p_better else "contradicts"
-        text += (" The particle filter exploits the noise shape, as the assignment expects." if p_better else
-                 " The Kalman filter is more accurate despite the noise shape: this contradicts the assignment's "
-                 "expectation.")
+        text += (
+            " The particle filter exploits the noise shape, as the assignment expects."
+            if p_better
+            else " The Kalman filter is more accurate despite the noise shape: this contradicts the assignment's "
+            "expectation."
+        )
     else:
         verdict = "undecided"
         text += " The intervals overlap: no measurable advantage from knowing the noise shape at this number of runs."
@@ -324,26 +359,36 @@ def _uniform_prior(aggregate, scenarios, params) -> Finding:
     table = _Table(aggregate)
     scenario = _pick(scenarios, ("global", "offset-arena"))
     if scenario is None:
-        return Finding("uniform-prior", "The sweep has no global-localisation scenario, so the uniform-prior claim "
-                                        "cannot be checked.", "missing")
+        return Finding(
+            "uniform-prior",
+            "The sweep has no global-localisation scenario, so the uniform-prior claim cannot be checked.",
+            "missing",
+        )
     kalman = table.labels(scenario, KALMAN_FAMILIES)
     particle = table.labels(scenario, PARTICLE_FAMILIES)
     if not kalman or not particle:
         return Finding("uniform-prior", f"The {scenario} scenario lacks a Kalman or a particle filter.", "missing")
     best_k = table.best(scenario, kalman, "success_rate", largest=True)
     best_p = table.best(scenario, particle, "success_rate", largest=True)
-    text = (f"Uniform prior ({scenario}): the best Kalman filter, {best_k}, localises in "
-            f"{table.quote(scenario, best_k, 'success_rate', 100)} % of runs (95 % CI "
-            f"{table.quote(scenario, best_k, 'success_low', 100)} to {table.quote(scenario, best_k, 'success_high', 100)} %); "
-            f"the best particle filter, {best_p}, in {table.quote(scenario, best_p, 'success_rate', 100)} % "
-            f"({table.quote(scenario, best_p, 'success_low', 100)} to {table.quote(scenario, best_p, 'success_high', 100)} %).")
+    text = (
+        f"Uniform prior ({scenario}): the best Kalman filter, {best_k}, localises in "
+        f"{table.quote(scenario, best_k, 'success_rate', 100)} % of runs (95 % CI "
+        f"{table.quote(scenario, best_k, 'success_low', 100)} to {table.quote(scenario, best_k, 'success_high', 100)} %); "
+        f"the best particle filter, {best_p}, in {table.quote(scenario, best_p, 'success_rate', 100)} % "
+        f"({table.quote(scenario, best_p, 'success_low', 100)} to {table.quote(scenario, best_p, 'success_high', 100)} %)."
+    )
     k_low, k_high = table.value(scenario, best_k, "success_low"), table.value(scenario, best_k, "success_high")
     p_low, p_high = table.value(scenario, best_p, "success_low"), table.value(scenario, best_p, "success_high")
     if k_high < p_low:
         verdict, tail = "agrees", " The uniform prior hurts the Kalman filters, as expected."
     elif p_high < k_low:
-        verdict, tail = "contradicts", (" The Kalman filter localises more often: this contradicts the expectation "
-                                        "that a uniform prior hurts it.")
+        verdict, tail = (
+            "contradicts",
+            (
+                " The Kalman filter localises more often: this contradicts the expectation "
+                "that a uniform prior hurts it."
+            ),
+        )
     else:
         verdict, tail = "undecided", " The intervals overlap: no measurable difference at this number of runs."
     return Finding("uniform-prior", text + tail, verdict, table.quotes)

@@ -21,10 +21,24 @@ from filter_zoo.reports.cli import main
 EXPECTED_ROWS = {"ray_casting": 2, "particle_filter": 3, "resampling": 10, "gaussian_filters": 6, "simulator": 2}
 EXPECTED_COLUMNS = {
     "ray_casting": {"caster", "rays", "median_ms", "cpu_ms", "rays_per_s", "speedup_vs_rayTestBatch"},
-    "particle_filter": {"particles", "predict_ms", "update_ms", "step_ms", "step_cpu_ms", "us_per_particle",
-                        "resampled_every_step"},
+    "particle_filter": {
+        "particles",
+        "predict_ms",
+        "update_ms",
+        "step_ms",
+        "step_cpu_ms",
+        "us_per_particle",
+        "resampled_every_step",
+    },
     "resampling": {"particles", "scheme", "median_ms", "cpu_ms", "speedup", "speedup_cpu"},
-    "gaussian_filters": {"filter", "variant", "step_us", "step_cpu_us", "ratio_to_bare_filterpy", "ratio_to_linear_model"},
+    "gaussian_filters": {
+        "filter",
+        "variant",
+        "step_us",
+        "step_cpu_us",
+        "ratio_to_bare_filterpy",
+        "ratio_to_linear_model",
+    },
     "simulator": {"sensor", "steps", "median_ms", "cpu_ms", "steps_per_s"},
 }
 LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor"}

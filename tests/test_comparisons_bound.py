@@ -83,7 +83,9 @@ def test_more_beams_give_a_tighter_bound() -> None:
     scenario = dataclasses.replace(SCENARIOS["tracking"].with_duration(8.0), sensor="analytic")
     recording = scenario.simulate(seed=5)
     prior = scenario.prior(recording)
-    three = dataclasses.replace(recording, ranges=recording.ranges[:, :3], rangefinder=Rangefinder(beam_angles=DEFAULT_BEAM_ANGLES[:3]))
+    three = dataclasses.replace(
+        recording, ranges=recording.ranges[:, :3], rangefinder=Rangefinder(beam_angles=DEFAULT_BEAM_ANGLES[:3])
+    )
     fewer = bound.trajectory_information(three, prior)
     more = bound.trajectory_information(recording, prior)
     # J(5 beams) - J(3 beams) is positive semi-definite at every step, so the bound is lower.

@@ -50,7 +50,9 @@ def test_list_shows_scenarios_and_estimators_with_plugins(capsys: pytest.Capture
 
 def test_simulate_writes_the_scenario_recording(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "deep" / "rec.npz"
-    code, stdout, _ = run(["simulate", "tracking", "--seed", "4", "--out", str(out), "--duration", "2", "--sensor", "analytic"], capsys)
+    code, stdout, _ = run(
+        ["simulate", "tracking", "--seed", "4", "--out", str(out), "--duration", "2", "--sensor", "analytic"], capsys
+    )
     assert code == 0 and "20 steps" in stdout
     import dataclasses
 
@@ -60,8 +62,25 @@ def test_simulate_writes_the_scenario_recording(tmp_path: Path, capsys: pytest.C
 
 def test_run_sweep_and_read_its_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "results"
-    argv = ["run", "tracking", "near-cylinder", "--estimators", f"{NOISY},pf:particle_count=50,resampler='multinomial'",
-            "--runs", "2", "--seed", "3", "--out", str(out), "--workers", "1", "--duration", "2", "--sensor", "analytic"]
+    argv = [
+        "run",
+        "tracking",
+        "near-cylinder",
+        "--estimators",
+        f"{NOISY},pf:particle_count=50,resampler='multinomial'",
+        "--runs",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--duration",
+        "2",
+        "--sensor",
+        "analytic",
+    ]
     code, stdout, err = run(argv, capsys)
     assert code == 0, err
     assert "8 trials" in stdout and "0 failed" in stdout
@@ -76,11 +95,17 @@ def test_run_sweep_and_read_its_table(tmp_path: Path, capsys: pytest.CaptureFixt
 
 
 def test_estimator_specs_parse_params_and_module_paths() -> None:
-    parsed = cli.split_estimators("pf:particle_count=2000,resampler=systematic,ekf,filter_zoo.estimators.particle.sir:ParticleFilter:particle_count=10")
+    parsed = cli.split_estimators(
+        "pf:particle_count=2000,resampler=systematic,ekf,filter_zoo.estimators.particle.sir:ParticleFilter:particle_count=10"
+    )
     assert [(p.name, p.params, p.label) for p in parsed] == [
         ("pf", {"particle_count": 2000, "resampler": "systematic"}, "pf[particle_count=2000,resampler=systematic]"),
         ("ekf", {}, "ekf"),
-        ("filter_zoo.estimators.particle.sir:ParticleFilter", {"particle_count": 10}, "filter_zoo.estimators.particle.sir:ParticleFilter[particle_count=10]"),
+        (
+            "filter_zoo.estimators.particle.sir:ParticleFilter",
+            {"particle_count": 10},
+            "filter_zoo.estimators.particle.sir:ParticleFilter[particle_count=10]",
+        ),
     ]
 
 
@@ -111,7 +136,9 @@ def test_errors_are_one_line_with_a_nonzero_exit(tmp_path: Path, capsys: pytest.
         assert err.startswith("filter-zoo") and expected in err, (expected, err)
 
 
-def test_bench_missing_module_gives_a_clear_message(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bench_missing_module_gives_a_clear_message(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     monkeypatch.setitem(sys.modules, "filter_zoo.comparisons.bench", None)  # as if comparisons/bench.py were absent
     code, _, err = run(["bench"], capsys)
     assert code == 2 and err.count("\n") == 1 and "comparisons/bench.py" in err
@@ -128,7 +155,9 @@ def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_module_entry_point() -> None:
-    completed = subprocess.run([sys.executable, "-m", "filter_zoo.comparisons.cli", "run", "x"], capture_output=True, text=True, check=False)
+    completed = subprocess.run(
+        [sys.executable, "-m", "filter_zoo.comparisons.cli", "run", "x"], capture_output=True, text=True, check=False
+    )
     assert completed.returncode == 2 and completed.stderr.count("\n") == 1
 
 

@@ -75,7 +75,9 @@ def importable_tests(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH", "")])))
 
 
-def assert_same_results(first: ResultsStore, second: ResultsStore, scenarios: list[str], labels: list[str], runs: int) -> None:
+def assert_same_results(
+    first: ResultsStore, second: ResultsStore, scenarios: list[str], labels: list[str], runs: int
+) -> None:
     for scenario in scenarios:
         for run in range(runs):
             assert first.recording(scenario, run).equals(second.recording(scenario, run))
@@ -107,19 +109,26 @@ def test_adding_an_estimator_changes_no_other_stream(tmp_path: Path) -> None:
     chosen = [short("tracking")]
     alone = run_sweep(chosen, [EstimatorConfig(NOISY)], 2, 7, tmp_path / "alone", workers=1, progress=False)
     extra = EstimatorConfig(NOISY, {"jitter": 2.0})
-    together = run_sweep(chosen, [extra, EstimatorConfig(NOISY)], 2, 7, tmp_path / "together", workers=1, progress=False)
+    together = run_sweep(
+        chosen, [extra, EstimatorConfig(NOISY)], 2, 7, tmp_path / "together", workers=1, progress=False
+    )
     assert_same_results(alone, together, ["tracking"], [NOISY], 2)
     # A scenario that names another's world gets its recordings, run for run.
-    told = dataclasses.replace(chosen[0], name="tracking-told-more", world="tracking",
-                               prior_spec=dataclasses.replace(chosen[0].prior_spec, std=(0.1, 0.1, 0.1)))
+    told = dataclasses.replace(
+        chosen[0],
+        name="tracking-told-more",
+        world="tracking",
+        prior_spec=dataclasses.replace(chosen[0].prior_spec, std=(0.1, 0.1, 0.1)),
+    )
     paired = run_sweep([told], [EstimatorConfig(NOISY)], 2, 7, tmp_path / "paired", workers=1, progress=False)
     for run in range(2):
         assert paired.recording("tracking-told-more", run).equals(alone.recording("tracking", run))
     # Streams are keyed by names, not positions.
     assert world_seed(7, "tracking", 1).spawn_key != world_seed(7, "global", 1).spawn_key
-    assert estimator_seed(7, "tracking", 0, NOISY).generate_state(4).tolist() != estimator_seed(
-        7, "tracking", 0, extra.label
-    ).generate_state(4).tolist()
+    assert (
+        estimator_seed(7, "tracking", 0, NOISY).generate_state(4).tolist()
+        != estimator_seed(7, "tracking", 0, extra.label).generate_state(4).tolist()
+    )
 
 
 def test_failed_trial_is_recorded_with_its_traceback_and_the_sweep_continues(tmp_path: Path) -> None:
@@ -142,7 +151,9 @@ def test_failed_trial_is_recorded_with_its_traceback_and_the_sweep_continues(tmp
 
 
 def test_sweep_records_seeds_and_refuses_to_mix_seeds(tmp_path: Path) -> None:
-    store = run_sweep([short("tracking")], [EstimatorConfig(NOISY)], 1, 5, tmp_path, workers=1, progress=False, command=["x"])
+    store = run_sweep(
+        [short("tracking")], [EstimatorConfig(NOISY)], 1, 5, tmp_path, workers=1, progress=False, command=["x"]
+    )
     config = store.config()
     assert config["root_seed"] == 5 and config["runs"] == 1 and config["command"] == ["x"]
     assert config["spawn_keys"]["scenario_keys"]["tracking"] == world_seed(5, "tracking", 0).spawn_key[1]
@@ -204,7 +215,9 @@ def test_a_sweep_killed_mid_way_resumes_without_loss_or_duplicates(tmp_path: Pat
     run_sweep(scenarios(), estimators(), 4, 9, tmp_path / "complete", workers=1, progress=False)
     first, second = ResultsStore(interrupted), ResultsStore(tmp_path / "complete")
     files = sorted(p.relative_to(interrupted) for p in (interrupted / "trials").rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(tmp_path / "complete") for p in (tmp_path / "complete" / "trials").rglob("*") if p.is_file())
+    assert files == sorted(
+        p.relative_to(tmp_path / "complete") for p in (tmp_path / "complete" / "trials").rglob("*") if p.is_file()
+    )
     assert len(files) == 16 and not list(interrupted.rglob("*.tmp"))
     summary = first.summary()
     assert len(summary) == 16 and not summary.duplicated(["scenario", "estimator", "run"]).any()
@@ -252,7 +265,9 @@ def test_a_killed_worker_process_stops_the_sweep_cleanly_and_a_rerun_completes(
 
 def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path: Path) -> None:
     chosen = [short("kidnapped", 4.0)]
-    store = run_sweep(chosen, [EstimatorConfig("pf", {"particle_count": 300})], 1, 2, tmp_path, workers=1, progress=False)
+    store = run_sweep(
+        chosen, [EstimatorConfig("pf", {"particle_count": 300})], 1, 2, tmp_path, workers=1, progress=False
+    )
     label = "pf[particle_count=300]"
     trial = store.trial("kidnapped", label, 0)
     recording = store.recording("kidnapped", 0)
@@ -266,7 +281,11 @@ def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path
     assert row["position_rmse"] == pytest.approx(metrics.position_rmse)
     assert row["particles_mean"] == 300
     assert row["rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
-    assert store.scenarios() == ["kidnapped"] and store.labels("kidnapped") == [label] and store.runs("kidnapped", label) == [0]
+    assert (
+        store.scenarios() == ["kidnapped"]
+        and store.labels("kidnapped") == [label]
+        and store.runs("kidnapped", label) == [0]
+    )
     table = store.aggregate().iloc[0]
     assert table["pooled_rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
     on_disk = (tmp_path / "summary.csv").read_text()

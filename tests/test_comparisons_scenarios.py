@@ -151,7 +151,11 @@ def test_the_shipped_example_loads() -> None:
     assert example.odometry_noise == OdometryNoise()
     untold = load_scenario(EXAMPLE.parent / "heavy-tailed-gaussian-model.toml")
     truth = SCENARIOS["heavy-tailed"].rangefinder
-    assert untold.world_name == "heavy-tailed" and untold.rangefinder == truth and untold.model().rangefinder.noise == GaussianRangeNoise(0.05 * math.sqrt(3))
+    assert (
+        untold.world_name == "heavy-tailed"
+        and untold.rangefinder == truth
+        and untold.model().rangefinder.noise == GaussianRangeNoise(0.05 * math.sqrt(3))
+    )
     assert untold.model().rangefinder.noise.variance == pytest.approx(truth.noise.variance)
     based = scenario_from_dict({"name": "mine", "base": "kidnapped", "sensor": "analytic"})
     assert based == dataclasses.replace(SCENARIOS["kidnapped"], name="mine", sensor="analytic")
@@ -167,7 +171,10 @@ def test_the_shipped_example_loads() -> None:
         ('name = "x"\n[controller]\ntype = "pid"', ["scenario.controller.type", "'braitenberg'", "'rule-based'"]),
         ('name = "x"\n[controller]\ntype = "constant"\nspeed = 1', ["scenario.controller.speed", "'u', 'w'"]),
         ('name = "x"\n[arena]\nsize = 3', ["scenario.arena.size", "half_size"]),
-        ('name = "x"\n[rangefinder.noise]\ntype = "cauchy"', ["scenario.rangefinder.noise.type", "'cauchy'", "student-t"]),
+        (
+            'name = "x"\n[rangefinder.noise]\ntype = "cauchy"',
+            ["scenario.rangefinder.noise.type", "'cauchy'", "student-t"],
+        ),
         ('name = "x"\nsensor = "lidar"', ["scenario.sensor", "'pybullet', 'analytic'"]),
         ('name = "x"\nintegrator = "midpoint"', ["scenario.integrator", "rk4"]),
         ('name = "x"\nbase = "nowhere"', ["scenario.base", "tracking"]),

@@ -85,7 +85,12 @@ class SampledDeadReckoning(DeadReckoning):
 
 @pytest.mark.parametrize(
     "estimator",
-    [DeadReckoning, DeadReckoning(Model(), noise_scale=3.0), SampledDeadReckoning, lambda: SampledDeadReckoning(Model())],
+    [
+        DeadReckoning,
+        DeadReckoning(Model(), noise_scale=3.0),
+        SampledDeadReckoning,
+        lambda: SampledDeadReckoning(Model()),
+    ],
     ids=["class", "instance", "stochastic-class", "factory"],
 )
 def test_well_behaved_third_party_estimators_pass_every_check(estimator):
@@ -242,7 +247,11 @@ class CountsBeforeValidating(DeadReckoning):
 
 class VagueErrors(DeadReckoning):
     def update(self, ranges) -> None:
-        if np.shape(ranges) != (self.model.rangefinder.beam_count,) or np.isnan(ranges).any() or (np.asarray(ranges) < 0).any():
+        if (
+            np.shape(ranges) != (self.model.rangefinder.beam_count,)
+            or np.isnan(ranges).any()
+            or (np.asarray(ranges) < 0).any()
+        ):
             raise ValueError("bad input")
         super().update(ranges)
 
@@ -304,7 +313,11 @@ BROKEN = [
     (IndefiniteCovariance, check_covariance_symmetric_psd, ["not positive semi-definite", "nearest_positive_definite"]),
     (UnwrappedHeading, check_heading_wrapped, ["outside (-pi, pi]", "wrap_angle"]),
     (MutatesRanges, check_inputs_not_mutated, ["update() changed the ranges it was given", "copy"]),
-    (KeepsCallersRanges, check_inputs_not_mutated, ["overwriting a ranges array after update() changed later estimates"]),
+    (
+        KeepsCallersRanges,
+        check_inputs_not_mutated,
+        ["overwriting a ranges array after update() changed later estimates"],
+    ),
     (IgnoresSeed, check_seed_dependence, ["two different seeds gave identical estimates", "self.rng"]),
     (UsesGlobalRandom, check_no_global_random_state, ["global numpy.random state changed", "self.rng"]),
     (UsesGlobalRandom, check_same_seed_reproducible, ["two runs with the same seed differ", "never np.random"]),
@@ -316,13 +329,25 @@ BROKEN = [
     (StochasticNotABool, check_class_attributes, ["stochastic is 'sometimes', not a bool"]),
     (AliasedEstimate, check_estimate_not_aliased, ["writing into a returned Estimate changed", "copies"]),
     (LeaksStateAcrossRuns, check_reset_restarts, ["differs from the same run on a fresh instance", "_reset"]),
-    (RetunesItselfOnReset, check_clone_behaves_like_original, ["a clone of a used estimator behaves differently", "keep state in _reset"]),
+    (
+        RetunesItselfOnReset,
+        check_clone_behaves_like_original,
+        ["a clone of a used estimator behaves differently", "keep state in _reset"],
+    ),
     (SkipsValidation, check_bad_input_rejected, ["update with one reading too many was accepted", "ValueError"]),
-    (CountsBeforeValidating, check_bad_input_rejected, ["no longer matches an identical twin", "before touching state"]),
+    (
+        CountsBeforeValidating,
+        check_bad_input_rejected,
+        ["no longer matches an identical twin", "before touching state"],
+    ),
     (VagueErrors, check_bad_input_rejected, ["does not name 'ranges'"]),
     (IgnoresPrior, check_gaussian_prior, ["prior standard deviations from the prior mean", "prior.sample"]),
     (OverconfidentUniform, check_uniform_prior, ["claims knowledge it does not have", "moment-matched"]),
-    (IgnoresOdometry, check_tracks_straight_run, ["mean position error is", f"bound {TRACKING_MEAN_ERROR} m", "unicycle_step"]),
+    (
+        IgnoresOdometry,
+        check_tracks_straight_run,
+        ["mean position error is", f"bound {TRACKING_MEAN_ERROR} m", "unicycle_step"],
+    ),
     (TurnsTheWrongWay, check_tracks_small_run, ["turning both ways", "sign and units of w"]),
     (ShrinksWhenPredicting, check_predict_grows_uncertainty, ["shrank the position covariance", "model.odometry"]),
     (RowVectorMean, check_estimate_shapes_and_types, ["has shape (1, 3), not (3,)"]),
@@ -357,7 +382,12 @@ def test_check_estimator_reports_every_failure_not_only_the_first():
         check_estimator(UsesGlobalRandom)
     # Checks that compare with a twin blame the irreproducibility, not something unrelated.
     for result in report.failures:
-        if result.check in {"check_inputs_not_mutated", "check_bad_input_rejected", "check_reset_restarts", "check_clone_behaves_like_original"}:
+        if result.check in {
+            "check_inputs_not_mutated",
+            "check_bad_input_rejected",
+            "check_reset_restarts",
+            "check_clone_behaves_like_original",
+        }:
             assert "two fresh instances with the same seed already differ" in result.message
 
 
@@ -366,7 +396,9 @@ def test_an_estimator_that_raises_is_reported_with_the_check_and_the_exception()
         def _update(self, ranges: np.ndarray) -> None:
             raise KeyError("beam table")
 
-    with pytest.raises(ConformanceError, match=r"\[CrashesOnUpdate\] check_gaussian_prior: the estimator raised KeyError: 'beam table'"):
+    with pytest.raises(
+        ConformanceError, match=r"\[CrashesOnUpdate\] check_gaussian_prior: the estimator raised KeyError: 'beam table'"
+    ):
         check_gaussian_prior(CrashesOnUpdate)
 
 
@@ -474,7 +506,9 @@ def test_plugin_import_is_light():
 def test_assert_nees_consistent_accepts_chi_square_and_flags_both_kinds_of_inconsistency(rng):
     nees = stats.chi2.rvs(df=3, size=(30, 200), random_state=rng)
     low, high = assert_nees_consistent(nees)
-    assert low == pytest.approx(stats.chi2.ppf(0.025, 90) / 30) and high == pytest.approx(stats.chi2.ppf(0.975, 90) / 30)
+    assert low == pytest.approx(stats.chi2.ppf(0.025, 90) / 30) and high == pytest.approx(
+        stats.chi2.ppf(0.975, 90) / 30
+    )
     with pytest.raises(AssertionError, match="over-confident"):
         assert_nees_consistent(2.0 * nees)
     with pytest.raises(AssertionError, match="under-confident"):
@@ -511,7 +545,9 @@ def test_assert_tracks_passes_a_tracker_and_fails_a_static_one():
 
 def test_replay_follows_the_recording_timeline():
     recording = straight_recording()
-    means, covs = replay(DeadReckoning(Model()), recording, tight_prior(recording.poses[0]), np.random.default_rng(0), steps=10)
+    means, covs = replay(
+        DeadReckoning(Model()), recording, tight_prior(recording.poses[0]), np.random.default_rng(0), steps=10
+    )
     assert means.shape == (11, 3) and covs.shape == (11, 3, 3)
     np.testing.assert_allclose(means, recording.poses[:11], atol=1e-12)
     assert np.all(np.diff(np.trace(covs, axis1=1, axis2=2)) > 0)

@@ -34,7 +34,7 @@ PRIOR_STD = 0.02
 PRIOR_COV = np.diag([PRIOR_STD**2] * 3)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _recordings(count: int, duration: float) -> tuple:
     recordings, seed = [], 0
     while len(recordings) < count:

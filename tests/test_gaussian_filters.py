@@ -491,8 +491,12 @@ def test_cholesky_factor_matches_numpy_and_refuses_what_is_not_positive_definite
         cov = _random_covariance(rng)
         np.testing.assert_allclose(cholesky_factor(cov), np.linalg.cholesky(cov), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(cholesky_factor(cov, lower=False), np.linalg.cholesky(cov).T, rtol=1e-12, atol=1e-15)
-    for bad in (np.diag([1.0, -1e-9, 1.0]), np.diag([1.0, np.nan, 1.0]), np.diag([np.inf, 1.0, 1.0]),
-                np.array([[1.0, 0.0, 0.0], [np.nan, 1.0, 0.0], [0.0, 0.0, 1.0]])):
+    for bad in (
+        np.diag([1.0, -1e-9, 1.0]),
+        np.diag([1.0, np.nan, 1.0]),
+        np.diag([np.inf, 1.0, 1.0]),
+        np.array([[1.0, 0.0, 0.0], [np.nan, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+    ):
         with pytest.raises(np.linalg.LinAlgError):
             cholesky_factor(bad)
 
@@ -508,15 +512,27 @@ def test_pose_sigma_points_are_filterpys_merwe_points() -> None:
             # Headings near +-pi, so the wrapped points are checked too.
             mean = np.r_[rng.uniform(-2.0, 2.0, 2), rng.choice([-1.0, 1.0]) * rng.uniform(2.5, np.pi)]
             cov = _random_covariance(rng)
-            np.testing.assert_allclose(ours.sigma_points(mean, cov), filterpys.sigma_points(mean, cov), rtol=0, atol=1e-14)
+            np.testing.assert_allclose(
+                ours.sigma_points(mean, cov), filterpys.sigma_points(mean, cov), rtol=0, atol=1e-14
+            )
 
 
 def test_batched_unscented_transform_and_cross_covariance_match_filterpys_loops() -> None:
     rng = np.random.default_rng(6)
     points = MerweScaledSigmaPoints(3, 1.0, 2.0, 0.0, subtract=pose_residual)
+
     def make(cls):
-        return cls(dim_x=3, dim_z=2, dt=1.0, hx=lambda x: x[:2], fx=lambda x, dt: x, points=points,
-                   x_mean_fn=pose_mean, residual_x=pose_residual, residual_z=np.subtract)
+        return cls(
+            dim_x=3,
+            dim_z=2,
+            dt=1.0,
+            hx=lambda x: x[:2],
+            fx=lambda x, dt: x,
+            points=points,
+            x_mean_fn=pose_mean,
+            residual_x=pose_residual,
+            residual_z=np.subtract,
+        )
 
     ours, filterpys = make(UnicycleUnscentedKalmanFilter), make(UnscentedKalmanFilter)
     for _ in range(50):
@@ -530,5 +546,9 @@ def test_batched_unscented_transform_and_cross_covariance_match_filterpys_loops(
         np.testing.assert_array_equal(P, P.T)
         measured = sigmas[:, :2] + rng.normal(size=(7, 2))
         z = points.Wm @ measured
-        np.testing.assert_allclose(ours.cross_variance(x, z, sigmas, measured),
-                                   filterpys.cross_variance(x, z, sigmas, measured), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(
+            ours.cross_variance(x, z, sigmas, measured),
+            filterpys.cross_variance(x, z, sigmas, measured),
+            rtol=1e-12,
+            atol=1e-15,
+        )

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import tomllib
 import venv
 from pathlib import Path
 
 import pytest
+import tomllib
 
 import filter_zoo
 
@@ -47,7 +47,11 @@ def test_plugins_written_against_the_old_names_get_told_the_new_ones(tmp_path):
         "except ValueError as error:\n    print(error)\n"
     )
     result = subprocess.run(
-        [sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, check=True,
+        [sys.executable, "-c", script],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
         env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"},
     )
     assert "cannot import module 'old_style_plugin'" in result.stdout
@@ -69,7 +73,9 @@ def test_the_wheel_adds_only_filter_zoo_to_site_packages(tmp_path):
     site = Path(
         subprocess.run(
             [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-            check=True, capture_output=True, text=True,
+            check=True,
+            capture_output=True,
+            text=True,
         ).stdout.strip()
     )
     before = {entry.name for entry in site.iterdir()}

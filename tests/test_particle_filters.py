@@ -347,8 +347,12 @@ def _sequential_kld_count(poses, bin_size, kld_err, z, low, high):
 def test_kld_count_equals_amcls_sequential_loop(spread):
     estimator = _reset("amcl", seed=14)
     rng = np.random.default_rng(int(spread * 100))
-    candidates = np.column_stack((rng.normal(0.2, spread, 5000), rng.normal(-0.3, spread, 5000), rng.normal(0, spread, 5000)))
-    expected = _sequential_kld_count(candidates, np.array([0.5, 0.5, math.radians(10)]), 0.01, stats.norm.ppf(0.99), 100, 5000)
+    candidates = np.column_stack(
+        (rng.normal(0.2, spread, 5000), rng.normal(-0.3, spread, 5000), rng.normal(0, spread, 5000))
+    )
+    expected = _sequential_kld_count(
+        candidates, np.array([0.5, 0.5, math.radians(10)]), 0.01, stats.norm.ppf(0.99), 100, 5000
+    )
     assert estimator._kld_count(candidates) == expected
 
 

@@ -39,7 +39,7 @@ KIDNAP_TIME = 30.0
 KNOWN_START = GaussianPrior([0.0, 0.0, 0.0], np.diag([0.1**2, 0.1**2, 0.1**2]))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _recording(seed: int, kidnap: bool) -> Recording:
     return simulate(seed=seed, sensor="analytic", kidnap=Kidnap(KIDNAP_TIME) if kidnap else None)
 

@@ -170,7 +170,10 @@ def test_non_estimator_targets_are_rejected(registered):
 
 
 def test_unimportable_targets_name_the_module_or_attribute():
-    with pytest.raises(ValueError, match=r"cannot import module 'no_such_package_xyz\.filters' \(No module named 'no_such_package_xyz'\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"cannot import module 'no_such_package_xyz\.filters' \(No module named 'no_such_package_xyz'\)",
+    ):
         make("no_such_package_xyz.filters:Filter", Model())
     with pytest.raises(ValueError, match="module 'filter_zoo.estimators.registry' has no attribute 'Missing'"):
         make("filter_zoo.estimators.registry:Missing", Model())

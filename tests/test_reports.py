@@ -53,8 +53,14 @@ class _Page(HTMLParser):
         elif tag == "tr":
             self._row = attributes.get("data-key")
         elif tag == "td":
-            self._cell = {"table": self._table, "row": self._row, "css": attributes.get("class", ""),
-                          "column": attributes.get("data-column"), "value": attributes.get("data-value"), "text": ""}
+            self._cell = {
+                "table": self._table,
+                "row": self._row,
+                "css": attributes.get("class", ""),
+                "column": attributes.get("data-column"),
+                "value": attributes.get("data-value"),
+                "text": "",
+            }
         elif tag == "p":
             self._paragraph = []
 
@@ -79,8 +85,15 @@ def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     results = root / "results"
     scenarios = [get_scenario(name).with_duration(5.0) for name in SCENARIOS]
-    run_sweep(scenarios, [EstimatorConfig.parse(spec) for spec in ESTIMATORS], 2, ROOT_SEED, results,
-              workers=1, progress=False)
+    run_sweep(
+        scenarios,
+        [EstimatorConfig.parse(spec) for spec in ESTIMATORS],
+        2,
+        ROOT_SEED,
+        results,
+        workers=1,
+        progress=False,
+    )
     before = {path: path.stat().st_mtime_ns for path in results.rglob("*.npz")}
     out = root / "site"
     assert main(["report", str(results), "--out", str(out), "--quick"]) == 0
@@ -113,7 +126,7 @@ def test_summary_numbers_equal_the_store_aggregates(built):
     for cell in cells:
         if cell["column"] not in SUMMARY_COLUMNS:
             continue
-        scenario = cell["table"][len("summary-"):]
+        scenario = cell["table"][len("summary-") :]
         column = SUMMARY_COLUMNS[cell["column"]][0]
         row = aggregate[(aggregate["scenario"] == scenario) & (aggregate["estimator"] == cell["row"])]
         assert len(row) == 1
@@ -132,7 +145,9 @@ def test_best_values_are_highlighted(built):
     assert best == list(rows.loc[rows["position_rmse"] == rows["position_rmse"].min(), "estimator"])
     success = [cell for cell in cells if cell["column"] == "success rate (%)"]
     top = rows["success_rate"].max()
-    assert {cell["row"] for cell in success if "best" in cell["css"]} == set(rows.loc[rows["success_rate"] == top, "estimator"])
+    assert {cell["row"] for cell in success if "best" in cell["css"]} == set(
+        rows.loc[rows["success_rate"] == top, "estimator"]
+    )
 
 
 def test_figures_are_valid_pngs_and_embedded(built):
@@ -141,12 +156,24 @@ def test_figures_are_valid_pngs_and_embedded(built):
     names = {path.stem for path in files}
     for prefix in ("accuracy-cost-", "error-over-time-", "trajectory-", "nees-"):
         assert {prefix + name for name in SCENARIOS} <= names
-    for expected in ("exercise1-euler", "exercise1-rk4", "exercise1-loop-euler", "exercise1-loop-rk4",
-                     "exercise1-adaptive-euler", "exercise1-adaptive-rk4", "exercise2-braitenberg-path",
-                     "exercise2-rule-based-path", "exercise2-robustness", "exercise3-trajectory", "exercise3-error",
-                     "exercise3-convergence"):
+    for expected in (
+        "exercise1-euler",
+        "exercise1-rk4",
+        "exercise1-loop-euler",
+        "exercise1-loop-rk4",
+        "exercise1-adaptive-euler",
+        "exercise1-adaptive-rk4",
+        "exercise2-braitenberg-path",
+        "exercise2-rule-based-path",
+        "exercise2-robustness",
+        "exercise3-trajectory",
+        "exercise3-error",
+        "exercise3-convergence",
+    ):
         assert expected in names
-    embedded = {base64.b64decode(src.split(",", 1)[1]) for src in built["parsed"].images if src.startswith("data:image/png")}
+    embedded = {
+        base64.b64decode(src.split(",", 1)[1]) for src in built["parsed"].images if src.startswith("data:image/png")
+    }
     for path in files:
         data = path.read_bytes()
         assert len(data) > 1000 and data[:8] == PNG_MAGIC
@@ -213,10 +240,21 @@ def test_part_i_verdicts_follow_the_numbers(built):
 def _synthetic(kalman_cost: float, particle_cost: float) -> pd.DataFrame:
     rows = []
     for label, cost in (("ekf", kalman_cost), ("pf", particle_cost)):
-        rows.append({"scenario": "tracking", "estimator": label, "step_cost_mean": cost, "step_cpu_mean": cost,
-                     "step_cpu_mean_low": cost, "step_cpu_mean_high": cost, "position_rmse": 0.01,
-                     "position_rmse_low": 0.009, "position_rmse_high": 0.011, "pooled_rmse_to_bound": 1.2,
-                     "success_rate": 1.0})
+        rows.append(
+            {
+                "scenario": "tracking",
+                "estimator": label,
+                "step_cost_mean": cost,
+                "step_cpu_mean": cost,
+                "step_cpu_mean_low": cost,
+                "step_cpu_mean_high": cost,
+                "position_rmse": 0.01,
+                "position_rmse_low": 0.009,
+                "position_rmse_high": 0.011,
+                "pooled_rmse_to_bound": 1.2,
+                "success_rate": 1.0,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -241,7 +279,7 @@ def test_footer_reproduces_the_run(built):
     page = built["page"]
     assert f'data-root-seed="{ROOT_SEED}"' in page
     for package in ("numpy", "scipy", "filterpy", "pybullet", "matplotlib"):
-        assert f"<th class=\"text\">{package}</th>" in page
+        assert f'<th class="text">{package}</th>' in page
     assert "filter-zoo report" in page and "--quick" in page
     assert "CPU" in page
 

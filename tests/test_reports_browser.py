@@ -23,8 +23,10 @@ def _chromium() -> str | None:
 
 CHROMIUM = _chromium()
 pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="headless Chromium is not installed (looked for /usr/bin/chromium and on PATH); "
-                             "the report's HTML is still checked by tests/test_reports.py")
+    CHROMIUM is None,
+    reason="headless Chromium is not installed (looked for /usr/bin/chromium and on PATH); "
+    "the report's HTML is still checked by tests/test_reports.py",
+)
 
 
 def _page(tmp_path: Path) -> Path:
@@ -35,19 +37,41 @@ def _page(tmp_path: Path) -> Path:
     ax.plot([0, 1], [0, 1], label="line")
     ax.set_xlabel("x (m)")
     saved = writer.save(figure, "line", "A line.")
-    table = table_from_frame("demo", pd.DataFrame({"estimator": ["a", "b"], "rmse": [0.1, 0.2]}), key="estimator",
-                             best={"rmse": "min"}, text_columns=("estimator",))
-    section = Section("summary", "Summary", [Paragraph("Hello <report> & friends")],
-                      [Block("Demo", tables=[table], figures=[saved])])
-    return render(tmp_path / "index.html", title="browser check", intro="intro", sections=[section],
-                  footer=make_footer(["filter-zoo", "report"], 1, ["line.png"]))
+    table = table_from_frame(
+        "demo",
+        pd.DataFrame({"estimator": ["a", "b"], "rmse": [0.1, 0.2]}),
+        key="estimator",
+        best={"rmse": "min"},
+        text_columns=("estimator",),
+    )
+    section = Section(
+        "summary", "Summary", [Paragraph("Hello <report> & friends")], [Block("Demo", tables=[table], figures=[saved])]
+    )
+    return render(
+        tmp_path / "index.html",
+        title="browser check",
+        intro="intro",
+        sections=[section],
+        footer=make_footer(["filter-zoo", "report"], 1, ["line.png"]),
+    )
 
 
 def _dump_dom(path: Path) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-extensions", "--no-first-run", "--dump-dom", path.resolve().as_uri()],
-        capture_output=True, text=True, timeout=120,
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-extensions",
+            "--no-first-run",
+            "--dump-dom",
+            path.resolve().as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
 
 

@@ -109,8 +109,9 @@ def test_sample_valid_matches_uniform_moments_and_headings():
 
 def test_sample_valid_reproducible_and_validated():
     arena = Arena()
-    np.testing.assert_array_equal(arena.sample_valid(10, np.random.default_rng(1)),
-                                  arena.sample_valid(10, np.random.default_rng(1)))
+    np.testing.assert_array_equal(
+        arena.sample_valid(10, np.random.default_rng(1)), arena.sample_valid(10, np.random.default_rng(1))
+    )
     assert arena.sample_valid(0, np.random.default_rng(1)).shape == (0, 3)
     with pytest.raises(ValueError, match="rng"):
         arena.sample_valid(5, 3)
@@ -208,8 +209,9 @@ def test_cast_jacobian_wall_by_hand():
     phi = 0.4
     ranges, jacobian, _ = arena.cast_jacobian(np.array([[1.0, 0.0, phi]]), [0.0], 3.5)
     np.testing.assert_allclose(ranges[0, 0], 1 / math.cos(phi), rtol=1e-15)
-    np.testing.assert_allclose(jacobian[0, 0], [-1 / math.cos(phi), 0.0, math.sin(phi) / math.cos(phi) ** 2],
-                               rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(
+        jacobian[0, 0], [-1 / math.cos(phi), 0.0, math.sin(phi) / math.cos(phi) ** 2], rtol=1e-14, atol=1e-15
+    )
 
 
 # ---------------------------------------------------------------- bad input

@@ -56,8 +56,9 @@ def test_braitenberg_clips_to_its_own_max_range():
 
 
 def test_braitenberg_custom_weights_and_beam_count():
-    controller = Braitenberg(speed_weights=(1.0, 1.0), speed_bias=0.0, turn_weights=(1.0, -1.0), turn_bias=0.5,
-                             u_max=1.0, w_max=2.0)
+    controller = Braitenberg(
+        speed_weights=(1.0, 1.0), speed_bias=0.0, turn_weights=(1.0, -1.0), turn_bias=0.5, u_max=1.0, w_max=2.0
+    )
     u, w = controller([0.2, 0.1])
     assert u == pytest.approx(math.tanh(0.3), rel=1e-15)
     assert w == pytest.approx(-2.0 * math.tanh(0.6), rel=1e-15)

@@ -80,7 +80,9 @@ def test_fixed_step_evaluation_counts_are_exact(integrator, per_step):
 
 def test_euler_step_by_hand():
     # x' = u cos(theta), y' = u sin(theta), theta' = w from (1, 2, pi/2) with u = 2, w = 0.5 over 0.1 s.
-    new_state, evaluations = Euler().step(lambda t, x: unicycle_derivative(x, 2.0, 0.5), 0.0, [1.0, 2.0, np.pi / 2], 0.1)
+    new_state, evaluations = Euler().step(
+        lambda t, x: unicycle_derivative(x, 2.0, 0.5), 0.0, [1.0, 2.0, np.pi / 2], 0.1
+    )
     np.testing.assert_allclose(new_state, [1.0, 2.2, np.pi / 2 + 0.05], atol=1e-15)
     assert evaluations == 1
 
@@ -135,6 +137,7 @@ def test_adaptive_max_depth_bounds_the_work():
     flips = iter(np.tile([1.0, -1.0], 10**6))
     adaptive = Adaptive(Euler(), tolerance=1e-12, max_depth=3)
     _, evaluations = adaptive.step(lambda t, x: np.array([next(flips)]), 0.0, np.zeros(1), 1.0)
+
     # Depth d node: 2 half steps, then (if refining) its first half's refinement,
     # one whole step for its second half, and that half's refinement.
     def cost(depth):

@@ -18,23 +18,32 @@ def _density(noise, expected):
     return lambda reading: float(np.exp(noise.logpdf(np.array(reading), np.array(expected))))
 
 
-@pytest.mark.parametrize("noise", [GaussianRangeNoise(0.05), GaussianRangeNoise(0.3), StudentTRangeNoise(0.05, 3.0),
-                                   StudentTRangeNoise(0.1, 1.0)])
+@pytest.mark.parametrize(
+    "noise",
+    [GaussianRangeNoise(0.05), GaussianRangeNoise(0.3), StudentTRangeNoise(0.05, 3.0), StudentTRangeNoise(0.1, 1.0)],
+)
 @pytest.mark.parametrize("expected", [0.4, 1.7])
 def test_additive_densities_integrate_to_one(noise, expected):
     total, _ = integrate.quad(_density(noise, expected), -np.inf, np.inf, points=None, epsabs=1e-12, limit=500)
     assert total == pytest.approx(1.0, abs=1e-8)
 
 
-@pytest.mark.parametrize("noise", [BeamMixtureNoise(), BeamMixtureNoise(z_hit=0.6, z_short=0.2, z_max=0.1, z_rand=0.1,
-                                                                        sigma_hit=0.2, lambda_short=3.0),
-                                   BeamMixtureNoise(lambda_short=0.0)])
+@pytest.mark.parametrize(
+    "noise",
+    [
+        BeamMixtureNoise(),
+        BeamMixtureNoise(z_hit=0.6, z_short=0.2, z_max=0.1, z_rand=0.1, sigma_hit=0.2, lambda_short=3.0),
+        BeamMixtureNoise(lambda_short=0.0),
+    ],
+)
 @pytest.mark.parametrize("expected", [0.05, 1.7, 3.45, 3.5])
 def test_beam_mixture_integrates_to_one_with_its_point_mass(noise, expected):
     density = _density(noise, expected)
     # The continuous part lives on [0, max_range]; split at the expected range where p_short jumps.
     pieces = [(0.0, min(expected, MAX_RANGE)), (min(expected, MAX_RANGE), MAX_RANGE)]
-    continuous = sum(integrate.quad(density, a, b, epsabs=1e-13, epsrel=1e-12, limit=500)[0] for a, b in pieces if b > a)
+    continuous = sum(
+        integrate.quad(density, a, b, epsabs=1e-13, epsrel=1e-12, limit=500)[0] for a, b in pieces if b > a
+    )
     point_mass = noise.weights[2]
     assert continuous + point_mass == pytest.approx(1.0, abs=1e-8)
     # No density below zero; anything beyond max range is the missed-return point mass alone.
@@ -42,10 +51,13 @@ def test_beam_mixture_integrates_to_one_with_its_point_mass(noise, expected):
     assert noise.logpdf(np.array(MAX_RANGE + 0.1), np.array(expected)) == pytest.approx(math.log(point_mass))
 
 
-@pytest.mark.parametrize("noise, reference", [
-    (GaussianRangeNoise(0.05), stats.norm(scale=0.05)),
-    (StudentTRangeNoise(0.05, 3.0), stats.t(df=3.0, scale=0.05)),
-])
+@pytest.mark.parametrize(
+    "noise, reference",
+    [
+        (GaussianRangeNoise(0.05), stats.norm(scale=0.05)),
+        (StudentTRangeNoise(0.05, 3.0), stats.t(df=3.0, scale=0.05)),
+    ],
+)
 def test_additive_samples_follow_the_density(noise, reference):
     true_ranges = np.full(50_000, 1.7)
     samples = noise.sample(true_ranges, np.random.default_rng(123))
@@ -79,7 +91,9 @@ def test_range_noise_keeps_inf_and_variances():
     assert GaussianRangeNoise(0.05).variance == pytest.approx(0.0025)
     assert StudentTRangeNoise(0.05, 3.0).variance == pytest.approx(0.0025 * 3)
     assert StudentTRangeNoise(0.05, 2.0).variance == math.inf
-    np.testing.assert_allclose(BeamMixtureNoise(z_hit=0.8, z_short=0.4, z_max=0.4, z_rand=0.0).weights, [0.5, 0.25, 0.25, 0.0])
+    np.testing.assert_allclose(
+        BeamMixtureNoise(z_hit=0.8, z_short=0.4, z_max=0.4, z_rand=0.0).weights, [0.5, 0.25, 0.25, 0.0]
+    )
 
 
 def test_rangefinder_measure_clips_and_scores_inf_as_max_range():

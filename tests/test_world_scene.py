@@ -162,8 +162,12 @@ def test_bad_queries_name_the_argument(call, field):
 
 @pytest.mark.parametrize(
     "kwargs, field",
-    [({"arena": "square"}, "arena"), ({"arena": Arena(), "rangefinder": 3.5}, "rangefinder"),
-     ({"arena": Arena(), "sensor_height": 0.0}, "sensor_height"), ({"arena": Arena(), "sensor_height": 5.0}, "sensor_height")],
+    [
+        ({"arena": "square"}, "arena"),
+        ({"arena": Arena(), "rangefinder": 3.5}, "rangefinder"),
+        ({"arena": Arena(), "sensor_height": 0.0}, "sensor_height"),
+        ({"arena": Arena(), "sensor_height": 5.0}, "sensor_height"),
+    ],
 )
 def test_bad_construction_names_the_argument(kwargs, field):
     with pytest.raises(ValueError, match=field):

@@ -104,8 +104,14 @@ def test_executed_commands_are_the_controllers():
 
 def test_robot_stops_against_a_wall():
     arena = Arena()
-    recording = simulate(controller=Constant(0.2, 0.0), start=(0.0, -1.0, 0.0), duration=15.0, seed=0,
-                         sensor="analytic", integrator=Euler())
+    recording = simulate(
+        controller=Constant(0.2, 0.0),
+        start=(0.0, -1.0, 0.0),
+        duration=15.0,
+        seed=0,
+        sensor="analytic",
+        integrator=Euler(),
+    )
     assert arena.is_valid(recording.poses).all()
     # It reaches x = 2 - 0.0525 after 9.7375 s: steps from index 97 on are blocked.
     blocked = np.flatnonzero(recording.collisions)
@@ -130,13 +136,16 @@ def test_robot_stops_against_a_cylinder_and_still_turns():
     np.testing.assert_allclose(np.diff(np.unwrap(recording.poses[:, 2])), 0.01, atol=1e-12)
 
 
-@pytest.mark.parametrize("controller", [Braitenberg(), Braitenberg(clockwise_turn=False), RuleBased(), Constant(0.2, 0.05)])
+@pytest.mark.parametrize(
+    "controller", [Braitenberg(), Braitenberg(clockwise_turn=False), RuleBased(), Constant(0.2, 0.05)]
+)
 def test_collisions_keep_every_pose_valid(controller):
     arena = Arena(cylinders=(Cylinder(0.5, 0.6, 0.3), Cylinder(-1.0, -0.8, 0.4)))
     rng = np.random.default_rng(99)
     for start in arena.sample_valid(4, rng):
-        recording = simulate(arena=arena, controller=controller, start=tuple(start), duration=30.0, rng=rng,
-                             sensor="analytic")
+        recording = simulate(
+            arena=arena, controller=controller, start=tuple(start), duration=30.0, rng=rng, sensor="analytic"
+        )
         assert arena.is_valid(recording.poses).all()
 
 
@@ -156,8 +165,9 @@ def test_braitenberg_explores_the_default_arena():
 # ---------------------------------------------------------------- kidnapping
 def test_kidnap_to_a_given_pose():
     target = (1.5, -1.5, 0.5)
-    recording = simulate(controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=6.0, kidnap=Kidnap(3.0, target),
-                         seed=0, sensor="analytic")
+    recording = simulate(
+        controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=6.0, kidnap=Kidnap(3.0, target), seed=0, sensor="analytic"
+    )
     # The first control time at or after 3.0 s is t_30, so the jump lies between poses[29] and poses[30].
     assert recording.kidnap_step == 29
     np.testing.assert_array_equal(recording.poses[30], target)
@@ -169,17 +179,25 @@ def test_kidnap_to_a_given_pose():
 
 
 def test_kidnap_between_control_times_waits_for_the_next_one():
-    recording = simulate(controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=6.0, kidnap=Kidnap(3.05, (1.5, -1.5, 0.5)),
-                         seed=0, sensor="analytic")
+    recording = simulate(
+        controller=CIRCLE,
+        start=(-1.0, -1.0, 0.0),
+        duration=6.0,
+        kidnap=Kidnap(3.05, (1.5, -1.5, 0.5)),
+        seed=0,
+        sensor="analytic",
+    )
     assert recording.kidnap_step == 30
 
 
 def test_kidnap_to_a_random_pose_is_valid_and_reproducible():
     arena = Arena()
-    first = simulate(controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=4.0, kidnap=Kidnap(2.0), seed=8,
-                     sensor="analytic")
-    second = simulate(controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=4.0, kidnap=Kidnap(2.0), seed=8,
-                      sensor="analytic")
+    first = simulate(
+        controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=4.0, kidnap=Kidnap(2.0), seed=8, sensor="analytic"
+    )
+    second = simulate(
+        controller=CIRCLE, start=(-1.0, -1.0, 0.0), duration=4.0, kidnap=Kidnap(2.0), seed=8, sensor="analytic"
+    )
     assert first.equals(second)
     assert first.kidnap_step == 19
     assert arena.is_valid(first.poses[20])
@@ -294,8 +312,9 @@ def test_unicycle_step_matches_solve_ivp(u, w):
     poses = np.random.default_rng(5).uniform([-1, -1, -math.pi], [1, 1, math.pi], size=(8, 3))
     stepped = unicycle_step(poses, u, w, 0.7)
     for pose, exact in zip(poses, stepped):
-        solution = solve_ivp(lambda t, x: unicycle_derivative(x, u, w), (0.0, 0.7), pose, method="DOP853",
-                             rtol=1e-12, atol=1e-12)
+        solution = solve_ivp(
+            lambda t, x: unicycle_derivative(x, u, w), (0.0, 0.7), pose, method="DOP853", rtol=1e-12, atol=1e-12
+        )
         np.testing.assert_allclose(exact[:2], solution.y[:2, -1], atol=1e-10)
         assert world.wrap_angle(exact[2] - solution.y[2, -1]) == pytest.approx(0.0, abs=1e-10)
 
@@ -304,8 +323,9 @@ def test_unicycle_step_broadcasts_per_pose_commands():
     poses = np.zeros((3, 3))
     stepped = unicycle_step(poses, np.array([0.1, 0.2, 0.3]), np.array([0.0, 1.0, -1.0]), 1.0)
     for index in range(3):
-        np.testing.assert_allclose(stepped[index], unicycle_step(poses[index], [0.1, 0.2, 0.3][index],
-                                                                 [0.0, 1.0, -1.0][index], 1.0))
+        np.testing.assert_allclose(
+            stepped[index], unicycle_step(poses[index], [0.1, 0.2, 0.3][index], [0.0, 1.0, -1.0][index], 1.0)
+        )
 
 
 @pytest.mark.parametrize("u, w", [(0.2, 0.0), (0.2, 0.7), (-0.1, -1.3), (0.3, 1e-6)])
@@ -335,8 +355,9 @@ def test_unicycle_jacobians_match_finite_differences(u, w):
 def test_world_never_uses_the_global_numpy_generator():
     source = Path(world.__file__).parent
     pattern = re.compile(r"np\.random\.(?!default_rng\b|Generator\b)\w+")
-    offenders = [f"{path.name}: {match}" for path in sorted(source.glob("*.py"))
-                 for match in pattern.findall(path.read_text())]
+    offenders = [
+        f"{path.name}: {match}" for path in sorted(source.glob("*.py")) for match in pattern.findall(path.read_text())
+    ]
     assert offenders == []
 
 

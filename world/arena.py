@@ -85,8 +85,7 @@ class Arena:
         require_finite("arena.robot_radius", self.robot_radius)
         if not 0.0 <= self.robot_radius < self.half_size:
             raise ValueError(
-                f"arena.robot_radius must be in [0, half_size={self.half_size}), "
-                f"got {self.robot_radius!r}"
+                f"arena.robot_radius must be in [0, half_size={self.half_size}), got {self.robot_radius!r}"
             )
         object.__setattr__(self, "centre", (float(self.centre[0]), float(self.centre[1])))
         object.__setattr__(self, "cylinders", tuple(self.cylinders))
@@ -235,10 +234,7 @@ class Arena:
             weights = np.concatenate(([square_area], -disc_area))
             spreads = np.concatenate(([a**2 / 3], grown**2 / 4))
             mean_xy = weights @ centres / area
-            second = (
-                np.einsum("k,ki,kj->ij", weights, centres, centres)
-                + np.eye(2) * (weights @ spreads)
-            ) / area
+            second = (np.einsum("k,ki,kj->ij", weights, centres, centres) + np.eye(2) * (weights @ spreads)) / area
             cov_xy = second - np.outer(mean_xy, mean_xy)
         else:
             _, mean_xy, cov_xy = self._grid_moments()

@@ -106,7 +106,9 @@ class Adaptive:
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, Integrator) or isinstance(self.base, Adaptive):
-            raise ValueError(f"adaptive.base must be a fixed-step integrator such as Euler() or RK4(), got {self.base!r}")
+            raise ValueError(
+                f"adaptive.base must be a fixed-step integrator such as Euler() or RK4(), got {self.base!r}"
+            )
         require_positive("adaptive.tolerance", self.tolerance)
         if isinstance(self.max_depth, bool) or not isinstance(self.max_depth, (int, np.integer)) or self.max_depth < 0:
             raise ValueError(f"adaptive.max_depth must be an integer >= 0, got {self.max_depth!r}")

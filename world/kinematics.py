@@ -99,9 +99,7 @@ def _dsinc(a: np.ndarray) -> np.ndarray:
     return np.where(small, -a / 3 + a**3 / 30, exact)
 
 
-def unicycle_step(
-    poses: np.ndarray, u: float | np.ndarray, w: float | np.ndarray, dt: float
-) -> np.ndarray:
+def unicycle_step(poses: np.ndarray, u: float | np.ndarray, w: float | np.ndarray, dt: float) -> np.ndarray:
     """Exact pose after holding ``(u, w)`` for ``dt``.
 
     Uses the chord form of the circular arc, ``d = u dt sinc(w dt / 2)`` along

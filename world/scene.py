@@ -104,7 +104,9 @@ class Scene:
             raise ValueError(f"rangefinder must be a Rangefinder or None, got {rangefinder!r}")
         require_positive("sensor_height", sensor_height)
         if sensor_height >= OBSTACLE_HEIGHT:
-            raise ValueError(f"sensor_height must be below the obstacle height {OBSTACLE_HEIGHT}, got {sensor_height!r}")
+            raise ValueError(
+                f"sensor_height must be below the obstacle height {OBSTACLE_HEIGHT}, got {sensor_height!r}"
+            )
         self.arena = arena
         self.rangefinder = rangefinder
         self.sensor_height = float(sensor_height)
@@ -131,14 +133,18 @@ class Scene:
         for (x, y), (half_x, half_y) in walls:
             shape = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[half_x, half_y, OBSTACLE_HEIGHT / 2])
             wall_ids.append(
-                client.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, basePosition=[x, y, OBSTACLE_HEIGHT / 2])
+                client.createMultiBody(
+                    baseMass=0, baseCollisionShapeIndex=shape, basePosition=[x, y, OBSTACLE_HEIGHT / 2]
+                )
             )
         cylinder_ids = []
         for cylinder in self.arena.cylinders:
             shape = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=cylinder.radius, height=OBSTACLE_HEIGHT)
             cylinder_ids.append(
                 client.createMultiBody(
-                    baseMass=0, baseCollisionShapeIndex=shape, basePosition=[cylinder.x, cylinder.y, OBSTACLE_HEIGHT / 2]
+                    baseMass=0,
+                    baseCollisionShapeIndex=shape,
+                    basePosition=[cylinder.x, cylinder.y, OBSTACLE_HEIGHT / 2],
                 )
             )
         return wall_ids, cylinder_ids
@@ -271,4 +277,3 @@ class Scene:
     def __repr__(self) -> str:
         state = "closed" if self.closed else f"client {self._client._client}"
         return f"Scene({self.arena!r}, {state})"
-

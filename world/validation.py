@@ -42,6 +42,5 @@ def require_generator(name: str, value: Any) -> None:
     """Raise ``ValueError`` unless ``value`` is a ``numpy.random.Generator``."""
     if not isinstance(value, np.random.Generator):
         raise ValueError(
-            f"{name} must be a numpy.random.Generator (use numpy.random.default_rng(seed)), "
-            f"got {type(value).__name__}"
+            f"{name} must be a numpy.random.Generator (use numpy.random.default_rng(seed)), got {type(value).__name__}"
         )

@@ -337,7 +337,9 @@ class GaussianEstimator(Estimator):
             used = int(np.count_nonzero(passed))
             if used:
                 self._correct(ranges, passed)
-            kept, near_max_range, straddling = (int(np.count_nonzero(mask)) for mask in (usable, censored, discontinuous))
+            kept, near_max_range, straddling = (
+                int(np.count_nonzero(mask)) for mask in (usable, censored, discontinuous)
+            )
             # The three reasons to leave a beam out are disjoint; the rest were unusable.
             return {
                 "beams_unusable": len(ranges) - kept - near_max_range - straddling,

@@ -70,7 +70,9 @@ class GeneratorEnsembleKalmanFilter(EnsembleKalmanFilter):
         return self.rng.multivariate_normal(mean, cov, size, method="eigh")
 
 
-def _affine_remap(members: np.ndarray, old: tuple[np.ndarray, np.ndarray], new: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+def _affine_remap(
+    members: np.ndarray, old: tuple[np.ndarray, np.ndarray], new: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
     """Members with moments ``old`` moved so their moments become ``new``."""
     old_mean, old_cov = old
     new_mean, new_cov = new

@@ -136,7 +136,9 @@ class UnicycleUnscentedKalmanFilter(UnscentedKalmanFilter):
     :func:`broadcast_unscented_transform` unless another ``UT`` is given.
     """
 
-    def predict(self, dt: float | None = None, UT: Callable | None = None, fx: Callable | None = None, **fx_args: Any) -> None:
+    def predict(
+        self, dt: float | None = None, UT: Callable | None = None, fx: Callable | None = None, **fx_args: Any
+    ) -> None:
         super().predict(dt=dt, UT=UT or broadcast_unscented_transform, fx=fx, **fx_args)
 
     def compute_process_sigmas(self, dt: float, fx: Callable | None = None, **fx_args: Any) -> None:

@@ -133,9 +133,7 @@ class AdaptiveMonteCarloLocalization(ParticleEstimator):
         require_probability("alpha_slow", self.alpha_slow)
         require_probability("alpha_fast", self.alpha_fast)
         if not 0 < self.alpha_slow < self.alpha_fast:
-            raise ValueError(
-                f"alpha_slow must be > 0 and < alpha_fast ({self.alpha_fast!r}), got {self.alpha_slow!r}"
-            )
+            raise ValueError(f"alpha_slow must be > 0 and < alpha_fast ({self.alpha_fast!r}), got {self.alpha_slow!r}")
         if np.shape(self.bin_size) != (3,):
             raise ValueError(f"bin_size must be (x, y, theta), got {self.bin_size!r}")
         require_positive("bin_size", self.bin_size)
@@ -174,8 +172,12 @@ class AdaptiveMonteCarloLocalization(ParticleEstimator):
         if self._log_slow is None or self._log_fast is None:
             self._log_slow = self._log_fast = log_mean
             return
-        self._log_slow = float(np.logaddexp(math.log1p(-self.alpha_slow) + self._log_slow, math.log(self.alpha_slow) + log_mean))
-        self._log_fast = float(np.logaddexp(math.log1p(-self.alpha_fast) + self._log_fast, math.log(self.alpha_fast) + log_mean))
+        self._log_slow = float(
+            np.logaddexp(math.log1p(-self.alpha_slow) + self._log_slow, math.log(self.alpha_slow) + log_mean)
+        )
+        self._log_fast = float(
+            np.logaddexp(math.log1p(-self.alpha_fast) + self._log_fast, math.log(self.alpha_fast) + log_mean)
+        )
 
     def _resample(self) -> None:
         injection = self.injection_probability

@@ -50,7 +50,9 @@ class ParticleFilter(ParticleEstimator):
         Fraction of ``N`` in [0, 1]; default 0.5.
     """
 
-    description: ClassVar[str] = "SIR particle filter: per-particle motion, configured likelihood, ESS-triggered resampling"
+    description: ClassVar[str] = (
+        "SIR particle filter: per-particle motion, configured likelihood, ESS-triggered resampling"
+    )
 
     def __init__(
         self,
