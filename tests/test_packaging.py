@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import venv
@@ -58,12 +59,18 @@ def test_plugins_written_against_the_old_names_get_told_the_new_ones(tmp_path):
     assert "from filter_zoo.estimators import" in result.stdout
 
 
-@pytest.mark.slow
 def test_the_wheel_adds_only_filter_zoo_to_site_packages(tmp_path):
     """Build a real (non-editable) wheel, install it into a fresh venv, diff site-packages."""
+    # Build from a copy: setuptools leaves build/ and *.egg-info/ in the source folder.
+    source = tmp_path / "source"
+    shutil.copytree(
+        ROOT,
+        source,
+        ignore=shutil.ignore_patterns(".git", "build", "*.egg-info", "__pycache__", "filter-zoo-report", "results"),
+    )
     wheels = tmp_path / "wheels"
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(wheels), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(wheels), str(source)],
         check=True,
     )
     (wheel,) = wheels.glob("filter_zoo-*.whl")
