@@ -156,3 +156,36 @@ def unicycle_jacobians(pose: np.ndarray, u: float, w: float, dt: float) -> tuple
         ]
     )
     return F, G
+
+
+def unicycle_inputs(poses: np.ndarray, dt: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(u, w)`` that carry each pose to the next along an exact arc: the inverse of :func:`unicycle_step`.
+
+    Recovers, for consecutive poses ``p_k -> p_k+1`` held over ``dt_k``, the turn rate
+    ``w = wrap(theta_k+1 - theta_k) / dt`` and the speed whose chord ``u dt sinc(w dt / 2)``,
+    laid along ``theta_k + w dt / 2``, best matches the displacement. A unicycle cannot
+    move sideways, so the displacement's component across that direction is returned
+    as the residual (zero for poses that a unicycle produced).
+
+    Parameters
+    ----------
+    poses : numpy.ndarray, shape (K+1, 3)
+    dt : float or numpy.ndarray, shape (K,)
+        Positive durations.
+
+    Returns
+    -------
+    inputs : numpy.ndarray, shape (K, 2)
+        ``(u, w)`` per interval.
+    lateral : numpy.ndarray, shape (K,)
+        Sideways displacement (m) the arc could not explain.
+    """
+    poses = np.asarray(poses, dtype=float)
+    dt = np.broadcast_to(np.asarray(dt, dtype=float), (len(poses) - 1,))
+    half_turn = wrap_angle(np.diff(poses[:, 2])) / 2
+    direction = poses[:-1, 2] + half_turn
+    step = np.diff(poses[:, :2], axis=0)
+    along = step[:, 0] * np.cos(direction) + step[:, 1] * np.sin(direction)
+    lateral = -step[:, 0] * np.sin(direction) + step[:, 1] * np.cos(direction)
+    inputs = np.column_stack([along / (dt * _sinc(half_turn)), 2 * half_turn / dt])
+    return inputs, lateral

@@ -1,0 +1,116 @@
+"""A documented CSV layout for logs that are not bags.
+
+``scans.csv``
+    Header ``stamp,angle_min,angle_increment,range_min,range_max,r0,r1,...``; one
+    row per scan; ``stamp`` in seconds, angles in radians, ranges in metres
+    (``inf``, ``nan`` or empty for no return). The beam layout (the four
+    description columns) is taken from the first row; every row must repeat it.
+``odometry.csv``
+    Header ``stamp,x,y,yaw``: the base's pose in the odometry frame.
+``truth.csv`` (optional)
+    Header ``stamp,x,y,yaw``: the base's true pose in the map frame.
+
+The laser offset is a parameter (there is no ``/tf_static`` in CSV).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from filter_zoo.world.files import atomic_write
+from filter_zoo.world.logs.streams import (
+    LogError,
+    LogStreams,
+    PoseStream,
+    ScanStream,
+    check_pose_stream,
+    check_scan_stream,
+)
+
+SCAN_COLUMNS = ("stamp", "angle_min", "angle_increment", "range_min", "range_max")
+POSE_COLUMNS = ("stamp", "x", "y", "yaw")
+
+
+def _read_table(path: Path, what: str):
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path, skipinitialspace=True)
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such {what} file") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        raise LogError(f"{path}: not a readable {what} CSV ({error})") from None
+    return table
+
+
+def _read_poses(path: Path, what: str) -> PoseStream:
+    table = _read_table(path, what)
+    missing = [column for column in POSE_COLUMNS if column not in table.columns]
+    if missing:
+        raise LogError(
+            f"{path}: the {what} CSV lacks column(s) {', '.join(missing)}; expected {','.join(POSE_COLUMNS)}"
+        )
+    try:
+        values = table[list(POSE_COLUMNS)].to_numpy(dtype=float)
+    except ValueError as error:
+        raise LogError(f"{path}: the {what} CSV holds a non-numeric value ({error})") from None
+    stream = PoseStream(values[:, 0].copy(), values[:, 1:].copy())
+    check_pose_stream(stream, what, str(path))
+    return stream
+
+
+def read_csv_log(
+    scans: str | os.PathLike,
+    odometry: str | os.PathLike,
+    truth: str | os.PathLike | None = None,
+    *,
+    laser_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> LogStreams:
+    """Read the CSV layout described in this module's docstring."""
+    scans = Path(scans)
+    table = _read_table(scans, "scan")
+    missing = [column for column in SCAN_COLUMNS if column not in table.columns]
+    beam_columns = [column for column in table.columns if column not in SCAN_COLUMNS]
+    if missing or not beam_columns:
+        raise LogError(
+            f"{scans}: the scan CSV needs columns {','.join(SCAN_COLUMNS)},r0,r1,... (missing: {missing or 'r0'})"
+        )
+    try:
+        description = table[list(SCAN_COLUMNS)].to_numpy(dtype=float)
+        ranges = table[beam_columns].to_numpy(dtype=float)
+    except ValueError as error:
+        raise LogError(f"{scans}: the scan CSV holds a non-numeric value ({error})") from None
+    changed = np.flatnonzero(np.any(description[:, 1:] != description[0, 1:], axis=1))
+    if changed.size:
+        raise LogError(f"{scans}: row {int(changed[0]) + 1} changes the beam layout of the first row")
+    stream = ScanStream(description[:, 0].copy(), ranges, *map(float, description[0, 1:]))
+    check_scan_stream(stream, str(scans))
+    odometry_stream = _read_poses(Path(odometry), "odometry")
+    truth_stream = _read_poses(Path(truth), "ground-truth") if truth is not None else None
+    return LogStreams(stream, odometry_stream, truth_stream, np.asarray(laser_offset, dtype=float), str(scans))
+
+
+def write_csv_log(streams: LogStreams, folder: str | os.PathLike) -> Path:
+    """Write ``scans.csv``, ``odometry.csv`` and (with ground truth) ``truth.csv`` into ``folder``."""
+    import pandas as pd
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    scans = streams.scans
+    table = pd.DataFrame(scans.ranges, columns=[f"r{index}" for index in range(scans.ranges.shape[1])])
+    for position, (name, value) in enumerate(
+        zip(SCAN_COLUMNS, (scans.stamps, scans.angle_min, scans.angle_increment, scans.range_min, scans.range_max))
+    ):
+        table.insert(position, name, value)
+    pieces = {"scans.csv": table, "odometry.csv": streams.odometry}
+    if streams.truth is not None:
+        pieces["truth.csv"] = streams.truth
+    for name, piece in pieces.items():
+        if isinstance(piece, PoseStream):
+            piece = pd.DataFrame(np.column_stack([piece.stamps, piece.poses]), columns=list(POSE_COLUMNS))
+        text = piece.to_csv(index=False, float_format="%.17g")
+        atomic_write(folder / name, lambda stream, text=text: stream.write(text.encode()))
+    return folder

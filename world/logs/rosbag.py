@@ -1,0 +1,350 @@
+"""ROS 1 and ROS 2 bags (sqlite3 and MCAP storage) through the pure-Python ``rosbags`` library."""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from filter_zoo.world.logs.streams import (
+    LogError,
+    LogStreams,
+    PoseStream,
+    ScanStream,
+    check_pose_stream,
+    check_scan_stream,
+)
+
+SCAN_TYPE = "sensor_msgs/msg/LaserScan"
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+
+
+def _stamp(header, fallback_ns: int) -> int:
+    """Header stamp in integer nanoseconds; the bag's receive time where the header carries none.
+
+    Kept as integers until an origin is subtracted: a float of seconds since 1970 has
+    a resolution of about 0.24 us, which would leak into every step's ``dt``.
+    """
+    stamp = header.stamp
+    if stamp.sec == 0 and stamp.nanosec == 0:
+        return int(fallback_ns)
+    return int(stamp.sec) * 10**9 + int(stamp.nanosec)
+
+
+def _yaw(orientation) -> float:
+    """Heading of a quaternion about the vertical axis."""
+    return math.atan2(
+        2.0 * (orientation.w * orientation.z + orientation.x * orientation.y),
+        1.0 - 2.0 * (orientation.y * orientation.y + orientation.z * orientation.z),
+    )
+
+
+def _pose_of(message, msgtype: str):
+    pose = message.pose.pose if msgtype == ODOMETRY_TYPE else message.pose
+    return pose.position.x, pose.position.y, _yaw(pose.orientation)
+
+
+class _Bag:
+    """One reading interface over ROS 2 bag folders and ROS 1 ``.bag`` files.
+
+    ``rosbags``' AnyReader tells the two apart by the ``.bag`` suffix, but ROS 2 bag
+    folders are often named ``*.bag`` too, so a folder is always read as ROS 2.
+    """
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        if not path.exists():
+            raise LogError(f"{path}: no such bag")
+        if path.is_dir():
+            from rosbags.rosbag2 import Reader
+
+            self._reader = Reader(path)
+            self._typestore = get_typestore(Stores.ROS2_HUMBLE)
+            self._deserialize = self._typestore.deserialize_cdr
+        else:
+            from rosbags.highlevel import AnyReader
+
+            self._reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS1_NOETIC))
+            self._deserialize = None
+
+    def __enter__(self) -> _Bag:
+        self._reader.__enter__()
+        if self._deserialize is None:
+            self._deserialize = self._reader.deserialize
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._reader.__exit__(*exc_info)
+
+    def topics(self) -> dict[str, str]:
+        """Topic name -> message type."""
+        return {connection.topic: connection.msgtype for connection in self._reader.connections}
+
+    def messages(self, topics: list[str]):
+        """``(topic, msgtype, bag timestamp in ns, message)`` in time order."""
+        connections = [connection for connection in self._reader.connections if connection.topic in topics]
+        for connection, timestamp, raw in self._reader.messages(connections=connections):
+            yield connection.topic, connection.msgtype, timestamp, self._deserialize(raw, connection.msgtype)
+
+
+def _open_bag(path: Path) -> _Bag:
+    try:
+        return _Bag(path)
+    except LogError:
+        raise
+    except Exception as error:
+        raise LogError(f"{path}: not a readable ROS bag ({type(error).__name__}: {error})") from None
+
+
+def read_bag(
+    path: str | os.PathLike,
+    *,
+    scan_topic: str = "/scan",
+    odom_topic: str = "/odom",
+    truth_topic: str | None = None,
+    laser_offset: tuple[float, float, float] | None = None,
+    laser_frame: str | None = None,
+) -> LogStreams:
+    """Read scans, odometry and (optionally) ground truth from a ROS 1 or ROS 2 bag.
+
+    Parameters
+    ----------
+    path
+        A ROS 1 ``.bag`` file or a ROS 2 bag folder (sqlite3 or MCAP storage).
+    scan_topic, odom_topic
+        ``sensor_msgs/LaserScan`` and ``nav_msgs/Odometry`` topics.
+    truth_topic
+        Optional ground truth, ``nav_msgs/Odometry`` or ``geometry_msgs/PoseStamped``.
+    laser_offset
+        The laser's ``(x, y, yaw)`` in the base frame. When ``None`` it is read from
+        ``/tf_static`` (the transform whose child is the scans' frame), or taken as zero.
+    laser_frame
+        Child frame to look up in ``/tf_static``; defaults to the scans' ``frame_id``.
+
+    Raises
+    ------
+    LogError
+        A missing topic, an empty stream, non-increasing stamps, a beam count that
+        changes mid-log, or a file ``rosbags`` cannot read; the message names the bag.
+    """
+    path = Path(path)
+    source = str(path)
+    wanted = {scan_topic: "scan", odom_topic: "odometry"}
+    if truth_topic:
+        wanted[truth_topic] = "ground truth"
+    expected = {scan_topic: (SCAN_TYPE,), odom_topic: (ODOMETRY_TYPE,), truth_topic: (ODOMETRY_TYPE, POSE_TYPE)}
+    try:
+        with _open_bag(path) as bag:
+            topics = bag.topics()
+            for topic, role in wanted.items():
+                if topic not in topics:
+                    present = ", ".join(sorted(topics)) or "none"
+                    raise LogError(f"{source}: no {role} topic {topic!r} (topics in the bag: {present})")
+                if topics[topic] not in expected[topic]:
+                    raise LogError(
+                        f"{source}: topic {topic!r} holds {topics[topic]}, expected {' or '.join(expected[topic])}"
+                    )
+            chosen = list(wanted)
+            if "/tf_static" in topics and laser_offset is None:
+                chosen.append("/tf_static")
+            scans: list[np.ndarray] = []
+            scan_stamps: list[int] = []
+            scan_meta: tuple[float, float, float, float] | None = None
+            scan_frame = ""
+            streams: dict[str, tuple[list[int], list[tuple[float, float, float]]]] = {
+                odom_topic: ([], []),
+                **({truth_topic: ([], [])} if truth_topic else {}),
+            }
+            static: dict[str, tuple[float, float, float]] = {}
+            for topic, msgtype, timestamp, message in bag.messages(chosen):
+                if topic == scan_topic:
+                    meta = (
+                        float(message.angle_min),
+                        float(message.angle_increment),
+                        float(message.range_min),
+                        float(message.range_max),
+                    )
+                    ranges = np.asarray(message.ranges, dtype=np.float64)
+                    if scan_meta is None:
+                        scan_meta, scan_frame = meta, message.header.frame_id
+                    elif len(ranges) != scans[0].shape[0]:
+                        raise LogError(
+                            f"{source}: scan {len(scans)} has {len(ranges)} beams where the first had "
+                            f"{scans[0].shape[0]}; a log must keep one beam layout"
+                        )
+                    scans.append(ranges)
+                    scan_stamps.append(_stamp(message.header, timestamp))
+                elif topic == "/tf_static":
+                    for transform in message.transforms:
+                        t = transform.transform
+                        static[transform.child_frame_id] = (t.translation.x, t.translation.y, _yaw(t.rotation))
+                else:
+                    stamps, poses = streams[topic]
+                    stamps.append(_stamp(message.header, timestamp))
+                    poses.append(_pose_of(message, msgtype))
+    except LogError:
+        raise
+    except Exception as error:  # rosbags raises many types on damaged files; all mean "unreadable"
+        raise LogError(f"{source}: not a readable ROS bag ({type(error).__name__}: {error})") from None
+    if not scans or scan_meta is None:
+        raise LogError(f"{source}: the scan topic {scan_topic!r} holds no messages")
+    if not streams[odom_topic][0]:
+        raise LogError(f"{source}: the odometry topic {odom_topic!r} holds no messages")
+    origin = min(min(scan_stamps), *(min(stamps) for stamps, _ in streams.values() if stamps))
+
+    def seconds(stamps: list[int]) -> np.ndarray:
+        return (np.asarray(stamps, dtype=np.int64) - origin) * 1e-9
+
+    scan_stream = ScanStream(seconds(scan_stamps), np.vstack(scans), *scan_meta)
+    check_scan_stream(scan_stream, source)
+    odometry = PoseStream(seconds(streams[odom_topic][0]), np.asarray(streams[odom_topic][1], dtype=float))
+    check_pose_stream(odometry, "odometry", source)
+    truth = None
+    if truth_topic:
+        truth = PoseStream(seconds(streams[truth_topic][0]), np.asarray(streams[truth_topic][1], dtype=float))
+        check_pose_stream(truth, "ground-truth", source)
+    if laser_offset is None:
+        laser_offset = static.get(laser_frame or scan_frame, (0.0, 0.0, 0.0))
+    return LogStreams(scan_stream, odometry, truth, np.asarray(laser_offset, dtype=float), source, origin * 1e-9)
+
+
+def _time(typestore, nanoseconds: int):
+    return typestore.types["builtin_interfaces/msg/Time"](sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
+
+
+def _quaternion(typestore, yaw: float):
+    return typestore.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+def _pose(typestore, x: float, y: float, yaw: float):
+    types = typestore.types
+    return types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0),
+        orientation=_quaternion(typestore, yaw),
+    )
+
+
+def write_bag(
+    streams: LogStreams,
+    path: str | os.PathLike,
+    *,
+    storage: str = "mcap",
+    scan_topic: str = "/scan",
+    odom_topic: str = "/odom",
+    truth_topic: str = "/ground_truth",
+    velocities: np.ndarray | None = None,
+) -> Path:
+    """Write streams as a bag: a ROS 2 folder (``storage="mcap"``, the default, or ``"sqlite3"``) or a ROS 1 file (``"ros1"``).
+
+    Scans go to ``scan_topic`` (``sensor_msgs/LaserScan``, ``inf`` for no return),
+    odometry to ``odom_topic`` (``nav_msgs/Odometry``, frame ``odom`` -> ``base_link``,
+    twist from ``velocities`` (N, 2) if given), the ground truth, if any, to
+    ``truth_topic`` (``geometry_msgs/PoseStamped`` in frame ``map``), and, in ROS 2, the
+    laser offset to ``/tf_static`` (``base_link`` -> ``laser``). The bag is written in a
+    temporary folder beside ``path`` and renamed into place, so a failure leaves nothing.
+
+    Raises
+    ------
+    LogError
+        If ``path`` exists already or ``storage`` is unknown.
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    if path.exists():
+        raise LogError(f"{path}: exists already; a bag is never overwritten")
+    if storage not in ("mcap", "sqlite3", "ros1"):
+        raise LogError(f"storage must be 'mcap', 'sqlite3' or 'ros1', got {storage!r}")
+    ros1 = storage == "ros1"
+    typestore = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    serialize = typestore.serialize_ros1 if ros1 else typestore.serialize_cdr
+    types = typestore.types
+    origin_ns = round(streams.time_origin * 1e9)
+
+    def nanoseconds(seconds: float) -> int:
+        return origin_ns + round(float(seconds) * 1e9)
+
+    def header(seconds: float, frame: str, sequence: int):
+        fields = {"stamp": _time(typestore, nanoseconds(seconds)), "frame_id": frame}
+        return types["std_msgs/msg/Header"](**({"seq": sequence} if ros1 else {}), **fields)
+
+    messages: list[tuple[int, str, str, object]] = []  # (stamp ns, topic, type, message)
+    scans = streams.scans
+    for index, (stamp, ranges) in enumerate(zip(scans.stamps, scans.ranges)):
+        scan = types[SCAN_TYPE](
+            header=header(stamp, "laser", index),
+            angle_min=scans.angle_min,
+            angle_max=scans.angle_min + scans.angle_increment * (len(ranges) - 1),
+            angle_increment=scans.angle_increment,
+            time_increment=0.0,
+            scan_time=0.0,
+            range_min=scans.range_min,
+            range_max=scans.range_max,
+            ranges=np.asarray(ranges, dtype=np.float32),
+            intensities=np.zeros(0, dtype=np.float32),
+        )
+        messages.append((nanoseconds(stamp), scan_topic, SCAN_TYPE, scan))
+    zero_covariance = np.zeros(36)
+    twist_type, vector = types["geometry_msgs/msg/Twist"], types["geometry_msgs/msg/Vector3"]
+    for index, (stamp, pose) in enumerate(zip(streams.odometry.stamps, streams.odometry.poses)):
+        u, w = (0.0, 0.0) if velocities is None else velocities[min(index, len(velocities) - 1)]
+        odometry = types[ODOMETRY_TYPE](
+            header=header(stamp, "odom", index),
+            child_frame_id="base_link",
+            pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                pose=_pose(typestore, *pose), covariance=zero_covariance
+            ),
+            twist=types["geometry_msgs/msg/TwistWithCovariance"](
+                twist=twist_type(linear=vector(x=float(u), y=0.0, z=0.0), angular=vector(x=0.0, y=0.0, z=float(w))),
+                covariance=zero_covariance,
+            ),
+        )
+        messages.append((nanoseconds(stamp), odom_topic, ODOMETRY_TYPE, odometry))
+    if streams.truth is not None:
+        for index, (stamp, pose) in enumerate(zip(streams.truth.stamps, streams.truth.poses)):
+            message = types[POSE_TYPE](header=header(stamp, "map", index), pose=_pose(typestore, *pose))
+            messages.append((nanoseconds(stamp), truth_topic, POSE_TYPE, message))
+    if not ros1:
+        offset = streams.laser_offset
+        transform = types["geometry_msgs/msg/TransformStamped"](
+            header=header(min(scans.stamps[0], streams.odometry.stamps[0]), "base_link", 0),
+            child_frame_id="laser",
+            transform=types["geometry_msgs/msg/Transform"](
+                translation=types["geometry_msgs/msg/Vector3"](x=float(offset[0]), y=float(offset[1]), z=0.0),
+                rotation=_quaternion(typestore, float(offset[2])),
+            ),
+        )
+        messages.append(
+            (nanoseconds(scans.stamps[0]) - 1, "/tf_static", TF_TYPE, types[TF_TYPE](transforms=[transform]))
+        )
+    messages.sort(key=lambda item: item[0])
+    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    target = staging / path.name
+    try:
+        if ros1:
+            from rosbags.rosbag1 import Writer as Ros1Writer
+
+            writer = Ros1Writer(target)
+        else:
+            from rosbags.rosbag2 import StoragePlugin, Writer
+
+            plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+            writer = Writer(target, version=8, storage_plugin=plugin)
+        with writer:
+            connections = {}
+            for _, topic, msgtype, _ in messages:
+                if topic not in connections:
+                    connections[topic] = writer.add_connection(topic, msgtype, typestore=typestore)
+            for stamp, topic, msgtype, message in messages:
+                writer.write(connections[topic], stamp, serialize(message, msgtype))
+        os.replace(target, path)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return path
