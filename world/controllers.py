@@ -62,16 +62,18 @@ class Braitenberg:
     max_range : float
         Value ``inf`` readings are clipped to before use (m), default 3.5.
     clockwise_turn : bool
-        Whether the turn neuron's output is read as clockwise-positive, as the
-        assignment's weights need. Its stated intent ("closer to an obstacle on
-        the right, it turns left") and its Figure 7 only hold if a positive
-        output turns the robot clockwise, while this package's ``w`` (like
-        :func:`filter_zoo.world.kinematics.unicycle_derivative`) is counter-clockwise
-        positive; so by default ``w = -w_max tanh(a2 . s + c2)``. Measured over
-        8 random starts, 60 s each, in the default arena: with the default
-        (True) the robot travels about 11.7 m and sweeps the arena; with False
-        (the formula taken literally) it steers into the nearest obstacle and
-        dithers there (about 1.4 m travelled, 0.5 m extent).
+        Whether the turn neuron's output is read as clockwise-positive. The
+        assignment's frame is: its Exercise 3 motion model moves a robot of
+        heading ``theta`` by ``(d sin theta, d cos theta)``, a heading measured
+        clockwise from the y axis, and in that frame its weights do what its
+        text says ("closer to an obstacle on the right, it turns left") and its
+        Figure 7 shows. This package's ``w`` (like
+        :func:`filter_zoo.world.kinematics.unicycle_derivative`) is
+        counter-clockwise positive, so by default ``w = -w_max tanh(a2 . s + c2)``
+        carries the assignment's weights over unchanged in meaning. ``False``
+        reads the formula in this package's frame literally, which steers the
+        robot towards the nearer obstacle; the report's claims table measures
+        both readings.
     """
 
     speed_weights: tuple[float, ...] = (2.0, 0.5, 0.5, 0.0, 0.0)

@@ -81,13 +81,9 @@ class Adaptive:
     of about ``|jump| * dt / 2**max_depth`` for a few dozen extra evaluations
     per jump. Smooth stretches are not refined at all.
 
-    Measured on the 1 Hz Exercise 1 system (``u = 1``, ``w = cos(floor t)``,
-    10 s, nominal step 0.3 s, which never lands on a jump): RK4-based with
-    tolerance 1e-6 reaches a final error of 7e-8 with 4,208 evaluations,
-    while uniform RK4 still errs by 1.9e-5 after 1.09 million (it is only
-    first order across jumps). With an Euler base nothing is gained: Euler is
-    first order anyway, and at tolerance 1e-3 step doubling spends 10,852
-    evaluations for an error of 7e-3 that uniform Euler reaches with 4,267.
+    How this trades evaluations for accuracy against a uniformly small step, on
+    the 1 Hz loop, is measured by the stored Exercise 1 runs and shown with the
+    assignment's claims in the report (figures go stale in a docstring).
 
     Parameters
     ----------
