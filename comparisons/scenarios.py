@@ -52,7 +52,7 @@ from filter_zoo.world.config import from_dict, to_dict
 from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
 from filter_zoo.world.integrators import integrator_by_name
 from filter_zoo.world.kinematics import wrap_angle
-from filter_zoo.world.noise import OdometryNoise, StudentTRangeNoise
+from filter_zoo.world.noise import GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
 from filter_zoo.world.recording import Recording
 from filter_zoo.world.simulation import SENSORS, Kidnap
@@ -417,8 +417,31 @@ def _builtins() -> dict[str, Scenario]:
             start=StartDistribution("fixed", (1.0, 1.0, 0.0)),
             prior_spec=PriorSpec("uniform"),
         ),
+        _wide_belief(arena),
     ]
     return {scenario.name: scenario for scenario in scenarios}
+
+
+def _wide_belief(arena: Arena) -> Scenario:
+    """Truncation where it acts: a wide belief on a circle that grazes two walls and the cylinder.
+
+    The circle (centre (0.9, 0.9), radius 0.95 m) is the one that passes 0.15 m
+    (the robot's edge 0.1 m) from the top wall, the right wall and the
+    cylinder's surface; one lap takes the 30 s run. A loose prior (0.3 m,
+    0.3 rad) and 0.3 m range noise keep the belief wider than the clearance,
+    so the Gaussian filters' belief spills through an obstacle on most steps.
+    """
+    radius, speed, centre = 0.95, 0.2, (0.9, 0.9)
+    return Scenario(
+        name="wide-belief",
+        description="Wide belief (prior 0.3 m, range noise 0.3 m) on a lap grazing two walls and the cylinder",
+        arena=arena,
+        rangefinder=Rangefinder(noise=GaussianRangeNoise(sigma=0.3)),
+        controller=Constant(u=speed, w=speed / radius),
+        duration=30.0,
+        start=StartDistribution("fixed", (centre[0], centre[1] + radius, np.pi)),
+        prior_spec=PriorSpec("gaussian", (0.3, 0.3, 0.3)),
+    )
 
 
 #: The built-in scenarios by name.

@@ -34,8 +34,12 @@ The summary is CSV rather than Parquet: every tool reads it, and it needs no
 pyarrow. Its columns: ``scenario``, ``estimator`` (the label),
 ``estimator_name``, ``run``, ``status``, ``error`` (last line of the
 traceback), every :class:`~filter_zoo.comparisons.metrics.TrialMetrics` field,
-``bound_position_rms`` and ``rmse_to_bound`` (position RMSE over the
-scenario's whole-run bound), and for each diagnostic ``<key>`` (final value:
+``bound_position_rms``, ``rmse_to_bound`` (position RMSE over the
+scenario's bound, over the steps ``ratio_basis`` names: ``"whole run"``, or
+``"converged part"`` where the prior is uniform or the robot is kidnapped,
+see :mod:`filter_zoo.comparisons.metrics`), ``ratio_rmse`` and
+``ratio_bound_rms`` (the two terms of that ratio), ``truncation_share``
+(share of steps the truncation changed the belief, Gaussian filters), and for each diagnostic ``<key>`` (final value:
 totals for counters) and ``<key>_mean`` (mean over the run, e.g. particle count).
 
 Public API used by the report generator (kept stable):
@@ -45,7 +49,7 @@ Public API used by the report generator (kept stable):
 * ``.summary() -> pandas.DataFrame``: one row per trial, read from the trial files
 * ``.aggregate() -> pandas.DataFrame``: per scenario x estimator, see
   :func:`filter_zoo.comparisons.metrics.aggregate`, plus ``bound_position_rms`` and
-  ``pooled_rmse_to_bound`` (pooled RMSE over the bound: the headline ratio)
+  ``pooled_rmse_to_bound`` (pooled RMSE over the bound: the headline ratio) and ``ratio_basis``
 * ``.trial(scenario, label, run) -> TrialResult``
 * ``.recording(scenario, run) -> Recording``
 * ``.bound(scenario) -> Bound``
@@ -68,6 +72,7 @@ import pandas as pd
 
 from filter_zoo.comparisons.bound import Bound, ratio_to_bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
+from filter_zoo.comparisons.metrics import converged_bound_rms, diagnostic_shares, ratio_basis
 from filter_zoo.comparisons.trials import TrialResult
 from filter_zoo.world.files import atomic_write
 from filter_zoo.world.recording import Recording
@@ -196,7 +201,7 @@ class ResultsStore:
             "error": result.error,
             "kidnap_step": result.kidnap_step,
             "info": result.info,
-            "metrics": None if metrics is None else metrics.as_dict(),
+            "metrics": None if metrics is None else {**metrics.as_dict(), **diagnostic_shares(result.diagnostics)},
             "diagnostics": {
                 key: {"final": _last_finite(values), "mean": _nanmean(values)}
                 for key, values in result.diagnostics.items()
@@ -292,6 +297,7 @@ class ResultsStore:
         """One row per stored trial, built from the trial files (columns in the module docstring)."""
         rows = []
         bounds: dict[str, Bound | None] = {}
+        scenario_tables = self.config().get("scenarios", {})
         for path in self._trial_files():
             meta = self._read_meta(path)
             scenario = meta["scenario"]
@@ -310,6 +316,16 @@ class ResultsStore:
             row["bound_position_rms"] = bound.position_rms if bound is not None else math.nan
             rmse = row.get("position_rmse", math.nan)
             row["rmse_to_bound"] = ratio_to_bound(rmse, bound) if bound is not None else math.nan
+            row["ratio_basis"] = ratio_basis(scenario_tables.get(scenario, {}))
+            row["ratio_rmse"], row["ratio_bound_rms"] = rmse, row["bound_position_rms"]
+            if row["ratio_basis"] == "converged part":
+                row["ratio_rmse"] = row.get("position_rmse_converged", math.nan)
+                row["ratio_bound_rms"] = (
+                    converged_bound_rms(bound.times, bound.position, row.get("convergence_time", math.nan))
+                    if bound is not None
+                    else math.nan
+                )
+                row["rmse_to_bound"] = row["ratio_rmse"] / row["ratio_bound_rms"]
             for key, values in meta["diagnostics"].items():
                 row[key] = values["final"]
                 row[f"{key}_mean"] = values["mean"]
@@ -336,8 +352,7 @@ class ResultsStore:
         table = aggregate_summary(summary, confidence)
         bounds = summary.groupby("scenario")["bound_position_rms"].first()
         table["bound_position_rms"] = table["scenario"].map(bounds)
-        if "position_rmse_pooled" in table:
-            table["pooled_rmse_to_bound"] = table["position_rmse_pooled"] / table["bound_position_rms"]
+        table["ratio_basis"] = table["scenario"].map(summary.groupby("scenario")["ratio_basis"].first())
         return table
 
 

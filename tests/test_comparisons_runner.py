@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from filter_zoo.comparisons.metrics import converged_bound_rms
 from filter_zoo.comparisons.runner import estimator_seed, run_sweep, world_seed
 from filter_zoo.comparisons.scenarios import SCENARIOS, Scenario
 from filter_zoo.comparisons.store import ResultsStore
@@ -280,13 +281,18 @@ def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path
     row = store.summary().iloc[0]
     assert row["position_rmse"] == pytest.approx(metrics.position_rmse)
     assert row["particles_mean"] == 300
-    assert row["rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
+    # Kidnapped: the ratio is over the converged part of the run only (NaN if it never converged).
+    bound = store.bound("kidnapped")
+    converged_bound = converged_bound_rms(bound.times, bound.position, metrics.convergence_time)
+    expected_ratio = metrics.position_rmse_converged / converged_bound
+    assert row["ratio_basis"] == "converged part"
+    assert row["rmse_to_bound"] == pytest.approx(expected_ratio, nan_ok=True)
     assert (
         store.scenarios() == ["kidnapped"]
         and store.labels("kidnapped") == [label]
         and store.runs("kidnapped", label) == [0]
     )
     table = store.aggregate().iloc[0]
-    assert table["pooled_rmse_to_bound"] == pytest.approx(metrics.position_rmse / store.bound("kidnapped").position_rms)
+    assert table["pooled_rmse_to_bound"] == pytest.approx(expected_ratio, nan_ok=True)
     on_disk = (tmp_path / "summary.csv").read_text()
     assert on_disk == store.summary().to_csv(index=False)

@@ -46,7 +46,15 @@ def test_every_builtin_runs_for_every_registered_estimator(name: str) -> None:
 
 
 def test_builtins_are_what_their_descriptions_say() -> None:
-    assert set(list_scenarios()) == {"tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder", "offset-arena"}
+    assert set(list_scenarios()) == {
+        "tracking",
+        "global",
+        "kidnapped",
+        "heavy-tailed",
+        "near-cylinder",
+        "offset-arena",
+        "wide-belief",
+    }
     assert all(list_scenarios().values())
     assert SCENARIOS["global"].prior_spec.kind == "uniform"
     kidnapped = SCENARIOS["kidnapped"].simulate(seed=1)
@@ -60,6 +68,18 @@ def test_builtins_are_what_their_descriptions_say() -> None:
     cylinder = orbit.arena.cylinders[0]
     gap = np.hypot(orbit.poses[:, 0] - cylinder.x, orbit.poses[:, 1] - cylinder.y) - cylinder.radius
     assert gap.max() < 0.2 and gap.min() > orbit.arena.robot_radius and not orbit.collisions.any()
+
+
+def test_wide_belief_laps_close_to_two_walls_and_the_cylinder_with_a_wide_belief() -> None:
+    scenario = SCENARIOS["wide-belief"]
+    assert scenario.prior_spec.std == (0.3, 0.3, 0.3) and scenario.rangefinder.noise.variance == pytest.approx(0.09)
+    lap = scenario.simulate(seed=3)
+    cylinder = lap.arena.cylinders[0]
+    to_cylinder = np.hypot(lap.poses[:, 0] - cylinder.x, lap.poses[:, 1] - cylinder.y) - cylinder.radius
+    to_top, to_right = 2.0 - lap.poses[:, 1], 2.0 - lap.poses[:, 0]
+    # Each clearance drops below the prior's 0.3 m standard deviation on the lap, without a collision.
+    assert max(to_cylinder.min(), to_top.min(), to_right.min()) < 0.3 and not lap.collisions.any()
+    assert to_cylinder.min() > lap.arena.robot_radius
 
 
 def test_simulate_is_seeded_and_the_prior_is_shared() -> None:
