@@ -31,7 +31,7 @@ For a success / lost flag the effect is the difference of success rates
 other did not) goes either way with probability 1/2, so the count of pairs in
 which ``b`` alone succeeded is ``Binomial(discordant, 1/2)``
 (``scipy.stats.binomtest``). It is exact and conservative: its size is at most
-``alpha`` (see :func:`mcnemar_size`).
+``alpha`` (see :func:`mcnemar_rejection_rate`).
 
 Across the claims of one report, p-values are adjusted with **Holm's** step-down
 procedure (:func:`holm`), which controls the family-wise error rate for any
@@ -137,7 +137,7 @@ def compare_continuous(
         effects = other - baseline
     else:
         raise ValueError(f"scale must be 'difference' or 'log_ratio' for a continuous metric, got {scale!r}")
-    return _summarise(effects, metric, scale, _wilcoxon_p(effects), "wilcoxon", confidence, seed)
+    return _summarise(effects, metric, scale, wilcoxon_p(effects), "wilcoxon", confidence, seed)
 
 
 def compare_flags(
@@ -166,38 +166,50 @@ def mcnemar_p(baseline: np.ndarray, other: np.ndarray) -> float:
     return float(stats.binomtest(only_other, discordant, 0.5).pvalue)
 
 
-def mcnemar_size(pairs: int, discordance: float, alpha: float = 0.05) -> float:
-    """Exact probability that :func:`mcnemar_p` is below ``alpha`` under the null.
+def mcnemar_rejection_rate(pairs: int, discordance: float, share: float = 0.5, alpha: float = 0.05) -> float:
+    """Exact probability that :func:`mcnemar_p` is below ``alpha``: the test's size or power.
 
     Parameters
     ----------
     pairs : int
         Number of pairs ``n``.
     discordance : float
-        Probability that a pair is discordant; under the null each discordant
-        pair goes either way with probability 1/2.
+        Probability that a pair is discordant.
+    share : float
+        Probability that a discordant pair is one where only ``other``
+        succeeded: 1/2 under the null (the rate is then the test's size, below
+        ``alpha`` because the binomial is discrete), anything else for power.
     alpha : float
 
     Notes
     -----
-    ``sum_d P(D = d) P(reject | d)`` with ``D ~ Binomial(n, discordance)`` and,
-    given ``d``, the count ``Binomial(d, 1/2)``: the exact test's true size,
-    which is below ``alpha`` because the binomial is discrete.
+    ``sum_d P(D = d) P(reject | d)`` with ``D ~ Binomial(n, discordance)``
+    and, given ``d``, the count ``Binomial(d, share)``.
     """
-    size = 0.0
+    rate = 0.0
     for discordant in range(1, pairs + 1):
         counts = np.arange(discordant + 1)
         rejects = np.array([stats.binomtest(int(k), discordant, 0.5).pvalue < alpha for k in counts])
-        size += (
-            stats.binom.pmf(discordant, pairs, discordance) * stats.binom.pmf(counts[rejects], discordant, 0.5).sum()
-        )
-    return float(size)
+        conditional = stats.binom.pmf(counts[rejects], discordant, share).sum()
+        rate += stats.binom.pmf(discordant, pairs, discordance) * conditional
+    return float(rate)
 
 
-def _wilcoxon_p(effects: np.ndarray) -> float:
-    if effects.size == 0 or np.all(effects == 0):
-        return 1.0
-    return float(stats.wilcoxon(effects, zero_method="wilcox").pvalue)
+def wilcoxon_p(effects: np.ndarray) -> np.ndarray | float:
+    """Two-sided Wilcoxon signed-rank p-value of paired effects, shape (..., n), over the last axis.
+
+    Zero effects are dropped (``zero_method="wilcox"``); a row of zeros (or
+    no pairs) has p = 1. Vectorised over leading axes, so thousands of
+    simulated comparisons cost one call.
+    """
+    effects = np.asarray(effects, dtype=float)
+    if effects.shape[-1] == 0:
+        return 1.0 if effects.ndim == 1 else np.ones(effects.shape[:-1])
+    all_zero = np.all(effects == 0, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = np.asarray(stats.wilcoxon(effects, zero_method="wilcox", axis=-1).pvalue, dtype=float)
+    p = np.where(all_zero, 1.0, p)
+    return float(p) if effects.ndim == 1 else p
 
 
 def _summarise(
