@@ -12,5 +12,9 @@ Modules (imported on demand, so ``import comparisons`` stays cheap):
   (:func:`~filter_zoo.comparisons.runner.run_sweep`);
 * :mod:`filter_zoo.comparisons.store`: the results directory
   (:class:`~filter_zoo.comparisons.store.ResultsStore`);
+* :mod:`filter_zoo.comparisons.paired`: paired tests of two estimators on shared recordings;
+* :mod:`filter_zoo.comparisons.verdicts`: claims and their agrees / contradicts / undecided verdicts;
+* :mod:`filter_zoo.comparisons.frontier`: the particle filter's cost at each Kalman filter's accuracy;
+* :mod:`filter_zoo.comparisons.sequential`: adding runs until claims are decided, within a budget;
 * :mod:`filter_zoo.comparisons.cli`: ``filter-zoo list | simulate | run | bench``.
 """

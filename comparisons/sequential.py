@@ -19,6 +19,10 @@ alpha-spending function would spend less early), but it needs no model of
 the correlation between looks and stays valid when the looks are unevenly
 spaced or the budget ends the procedure early.
 
+The first batch is at least :func:`decisive_runs` at Holm's strictest level
+(``alpha / (max_looks * claims)``): with fewer runs the exact tests cannot
+reach it, and the look would be spent for nothing.
+
 A claim still undecided at the end carries, in its verdict's ``detectable``,
 the smallest effect the runs it had could have detected with 80 % power at
 the level it was tested at.
@@ -138,6 +142,17 @@ class SequentialResult:
         return pd.DataFrame(rows)
 
 
+def decisive_runs(level: float) -> int:
+    """Fewest pairs with which an exact paired test can reach a p-value below ``level``.
+
+    With ``n`` pairs the smallest two-sided p-value of the exact Wilcoxon
+    signed-rank test (every difference of one sign) and of the exact McNemar
+    test (every discordant pair one way) is ``2 / 2^n``, so fewer than
+    ``log2(2 / level)`` runs can never decide a claim.
+    """
+    return math.floor(math.log2(2.0 / level)) + 1
+
+
 def _requests(claims: Sequence[Claim]) -> dict[str, set[str]]:
     needed: dict[str, set[str]] = {}
     for claim in claims:
@@ -166,7 +181,8 @@ def run_sequential(
     run_trials : callable
         ``{scenario: (runs, labels)} -> trial table``.
     first_runs : int
-        Runs of the first batch (>= 3, the fewest a bootstrap interval uses).
+        Runs of the first batch (>= 3, the fewest a bootstrap interval uses);
+        raised to :func:`decisive_runs` if smaller (budget permitting).
     growth : float
         Each further look asks for ``ceil(growth * previous runs)`` runs (> 1).
     max_looks : int
@@ -218,7 +234,11 @@ def run_sequential(
         def cost(size: int, needed: dict[str, set[str]] = needed) -> int:
             return sum(max(0, size - done.get((s, label), 0)) for s, labels in needed.items() for label in labels)
 
-        size = first_runs if index == 0 else max(runs + 1, math.ceil(growth * runs))
+        size = (
+            max(first_runs, decisive_runs(alpha / max_looks / len(claims)))
+            if index == 0
+            else max(runs + 1, math.ceil(growth * runs))
+        )
         smallest = MIN_VALUES_FOR_INTERVAL if index == 0 else runs + 1
         elapsed = clock() - start
         rate = elapsed / trials_used if trials_used else 0.0

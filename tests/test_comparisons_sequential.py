@@ -12,7 +12,7 @@ import pytest
 
 from filter_zoo.comparisons import paired
 from filter_zoo.comparisons.scenarios import SCENARIOS
-from filter_zoo.comparisons.sequential import Budget, run_sequential, sweep_runner
+from filter_zoo.comparisons.sequential import Budget, decisive_runs, run_sequential, sweep_runner
 from filter_zoo.comparisons.trials import EstimatorConfig
 from filter_zoo.comparisons.verdicts import Claim
 
@@ -131,3 +131,11 @@ def test_sweep_runner_resumes_a_real_sweep_look_after_look(tmp_path) -> None:
     table = runner({"wide-belief": (3, tuple(estimators))})  # already there: nothing new runs
     assert len(table) == result.looks[-1].trials_used == 12
     assert sorted(table["run"].unique()) == list(range(6))
+
+
+def test_decisive_runs_is_where_the_smallest_exact_p_value_drops_below_the_level() -> None:
+    for level in (0.05, 0.0125, 0.05 / 12):
+        n = decisive_runs(level)
+        assert 2 / 2**n < level <= 2 / 2 ** (n - 1)
+        all_positive = np.arange(1.0, n + 1)
+        assert paired.wilcoxon_p(all_positive) < level <= paired.wilcoxon_p(all_positive[:-1])
