@@ -264,6 +264,28 @@ def converged_bound_rms(times: np.ndarray, bound_position: np.ndarray, convergen
     return rms(np.asarray(bound_position, dtype=float)[start:])
 
 
+def bound_ratio_terms(
+    trial: Mapping[str, float], basis: str, times: np.ndarray, bound_position: np.ndarray
+) -> tuple[float, float]:
+    """``(rmse, bound rms)`` over the steps ``basis`` names (:func:`ratio_basis`), for the ratio to the bound.
+
+    Parameters
+    ----------
+    trial : mapping
+        The trial's metrics (``position_rmse``, ``position_rmse_converged``,
+        ``convergence_time``).
+    basis : {"whole run", "converged part"}
+    times, bound_position : numpy.ndarray, shape (T,)
+        The bound's times and per-step position bound.
+    """
+    if basis == "converged part":
+        return (
+            float(trial.get("position_rmse_converged", math.nan)),
+            converged_bound_rms(times, bound_position, float(trial.get("convergence_time", math.nan))),
+        )
+    return float(trial.get("position_rmse", math.nan)), rms(bound_position)
+
+
 # ---------------------------------------------------------------- across seeds
 def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float, float]:
     """Success rate and its Wilson score interval ``(rate, low, high)``; all NaN for zero trials."""

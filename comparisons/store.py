@@ -39,8 +39,8 @@ scenario's bound, over the steps ``ratio_basis`` names: ``"whole run"``, or
 ``"converged part"`` where the prior is uniform or the robot is kidnapped,
 see :mod:`filter_zoo.comparisons.metrics`), ``ratio_rmse`` and
 ``ratio_bound_rms`` (the two terms of that ratio), ``truncation_share``
-(share of steps the truncation changed the belief, Gaussian filters), and for each diagnostic ``<key>`` (final value:
-totals for counters) and ``<key>_mean`` (mean over the run, e.g. particle count).
+(share of steps the truncation changed the belief, Gaussian filters), and
+for each diagnostic ``<key>`` (final value: totals for counters) and ``<key>_mean`` (mean over the run, e.g. particle count).
 
 Public API used by the report generator (kept stable):
 
@@ -70,9 +70,9 @@ from typing import IO, Any
 import numpy as np
 import pandas as pd
 
-from filter_zoo.comparisons.bound import Bound, ratio_to_bound
+from filter_zoo.comparisons.bound import Bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
-from filter_zoo.comparisons.metrics import converged_bound_rms, diagnostic_shares, ratio_basis
+from filter_zoo.comparisons.metrics import bound_ratio_terms, diagnostic_shares, ratio_basis
 from filter_zoo.comparisons.trials import TrialResult
 from filter_zoo.world.files import atomic_write
 from filter_zoo.world.recording import Recording
@@ -314,18 +314,15 @@ class ResultsStore:
             row.update(meta["metrics"] or {})
             bound = bounds[scenario]
             row["bound_position_rms"] = bound.position_rms if bound is not None else math.nan
-            rmse = row.get("position_rmse", math.nan)
-            row["rmse_to_bound"] = ratio_to_bound(rmse, bound) if bound is not None else math.nan
             row["ratio_basis"] = ratio_basis(scenario_tables.get(scenario, {}))
-            row["ratio_rmse"], row["ratio_bound_rms"] = rmse, row["bound_position_rms"]
-            if row["ratio_basis"] == "converged part":
-                row["ratio_rmse"] = row.get("position_rmse_converged", math.nan)
-                row["ratio_bound_rms"] = (
-                    converged_bound_rms(bound.times, bound.position, row.get("convergence_time", math.nan))
-                    if bound is not None
-                    else math.nan
-                )
-                row["rmse_to_bound"] = row["ratio_rmse"] / row["ratio_bound_rms"]
+            row["ratio_rmse"], row["ratio_bound_rms"] = (
+                bound_ratio_terms(row, row["ratio_basis"], bound.times, bound.position)
+                if bound is not None
+                else (math.nan, math.nan)
+            )
+            row["rmse_to_bound"] = (
+                row["ratio_rmse"] / row["ratio_bound_rms"] if row["ratio_bound_rms"] > 0 else math.nan
+            )
             for key, values in meta["diagnostics"].items():
                 row[key] = values["final"]
                 row[f"{key}_mean"] = values["mean"]

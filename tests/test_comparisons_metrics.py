@@ -206,3 +206,13 @@ def test_aggregate_pools_the_bound_ratio_over_runs_that_have_one() -> None:
     )
     row = metrics.aggregate(summary).iloc[0]
     assert row["pooled_rmse_to_bound"] == pytest.approx(math.sqrt((0.09 + 0.16) / 2) / math.sqrt((0.01 + 0.04) / 2))
+
+
+def test_bound_ratio_terms_follow_the_basis() -> None:
+    times = 0.1 * np.arange(4)
+    bound = np.array([4.0, 2.0, 1.0, 1.0])
+    trial = {"position_rmse": 3.0, "position_rmse_converged": 0.5, "convergence_time": 0.2}
+    assert metrics.bound_ratio_terms(trial, "whole run", times, bound) == pytest.approx((3.0, math.sqrt(22 / 4)))
+    assert metrics.bound_ratio_terms(trial, "converged part", times, bound) == pytest.approx((0.5, 1.0))
+    never = {"position_rmse": 3.0, "position_rmse_converged": math.nan, "convergence_time": math.inf}
+    assert all(math.isnan(v) for v in metrics.bound_ratio_terms(never, "converged part", times, bound))
