@@ -137,7 +137,7 @@ def compare_continuous(
         effects = other - baseline
     else:
         raise ValueError(f"scale must be 'difference' or 'log_ratio' for a continuous metric, got {scale!r}")
-    return _summarise(effects, metric, scale, wilcoxon_p(effects), "wilcoxon", confidence, seed)
+    return _summarise(effects, metric, scale, float(wilcoxon_p(effects)), "wilcoxon", confidence, seed)
 
 
 def compare_flags(
