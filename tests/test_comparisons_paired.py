@@ -193,3 +193,24 @@ def test_bad_claims_are_refused_with_the_field_named() -> None:
         Claim("x", "s", "a", "b", "position_rmse", "equivalent")
     with pytest.raises(ValueError, match="alpha"):
         judge(_table(np.ones(3), np.ones(3)), [], alpha=1.5)
+
+
+def _null_verdict_rate(simulations: int) -> float:
+    """Share of null tables (the same estimator twice, up to noise) on which judge takes a side."""
+    rng = np.random.default_rng(31)
+    claim = Claim("b is more accurate", "s", "a", "b", "position_rmse", "less")
+    decided = 0
+    for _ in range(simulations):
+        a = rng.lognormal(-4.0, 0.3, size=15)
+        b = a * np.exp(rng.normal(0.0, 0.2, size=15))
+        decided += judge(_table(a, b), [claim])[0].verdict != "undecided"
+    return decided / simulations
+
+
+@pytest.mark.parametrize(
+    "simulations", [pytest.param(200, id="quick"), pytest.param(SIMULATIONS, id="full", marks=pytest.mark.slow)]
+)
+def test_judge_end_to_end_takes_a_side_on_null_tables_at_rate_alpha(simulations: int) -> None:
+    # Exact Wilcoxon with n = 15 has size 0.0497 at 0.05; two standard errors at this many tables.
+    rate = _null_verdict_rate(simulations)
+    assert abs(rate - ALPHA) < 2 * math.sqrt(ALPHA * (1 - ALPHA) / simulations)
