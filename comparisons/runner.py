@@ -34,13 +34,19 @@ scenario name, is refused (``ValueError``) rather than mixing results.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import hashlib
 import json
+import math
 import os
 import platform
+import signal
 import sys
+import threading
+import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from importlib import metadata
@@ -55,10 +61,17 @@ from filter_zoo.comparisons.bound import scenario_bound
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore, dumps
 from filter_zoo.comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
+from filter_zoo.world.kinematics import unicycle_jacobians
 from filter_zoo.world.recording import Recording
+from filter_zoo.world.simulation import MAX_STEPS
 
 WORLD_STREAM = 0
 ESTIMATOR_STREAM = 1
+#: Most runs per scenario a sweep accepts: each run stores a recording and one trial file per
+#: estimator (~0.1 MB each for the built-in 60 s scenarios), so 100 000 runs is already ~10 GB.
+MAX_RUNS = 100_000
+PROGRAM = "filter-zoo"
+_PR_SET_PDEATHSIG = 1
 _VERSIONED = ("filter-zoo", "numpy", "scipy", "filterpy", "pybullet", "pandas", "dask", "distributed")
 
 
@@ -197,8 +210,106 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> t
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    pool: Executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+    if workers == 1:
+        serial = SerialExecutor()
+        return serial, lambda: serial.shutdown(wait=True, cancel_futures=True)
+    pool = ProcessPoolExecutor(
+        workers, mp_context=get_context("spawn"), initializer=die_with_parent, initargs=(os.getpid(),)
+    )
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+def die_with_parent(parent_pid: int, poll_seconds: float = 0.5) -> None:
+    """Worker initializer: make this process exit as soon as ``parent_pid`` dies, however it dies.
+
+    On Linux the kernel sends ``SIGKILL`` on the parent's death
+    (``prctl(PR_SET_PDEATHSIG)``). Everywhere, a daemon thread also watches
+    the parent pid and exits the process once the worker has been re-parented
+    (which a dead parent implies), so a killed sweep never leaves workers
+    computing, and holding memory, for nobody.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watcher thread below still ends the worker
+    if os.getppid() != parent_pid:
+        os._exit(1)  # the parent died before the signal was armed
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_seconds)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Inside the block, ``SIGTERM`` raises ``KeyboardInterrupt``: the sweep stops as on Ctrl-C, resumably."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _stop_workers(executor: Executor) -> None:
+    # On an interrupt the trials in flight are abandoned (they are redone on resume), so the
+    # workers are ended now rather than waited for; shutdown then finds them gone.
+    processes = getattr(executor, "_processes", None) or {}
+    for process in list(processes.values()):
+        if process.is_alive():
+            process.terminate()
+
+
+# ---------------------------------------------------------------- checks before any trial
+def check_scenario(scenario: Scenario) -> None:
+    """Refuse, before any work, a scenario whose runs cannot succeed.
+
+    Checks what :func:`filter_zoo.world.simulation.simulate` would refuse on
+    every run (a fixed start or kidnap pose that is not valid in the arena,
+    more than :data:`~filter_zoo.world.simulation.MAX_STEPS` steps) and a
+    controller whose commands overflow the bound's arithmetic (the process
+    noise ``G M G^T`` at its top speed and turn rate, summed over the run,
+    must be finite).
+
+    Raises
+    ------
+    ValueError
+        Naming the scenario, the field and the value.
+    """
+    where = f"scenario {scenario.name!r}"
+    steps = int(math.floor(scenario.duration / scenario.dt + 1e-9))
+    if steps > MAX_STEPS:
+        raise ValueError(
+            f"{where}: duration must be at most {MAX_STEPS} control periods ({MAX_STEPS * scenario.dt:g} s "
+            f"at dt={scenario.dt}), got {scenario.duration!r}"
+        )
+    if scenario.start.kind == "fixed" and not scenario.arena.is_valid(np.array(scenario.start.pose)):
+        raise ValueError(f"{where}: start.pose {scenario.start.pose} is outside the walls or inside an obstacle")
+    if scenario.kidnap_pose is not None and not scenario.arena.is_valid(np.array(scenario.kidnap_pose)):
+        raise ValueError(f"{where}: kidnap_pose {scenario.kidnap_pose} is outside the walls or inside an obstacle")
+    for speed_key, turn_key in (("u", "w"), ("u_max", "w_max")):
+        if hasattr(scenario.controller, speed_key):
+            u, w = float(getattr(scenario.controller, speed_key)), float(getattr(scenario.controller, turn_key))
+            with np.errstate(all="ignore"):
+                _, G = unicycle_jacobians(np.zeros(3), u, w, scenario.dt)
+                process = G @ scenario.odometry_noise.covariance(u, w) @ G.T * steps
+                reach = abs(u) * scenario.duration
+            if not (np.isfinite(process).all() and np.isfinite(reach)):
+                raise ValueError(
+                    f"{where}: controller.{speed_key}={u!r}, controller.{turn_key}={w!r} overflow over "
+                    f"{scenario.duration} s; use physical speeds"
+                )
 
 
 # ---------------------------------------------------------------- the sweep
@@ -247,8 +358,8 @@ def run_sweep(
     ResultsStore
         With ``summary.csv`` and the bounds regenerated.
     """
-    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-        raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_RUNS:
+        raise ValueError(f"runs must be an integer in [1, {MAX_RUNS}], got {runs!r}")
     if isinstance(root_seed, bool) or not isinstance(root_seed, (int, np.integer)) or root_seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {root_seed!r}")
     root_seed = int(root_seed)
@@ -256,6 +367,11 @@ def run_sweep(
         raise ValueError("scenarios must name at least one scenario")
     if not estimators:
         raise ValueError("estimators must name at least one estimator")
+    # One estimator under two spellings (defaults given or not, parameters reordered) runs once.
+    unique: dict[str, EstimatorConfig] = {}
+    for estimator in estimators:
+        unique.setdefault(estimator.spec, estimator)
+    estimators = list(unique.values())
     labels = [estimator.label for estimator in estimators]
     duplicated = sorted({label for label in labels if labels.count(label) > 1})
     if duplicated:
@@ -264,13 +380,47 @@ def run_sweep(
     if len(set(names)) != len(names):
         raise ValueError(f"scenario names must be distinct, got {names}")
     for scenario in scenarios:
+        check_scenario(scenario)
         model = scenario.model()
         for estimator in estimators:
             estimator.check(model)
     store = ResultsStore(out)
     store.check_writable()
+    with store.lock(), _sigterm_as_interrupt():
+        _run_locked(
+            store,
+            scenarios,
+            estimators,
+            int(runs),
+            root_seed,
+            command,
+            retry_failed,
+            executor,
+            workers,
+            scheduler,
+            progress,
+        )
+    return store
+
+
+def _run_locked(
+    store: ResultsStore,
+    scenarios: Sequence[Scenario],
+    estimators: Sequence[EstimatorConfig],
+    runs: int,
+    root_seed: int,
+    command: Sequence[str] | None,
+    retry_failed: bool,
+    executor: Executor | None,
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool | None,
+) -> None:
     store.write_config(_merged_config(store, scenarios, estimators, runs, root_seed, command))
+    # Only the lock holder gets here, so these temporaries are a dead sweep's, never a live one's.
     _remove_stale_temporaries(store.path)
+    for line in store.quarantine_damaged():
+        print(f"{PROGRAM}: warning: {line}", file=sys.stderr)
 
     done = store.finished()
     if retry_failed:
@@ -287,6 +437,7 @@ def run_sweep(
     def close() -> None:
         return None
 
+    own_pool = executor is None
     if executor is None:
         executor, close = make_executor(workers, scheduler)
     futures: dict[Future, tuple[str, str, int]] = {}
@@ -330,23 +481,49 @@ def run_sweep(
     except BaseException:
         for future in futures:
             future.cancel()
+        if own_pool:
+            _stop_workers(executor)
         raise
     finally:
         close()
 
-    update_bounds(store, scenarios, runs)
+    for line in update_bounds(store, scenarios):
+        print(f"{PROGRAM}: warning: {line}", file=sys.stderr)
     store.write_summary()
-    return store
 
 
-def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario], runs: int) -> None:
-    """Recompute each scenario's bound over its stored recordings ``0 .. runs-1``."""
+def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[str]:
+    """Recompute each scenario's bound over exactly the recordings its stored trials used.
+
+    Those are the runs with a stored trial (a sweep re-run with fewer
+    ``runs`` keeps dividing by the bound of all the trials it tabulates).
+    A bound that cannot be computed in floating point (overflow, a singular
+    information matrix) is removed rather than kept stale; the summary then
+    shows NaN ratios for that scenario.
+
+    Returns
+    -------
+    list of str
+        One line per scenario whose bound could not be computed.
+    """
+    problems = []
+    finished = store.finished()
     for scenario in scenarios:
-        recordings = [
-            store.recording(scenario.name, run) for run in range(runs) if store.has_recording(scenario.name, run)
-        ]
-        if recordings:
-            store.save_bound(scenario.name, scenario_bound(recordings, [scenario.prior(r) for r in recordings]))
+        used = sorted({run for name, _, run in finished if name == scenario.name})
+        recordings = [store.recording(scenario.name, run) for run in used if store.has_recording(scenario.name, run)]
+        if not recordings:
+            continue
+        try:
+            with np.errstate(over="raise", invalid="raise", divide="raise"):
+                bound = scenario_bound(recordings, [scenario.prior(r) for r in recordings])
+            if not np.isfinite(bound.covariance).all():
+                raise FloatingPointError("non-finite covariance")
+        except (FloatingPointError, np.linalg.LinAlgError) as error:
+            store.remove_bound(scenario.name)
+            problems.append(f"no Cramer-Rao bound for scenario {scenario.name!r} ({error}); its ratios are NaN")
+            continue
+        store.save_bound(scenario.name, bound)
+    return problems
 
 
 def _remove_stale_temporaries(path: Path) -> None:

@@ -54,10 +54,13 @@ Public API used by the report generator (kept stable):
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import math
 import os
 import re
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -69,7 +72,7 @@ import pandas as pd
 from filter_zoo.comparisons.bound import Bound, ratio_to_bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
 from filter_zoo.comparisons.trials import TrialResult
-from filter_zoo.world.files import atomic_write
+from filter_zoo.world.files import NPZ_ERRORS, atomic_write, open_npz
 from filter_zoo.world.recording import Recording
 
 _UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
@@ -87,6 +90,8 @@ _ARRAYS = (
     "snapshot_weights",
 )
 _DIAGNOSTIC_PREFIX = "diagnostics/"
+#: The write lock of a results directory (see :meth:`ResultsStore.lock`).
+LOCK_NAME = ".lock"
 
 
 def safe_name(label: str) -> str:
@@ -120,6 +125,7 @@ class ResultsStore:
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
+        self._skipped: dict[Path, str] = {}
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -144,16 +150,71 @@ class ResultsStore:
 
     # ------------------------------------------------------------ sweep configuration
     def config(self) -> dict[str, Any]:
-        """The sweep configuration (``{}`` if none was written)."""
+        """The sweep configuration (``{}`` if none was written).
+
+        Raises
+        ------
+        ValueError
+            ``sweep.json`` is not valid UTF-8 JSON, or lacks the fields and types
+            a sweep writes; the message names the file and how to recover.
+        """
         if not self.config_path.exists():
             return {}
-        return json.loads(self.config_path.read_text())
+        try:
+            config = json.loads(self.config_path.read_bytes().decode("utf-8"))
+            problem = _config_problem(config)
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
+            problem = " ".join(str(error).split()) or type(error).__name__
+        if problem:
+            raise ValueError(
+                f"{str(self.config_path)!r} is damaged ({problem}); restore it from a copy, or move it aside and "
+                "re-run the sweep's command (kept in the trial files' metadata) to write a new one"
+            )
+        return config
 
     def write_config(self, config: dict[str, Any]) -> None:
         """Replace ``sweep.json`` atomically."""
         atomic_write(
             self.config_path, lambda stream: stream.write(json.dumps(config, indent=2, default=_json_default).encode())
         )
+
+    @property
+    def lock_path(self) -> Path:
+        return self.path / LOCK_NAME
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the directory's write lock for the ``with`` block: one writing process at a time.
+
+        The lock is ``fcntl.flock`` on ``DIR/.lock``, a file holding the
+        holder's pid and host. The kernel releases it when its holder dies,
+        however it dies, so a lock left by a dead process is simply taken
+        over (its file is then rewritten with this process's pid and host).
+
+        Raises
+        ------
+        ValueError
+            Another live process holds the lock; the message names it.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        handle = open(self.lock_path, "a+b")  # noqa: SIM115 - held for the whole with-block
+        try:
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                holder = handle.read(200).decode("utf-8", "replace").strip() or "an unknown process"
+                raise ValueError(
+                    f"{str(self.path)!r} is being written by another sweep ({holder}); "
+                    "wait for it to finish or use another output directory"
+                ) from None
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"pid {os.getpid()} on host {socket.gethostname()}\n".encode())
+            handle.flush()
+            yield
+        finally:
+            handle.close()
 
     def check_writable(self) -> None:
         """Raise ``ValueError`` naming the directory unless files can be created in it."""
@@ -214,10 +275,32 @@ class ResultsStore:
         """The JSON metadata of one trial (cheap: no per-step arrays are read)."""
         return self._read_meta(self.trial_path(scenario, label, run))
 
-    @staticmethod
-    def _read_meta(path: Path) -> dict[str, Any]:
-        with np.load(path, allow_pickle=False) as data:
-            return json.loads(str(data["meta"]))
+    def _read_meta(self, path: Path) -> dict[str, Any]:
+        """A trial file's metadata, checked against the file's own name.
+
+        Raises
+        ------
+        ValueError
+            Naming the file: unreadable, metadata missing or malformed, or
+            metadata for another trial than its path says (a copied file).
+        """
+        try:
+            with open_npz(path) as data:
+                meta = json.loads(str(data["meta"]))
+            scenario, label, run = meta["scenario"], meta["label"], meta["run"]
+            if not (isinstance(scenario, str) and isinstance(label, str) and isinstance(run, int)):
+                raise ValueError("scenario, label and run must be text, text and an integer")
+            for key in ("status", "error", "info", "metrics", "diagnostics", "kidnap_step"):
+                meta[key]  # noqa: B018 - every reader needs these keys; a missing one is a damaged file
+        except NPZ_ERRORS as error:
+            detail = f"missing {error}" if isinstance(error, KeyError) else " ".join(str(error).split())
+            raise ValueError(f"trial file {str(path)!r} is unreadable: {detail or type(error).__name__}") from None
+        if self.trial_path(scenario, label, run) != path:
+            raise ValueError(
+                f"trial file {str(path)!r} holds scenario {scenario!r}, estimator {label!r}, run {run}, "
+                "not what its name says (copied or renamed)"
+            )
+        return meta
 
     def trial(self, scenario: str, label: str, run: int) -> TrialResult:
         """One stored trial with its per-step arrays."""
@@ -226,12 +309,17 @@ class ResultsStore:
             raise ValueError(
                 f"no trial for scenario {scenario!r}, estimator {label!r}, run {run} in {str(self.path)!r}"
             )
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {name: data[name] for name in _ARRAYS}
-            diagnostics = {
-                key[len(_DIAGNOSTIC_PREFIX) :]: data[key] for key in data.files if key.startswith(_DIAGNOSTIC_PREFIX)
-            }
+        meta = self._read_meta(path)
+        try:
+            with open_npz(path) as data:
+                arrays = {name: data[name] for name in _ARRAYS}
+                diagnostics = {
+                    key[len(_DIAGNOSTIC_PREFIX) :]: data[key]
+                    for key in data.files
+                    if key.startswith(_DIAGNOSTIC_PREFIX)
+                }
+        except NPZ_ERRORS as error:
+            raise ValueError(f"trial file {str(path)!r} is unreadable: {' '.join(str(error).split())}") from None
         return TrialResult(
             scenario=meta["scenario"],
             label=meta["label"],
@@ -249,13 +337,67 @@ class ResultsStore:
         if root.exists():
             yield from sorted(root.glob("*/*/run-*.npz"))
 
-    def finished(self) -> set[tuple[str, str, int]]:
-        """``(scenario, label, run)`` of every stored trial, ok or failed."""
-        out = set()
+    def _readable_trials(self) -> Iterator[tuple[Path, dict[str, Any]]]:
+        """``(path, meta)`` of every readable trial file; the others go to :meth:`skipped_files`."""
         for path in self._trial_files():
-            meta = self._read_meta(path)
-            out.add((meta["scenario"], meta["label"], int(meta["run"])))
-        return out
+            try:
+                yield path, self._read_meta(path)
+            except ValueError as error:
+                self._skipped.setdefault(path, str(error))
+
+    def finished(self) -> set[tuple[str, str, int]]:
+        """``(scenario, label, run)`` of every readable stored trial, ok or failed (see :meth:`skipped_files`)."""
+        return {(meta["scenario"], meta["label"], int(meta["run"])) for _, meta in self._readable_trials()}
+
+    def skipped_files(self) -> list[str]:
+        """One line per unreadable file this store has skipped so far, naming it and why.
+
+        :meth:`finished`, :meth:`summary`, :meth:`aggregate` and the listing
+        methods leave damaged trial files out instead of failing; a report
+        should print these lines so the reader knows what is missing. A
+        sweep resumed on the directory moves such files to ``quarantine/``
+        (:meth:`quarantine_damaged`) and redoes them.
+        """
+        return [f"skipped {message}" for message in self._skipped.values()]
+
+    def quarantine(self, path: Path) -> Path:
+        """Move ``path`` (inside this store) to ``quarantine/`` under the same relative path; returns where."""
+        relative = Path(path).relative_to(self.path)
+        target = self.path / "quarantine" / relative
+        suffix = 0
+        while target.exists():
+            suffix += 1
+            target = self.path / "quarantine" / relative.with_name(f"{relative.name}.{suffix}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, target)
+        return target
+
+    def quarantine_damaged(self) -> list[str]:
+        """Move every unreadable trial or recording file to ``quarantine/``, so a sweep redoes it.
+
+        Returns
+        -------
+        list of str
+            One line per file moved: its path, why, and where it went.
+        """
+        damaged: dict[Path, str] = {}
+        for path in self._trial_files():
+            try:
+                self._read_meta(path)
+            except ValueError as error:
+                damaged[path] = str(error)
+        root = self.path / "recordings"
+        for path in sorted(root.glob("*/run-*.npz")) if root.exists() else ():
+            try:
+                Recording.load(path)
+            except ValueError as error:
+                damaged[path] = str(error)
+        moved = []
+        for path, reason in damaged.items():
+            target = self.quarantine(path)
+            self._skipped.pop(path, None)
+            moved.append(f"{reason}; moved to {str(target)!r} and will be redone")
+        return moved
 
     def scenarios(self) -> list[str]:
         """Scenario names with stored trials."""
@@ -284,23 +426,39 @@ class ResultsStore:
         path = self.bound_path(scenario)
         if not path.exists():
             raise ValueError(f"no bound for scenario {scenario!r} in {str(self.path)!r}")
-        with np.load(path, allow_pickle=False) as data:
-            return Bound(times=data["times"], covariance=data["covariance"], runs=int(data["runs"]))
+        try:
+            with open_npz(path) as data:
+                return Bound(times=data["times"], covariance=data["covariance"], runs=int(data["runs"]))
+        except NPZ_ERRORS as error:
+            raise ValueError(f"bound file {str(path)!r} is unreadable: {' '.join(str(error).split())}") from None
+
+    def remove_bound(self, scenario: str) -> None:
+        """Delete a scenario's bound (one that could not be computed must not be left stale)."""
+        self.bound_path(scenario).unlink(missing_ok=True)
+
+    def _bound_or_none(self, scenario: str) -> Bound | None:
+        if not self.has_bound(scenario):
+            return None
+        try:
+            return self.bound(scenario)
+        except ValueError as error:
+            self._skipped.setdefault(self.bound_path(scenario), str(error))
+            return None
 
     # ------------------------------------------------------------ tables
     def summary(self) -> pd.DataFrame:
         """One row per stored trial, built from the trial files (columns in the module docstring)."""
         rows = []
         bounds: dict[str, Bound | None] = {}
-        for path in self._trial_files():
-            meta = self._read_meta(path)
+        for _, meta in self._readable_trials():
             scenario = meta["scenario"]
             if scenario not in bounds:
-                bounds[scenario] = self.bound(scenario) if self.has_bound(scenario) else None
+                bounds[scenario] = self._bound_or_none(scenario)
             row: dict[str, Any] = {
                 "scenario": scenario,
                 "estimator": meta["label"],
                 "estimator_name": meta["info"].get("estimator", meta["label"]),
+                "estimator_spec": meta["info"].get("spec", meta["label"]),
                 "run": int(meta["run"]),
                 "status": meta["status"],
                 "error": meta["error"].strip().splitlines()[-1] if meta["error"].strip() else "",
@@ -339,6 +497,23 @@ class ResultsStore:
         if "position_rmse_pooled" in table:
             table["pooled_rmse_to_bound"] = table["position_rmse_pooled"] / table["bound_position_rms"]
         return table
+
+
+def _config_problem(config: Any) -> str:
+    """What is wrong with a parsed ``sweep.json`` ("" if nothing)."""
+    if not isinstance(config, dict):
+        return f"not a JSON object but {type(config).__name__}"
+    seed = config.get("root_seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        return f"root_seed must be an integer >= 0, got {seed!r}"
+    runs = config.get("runs")
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 0:
+        return f"runs must be an integer >= 0, got {runs!r}"
+    for key in ("scenarios", "estimators"):
+        tables = config.get(key)
+        if not isinstance(tables, dict) or not all(isinstance(value, dict) for value in tables.values()):
+            return f"{key} must map names to tables, got {type(tables).__name__}"
+    return ""
 
 
 def _last_finite(values: np.ndarray) -> float:

@@ -18,6 +18,7 @@ results (``pf[particle_count=2000]``).
 from __future__ import annotations
 
 import ast
+import inspect
 import time
 import traceback
 from collections.abc import Mapping
@@ -59,6 +60,35 @@ def _format_value(value: Any) -> str:
     return value if isinstance(value, str) else repr(value)
 
 
+_NONE = object()
+
+
+def _defaults(name: str) -> dict[str, Any]:
+    """The constructor defaults of estimator ``name`` (``{}`` if its class cannot be loaded)."""
+    try:
+        cls = estimators.load(name)
+        signature = inspect.signature(cls.__init__)
+    except Exception:  # noqa: BLE001 - an unloadable estimator fails later with its own message
+        return {}
+    return {
+        key: parameter.default
+        for key, parameter in signature.parameters.items()
+        if key in cls.parameter_names() and parameter.default is not parameter.empty
+    }
+
+
+def _same(default: Any, value: Any) -> bool:
+    try:
+        return default is not _NONE and type(default) is type(value) and bool(default == value)
+    except Exception:  # noqa: BLE001 - values without a plain equality are never "the default"
+        return False
+
+
+def _spelled(name: str, params: Mapping[str, Any]) -> str:
+    inner = ",".join(f"{key}={_format_value(params[key])}" for key in sorted(params))
+    return f"{name}[{inner}]" if inner else name
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
     """An estimator choice: what to build and the label its results are filed under.
@@ -83,8 +113,20 @@ class EstimatorConfig:
             raise ValueError(f"estimator name must be a non-empty string, got {self.name!r}")
         object.__setattr__(self, "params", dict(self.params))
         if not self.label:
-            inner = ",".join(f"{key}={_format_value(value)}" for key, value in self.params.items())
-            object.__setattr__(self, "label", f"{self.name}[{inner}]" if inner else self.name)
+            defaults = _defaults(self.name)
+            given = {key: value for key, value in self.params.items() if not _same(defaults.get(key, _NONE), value)}
+            object.__setattr__(self, "label", _spelled(self.name, given))
+
+    @property
+    def spec(self) -> str:
+        """The canonical spec: every constructor parameter, defaults filled in, sorted by name.
+
+        Two spellings of one estimator (``ekf`` and ``ekf:truncate=True``, or
+        parameters in another order) have the same spec, and by default the
+        same label (the spec without the parameters left at their default).
+        An estimator whose class cannot be loaded keeps its given parameters.
+        """
+        return _spelled(self.name, {**_defaults(self.name), **self.params})
 
     @classmethod
     def parse(cls, text: str) -> EstimatorConfig:
@@ -148,8 +190,8 @@ class EstimatorConfig:
             pass
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"name", "params", "label"}`` for sweep records (parameters must be JSON-friendly)."""
-        return {"name": self.name, "params": dict(self.params), "label": self.label}
+        """``{"name", "params", "label", "spec"}`` for sweep records (parameters must be JSON-friendly)."""
+        return {"name": self.name, "params": dict(self.params), "label": self.label, "spec": self.spec}
 
 
 @dataclass(frozen=True, eq=False)
@@ -353,7 +395,13 @@ def run_trial(
     for index, (_, poses, weights) in enumerate(snapshots):
         snapshot_poses[index, : len(poses)] = poses
         snapshot_weights[index, : len(weights)] = weights
-    details = {"estimator": estimator.name, "params": dict(estimator.params), **dict(info or {})}
+    details = {
+        "estimator": estimator.name,
+        "params": dict(estimator.params),
+        "spec": estimator.spec,
+        "class": f"{type(instance).__module__}:{type(instance).__qualname__}",
+        **dict(info or {}),
+    }
     return TrialResult(
         scenario=scenario.name,
         label=estimator.label,

@@ -99,7 +99,7 @@ def test_estimator_specs_parse_params_and_module_paths() -> None:
         "pf:particle_count=2000,resampler=systematic,ekf,filter_zoo.estimators.particle.sir:ParticleFilter:particle_count=10"
     )
     assert [(p.name, p.params, p.label) for p in parsed] == [
-        ("pf", {"particle_count": 2000, "resampler": "systematic"}, "pf[particle_count=2000,resampler=systematic]"),
+        ("pf", {"particle_count": 2000, "resampler": "systematic"}, "pf"),  # both values are the defaults
         ("ekf", {}, "ekf"),
         (
             "filter_zoo.estimators.particle.sir:ParticleFilter",

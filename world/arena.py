@@ -21,6 +21,10 @@ from filter_zoo.world.validation import require_finite, require_generator, requi
 
 #: Surface indices 0..3 are the walls in this order; cylinders follow from 4.
 WALL_NAMES = ("east", "west", "north", "south")
+#: Most rejection-sampling batches :meth:`Arena.sample_valid` draws before it gives up. Each batch expects
+#: 1.1 times the poses still missing, so a correct area estimate needs one or two; 50 fail only when the
+#: free area is far below its estimate (below the grid's resolution).
+SAMPLE_BATCHES = 50
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,12 @@ class Arena:
                     f"arena.cylinders[{index}] = {cylinder!r} lies outside the walls "
                     f"(half_size={self.half_size}, centre={self.centre})"
                 )
+        if self.valid_area() <= 0:
+            # Checked here, once, so nothing downstream (sampling, priors, filters) meets an arena with no room.
+            raise ValueError(
+                f"arena.cylinders leave no free area for a robot of arena.robot_radius={self.robot_radius} "
+                f"(half_size={self.half_size}, {len(self.cylinders)} cylinders): shrink or remove cylinders"
+            )
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -152,11 +162,19 @@ class Arena:
         """Draw ``n`` poses uniformly over the valid region, headings uniform on [-pi, pi).
 
         Rejection sampling in vectorised batches sized from the valid area
-        fraction, so the expected number of batches is barely above one.
+        fraction, so the expected number of batches is barely above one. At
+        most :data:`SAMPLE_BATCHES` batches are drawn, so a free area too small
+        to hit ends in an error instead of a hang.
 
         Returns
         -------
         numpy.ndarray, shape (n, 3)
+
+        Raises
+        ------
+        ValueError
+            If ``n`` is negative, or fewer than ``n`` valid poses turned up in
+            :data:`SAMPLE_BATCHES` batches (the free area is a tiny fraction of the square).
         """
         require_generator("rng", rng)
         n = int(n)
@@ -167,7 +185,9 @@ class Arena:
         acceptance = max(self.valid_area() / (2 * (self.half_size - r)) ** 2, 1e-3)
         chunks: list[np.ndarray] = []
         found = 0
-        while found < n:
+        for _ in range(SAMPLE_BATCHES):
+            if found >= n:
+                break
             batch = int(math.ceil((n - found) / acceptance * 1.1)) + 16
             xy = np.column_stack(
                 (
@@ -178,6 +198,11 @@ class Arena:
             xy = xy[self.is_valid(xy)]
             chunks.append(xy)
             found += len(xy)
+        if found < n:
+            raise ValueError(
+                f"arena.sample_valid: only {found} of n={n} valid poses in {SAMPLE_BATCHES} batches; "
+                f"the free area ({self.valid_area():.3g} m^2) is too small a fraction of the arena to sample"
+            )
         positions = np.concatenate(chunks)[:n] if chunks else np.zeros((0, 2))
         headings = rng.uniform(-math.pi, math.pi, n)
         return np.column_stack((positions, headings))
@@ -251,6 +276,8 @@ class Arena:
         ys = np.linspace(y_min + r, y_max - r, cells)
         grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
         inside = grid[self.is_valid(grid)]
+        if not len(inside):
+            return 0.0, np.full(2, np.nan), np.full((2, 2), np.nan)
         area = (x_max - x_min - 2 * r) * (y_max - y_min - 2 * r) * len(inside) / len(grid)
         return float(area), inside.mean(axis=0), np.cov(inside.T, bias=True)
 

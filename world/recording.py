@@ -31,7 +31,7 @@ import numpy as np
 
 from filter_zoo.world.arena import Arena
 from filter_zoo.world.config import from_dict, to_dict
-from filter_zoo.world.files import atomic_write
+from filter_zoo.world.files import MAX_NPZ_BYTES, NPZ_ERRORS, atomic_write, open_npz
 from filter_zoo.world.noise import OdometryNoise
 from filter_zoo.world.rangefinder import Rangefinder
 
@@ -95,6 +95,20 @@ class Recording:
             array = np.array(getattr(self, name), dtype=bool if name == "collisions" else float)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
+        for name in ("times", "poses", "executed", "odometry"):
+            if not np.isfinite(getattr(self, name)).all():
+                raise ValueError(f"recording.{name} must be finite")
+        if steps < 0:
+            raise ValueError("recording.times must hold at least one time")
+        if steps and not (np.diff(self.times) > 0).all():
+            raise ValueError("recording.times must be strictly increasing (dt > 0)")
+        if np.isnan(self.ranges).any() or (self.ranges < 0).any():
+            raise ValueError("recording.ranges must be >= 0 or inf (no NaN)")
+        if isinstance(self.kidnap_step, bool) or not isinstance(self.kidnap_step, (int, np.integer)):
+            raise ValueError(f"recording.kidnap_step must be an integer, got {self.kidnap_step!r}")
+        if not -1 <= self.kidnap_step < max(steps, 0):
+            raise ValueError(f"recording.kidnap_step must be -1 or in [0, {steps}), got {self.kidnap_step!r}")
+        object.__setattr__(self, "kidnap_step", int(self.kidnap_step))
 
     @property
     def steps(self) -> int:
@@ -126,18 +140,49 @@ class Recording:
         )
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> Recording:
-        """Read a file written by :meth:`save`; the result equals the original exactly."""
-        with np.load(Path(path), allow_pickle=False) as data:
+    def load(cls, path: str | os.PathLike, max_bytes: int = MAX_NPZ_BYTES) -> Recording:
+        """Read a file written by :meth:`save`; the result equals the original exactly.
+
+        Parameters
+        ----------
+        path : path-like
+        max_bytes : int
+            Refuse a file whose ``.npy`` headers announce more than this many
+            bytes of arrays, before reading any (default
+            :data:`filter_zoo.world.files.MAX_NPZ_BYTES`, 1 GiB).
+
+        Raises
+        ------
+        ValueError
+            One error, naming the file, for anything wrong: not a readable
+            ``.npz``, too large, a missing or pickled array, a bad ``config``,
+            or contents that break the recording's invariants (non-finite
+            poses, times or odometry, negative or NaN ranges, times not
+            strictly increasing, ``kidnap_step`` out of range).
+        """
+        try:
+            return cls._load(Path(path), max_bytes)
+        except NPZ_ERRORS as error:
+            detail = f"missing array {error}" if isinstance(error, KeyError) else " ".join(str(error).split())
+            raise ValueError(f"recording {str(path)!r} is unreadable: {detail or type(error).__name__}") from None
+
+    @classmethod
+    def _load(cls, path: Path, max_bytes: int) -> Recording:
+        with open_npz(path, max_bytes) as data:
             config = json.loads(str(data["config"]))
+            if not isinstance(config, dict):
+                raise ValueError(f"config must be a JSON object, got {type(config).__name__}")
             if config.get("format") != FORMAT_VERSION:
                 raise ValueError(f"recording format {config.get('format')!r} is not {FORMAT_VERSION}")
+            kidnap = data["kidnap_step"]
+            if kidnap.shape != () or kidnap.dtype.kind not in "iu":
+                raise ValueError(f"kidnap_step must be one integer, got {kidnap!r}")
             return cls(
                 **{name: data[name] for name in _ARRAYS},
                 arena=from_dict(config["arena"], Arena, "recording.arena"),
                 rangefinder=from_dict(config["rangefinder"], Rangefinder, "recording.rangefinder"),
                 odometry_noise=from_dict(config["odometry_noise"], OdometryNoise, "recording.odometry_noise"),
-                kidnap_step=int(data["kidnap_step"]),
+                kidnap_step=int(kidnap),
                 seed=config.get("seed"),
                 extra=config.get("extra", {}),
             )

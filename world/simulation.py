@@ -44,6 +44,10 @@ SENSORS = ("pybullet", "analytic")
 # Bisection of a blocked step stops when the bracket is below this fraction of
 # the step: for a 2 cm step that is about 1e-8 m, far below any sensor noise.
 _COLLISION_FRACTION_TOLERANCE = 1e-6
+#: Most control steps one run may have (``floor(duration / dt)``): 100 000 is 2.8 h at the default
+#: 10 Hz, a ~10 MB recording, and every estimator's trial file is ~15 MB more. Longer runs are refused
+#: before any work rather than failing out of memory part way through a sweep.
+MAX_STEPS = 100_000
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,11 @@ def _validate(
     steps = int(math.floor(duration / dt + 1e-9))
     if steps < 1:
         raise ValueError(f"duration must be at least one control period dt={dt!r}, got {duration!r}")
+    if steps > MAX_STEPS:
+        raise ValueError(
+            f"duration must be at most MAX_STEPS={MAX_STEPS} control periods ({MAX_STEPS * dt:g} s at dt={dt!r}), "
+            f"got {duration!r}"
+        )
     if np.shape(start) != (3,):
         raise ValueError(f"start must be a pose (x, y, theta), got {start!r}")
     require_finite("start", start)
@@ -198,7 +207,7 @@ def simulate(
     controller : callable ``ranges (B,) -> (u, w)``
         Default ``Braitenberg()``.
     duration : float
-        Length of the run (s), > 0; ``K = floor(duration / dt)`` steps.
+        Length of the run (s), > 0; ``K = floor(duration / dt)`` steps, at most :data:`MAX_STEPS`.
     dt : float
         Control period (s), > 0. Default 0.1.
     start : (x, y, theta)
