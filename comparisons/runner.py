@@ -163,9 +163,11 @@ def _merged_config(
     stored_estimators = dict(existing.get("estimators", {}))
     for estimator in estimators:
         entry = _plain(estimator.to_dict())
-        if estimator.label in stored_estimators and stored_estimators[estimator.label] != entry:
+        stored = stored_estimators.get(estimator.label)
+        if stored is not None and stored.get("spec", stored) != entry["spec"]:
             raise ValueError(f"estimator label {estimator.label!r} in {str(store.path)!r} had other parameters")
-        stored_estimators[estimator.label] = entry
+        # The first spelling stays on record; another spelling of the same spec is the same estimator.
+        stored_estimators.setdefault(estimator.label, entry)
     return {
         "format": 1,
         "root_seed": root_seed,
@@ -301,11 +303,14 @@ def check_scenario(scenario: Scenario) -> None:
     for speed_key, turn_key in (("u", "w"), ("u_max", "w_max")):
         if hasattr(scenario.controller, speed_key):
             u, w = float(getattr(scenario.controller, speed_key)), float(getattr(scenario.controller, turn_key))
-            with np.errstate(all="ignore"):
-                _, G = unicycle_jacobians(np.zeros(3), u, w, scenario.dt)
-                process = G @ scenario.odometry_noise.covariance(u, w) @ G.T * steps
-                reach = abs(u) * scenario.duration
-            if not (np.isfinite(process).all() and np.isfinite(reach)):
+            try:
+                with np.errstate(all="ignore"):
+                    _, G = unicycle_jacobians(np.zeros(3), u, w, scenario.dt)
+                    process = G @ scenario.odometry_noise.covariance(u, w) @ G.T * steps
+                    overflows = not (np.isfinite(process).all() and math.isfinite(abs(u) * scenario.duration))
+            except OverflowError:
+                overflows = True
+            if overflows:
                 raise ValueError(
                     f"{where}: controller.{speed_key}={u!r}, controller.{turn_key}={w!r} overflow over "
                     f"{scenario.duration} s; use physical speeds"
@@ -518,7 +523,7 @@ def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[st
                 bound = scenario_bound(recordings, [scenario.prior(r) for r in recordings])
             if not np.isfinite(bound.covariance).all():
                 raise FloatingPointError("non-finite covariance")
-        except (FloatingPointError, np.linalg.LinAlgError) as error:
+        except (FloatingPointError, OverflowError, np.linalg.LinAlgError) as error:
             store.remove_bound(scenario.name)
             problems.append(f"no Cramer-Rao bound for scenario {scenario.name!r} ({error}); its ratios are NaN")
             continue

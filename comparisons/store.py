@@ -72,7 +72,7 @@ import pandas as pd
 from filter_zoo.comparisons.bound import Bound, ratio_to_bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
 from filter_zoo.comparisons.trials import TrialResult
-from filter_zoo.world.files import NPZ_ERRORS, atomic_write, open_npz
+from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
 from filter_zoo.world.recording import Recording
 
 _UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
@@ -164,7 +164,7 @@ class ResultsStore:
             config = json.loads(self.config_path.read_bytes().decode("utf-8"))
             problem = _config_problem(config)
         except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
-            problem = " ".join(str(error).split()) or type(error).__name__
+            problem = describe_error(error)
         if problem:
             raise ValueError(
                 f"{str(self.config_path)!r} is damaged ({problem}); restore it from a copy, or move it aside and "
@@ -293,8 +293,7 @@ class ResultsStore:
             for key in ("status", "error", "info", "metrics", "diagnostics", "kidnap_step"):
                 meta[key]  # noqa: B018 - every reader needs these keys; a missing one is a damaged file
         except NPZ_ERRORS as error:
-            detail = f"missing {error}" if isinstance(error, KeyError) else " ".join(str(error).split())
-            raise ValueError(f"trial file {str(path)!r} is unreadable: {detail or type(error).__name__}") from None
+            raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
         if self.trial_path(scenario, label, run) != path:
             raise ValueError(
                 f"trial file {str(path)!r} holds scenario {scenario!r}, estimator {label!r}, run {run}, "
@@ -319,7 +318,7 @@ class ResultsStore:
                     if key.startswith(_DIAGNOSTIC_PREFIX)
                 }
         except NPZ_ERRORS as error:
-            raise ValueError(f"trial file {str(path)!r} is unreadable: {' '.join(str(error).split())}") from None
+            raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
         return TrialResult(
             scenario=meta["scenario"],
             label=meta["label"],
@@ -430,7 +429,7 @@ class ResultsStore:
             with open_npz(path) as data:
                 return Bound(times=data["times"], covariance=data["covariance"], runs=int(data["runs"]))
         except NPZ_ERRORS as error:
-            raise ValueError(f"bound file {str(path)!r} is unreadable: {' '.join(str(error).split())}") from None
+            raise ValueError(f"bound file {str(path)!r} is unreadable: {describe_error(error)}") from None
 
     def remove_bound(self, scenario: str) -> None:
         """Delete a scenario's bound (one that could not be computed must not be left stale)."""

@@ -131,3 +131,12 @@ def open_npz(path: str | os.PathLike, max_bytes: int = MAX_NPZ_BYTES) -> np.lib.
             "pass a larger max_bytes if the file is trusted"
         )
     return np.load(path, allow_pickle=False)
+
+
+def describe_error(error: BaseException) -> str:
+    """One line saying what went wrong reading a file (for messages that also name the file)."""
+    if isinstance(error, KeyError) and error.args:
+        text = str(error.args[0])
+        suffix = " is not a file in the archive"
+        return f"missing array {text[: -len(suffix)]!r}" if text.endswith(suffix) else f"missing key {text!r}"
+    return " ".join(str(error).split()) or type(error).__name__

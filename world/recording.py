@@ -31,7 +31,7 @@ import numpy as np
 
 from filter_zoo.world.arena import Arena
 from filter_zoo.world.config import from_dict, to_dict
-from filter_zoo.world.files import MAX_NPZ_BYTES, NPZ_ERRORS, atomic_write, open_npz
+from filter_zoo.world.files import MAX_NPZ_BYTES, NPZ_ERRORS, atomic_write, describe_error, open_npz
 from filter_zoo.world.noise import OdometryNoise
 from filter_zoo.world.rangefinder import Rangefinder
 
@@ -163,8 +163,7 @@ class Recording:
         try:
             return cls._load(Path(path), max_bytes)
         except NPZ_ERRORS as error:
-            detail = f"missing array {error}" if isinstance(error, KeyError) else " ".join(str(error).split())
-            raise ValueError(f"recording {str(path)!r} is unreadable: {detail or type(error).__name__}") from None
+            raise ValueError(f"recording {str(path)!r} is unreadable: {describe_error(error)}") from None
 
     @classmethod
     def _load(cls, path: Path, max_bytes: int) -> Recording:
