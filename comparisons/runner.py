@@ -26,10 +26,28 @@ needed and a sweep killed at any moment loses only the trials in flight.
 Results do not depend on the executor: the same root seed gives bit-identical
 estimates serially, on processes or on Dask (timings of course differ).
 
-Resuming. Trials whose file exists (ok or failed) are skipped;
+Workers die with their parent: each process-pool worker asks the kernel for
+``SIGKILL`` when the sweep dies (``prctl(PR_SET_PDEATHSIG)`` on Linux) and
+watches its parent pid as the portable fallback, so killing a sweep, even
+with ``SIGKILL``, leaves no worker (and so no resource tracker) behind.
+``SIGTERM`` stops a sweep as Ctrl-C does: trials in flight are abandoned, the
+finished ones kept, and the same command resumes.
+
+Checks before any trial: :func:`check_scenario` (fixed start and kidnap poses
+valid, at most :data:`~filter_zoo.world.simulation.MAX_STEPS` steps, commands
+that do not overflow), ``runs`` at most :data:`MAX_RUNS`, each estimator built
+and reset once; the directory's write lock (:meth:`ResultsStore.lock`) is then
+taken, so a second sweep on it is refused before it touches any file.
+
+Resuming. Unreadable trial or recording files are moved to ``quarantine/``
+and redone. Trials whose file exists (ok or failed) are skipped;
 ``retry_failed=True`` runs failed ones again. Re-running into a directory made
 with a different root seed, or with a different definition under the same
 scenario name, is refused (``ValueError``) rather than mixing results.
+Estimators are keyed by their canonical spec (defaults filled in, parameters
+sorted), so ``ekf`` and ``ekf:truncate=True`` are one estimator. The bound of
+each scenario is recomputed over exactly the recordings of the runs with
+stored trials.
 """
 
 from __future__ import annotations

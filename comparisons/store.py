@@ -10,6 +10,21 @@ sweep never sees half a file)::
     DIR/trials/<scenario>/<label>/run-<i>.npz      one trial: per-step arrays + JSON "meta"
     DIR/bounds/<scenario>.npz                      the Cramer-Rao bound (times, covariance, runs)
     DIR/summary.csv                                one row per trial, regenerated from the trial files
+    DIR/quarantine/<same relative path>            unreadable files moved aside by a resumed sweep
+    DIR/.lock                                      the write lock: holder's pid and host
+
+Healing. Every file is read through a size cap on its ``.npy`` headers and
+checked (a trial file's metadata must match its own path, so a file copied
+under another name is not counted twice). Readers (:meth:`ResultsStore.summary`
+and the listings) skip a file they cannot use and remember it,
+:meth:`ResultsStore.skipped_files`; a resumed sweep moves such files to
+``quarantine/`` (:meth:`ResultsStore.quarantine_damaged`) and redoes them. A
+damaged ``sweep.json`` is an error naming it and how to recover.
+
+Locking. :meth:`ResultsStore.lock` holds an advisory ``flock`` on ``DIR/.lock``
+while a sweep writes; a second sweep on the same directory is refused with
+one line naming the holder, and a lock whose holder died is taken over (the
+kernel drops a dead process's ``flock``).
 
 ``<label>`` is the estimator label (``pf[particle_count=2000]``) with characters
 that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
@@ -17,7 +32,8 @@ that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
 
 ``sweep.json`` holds ``root_seed``, ``runs``, ``scenarios`` (name -> the
 scenario's tables, :meth:`~filter_zoo.comparisons.scenarios.Scenario.to_dict`),
-``estimators`` (label -> ``{"name", "params", "label"}``), ``spawn_keys``
+``estimators`` (label -> ``{"name", "params", "label", "spec"}``, ``spec``
+being :attr:`~filter_zoo.comparisons.trials.EstimatorConfig.spec`, the canonical spelling), ``spawn_keys``
 (how each stream's ``numpy.random.SeedSequence`` spawn key is formed),
 ``command`` (the command line) and ``versions`` (Python and package versions).
 
@@ -27,12 +43,14 @@ A trial file's arrays are those of :class:`~filter_zoo.comparisons.trials.TrialR
 ``snapshot_poses``, ``snapshot_weights``, and ``diagnostics/<key>`` for each
 diagnostic); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
 ``status`` (``"ok"`` or ``"failed"``), ``error`` (the traceback of a failed
-trial), ``kidnap_step``, ``info`` (estimator name, parameters, spawn keys) and
+trial), ``kidnap_step``, ``info`` (estimator name, parameters, canonical
+``spec``, ``class`` as ``module:QualName``, spawn keys; enough to label
+results without importing the estimator) and
 ``metrics`` (:class:`~filter_zoo.comparisons.metrics.TrialMetrics`).
 
 The summary is CSV rather than Parquet: every tool reads it, and it needs no
 pyarrow. Its columns: ``scenario``, ``estimator`` (the label),
-``estimator_name``, ``run``, ``status``, ``error`` (last line of the
+``estimator_name``, ``estimator_spec`` (the canonical spec), ``run``, ``status``, ``error`` (last line of the
 traceback), every :class:`~filter_zoo.comparisons.metrics.TrialMetrics` field,
 ``bound_position_rms`` and ``rmse_to_bound`` (position RMSE over the
 scenario's whole-run bound), and for each diagnostic ``<key>`` (final value:
@@ -50,6 +68,7 @@ Public API used by the report generator (kept stable):
 * ``.recording(scenario, run) -> Recording``
 * ``.bound(scenario) -> Bound``
 * ``.scenarios()``, ``.labels(scenario)``, ``.runs(scenario, label)``: what is stored
+* ``.skipped_files() -> list[str]``: one line per unreadable file the calls above left out
 """
 
 from __future__ import annotations
