@@ -296,7 +296,8 @@ def check_scenario(scenario: Scenario) -> None:
     """Refuse, before any work, a scenario whose runs cannot succeed.
 
     Checks what :func:`filter_zoo.world.simulation.simulate` would refuse on
-    every run (a fixed start or kidnap pose that is not valid in the arena,
+    every run (a fixed start or kidnap pose that is not valid in the arena, a
+    Gaussian start with no valid pose within its draw's attempts,
     more than :data:`~filter_zoo.world.simulation.MAX_STEPS` steps) and a
     controller whose commands overflow the bound's arithmetic (the process
     noise ``G M G^T`` at its top speed and turn rate, summed over the run,
@@ -314,8 +315,11 @@ def check_scenario(scenario: Scenario) -> None:
             f"{where}: duration must be at most {MAX_STEPS} control periods ({MAX_STEPS * scenario.dt:g} s "
             f"at dt={scenario.dt}), got {scenario.duration!r}"
         )
-    if scenario.start.kind == "fixed" and not scenario.arena.is_valid(np.array(scenario.start.pose)):
-        raise ValueError(f"{where}: start.pose {scenario.start.pose} is outside the walls or inside an obstacle")
+    try:
+        # A fixed start is checked exactly; a Gaussian one must give a valid pose within the draw's attempts.
+        scenario.start.draw(scenario.arena, np.random.default_rng(0))
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
     if scenario.kidnap_pose is not None and not scenario.arena.is_valid(np.array(scenario.kidnap_pose)):
         raise ValueError(f"{where}: kidnap_pose {scenario.kidnap_pose} is outside the walls or inside an obstacle")
     for speed_key, turn_key in (("u", "w"), ("u_max", "w_max")):
@@ -449,11 +453,16 @@ def _run_locked(
     if retry_failed:
         done = {key for key in done if store.trial_meta(*key)["status"] == "ok"}
     pending: dict[tuple[str, int], list[EstimatorConfig]] = {}
+    stored_runs = {(name, run) for name, _, run in store.finished()}
     for scenario in scenarios:
         for run in range(int(runs)):
             todo = [e for e in estimators if (scenario.name, e.label, run) not in done]
             if todo:
                 pending[(scenario.name, run)] = todo
+            elif (scenario.name, run) in stored_runs and not store.has_recording(scenario.name, run):
+                # Its trials are kept but its recording was quarantined: simulate it again (same seed, same
+                # bytes) so the bound still covers every run the trials cover.
+                pending[(scenario.name, run)] = []
     by_name = {scenario.name: scenario for scenario in scenarios}
     total = sum(len(todo) for todo in pending.values())
 

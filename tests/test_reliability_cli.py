@@ -24,6 +24,10 @@ SCENARIO_FILES = {
         'name = "in-cylinder"\n[start]\nkind = "fixed"\npose = [0.5, 0.6, 0.0]\n',
         r"scenario 'in-cylinder': start\.pose \(0\.5, 0\.6, 0\.0\) is outside the walls or inside an obstacle",
     ),
+    "gaussian-in-wall": (
+        'name = "gaussian-in-wall"\n[start]\nkind = "gaussian"\npose = [3.0, 0.0, 0.0]\nstd = [0.01, 0.01, 0.1]\n',
+        r"scenario 'gaussian-in-wall': start: no valid pose found near \(3\.0, 0\.0, 0\.0\)",
+    ),
     "kidnap-in-wall": (
         'name = "kidnap-in-wall"\n[kidnap]\ntime = 1.0\npose = [5.0, 0.0, 0.0]\n',
         r"scenario 'kidnap-in-wall': kidnap_pose \(5\.0, 0\.0, 0\.0\) is outside the walls",

@@ -83,6 +83,16 @@ def test_a_damaged_recording_is_quarantined_and_simulated_again(
     assert_same(resumed, reference)
 
 
+def test_a_lost_recording_whose_trials_are_kept_is_simulated_again(tmp_path: Path, reference: ResultsStore) -> None:
+    store = sweep(tmp_path)
+    store.recording_path("tracking", 1).write_bytes(b"")
+    resumed = sweep(tmp_path)
+    assert resumed.recording("tracking", 1).equals(reference.recording("tracking", 1))
+    assert resumed.bound("tracking").runs == 2
+    np.testing.assert_array_equal(resumed.bound("tracking").covariance, reference.bound("tracking").covariance)
+    assert_same(resumed, reference)
+
+
 def test_a_trial_copied_under_another_name_gives_no_duplicate_row(tmp_path: Path) -> None:
     store = sweep(tmp_path)
     copy = store.trial_path("tracking", "ekf", 7)
