@@ -85,8 +85,9 @@ from filter_zoo.world.simulation import MAX_STEPS
 
 WORLD_STREAM = 0
 ESTIMATOR_STREAM = 1
-#: Most runs per scenario a sweep accepts: each run stores a recording and one trial file per
-#: estimator (~0.1 MB each for the built-in 60 s scenarios), so 100 000 runs is already ~10 GB.
+#: Most runs per scenario a sweep accepts: each run stores a recording and one trial file per estimator
+#: (68 kB and 156-199 kB for ``ekf`` and ``pf`` on the built-in 60 s ``tracking``), so 100 000 runs of
+#: one estimator already take ~23 GB.
 MAX_RUNS = 100_000
 PROGRAM = "filter-zoo"
 _PR_SET_PDEATHSIG = 1
@@ -394,10 +395,11 @@ def run_sweep(
         raise ValueError("scenarios must name at least one scenario")
     if not estimators:
         raise ValueError("estimators must name at least one estimator")
-    # One estimator under two spellings (defaults given or not, parameters reordered) runs once.
-    unique: dict[str, EstimatorConfig] = {}
+    # One estimator under two spellings (defaults given or not, parameters reordered) has one default
+    # label and runs once; explicitly different labels are kept apart on purpose.
+    unique: dict[tuple[str, str], EstimatorConfig] = {}
     for estimator in estimators:
-        unique.setdefault(estimator.spec, estimator)
+        unique.setdefault((estimator.spec, estimator.label), estimator)
     estimators = list(unique.values())
     labels = [estimator.label for estimator in estimators]
     duplicated = sorted({label for label in labels if labels.count(label) > 1})

@@ -114,8 +114,10 @@ LOCK_NAME = ".lock"
 
 
 def safe_name(label: str) -> str:
-    """``label`` with characters that are not portable in file names replaced by ``_``."""
-    return _UNSAFE.sub("_", label)
+    """``label`` with characters that are not portable in file names replaced by ``_`` (and ``.``/``..`` made safe)."""
+    name = _UNSAFE.sub("_", label)
+    # "." and ".." would name the parent folders themselves, writing outside the store's layout.
+    return name.replace(".", "_") if name in ("", ".", "..") else name
 
 
 def _json_default(value: Any) -> Any:

@@ -56,7 +56,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
 
 
 #: Default cap (bytes) on what :func:`open_npz` lets a file's arrays unpack to: far above any
-#: recording or trial a sweep writes (a 60 s, 5-beam recording is ~60 kB), far below a machine's memory.
+#: recording or trial a sweep writes (the built-in 60 s runs: 68 kB recordings, 156-199 kB trials), far
+#: below a machine's memory.
 MAX_NPZ_BYTES = 1 << 30
 
 #: What a damaged or hostile ``.npz`` raises from ``numpy.load`` and its members.
