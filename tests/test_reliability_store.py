@@ -141,7 +141,9 @@ def test_a_damaged_sweep_json_is_named_with_how_to_recover(
     assert sorted(p for p in tmp_path.rglob("*") if p.is_file()) == before  # nothing written or removed
 
 
-def test_one_writer_at_a_time_and_a_dead_holders_lock_is_taken_over(tmp_path: Path) -> None:
+def test_one_writer_at_a_time_and_a_dead_holders_lock_is_taken_over(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     store = sweep(tmp_path, runs=1)
     in_flight = tmp_path / "trials" / "tracking" / "ekf" / ".run-1.npz.abc.tmp"
     with ResultsStore(tmp_path).lock():
@@ -152,7 +154,13 @@ def test_one_writer_at_a_time_and_a_dead_holders_lock_is_taken_over(tmp_path: Pa
             ValueError, match=rf"^'{tmp_path}' is being written by another sweep \(pid {os.getpid()} on host"
         ):
             sweep(tmp_path, runs=2)
-        assert in_flight.exists(), "the refused run must not touch the live run's temporary files"
+        code = main(
+            ["run", "tracking", "--estimators", "ekf", "--runs", "2", "--seed", "4", "--duration", "2"]
+            + ["--sensor", "analytic", "--workers", "1", "--out", str(tmp_path)]
+        )
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and "is being written by another sweep (pid" in err
+        assert in_flight.exists(), "the refused runs must not touch the live run's temporary files"
         assert store.finished() == {("tracking", "ekf", 0), ("tracking", PF, 0)}
     # The holder is gone (its lock released with it): the next run takes over and clears its leftovers.
     (tmp_path / ".lock").write_text("pid 999999 on host elsewhere\n")
