@@ -250,6 +250,9 @@ def die_with_parent(parent_pid: int, poll_seconds: float = 0.5) -> None:
     computing, and holding memory, for nobody.
     """
     if sys.platform.startswith("linux"):
+        # The death signal follows the *thread* that started this worker. The pool starts its workers
+        # from the thread calling submit (the sweep's main thread, alive as long as the sweep), and the
+        # watcher below covers any other case.
         try:
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
