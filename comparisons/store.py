@@ -10,6 +10,21 @@ sweep never sees half a file)::
     DIR/trials/<scenario>/<label>/run-<i>.npz      one trial: per-step arrays + JSON "meta"
     DIR/bounds/<scenario>.npz                      the Cramer-Rao bound (times, covariance, runs)
     DIR/summary.csv                                one row per trial, regenerated from the trial files
+    DIR/quarantine/<same relative path>            unreadable files moved aside by a resumed sweep
+    DIR/.lock                                      the write lock: holder's pid and host
+
+Healing. Every file is read through a size cap on its ``.npy`` headers and
+checked (a trial file's metadata must match its own path, so a file copied
+under another name is not counted twice). Readers (:meth:`ResultsStore.summary`
+and the listings) skip a file they cannot use and remember it,
+:meth:`ResultsStore.skipped_files`; a resumed sweep moves such files to
+``quarantine/`` (:meth:`ResultsStore.quarantine_damaged`) and redoes them. A
+damaged ``sweep.json`` is an error naming it and how to recover.
+
+Locking. :meth:`ResultsStore.lock` holds an advisory ``flock`` on ``DIR/.lock``
+while a sweep writes; a second sweep on the same directory is refused with
+one line naming the holder, and a lock whose holder died is taken over (the
+kernel drops a dead process's ``flock``).
 
 ``<label>`` is the estimator label (``pf[particle_count=2000]``) with characters
 that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
@@ -17,7 +32,8 @@ that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
 
 ``sweep.json`` holds ``root_seed``, ``runs``, ``scenarios`` (name -> the
 scenario's tables, :meth:`~filter_zoo.comparisons.scenarios.Scenario.to_dict`),
-``estimators`` (label -> ``{"name", "params", "label"}``), ``spawn_keys``
+``estimators`` (label -> ``{"name", "params", "label", "spec"}``, ``spec``
+being :attr:`~filter_zoo.comparisons.trials.EstimatorConfig.spec`, the canonical spelling), ``spawn_keys``
 (how each stream's ``numpy.random.SeedSequence`` spawn key is formed),
 ``command`` (the command line) and ``versions`` (Python and package versions).
 
@@ -27,12 +43,14 @@ A trial file's arrays are those of :class:`~filter_zoo.comparisons.trials.TrialR
 ``snapshot_poses``, ``snapshot_weights``, and ``diagnostics/<key>`` for each
 diagnostic); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
 ``status`` (``"ok"`` or ``"failed"``), ``error`` (the traceback of a failed
-trial), ``kidnap_step``, ``info`` (estimator name, parameters, spawn keys) and
+trial), ``kidnap_step``, ``info`` (estimator name, parameters, canonical
+``spec``, ``class`` as ``module:QualName``, spawn keys; enough to label
+results without importing the estimator) and
 ``metrics`` (:class:`~filter_zoo.comparisons.metrics.TrialMetrics`).
 
 The summary is CSV rather than Parquet: every tool reads it, and it needs no
 pyarrow. Its columns: ``scenario``, ``estimator`` (the label),
-``estimator_name``, ``run``, ``status``, ``error`` (last line of the
+``estimator_name``, ``estimator_spec`` (the canonical spec), ``run``, ``status``, ``error`` (last line of the
 traceback), every :class:`~filter_zoo.comparisons.metrics.TrialMetrics` field,
 ``bound_position_rms``, ``rmse_to_bound`` (position RMSE over the
 scenario's bound, over the steps ``ratio_basis`` names: ``"whole run"``, or
@@ -54,14 +72,18 @@ Public API used by the report generator (kept stable):
 * ``.recording(scenario, run) -> Recording``
 * ``.bound(scenario) -> Bound``
 * ``.scenarios()``, ``.labels(scenario)``, ``.runs(scenario, label)``: what is stored
+* ``.skipped_files() -> list[str]``: one line per unreadable file the calls above left out
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import math
 import os
 import re
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -74,7 +96,7 @@ from filter_zoo.comparisons.bound import Bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
 from filter_zoo.comparisons.metrics import bound_ratio_terms, diagnostic_shares, ratio_basis
 from filter_zoo.comparisons.trials import TrialResult
-from filter_zoo.world.files import atomic_write
+from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
 from filter_zoo.world.recording import Recording
 
 _UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
@@ -92,11 +114,15 @@ _ARRAYS = (
     "snapshot_weights",
 )
 _DIAGNOSTIC_PREFIX = "diagnostics/"
+#: The write lock of a results directory (see :meth:`ResultsStore.lock`).
+LOCK_NAME = ".lock"
 
 
 def safe_name(label: str) -> str:
-    """``label`` with characters that are not portable in file names replaced by ``_``."""
-    return _UNSAFE.sub("_", label)
+    """``label`` with characters that are not portable in file names replaced by ``_`` (and ``.``/``..`` made safe)."""
+    name = _UNSAFE.sub("_", label)
+    # "." and ".." would name the parent folders themselves, writing outside the store's layout.
+    return name.replace(".", "_") if name in ("", ".", "..") else name
 
 
 def _json_default(value: Any) -> Any:
@@ -125,6 +151,7 @@ class ResultsStore:
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
+        self._skipped: dict[Path, str] = {}
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -149,16 +176,71 @@ class ResultsStore:
 
     # ------------------------------------------------------------ sweep configuration
     def config(self) -> dict[str, Any]:
-        """The sweep configuration (``{}`` if none was written)."""
+        """The sweep configuration (``{}`` if none was written).
+
+        Raises
+        ------
+        ValueError
+            ``sweep.json`` is not valid UTF-8 JSON, or lacks the fields and types
+            a sweep writes; the message names the file and how to recover.
+        """
         if not self.config_path.exists():
             return {}
-        return json.loads(self.config_path.read_text())
+        try:
+            config = json.loads(self.config_path.read_bytes().decode("utf-8"))
+            problem = _config_problem(config)
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
+            problem = describe_error(error)
+        if problem:
+            raise ValueError(
+                f"{str(self.config_path)!r} is damaged ({problem}); restore it from a copy, or move it aside and "
+                "re-run the sweep's command (kept in the trial files' metadata) to write a new one"
+            )
+        return config
 
     def write_config(self, config: dict[str, Any]) -> None:
         """Replace ``sweep.json`` atomically."""
         atomic_write(
             self.config_path, lambda stream: stream.write(json.dumps(config, indent=2, default=_json_default).encode())
         )
+
+    @property
+    def lock_path(self) -> Path:
+        return self.path / LOCK_NAME
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the directory's write lock for the ``with`` block: one writing process at a time.
+
+        The lock is ``fcntl.flock`` on ``DIR/.lock``, a file holding the
+        holder's pid and host. The kernel releases it when its holder dies,
+        however it dies, so a lock left by a dead process is simply taken
+        over (its file is then rewritten with this process's pid and host).
+
+        Raises
+        ------
+        ValueError
+            Another live process holds the lock; the message names it.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        handle = open(self.lock_path, "a+b")  # noqa: SIM115 - held for the whole with-block
+        try:
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                holder = handle.read(200).decode("utf-8", "replace").strip() or "an unknown process"
+                raise ValueError(
+                    f"{str(self.path)!r} is being written by another sweep ({holder}); "
+                    "wait for it to finish or use another output directory"
+                ) from None
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"pid {os.getpid()} on host {socket.gethostname()}\n".encode())
+            handle.flush()
+            yield
+        finally:
+            handle.close()
 
     def check_writable(self) -> None:
         """Raise ``ValueError`` naming the directory unless files can be created in it."""
@@ -219,10 +301,31 @@ class ResultsStore:
         """The JSON metadata of one trial (cheap: no per-step arrays are read)."""
         return self._read_meta(self.trial_path(scenario, label, run))
 
-    @staticmethod
-    def _read_meta(path: Path) -> dict[str, Any]:
-        with np.load(path, allow_pickle=False) as data:
-            return json.loads(str(data["meta"]))
+    def _read_meta(self, path: Path) -> dict[str, Any]:
+        """A trial file's metadata, checked against the file's own name.
+
+        Raises
+        ------
+        ValueError
+            Naming the file: unreadable, metadata missing or malformed, or
+            metadata for another trial than its path says (a copied file).
+        """
+        try:
+            with open_npz(path) as data:
+                meta = json.loads(str(data["meta"]))
+            scenario, label, run = meta["scenario"], meta["label"], meta["run"]
+            if not (isinstance(scenario, str) and isinstance(label, str) and isinstance(run, int)):
+                raise ValueError("scenario, label and run must be text, text and an integer")
+            for key in ("status", "error", "info", "metrics", "diagnostics", "kidnap_step"):
+                meta[key]  # noqa: B018 - every reader needs these keys; a missing one is a damaged file
+        except NPZ_ERRORS as error:
+            raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
+        if self.trial_path(scenario, label, run) != path:
+            raise ValueError(
+                f"trial file {str(path)!r} holds scenario {scenario!r}, estimator {label!r}, run {run}, "
+                "not what its name says (copied or renamed)"
+            )
+        return meta
 
     def trial(self, scenario: str, label: str, run: int) -> TrialResult:
         """One stored trial with its per-step arrays."""
@@ -231,12 +334,17 @@ class ResultsStore:
             raise ValueError(
                 f"no trial for scenario {scenario!r}, estimator {label!r}, run {run} in {str(self.path)!r}"
             )
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {name: data[name] for name in _ARRAYS}
-            diagnostics = {
-                key[len(_DIAGNOSTIC_PREFIX) :]: data[key] for key in data.files if key.startswith(_DIAGNOSTIC_PREFIX)
-            }
+        meta = self._read_meta(path)
+        try:
+            with open_npz(path) as data:
+                arrays = {name: data[name] for name in _ARRAYS}
+                diagnostics = {
+                    key[len(_DIAGNOSTIC_PREFIX) :]: data[key]
+                    for key in data.files
+                    if key.startswith(_DIAGNOSTIC_PREFIX)
+                }
+        except NPZ_ERRORS as error:
+            raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
         return TrialResult(
             scenario=meta["scenario"],
             label=meta["label"],
@@ -254,13 +362,67 @@ class ResultsStore:
         if root.exists():
             yield from sorted(root.glob("*/*/run-*.npz"))
 
-    def finished(self) -> set[tuple[str, str, int]]:
-        """``(scenario, label, run)`` of every stored trial, ok or failed."""
-        out = set()
+    def _readable_trials(self) -> Iterator[tuple[Path, dict[str, Any]]]:
+        """``(path, meta)`` of every readable trial file; the others go to :meth:`skipped_files`."""
         for path in self._trial_files():
-            meta = self._read_meta(path)
-            out.add((meta["scenario"], meta["label"], int(meta["run"])))
-        return out
+            try:
+                yield path, self._read_meta(path)
+            except ValueError as error:
+                self._skipped.setdefault(path, str(error))
+
+    def finished(self) -> set[tuple[str, str, int]]:
+        """``(scenario, label, run)`` of every readable stored trial, ok or failed (see :meth:`skipped_files`)."""
+        return {(meta["scenario"], meta["label"], int(meta["run"])) for _, meta in self._readable_trials()}
+
+    def skipped_files(self) -> list[str]:
+        """One line per unreadable file this store has skipped so far, naming it and why.
+
+        :meth:`finished`, :meth:`summary`, :meth:`aggregate` and the listing
+        methods leave damaged trial files out instead of failing; a report
+        should print these lines so the reader knows what is missing. A
+        sweep resumed on the directory moves such files to ``quarantine/``
+        (:meth:`quarantine_damaged`) and redoes them.
+        """
+        return [f"skipped {message}" for message in self._skipped.values()]
+
+    def quarantine(self, path: Path) -> Path:
+        """Move ``path`` (inside this store) to ``quarantine/`` under the same relative path; returns where."""
+        relative = Path(path).relative_to(self.path)
+        target = self.path / "quarantine" / relative
+        suffix = 0
+        while target.exists():
+            suffix += 1
+            target = self.path / "quarantine" / relative.with_name(f"{relative.name}.{suffix}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, target)
+        return target
+
+    def quarantine_damaged(self) -> list[str]:
+        """Move every unreadable trial or recording file to ``quarantine/``, so a sweep redoes it.
+
+        Returns
+        -------
+        list of str
+            One line per file moved: its path, why, and where it went.
+        """
+        damaged: dict[Path, str] = {}
+        for path in self._trial_files():
+            try:
+                self._read_meta(path)
+            except ValueError as error:
+                damaged[path] = str(error)
+        root = self.path / "recordings"
+        for path in sorted(root.glob("*/run-*.npz")) if root.exists() else ():
+            try:
+                Recording.load(path)
+            except ValueError as error:
+                damaged[path] = str(error)
+        moved = []
+        for path, reason in damaged.items():
+            target = self.quarantine(path)
+            self._skipped.pop(path, None)
+            moved.append(f"{reason}; moved to {str(target)!r} and will be redone")
+        return moved
 
     def scenarios(self) -> list[str]:
         """Scenario names with stored trials."""
@@ -289,8 +451,24 @@ class ResultsStore:
         path = self.bound_path(scenario)
         if not path.exists():
             raise ValueError(f"no bound for scenario {scenario!r} in {str(self.path)!r}")
-        with np.load(path, allow_pickle=False) as data:
-            return Bound(times=data["times"], covariance=data["covariance"], runs=int(data["runs"]))
+        try:
+            with open_npz(path) as data:
+                return Bound(times=data["times"], covariance=data["covariance"], runs=int(data["runs"]))
+        except NPZ_ERRORS as error:
+            raise ValueError(f"bound file {str(path)!r} is unreadable: {describe_error(error)}") from None
+
+    def remove_bound(self, scenario: str) -> None:
+        """Delete a scenario's bound (one that could not be computed must not be left stale)."""
+        self.bound_path(scenario).unlink(missing_ok=True)
+
+    def _bound_or_none(self, scenario: str) -> Bound | None:
+        if not self.has_bound(scenario):
+            return None
+        try:
+            return self.bound(scenario)
+        except ValueError as error:
+            self._skipped.setdefault(self.bound_path(scenario), str(error))
+            return None
 
     # ------------------------------------------------------------ tables
     def summary(self) -> pd.DataFrame:
@@ -298,15 +476,15 @@ class ResultsStore:
         rows = []
         bounds: dict[str, Bound | None] = {}
         scenario_tables = self.config().get("scenarios", {})
-        for path in self._trial_files():
-            meta = self._read_meta(path)
+        for _, meta in self._readable_trials():
             scenario = meta["scenario"]
             if scenario not in bounds:
-                bounds[scenario] = self.bound(scenario) if self.has_bound(scenario) else None
+                bounds[scenario] = self._bound_or_none(scenario)
             row: dict[str, Any] = {
                 "scenario": scenario,
                 "estimator": meta["label"],
                 "estimator_name": meta["info"].get("estimator", meta["label"]),
+                "estimator_spec": meta["info"].get("spec", meta["label"]),
                 "run": int(meta["run"]),
                 "status": meta["status"],
                 "error": meta["error"].strip().splitlines()[-1] if meta["error"].strip() else "",
@@ -351,6 +529,23 @@ class ResultsStore:
         table["bound_position_rms"] = table["scenario"].map(bounds)
         table["ratio_basis"] = table["scenario"].map(summary.groupby("scenario")["ratio_basis"].first())
         return table
+
+
+def _config_problem(config: Any) -> str:
+    """What is wrong with a parsed ``sweep.json`` ("" if nothing)."""
+    if not isinstance(config, dict):
+        return f"not a JSON object but {type(config).__name__}"
+    seed = config.get("root_seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        return f"root_seed must be an integer >= 0, got {seed!r}"
+    runs = config.get("runs")
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 0:
+        return f"runs must be an integer >= 0, got {runs!r}"
+    for key in ("scenarios", "estimators"):
+        tables = config.get(key)
+        if not isinstance(tables, dict) or not all(isinstance(value, dict) for value in tables.values()):
+            return f"{key} must map names to tables, got {type(tables).__name__}"
+    return ""
 
 
 def _last_finite(values: np.ndarray) -> float:
