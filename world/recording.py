@@ -47,7 +47,7 @@ class Recording:
     ----------
     times : numpy.ndarray, shape (K+1,)
     poses : numpy.ndarray, shape (K+1, 3)
-        True poses.
+        True poses; all NaN for a log without ground truth (``has_truth`` False).
     executed : numpy.ndarray, shape (K, 2)
         The ``(u, w)`` the robot executed over each interval (before any
         collision stopped it).
@@ -95,9 +95,13 @@ class Recording:
             array = np.array(getattr(self, name), dtype=bool if name == "collisions" else float)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
-        for name in ("times", "poses", "executed", "odometry"):
+        for name in ("times", "executed", "odometry"):
             if not np.isfinite(getattr(self, name)).all():
                 raise ValueError(f"recording.{name} must be finite")
+        if self.has_truth and not np.isfinite(self.poses).all():
+            raise ValueError("recording.poses must be finite (a log without ground truth sets extra['has_truth'] = False)")
+        if not self.has_truth and not np.isnan(self.poses).all():
+            raise ValueError("recording.poses must be all NaN when extra['has_truth'] is False")
         if steps < 0:
             raise ValueError("recording.times must hold at least one time")
         if steps and not (np.diff(self.times) > 0).all():
@@ -109,6 +113,11 @@ class Recording:
         if not -1 <= self.kidnap_step < max(steps, 0):
             raise ValueError(f"recording.kidnap_step must be -1 or in [0, {steps}), got {self.kidnap_step!r}")
         object.__setattr__(self, "kidnap_step", int(self.kidnap_step))
+
+    @property
+    def has_truth(self) -> bool:
+        """Whether ``poses`` is ground truth (a simulation, a log with a truth topic) or all NaN (a log without)."""
+        return bool(self.extra.get("has_truth", True))
 
     @property
     def steps(self) -> int:
