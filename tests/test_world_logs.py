@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from filter_zoo.estimators import GaussianPrior, Model, make
-from filter_zoo.world import simulate
+from filter_zoo.world import Recording, simulate
 from filter_zoo.world.kinematics import unicycle_inputs, unicycle_step, wrap_angle
 from filter_zoo.world.logs import (
     LogError,
@@ -104,7 +104,9 @@ def test_a_bag_without_ground_truth_imports_with_nan_poses(recording, streams, t
     blind = LogStreams(log.scans, log.odometry, None, log.laser_offset, log.source, log.time_origin)
     path = write_bag(blind, tmp_path / "blind.bag", velocities=velocities)
     imported = recording_from_log(read_bag(path), recording.arena)
-    assert not imported.extra["has_truth"] and np.all(np.isnan(imported.poses))
+    assert not imported.has_truth and np.all(np.isnan(imported.poses))
+    imported.save(tmp_path / "blind.npz")
+    assert Recording.load(tmp_path / "blind.npz").equals(imported)
     np.testing.assert_allclose(imported.odometry, recording.odometry, atol=1e-9)
     with pytest.raises(LogError, match="no ground truth topic '/ground_truth'"):
         read_bag(path, truth_topic="/ground_truth")

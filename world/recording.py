@@ -196,9 +196,9 @@ class Recording:
             )
 
     def equals(self, other: Recording) -> bool:
-        """Bit-for-bit equality of every array and configuration."""
+        """Bit-for-bit equality of every array and configuration (NaN equals NaN: poses of a log without truth)."""
         return (
-            all(np.array_equal(getattr(self, n), getattr(other, n)) for n in _ARRAYS)
+            all(np.array_equal(getattr(self, n), getattr(other, n), equal_nan=n != "collisions") for n in _ARRAYS)
             and to_dict(self.arena) == to_dict(other.arena)
             and to_dict(self.rangefinder) == to_dict(other.rangefinder)
             and to_dict(self.odometry_noise) == to_dict(other.odometry_noise)
