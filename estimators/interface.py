@@ -3,9 +3,15 @@
 Conventions, in the spirit of scikit-learn and Gymnasium:
 
 * The constructor takes the :class:`~filter_zoo.estimators.model.Model` and keyword
-  parameters and only stores them (no work, no state); :meth:`Estimator.get_params`
-  reads them back from the signature, and :meth:`Estimator.clone` builds a
-  fresh copy for the next Monte Carlo run.
+  parameters and only stores them (no work, no validation, no state);
+  :meth:`Estimator.get_params` reads them back from the signature, and
+  :meth:`Estimator.clone` builds a fresh copy for the next Monte Carlo run.
+* Each class declares its parameters' constraints once, in
+  ``_parameter_constraints`` (:mod:`filter_zoo.estimators.parameters`);
+  :meth:`Estimator.validate_params` checks them on the class, without state,
+  and :meth:`Estimator.reset` calls it before making any.
+* :meth:`Estimator.estimator_tags` says what the estimator is
+  (:class:`~filter_zoo.estimators.tags.EstimatorTags`).
 * State is made in :meth:`Estimator.reset`, which also receives the only source
   of randomness, a ``numpy.random.Generator``.
 * The public verbs validate their arguments and then call the protected
@@ -19,13 +25,16 @@ from __future__ import annotations
 import abc
 import inspect
 from collections import Counter
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import Constraint, check_values
 from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
+from filter_zoo.estimators.tags import EstimatorTags
 from filter_zoo.world.validation import require_generator
 
 
@@ -72,13 +81,14 @@ class Estimator(abc.ABC):
     ----------
     description : str
         One line for listings.
-    stochastic : bool
-        Whether results depend on the generator (a deterministic filter's
-        output must not change with the seed).
+    _parameter_constraints : dict of str to list of Constraint
+        What each constructor parameter may be (see
+        :mod:`filter_zoo.estimators.parameters`); parameters left out are not
+        checked.
     """
 
     description: ClassVar[str] = ""
-    stochastic: ClassVar[bool] = True
+    _parameter_constraints: ClassVar[Mapping[str, Sequence[Constraint]]] = {}
 
     def __init__(self, model: Model) -> None:
         self.model = model
@@ -96,6 +106,62 @@ class Estimator(abc.ABC):
                 raise TypeError(f"{cls.__name__}.__init__ must list its parameters explicitly (no *args or **kwargs)")
             names.append(name)
         return tuple(names)
+
+    @classmethod
+    def validate_params(cls, params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """Check parameters against the class's declared constraints, without building anything.
+
+        Parameters
+        ----------
+        params : mapping, optional
+            Some or all constructor parameters; the others take their defaults.
+
+        Returns
+        -------
+        dict
+            Every parameter, defaults filled in, in signature order.
+
+        Raises
+        ------
+        ValueError
+            Naming the class, the parameter and the value: an unknown
+            parameter, a value outside its declared constraints, or a broken
+            rule between parameters (``_check_parameter_relations``).
+        """
+        names = cls.parameter_names()
+        given = dict(params or {})
+        unknown = sorted(set(given) - set(names))
+        if unknown:
+            raise ValueError(f"{cls.__name__} has no parameter {unknown[0]!r}; its parameters are {list(names)}")
+        signature = inspect.signature(cls.__init__)
+        complete = {
+            name: given[name] if name in given else signature.parameters[name].default
+            for name in names
+            if name in given or signature.parameters[name].default is not inspect.Parameter.empty
+        }
+        check_values(cls.__name__, cls._parameter_constraints, complete)
+        try:
+            cls._check_parameter_relations(complete)
+        except ValueError as error:
+            raise ValueError(f"{cls.__name__}: {error}") from None
+        return complete
+
+    @classmethod  # noqa: B027 - an optional hook, empty by design
+    def _check_parameter_relations(cls, params: Mapping[str, Any]) -> None:
+        """Rules between parameters (e.g. ``min <= max``); raise ``ValueError`` naming both.
+
+        Called by :meth:`validate_params` after every single value passed its
+        own constraints.
+        """
+
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        """What this estimator is (family, stochastic, ...); subclasses amend their parent's.
+
+        The default reads an old-style class attribute ``stochastic = False``
+        if a plug-in sets one.
+        """
+        return EstimatorTags(stochastic=getattr(cls, "stochastic", None))
 
     def get_params(self) -> dict[str, Any]:
         """The constructor's keyword parameters as stored, for report tables and cloning."""
@@ -117,7 +183,12 @@ class Estimator(abc.ABC):
 
     # ----------------------------------------------------------- the verbs
     def reset(self, prior: Prior, rng: np.random.Generator) -> None:
-        """Start from ``prior``, drawing all randomness from ``rng``."""
+        """Start from ``prior``, drawing all randomness from ``rng``.
+
+        Parameters are validated first (:meth:`validate_params`), so a bad one
+        fails here, with nothing allocated and the previous state kept.
+        """
+        type(self).validate_params(self.get_params())
         if not isinstance(prior, (GaussianPrior, UniformPrior)):
             raise ValueError(f"prior must be a GaussianPrior or UniformPrior, got {prior!r}")
         require_generator("rng", rng)

@@ -24,6 +24,7 @@ from typing import Any, TypeVar, overload
 
 from filter_zoo.estimators.interface import Estimator
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.tags import EstimatorTags
 
 ENTRY_POINT_GROUP = "filter_zoo.estimators"
 _ENTRY_POINT_PATTERN = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -179,6 +180,49 @@ def make(name: str, model: Model, **params: Any) -> Estimator:
         if key not in accepted:
             raise ValueError(f"estimator {name!r} has no parameter {key!r}; its parameters are {list(accepted)}")
     return cls(model, **params)
+
+
+def validate(name: str, params: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Check ``params`` for the estimator ``name`` without building it (the up-front check of a sweep).
+
+    Returns
+    -------
+    dict
+        Every parameter, defaults filled in (a canonical form of the spec).
+
+    Raises
+    ------
+    ValueError
+        Unknown name, unknown parameter, or a value its class's declared
+        constraints refuse; the message names the estimator, the parameter
+        and the value.
+    """
+    try:
+        return load(name).validate_params(params)
+    except ValueError as error:
+        raise ValueError(f"estimator {name!r}: {error}") from None
+
+
+def get_tags(estimator: str | type[Estimator] | Estimator) -> EstimatorTags:
+    """The :class:`~filter_zoo.estimators.tags.EstimatorTags` of a registered name, a class or an instance.
+
+    Raises
+    ------
+    ValueError
+        Unknown name, or something that is not an estimator.
+    """
+    if isinstance(estimator, str):
+        cls = load(estimator)
+    elif isinstance(estimator, Estimator):
+        cls = type(estimator)
+    elif isinstance(estimator, type) and issubclass(estimator, Estimator):
+        cls = estimator
+    else:
+        raise ValueError(f"get_tags takes an estimator name, class or instance, got {estimator!r}")
+    tags = cls.estimator_tags()
+    if not isinstance(tags, EstimatorTags):
+        raise ValueError(f"{cls.__name__}.estimator_tags() returned {tags!r}, not an EstimatorTags")
+    return tags
 
 
 def available() -> dict[str, str]:

@@ -14,12 +14,8 @@ from filterpy.kalman import (
 from scipy import stats
 
 from filter_zoo.estimators import registry
-from filter_zoo.estimators.gaussian.base import (
-    cholesky_factor,
-    pose_mean,
-    pose_residual,
-    process_noise,
-)
+from filter_zoo.estimators.gaussian.linalg import cholesky_factor
+from filter_zoo.estimators.gaussian.poses import pose_mean, pose_residual, process_noise
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
 from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
@@ -447,8 +443,15 @@ def test_deterministic_filters_ignore_the_seed(cls, recording) -> None:
     ],
 )
 def test_bad_parameters_are_rejected_by_name(cls, params, field) -> None:
-    with pytest.raises(ValueError, match=field):
-        cls(Model(), **params)
+    """Constructors only store; the declared constraints refuse the value on the class and at reset."""
+    estimator = cls(Model(), **params)
+    pattern = rf"{cls.__name__}: {field} must be .*, got "
+    with pytest.raises(ValueError, match=pattern):
+        cls.validate_params(params)
+    with pytest.raises(ValueError, match=pattern):
+        estimator.reset(UniformPrior(), np.random.default_rng(0))
+    with pytest.raises(RuntimeError, match="call reset"):
+        estimator.estimate()
 
 
 @pytest.mark.parametrize("cls", FILTERS)

@@ -48,24 +48,18 @@ silhouette, see :meth:`~filter_zoo.estimators.gaussian.measurement.RangeMeasurem
 ``truncations`` (steps the truncation changed the belief),
 ``truncated_constraints`` (constraint applications), ``recoveries``,
 ``failed_steps``.
-
-Pose helpers for sigma-point and ensemble filters live here too:
-:func:`pose_mean`, :func:`pose_residual`, :func:`pose_add` and
-:func:`propagate_poses`.
 """
 
 from __future__ import annotations
 
 import abc
-import math
-import types
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy import stats
-from scipy.linalg import lapack
 
+from filter_zoo.estimators.gaussian.linalg import ABSOLUTE_JITTER, RELATIVE_JITTER, repair_covariance
 from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
     MeasurementModel,
@@ -74,18 +68,16 @@ from filter_zoo.estimators.gaussian.measurement import (
     range_residual,
     usable_beams,
 )
+from filter_zoo.estimators.gaussian.poses import process_noise
 from filter_zoo.estimators.gaussian.truncation import truncate_to_arena
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import Boolean, Interval
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import nearest_positive_definite, symmetrise
-from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step, wrap_angle
-from filter_zoo.world.validation import require_probability
+from filter_zoo.estimators.tags import EstimatorTags
+from filter_zoo.world.kinematics import wrap_angle
 
-#: Smallest eigenvalue (relative to the mean variance) a repaired covariance keeps.
-RELATIVE_JITTER = 1e-9
-#: Absolute floor of the repair jitter (m^2 / rad^2).
-ABSOLUTE_JITTER = 1e-12
 #: A beam predicted within this many innovation standard deviations of max
 #: range is left out: the sensor reports inf beyond max range, so a finite
 #: reading there comes from a censored (short-biased) distribution.
@@ -109,156 +101,44 @@ _COUNTERS = (
 )
 
 
-# --------------------------------------------------------------------- pose algebra
-def pose_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a - b`` for poses (..., 3) with the heading difference wrapped to (-pi, pi]."""
-    difference = np.subtract(a, b)
-    difference[..., 2] = wrap_angle(difference[..., 2])
-    return difference
-
-
-def pose_add(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
-    """``x + dx`` for poses (..., 3) with the heading wrapped to (-pi, pi]."""
-    total = np.add(x, dx)
-    total[..., 2] = wrap_angle(total[..., 2])
-    return total
-
-
-def pose_mean(points: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Weighted mean of poses (N, 3) with a circular heading.
-
-    The heading mean is the weighted mean of heading residuals wrapped about the
-    first point, ``theta_0 + sum_i w_i wrap(theta_i - theta_0)``: the circular
-    mean of points spread less than pi apart, and exactly the arithmetic mean
-    for a symmetric set. Unlike ``atan2(sum w sin, sum w cos)`` it stays exact
-    when a sigma-point rule gives the centre a large negative weight (Merwe's
-    points with small ``alpha``).
-
-    Parameters
-    ----------
-    points : numpy.ndarray, shape (N, 3)
-    weights : numpy.ndarray, shape (N,)
-        Summing to one; negative weights allowed.
-
-    Returns
-    -------
-    numpy.ndarray, shape (3,)
-    """
-    mean = np.empty(3)
-    mean[:2] = weights @ points[:, :2]
-    reference = points[0, 2]
-    mean[2] = wrap_angle(reference + weights @ wrap_angle(points[:, 2] - reference))
-    return mean
-
-
-def propagate_poses(poses: np.ndarray, u: float, w: float, dt: float) -> np.ndarray:
-    """The exact unicycle step for many poses, keeping each heading continuous.
-
-    :func:`filter_zoo.world.kinematics.unicycle_step` wraps headings; an ensemble or point
-    set that straddles +-pi would then look spread over the whole circle to a
-    plain average. Here each output heading is its input heading plus the
-    (wrapped) turn, so arithmetic means and differences stay meaningful.
-
-    Parameters
-    ----------
-    poses : numpy.ndarray, shape (N, 3)
-
-    Returns
-    -------
-    numpy.ndarray, shape (N, 3)
-    """
-    moved = unicycle_step(poses, u, w, dt)
-    moved[:, 2] = poses[:, 2] + wrap_angle(moved[:, 2] - poses[:, 2])
-    return moved
-
-
-def with_globals(function: Callable[..., Any], **replacements: Any) -> Callable[..., Any]:
-    """A copy of ``function`` that sees ``replacements`` instead of some of its module's globals.
-
-    filterpy's algebra sometimes calls a module-level name we must redirect
-    (``numpy.random.multivariate_normal`` in the EnKF, ``scipy.linalg.inv`` in
-    the CKF). Rebinding a copy keeps filterpy's code as it is, changes nothing
-    for other users of the module and, unlike patching the module attribute,
-    is safe when several filters run in threads.
-    """
-    namespace = dict(function.__globals__)
-    namespace.update(replacements)
-    copy = types.FunctionType(
-        function.__code__, namespace, function.__name__, function.__defaults__, function.__closure__
-    )
-    copy.__kwdefaults__ = function.__kwdefaults__
-    copy.__doc__ = function.__doc__
-    copy.__qualname__ = function.__qualname__
-    return copy
-
-
-def process_noise(model: Model, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Motion Jacobian ``F`` (3, 3) and process noise ``Q = G M G^T`` (3, 3) at ``mean``."""
-    F, G = unicycle_jacobians(mean, u, w, dt)
-    M = model.odometry.covariance(u, w)
-    return F, symmetrise(G @ M @ G.T)
-
-
-def cholesky_factor(cov: np.ndarray, lower: bool = True) -> np.ndarray:
-    """Cholesky factor of a small positive definite matrix: ``L`` with ``L L^T = cov`` (or upper ``U^T U``).
-
-    Calls LAPACK's ``potrf`` directly: on a 3x3 covariance,
-    ``numpy.linalg.cholesky`` and ``scipy.linalg.cholesky`` spend about 3 us
-    validating and dispatching around a 0.2 us factorisation, and the filters
-    factorise several times per step. Like numpy, only the ``lower`` (or
-    upper) triangle is read.
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        If ``cov`` is not positive definite or that triangle is not finite.
-    """
-    factor, info = lapack.dpotrf(np.asarray(cov, dtype=float), lower=lower, clean=True)
-    # OpenBLAS's potrf reports success on NaN input; a non-finite entry of the
-    # triangle always reaches the factor's (positive) diagonal, so its sum tells.
-    if info != 0 or not math.isfinite(factor.trace()):
-        raise np.linalg.LinAlgError(f"matrix is not finite and positive definite (LAPACK potrf info = {info})")
-    return factor
-
-
-def repair_covariance(cov: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Symmetrise ``cov``; if Cholesky fails, lift it to positive definite.
-
-    Returns
-    -------
-    cov : numpy.ndarray, shape (n, n)
-    repaired : bool
-        Whether the jitter fallback was needed.
-    """
-    cov = symmetrise(cov)
-    try:
-        cholesky_factor(cov)
-        return cov, False
-    except np.linalg.LinAlgError:
-        floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.abs(np.trace(cov))) / len(cov))
-        return nearest_positive_definite(cov, floor=floor), True
-
-
 # --------------------------------------------------------------------- the template
-class GaussianEstimator(Estimator):
-    """Base of the Gaussian filters (see the module docstring for what it does).
-
-    Parameters
-    ----------
-    model : Model
-    gate_probability : float
+#: numpydoc entries of the three parameters every Gaussian filter shares
+#: (appended to each filter's docstring by :func:`shares_safety_parameters`).
+SAFETY_PARAMETERS_DOC = """    gate_probability : float
         Per-beam chi-square(1) innovation gate probability in (0, 1]; 1.0 accepts
         every usable beam. Default 0.99.
     truncate : bool
         Truncate the belief to the arena's free space after each update. Default True.
     truncate_after_predict : bool
         Also truncate after each prediction. Default False.
+"""
+
+
+def shares_safety_parameters(cls: type) -> type:
+    """Class decorator: end ``cls``'s numpydoc Parameters section with :data:`SAFETY_PARAMETERS_DOC`."""
+    cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n" + SAFETY_PARAMETERS_DOC
+    return cls
+
+
+@shares_safety_parameters
+class GaussianEstimator(Estimator):
+    """Base of the Gaussian filters (see the module docstring for what it does).
 
     Subclasses implement ``_initialise``, ``_state``, ``_set_state``,
-    ``_propagate``, ``_predicted_measurement`` and ``_correct``.
+    ``_propagate``, ``_predicted_measurement`` and ``_correct``. A subclass
+    with parameters of its own lists them before these three in its
+    constructor, stores them, and extends ``_parameter_constraints``.
+
+    Parameters
+    ----------
+    model : Model
     """
 
-    stochastic = False
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "gate_probability": [Interval(float, 0.0, 1.0, closed="right")],
+        "truncate": [Boolean()],
+        "truncate_after_predict": [Boolean()],
+    }
 
     def __init__(
         self,
@@ -269,15 +149,14 @@ class GaussianEstimator(Estimator):
         truncate_after_predict: bool = False,
     ) -> None:
         super().__init__(model)
-        require_probability("gate_probability", gate_probability)
-        if not gate_probability > 0:
-            raise ValueError(f"gate_probability must be in (0, 1], got {gate_probability!r}")
-        for name, value in (("truncate", truncate), ("truncate_after_predict", truncate_after_predict)):
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be True or False, got {value!r}")
         self.gate_probability = gate_probability
         self.truncate = truncate
         self.truncate_after_predict = truncate_after_predict
+
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        """Gaussian family, deterministic unless a subclass draws from the generator."""
+        return EstimatorTags(family="gaussian", stochastic=False)
 
     # ----------------------------------------------------------- measurement model
     def make_measurement(self) -> MeasurementModel:

@@ -13,7 +13,7 @@ plain mean, and its ``update`` reuses the *propagated* points, so the process
 noise ``Q`` never reaches the state-measurement cross-covariance. The one
 documented override, :meth:`UnicycleCubatureKalmanFilter.predict`, keeps
 filterpy's ``spherical_radial_sigmas`` and ``ckf_transform`` but propagates
-with continuous headings (:func:`~filter_zoo.estimators.gaussian.base.propagate_poses`),
+with continuous headings (:func:`~filter_zoo.estimators.gaussian.poses.propagate_poses`),
 so the plain mean of the points is the circular mean for spreads below pi;
 the estimator then redraws the cubature points from the predicted ``(x, P)``
 before filterpy's unmodified ``update`` runs, as the published CKF does. The
@@ -27,8 +27,10 @@ import numpy as np
 from filterpy.kalman import CubatureKalmanFilter
 from filterpy.kalman.CubatureKalmanFilter import ckf_transform, spherical_radial_sigmas
 
-from filter_zoo.estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
+from filter_zoo.estimators.gaussian.filterpy_tools import with_globals
 from filter_zoo.estimators.gaussian.measurement import BatchCache
+from filter_zoo.estimators.gaussian.poses import propagate_poses
 
 
 class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
@@ -56,22 +58,16 @@ def _propagate_points(points: np.ndarray, dt: float, u: float, w: float) -> np.n
     return propagate_poses(points, u, w, dt)
 
 
+@shares_safety_parameters
 class CubatureKalman(GaussianEstimator):
     """Cubature Kalman filter with batched ray casting, continuous heading and arena truncation.
 
     Parameters
     ----------
     model : Model
-    gate_probability : float
-        Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
-    truncate : bool
-        Truncate to the arena's free space after each update. Default True.
-    truncate_after_predict : bool
-        Also after each prediction. Default False.
     """
 
     description = "Cubature Kalman filter (filterpy), batched ray casting, gating, PDF truncation"
-    stochastic = False
 
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.cache = BatchCache(self.measurement.expected)

@@ -31,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from filter_zoo.estimators.gaussian.base import GaussianEstimator, cholesky_factor
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
+from filter_zoo.estimators.gaussian.linalg import cholesky_factor
 from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
 from filter_zoo.world.kinematics import unicycle_step
 
@@ -48,22 +49,16 @@ class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):
         self.x = unicycle_step(self.x, speed, turn_rate, dt)
 
 
+@shares_safety_parameters
 class ExtendedKalman(GaussianEstimator):
     """Extended Kalman filter with analytic ray-cast Jacobians and arena truncation.
 
     Parameters
     ----------
     model : Model
-    gate_probability : float
-        Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
-    truncate : bool
-        Truncate to the arena's free space after each update. Default True.
-    truncate_after_predict : bool
-        Also after each prediction. Default False.
     """
 
     description = "Extended Kalman filter (filterpy), exact ray-cast Jacobians, per-beam gating, PDF truncation"
-    stochastic = False
 
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=len(self.measurement.variance))

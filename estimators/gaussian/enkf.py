@@ -10,13 +10,13 @@ Randomness. filterpy imports ``numpy.random.multivariate_normal`` into its
 module and draws the initial ensemble, the process noise and the observation
 perturbations from numpy's global generator. :class:`GeneratorEnsembleKalmanFilter`
 runs filterpy's own ``initialize``, ``predict`` and ``update`` rebound (per
-instance, :func:`~filter_zoo.estimators.gaussian.base.with_globals`) so that name is the
+instance, :func:`~filter_zoo.estimators.gaussian.filterpy_tools.with_globals`) so that name is the
 instance's ``numpy.random.Generator.multivariate_normal`` (the one given to
 ``reset``). Runs are reproducible, two filters never share a stream, and
 filterpy's module is left untouched (safe under threads).
 
 Headings. Members keep continuous headings
-(:func:`~filter_zoo.estimators.gaussian.base.propagate_poses`) and are re-centred
+(:func:`~filter_zoo.estimators.gaussian.poses.propagate_poses`) and are re-centred
 within pi of their circular mean after every step, so filterpy's plain means
 and differences are the circular ones.
 
@@ -34,18 +34,22 @@ per-member projection onto the free space.
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+from typing import Any, ClassVar
 
 import numpy as np
 from filterpy.kalman import EnsembleKalmanFilter
 
-from filter_zoo.estimators.gaussian.base import GaussianEstimator, propagate_poses, with_globals
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
+from filter_zoo.estimators.gaussian.filterpy_tools import with_globals
 from filter_zoo.estimators.gaussian.measurement import BatchCache
+from filter_zoo.estimators.gaussian.poses import propagate_poses
 from filter_zoo.estimators.interface import Particles
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import MAX_ENSEMBLE_SIZE, Interval
 from filter_zoo.estimators.statistics import circular_mean, symmetrise
+from filter_zoo.estimators.tags import EstimatorTags
 from filter_zoo.world.kinematics import wrap_angle
-from filter_zoo.world.validation import require_finite
 
 #: Smallest ensemble: the sample covariance of fewer than 4 members is singular in 3-D.
 MIN_ENSEMBLE_SIZE = 4
@@ -86,6 +90,7 @@ def _affine_remap(
     return new_mean + deviations @ transform
 
 
+@shares_safety_parameters
 class EnsembleKalman(GaussianEstimator):
     """Stochastic ensemble Kalman filter with generator-driven draws, gating and arena truncation.
 
@@ -93,7 +98,7 @@ class EnsembleKalman(GaussianEstimator):
     ----------
     model : Model
     ensemble_size : int
-        Number of members, >= 4. Default 100.
+        Number of members, in [4, ``MAX_ENSEMBLE_SIZE`` = 10,000]. Default 100.
     inflation : float
         Multiplicative covariance inflation applied to the forecast ensemble
         after each prediction (members' deviations from the mean scaled by
@@ -105,16 +110,14 @@ class EnsembleKalman(GaussianEstimator):
         84 % with 1.03 (2.70, now over-cautious). Default 1.015, chosen on those
         runs; on 30 other runs (seeds 100-129) it scored 95.5 % (mean NEES
         2.94). Retune it with ``ensemble_size``.
-    gate_probability : float
-        Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
-    truncate : bool
-        Truncate to the arena's free space after each update. Default True.
-    truncate_after_predict : bool
-        Also after each prediction. Default False.
     """
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **GaussianEstimator._parameter_constraints,
+        "ensemble_size": [Interval(int, MIN_ENSEMBLE_SIZE, MAX_ENSEMBLE_SIZE)],
+        "inflation": [Interval(float, 1.0, None)],
+    }
     description = "Ensemble Kalman filter (filterpy, perturbed observations), batched ray casting, gating, truncation"
-    stochastic = True
 
     def __init__(
         self,
@@ -127,20 +130,15 @@ class EnsembleKalman(GaussianEstimator):
         truncate_after_predict: bool = False,
     ) -> None:
         super().__init__(
-            model,
-            gate_probability=gate_probability,
-            truncate=truncate,
-            truncate_after_predict=truncate_after_predict,
+            model, gate_probability=gate_probability, truncate=truncate, truncate_after_predict=truncate_after_predict
         )
-        if isinstance(ensemble_size, bool) or not isinstance(ensemble_size, (int, np.integer)):
-            raise ValueError(f"ensemble_size must be an integer, got {ensemble_size!r}")
-        if ensemble_size < MIN_ENSEMBLE_SIZE:
-            raise ValueError(f"ensemble_size must be >= {MIN_ENSEMBLE_SIZE}, got {ensemble_size!r}")
-        require_finite("inflation", inflation)
-        if not inflation >= 1.0:
-            raise ValueError(f"inflation must be >= 1, got {inflation!r}")
         self.ensemble_size = ensemble_size
         self.inflation = inflation
+
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        """A Gaussian filter that draws its ensemble and perturbations from the generator."""
+        return dataclasses.replace(super().estimator_tags(), stochastic=True, holds_particles=True)
 
     # ----------------------------------------------------------- state
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:

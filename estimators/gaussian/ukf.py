@@ -6,10 +6,10 @@ zero-mean Gaussian with the model's assumed spreads (shared machinery in
 :mod:`filter_zoo.estimators.gaussian.base`).
 
 Angles go through filterpy's hooks: ``x_mean_fn`` is
-:func:`~filter_zoo.estimators.gaussian.base.pose_mean` (circular heading mean),
+:func:`~filter_zoo.estimators.gaussian.poses.pose_mean` (circular heading mean),
 ``residual_x`` and the sigma points' ``subtract`` are
-:func:`~filter_zoo.estimators.gaussian.base.pose_residual` (wrapped heading difference),
-``state_add`` is :func:`~filter_zoo.estimators.gaussian.base.pose_add`. Ranges are not
+:func:`~filter_zoo.estimators.gaussian.poses.pose_residual` (wrapped heading difference),
+``state_add`` is :func:`~filter_zoo.estimators.gaussian.poses.pose_add`. Ranges are not
 angles, so ``residual_z`` is ``numpy.subtract``, which also keeps filterpy's
 unscented transform of the measurements on its vectorised path.
 
@@ -27,7 +27,7 @@ per point) and forms the cross-covariance and, with a non-default
 :class:`PoseSigmaPoints` and :class:`UnicycleUnscentedKalmanFilter` keep
 filterpy's algebra but do each of these for all points at once
 (:func:`broadcast_unscented_transform`), with LAPACK's Cholesky called directly
-(:func:`~filter_zoo.estimators.gaussian.base.cholesky_factor`: the same factor, a fifth
+(:func:`~filter_zoo.estimators.gaussian.linalg.cholesky_factor`: the same factor, a fifth
 of scipy's per-call cost on a 3x3).
 
 Defaults ``alpha = 1, beta = 2, kappa = 0``: the points sit at
@@ -40,7 +40,7 @@ points probe the wall/cylinder structure at the scale of the belief; a tiny
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from filterpy.kalman import (
@@ -49,18 +49,14 @@ from filterpy.kalman import (
     unscented_transform,
 )
 
-from filter_zoo.estimators.gaussian.base import (
-    GaussianEstimator,
-    cholesky_factor,
-    pose_add,
-    pose_mean,
-    pose_residual,
-)
+from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
+from filter_zoo.estimators.gaussian.linalg import cholesky_factor
 from filter_zoo.estimators.gaussian.measurement import BatchCache
+from filter_zoo.estimators.gaussian.poses import pose_add, pose_mean, pose_residual
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import Interval
 from filter_zoo.estimators.statistics import symmetrise
 from filter_zoo.world.kinematics import unicycle_step
-from filter_zoo.world.validation import require_finite, require_non_negative, require_positive
 
 
 def unicycle_transition(state: np.ndarray, dt: float, u: float = 0.0, w: float = 0.0) -> np.ndarray:
@@ -80,7 +76,7 @@ def broadcast_unscented_transform(
 
     filterpy calls a custom ``residual_fn`` once per point; here it is called
     once on all points (``residual_fn((N, n), (n,)) -> (N, n)``, as
-    :func:`~filter_zoo.estimators.gaussian.base.pose_residual` and ``numpy.subtract`` do).
+    :func:`~filter_zoo.estimators.gaussian.poses.pose_residual` and ``numpy.subtract`` do).
 
     Returns
     -------
@@ -152,6 +148,7 @@ class UnicycleUnscentedKalmanFilter(UnscentedKalmanFilter):
         return (self.Wc[:, np.newaxis] * dx).T @ dz
 
 
+@shares_safety_parameters
 class UnscentedKalman(GaussianEstimator):
     """Unscented Kalman filter with batched ray casting, circular heading and arena truncation.
 
@@ -164,16 +161,16 @@ class UnscentedKalman(GaussianEstimator):
         Prior-distribution term (2 is optimal for a Gaussian). Default 2.0.
     kappa : float
         Secondary scaling, with ``3 + kappa > 0``. Default 0.0.
-    gate_probability : float
-        Per-beam chi-square innovation gate, in (0, 1]; 1.0 disables it. Default 0.99.
-    truncate : bool
-        Truncate to the arena's free space after each update. Default True.
-    truncate_after_predict : bool
-        Also after each prediction. Default False.
     """
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **GaussianEstimator._parameter_constraints,
+        "alpha": [Interval(float, 0.0, None, closed="neither")],
+        "beta": [Interval(float, 0.0, None)],
+        # 3 + kappa > 0: the sigma-point spread sqrt(3 + lambda) must be real.
+        "kappa": [Interval(float, -3.0, None, closed="neither")],
+    }
     description = "Unscented Kalman filter (filterpy, Merwe points), batched ray casting, gating, PDF truncation"
-    stochastic = False
 
     def __init__(
         self,
@@ -187,16 +184,8 @@ class UnscentedKalman(GaussianEstimator):
         truncate_after_predict: bool = False,
     ) -> None:
         super().__init__(
-            model,
-            gate_probability=gate_probability,
-            truncate=truncate,
-            truncate_after_predict=truncate_after_predict,
+            model, gate_probability=gate_probability, truncate=truncate, truncate_after_predict=truncate_after_predict
         )
-        require_positive("alpha", alpha)
-        require_non_negative("beta", beta)
-        require_finite("kappa", kappa)
-        if not 3 + kappa > 0:
-            raise ValueError(f"kappa must be > -3 (the state dimension), got {kappa!r}")
         self.alpha = alpha
         self.beta = beta
         self.kappa = kappa

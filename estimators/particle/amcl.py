@@ -36,17 +36,17 @@ interface's), not amcl's highest-weight cluster. The initial set has
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy import stats
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import MAX_PARTICLES, Interval, Vector
 from filter_zoo.estimators.particle.base import ParticleEstimator
 from filter_zoo.estimators.particle.resampling import multinomial
-from filter_zoo.estimators.particle.sir import require_particle_count
 from filter_zoo.estimators.priors import Prior
-from filter_zoo.world.validation import require_positive, require_probability
 
 
 def kld_bound(occupied_bins: np.ndarray, kld_err: float, z: float) -> np.ndarray:
@@ -121,22 +121,26 @@ class AdaptiveMonteCarloLocalization(ParticleEstimator):
         self.bin_size = bin_size
 
     # ----------------------------------------------------------- set-up
-    def _validate_parameters(self) -> None:
-        low = require_particle_count("min_particles", self.min_particles)
-        high = require_particle_count("max_particles", self.max_particles)
-        if high < low:
-            raise ValueError(f"max_particles must be >= min_particles ({low}), got {high}")
-        require_positive("kld_err", self.kld_err)
-        require_probability("kld_z", self.kld_z)
-        if not 0 < self.kld_z < 1:
-            raise ValueError(f"kld_z must be in (0, 1), got {self.kld_z!r}")
-        require_probability("alpha_slow", self.alpha_slow)
-        require_probability("alpha_fast", self.alpha_fast)
-        if not 0 < self.alpha_slow < self.alpha_fast:
-            raise ValueError(f"alpha_slow must be > 0 and < alpha_fast ({self.alpha_fast!r}), got {self.alpha_slow!r}")
-        if np.shape(self.bin_size) != (3,):
-            raise ValueError(f"bin_size must be (x, y, theta), got {self.bin_size!r}")
-        require_positive("bin_size", self.bin_size)
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "min_particles": [Interval(int, 1, MAX_PARTICLES)],
+        "max_particles": [Interval(int, 1, MAX_PARTICLES)],
+        "kld_err": [Interval(float, 0.0, None, closed="neither")],
+        "kld_z": [Interval(float, 0.0, 1.0, closed="neither")],
+        "alpha_slow": [Interval(float, 0.0, 1.0, closed="right")],
+        "alpha_fast": [Interval(float, 0.0, 1.0, closed="right")],
+        "bin_size": [Vector(3, Interval(float, 0.0, None, closed="neither"))],
+    }
+
+    @classmethod
+    def _check_parameter_relations(cls, params: Mapping[str, Any]) -> None:
+        if params["max_particles"] < params["min_particles"]:
+            raise ValueError(
+                f"max_particles must be >= min_particles ({params['min_particles']}), got {params['max_particles']}"
+            )
+        if not params["alpha_slow"] < params["alpha_fast"]:
+            raise ValueError(
+                f"alpha_slow must be < alpha_fast ({params['alpha_fast']!r}), got {params['alpha_slow']!r}"
+            )
 
     def _initial_count(self) -> int:
         return int(self.max_particles)

@@ -42,6 +42,7 @@ from filter_zoo.estimators.interface import Estimate, Estimator, Particles
 from filter_zoo.estimators.particle.resampling import effective_sample_size
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import weighted_pose_moments
+from filter_zoo.estimators.tags import EstimatorTags
 from filter_zoo.world.kinematics import unicycle_step
 from filter_zoo.world.rangefinder import Rangefinder
 
@@ -122,8 +123,10 @@ class ParticleEstimator(Estimator):
         """Number of particles drawn from the prior at reset."""
         raise NotImplementedError
 
-    def _validate_parameters(self) -> None:
-        """Check constructor parameters; called by reset before any state is made."""
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        """Particle family: stochastic, holds a weighted set, localises from a uniform prior."""
+        return EstimatorTags(family="particle", stochastic=True, handles_uniform_prior=True, holds_particles=True)
 
     def _likelihood_rangefinder(self) -> Rangefinder:
         """The sensor model scans are scored with (default: the model's own)."""
@@ -141,7 +144,6 @@ class ParticleEstimator(Estimator):
         self._cached_weights: np.ndarray | None = None
 
     def _reset(self, prior: Prior) -> None:
-        self._validate_parameters()
         self._prior = prior
         self._scorer = self._likelihood_rangefinder()
         self._set_particles(self._draw_prior(self._initial_count()))

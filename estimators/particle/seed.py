@@ -61,19 +61,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import MAX_PARTICLES, Interval, Options
 from filter_zoo.estimators.particle.base import ParticleEstimator
 from filter_zoo.estimators.particle.resampling import multinomial
-from filter_zoo.estimators.particle.sir import require_particle_count
 from filter_zoo.estimators.priors import GaussianPrior, Prior
 from filter_zoo.world.kinematics import unicycle_step, wrap_angle
 from filter_zoo.world.noise import GaussianRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
-from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
 HEADING_SOURCES = ("odometry", "particle")
 
@@ -180,17 +179,16 @@ class SeedParticleFilter(ParticleEstimator):
         self.invalid_penalty = invalid_penalty
 
     # ----------------------------------------------------------- set-up
-    def _validate_parameters(self) -> None:
-        require_particle_count("particle_count", self.particle_count)
-        require_non_negative("motion_noise", self.motion_noise)
-        if self.heading_source not in HEADING_SOURCES:
-            raise ValueError(f"heading_source must be one of {HEADING_SOURCES}, got {self.heading_source!r}")
-        require_positive("sigma", self.sigma)
-        require_non_negative("eta", self.eta)
-        require_probability("soft_validity", self.soft_validity)
-        require_probability("invalid_penalty", self.invalid_penalty)
-        if self.invalid_penalty == 0:
-            raise ValueError("invalid_penalty must be > 0 (use soft_validity=0 to zero invalid particles), got 0")
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "particle_count": [Interval(int, 1, MAX_PARTICLES)],
+        "motion_noise": [Interval(float, 0.0, None)],
+        "heading_source": [Options(HEADING_SOURCES)],
+        "sigma": [Interval(float, 0.0, None, closed="neither")],
+        "eta": [Interval(float, 0.0, None)],
+        "soft_validity": [Interval(float, 0.0, 1.0)],
+        # > 0: soft_validity = 0 is the way to zero invalid particles.
+        "invalid_penalty": [Interval(float, 0.0, 1.0, closed="right")],
+    }
 
     def _initial_count(self) -> int:
         return int(self.particle_count)

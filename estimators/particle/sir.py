@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import MAX_PARTICLES, Callable, Interval, Options
 from filter_zoo.estimators.particle.base import ParticleEstimator
-from filter_zoo.estimators.particle.resampling import EffectiveSampleSizeTrigger, Resampler, get_resampler
-from filter_zoo.world.validation import require_probability
+from filter_zoo.estimators.particle.resampling import RESAMPLERS, EffectiveSampleSizeTrigger, Resampler
 
 
 def require_particle_count(name: str, value: object) -> int:
@@ -67,10 +67,11 @@ class ParticleFilter(ParticleEstimator):
         self.resampler = resampler
         self.resample_threshold = resample_threshold
 
-    def _validate_parameters(self) -> None:
-        require_particle_count("particle_count", self.particle_count)
-        get_resampler(self.resampler)
-        require_probability("resample_threshold", self.resample_threshold)
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "particle_count": [Interval(int, 1, MAX_PARTICLES)],
+        "resampler": [Options(tuple(RESAMPLERS)), Callable()],
+        "resample_threshold": [Interval(float, 0.0, 1.0)],
+    }
 
     def _initial_count(self) -> int:
         return int(self.particle_count)
