@@ -8,12 +8,15 @@ ignored. The registry and conformance tests plug it in by every route.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import symmetrise
+from filter_zoo.estimators.tags import EstimatorTags
 from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step
 
 
@@ -31,7 +34,11 @@ class DeadReckoning(Estimator):
     """
 
     description = "Dead reckoning with linearised covariance growth (a plug-in example)"
-    stochastic = False
+
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        # Deterministic needs no tag (the kit sees it); ignoring the rangefinder does.
+        return dataclasses.replace(super().estimator_tags(), uses_measurements=False)
 
     def __init__(self, model: Model, *, noise_scale: float = 1.0) -> None:
         super().__init__(model)

@@ -3,6 +3,8 @@ and the pytest plugin's fixtures and assertion helpers."""
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +17,7 @@ from filter_zoo import estimators
 from filter_zoo.estimators import Estimate, Model, Particles, UniformPrior
 from filter_zoo.estimators.checks import (
     QUICK_STEPS,
-    TRACKING_MEAN_ERROR,
+    CheckSkipped,
     ConformanceError,
     all_checks,
     check_bad_input_rejected,
@@ -32,6 +34,7 @@ from filter_zoo.estimators.checks import (
     check_heading_wrapped,
     check_inf_and_max_range_readings,
     check_inputs_not_mutated,
+    check_measurements_matter,
     check_no_global_random_state,
     check_particles,
     check_predict_grows_uncertainty,
@@ -46,8 +49,13 @@ from filter_zoo.estimators.checks import (
     small_recording,
     straight_recording,
     tight_prior,
+    tracking_tolerance,
 )
+from filter_zoo.estimators.checks.accuracy import TOLERANCE_FACTOR, _reference_errors
+from filter_zoo.estimators.checks.recordings import TIGHT_POSITION_STD
+from filter_zoo.estimators.parameters import Interval
 from filter_zoo.estimators.pytest_plugin import DEFAULT_SEED, assert_nees_consistent, assert_success_rate, assert_tracks
+from filter_zoo.estimators.tags import EstimatorTags
 from filter_zoo.world.arena import Arena
 
 # plugin_example is a plain module beside this file (tests/ is not a package); pytest's default
@@ -55,6 +63,7 @@ from filter_zoo.world.arena import Arena
 if str(Path(__file__).resolve().parent) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plugin_example import DeadReckoning  # noqa: E402
+from textbook_ekf import TextbookEKF  # noqa: E402
 
 pytest_plugins = ["pytester"]
 
@@ -318,15 +327,23 @@ BROKEN = [
         check_inputs_not_mutated,
         ["overwriting a ranges array after update() changed later estimates"],
     ),
-    (IgnoresSeed, check_seed_dependence, ["two different seeds gave identical estimates", "self.rng"]),
+    (IgnoresSeed, check_seed_dependence, ["tagged stochastic=True but two different seeds gave identical", "self.rng"]),
     (UsesGlobalRandom, check_no_global_random_state, ["global numpy.random state changed", "self.rng"]),
     (UsesGlobalRandom, check_same_seed_reproducible, ["two runs with the same seed differ", "never np.random"]),
-    (ClaimsDeterministic, check_seed_dependence, ["stochastic = False but different seeds gave different estimates"]),
+    (
+        ClaimsDeterministic,
+        check_seed_dependence,
+        ["tagged stochastic=False but different seeds gave different estimates"],
+    ),
     (NaNOnInfiniteReadings, check_inf_and_max_range_readings, ["is not finite", "all inf", "recover"]),
     (ConstructorDoesWork, check_constructor_stores_params, ["set attributes ['_mean']", "_reset(prior)"]),
     (ConvertsParameter, check_constructor_stores_params, ["not the object passed", "store the argument unchanged"]),
     (ParameterWithoutDefault, check_class_attributes, ["'noise_scale' has no default", "make(name, model)"]),
-    (StochasticNotABool, check_class_attributes, ["stochastic is 'sometimes', not a bool"]),
+    (
+        StochasticNotABool,
+        check_class_attributes,
+        ["tags are invalid", "stochastic must be True, False or None, got 'sometimes'"],
+    ),
     (AliasedEstimate, check_estimate_not_aliased, ["writing into a returned Estimate changed", "copies"]),
     (LeaksStateAcrossRuns, check_reset_restarts, ["differs from the same run on a fresh instance", "_reset"]),
     (
@@ -346,9 +363,9 @@ BROKEN = [
     (
         IgnoresOdometry,
         check_tracks_straight_run,
-        ["mean position error is", f"bound {TRACKING_MEAN_ERROR} m", "unicycle_step"],
+        ["mean position error is", "x the larger of the reference EKF's", "Detected cause: the estimate barely moves"],
     ),
-    (TurnsTheWrongWay, check_tracks_small_run, ["turning both ways", "sign and units of w"]),
+    (TurnsTheWrongWay, check_tracks_small_run, ["turning both ways", "Detected cause: the turn direction is reversed"]),
     (ShrinksWhenPredicting, check_predict_grows_uncertainty, ["shrank the position covariance", "model.odometry"]),
     (RowVectorMean, check_estimate_shapes_and_types, ["has shape (1, 3), not (3,)"]),
     (UnnormalisedParticles, check_particles, ["not a normalised distribution (sum 4", "logsumexp"]),
@@ -378,7 +395,7 @@ def test_check_estimator_reports_every_failure_not_only_the_first():
     assert {"check_no_global_random_state", "check_same_seed_reproducible"} <= failed
     assert not report.passed
     assert f"{len(report.results) - len(failed)}/{len(report.results)} checks passed" in str(report)
-    with pytest.raises(ConformanceError, match="FAIL  check_no_global_random_state"):
+    with pytest.raises(ConformanceError, match="FAILED   check_no_global_random_state"):
         check_estimator(UsesGlobalRandom)
     # Checks that compare with a twin blame the irreproducibility, not something unrelated.
     for result in report.failures:
@@ -416,11 +433,12 @@ def test_parametrize_with_checks_builds_one_readable_case_per_estimator_and_chec
     argnames, cases = marker.args
     assert argnames == ("estimator", "check")
     assert len(cases) == 2 * len(all_checks())
-    ids = marker.kwargs["ids"]
+    ids = [case.id for case in cases]
     assert ids[0] == "pf-check_class_attributes"
-    assert ids[-1] == "DeadReckoning-check_tracks_small_run"
+    assert ids[-1] == "DeadReckoning-check_measurements_matter"
     assert len(set(ids)) == len(ids)
-    assert cases[0][0] == "pf"  # names stay unresolved until the case runs
+    assert cases[0].values[0] == "pf"  # names stay unresolved until the case runs
+    assert not any(case.marks for case in cases)
 
 
 def test_all_checks_are_distinct_documented_check_functions():
@@ -551,3 +569,120 @@ def test_replay_follows_the_recording_timeline():
     assert means.shape == (11, 3) and covs.shape == (11, 3, 3)
     np.testing.assert_allclose(means, recording.poses[:11], atol=1e-12)
     assert np.all(np.diff(np.trace(covs, axis1=1, axis2=2)) > 0)
+
+
+# =========================================================================== the kit sees measurements
+class UntaggedDeadReckoning(DeadReckoning):
+    """The README's dead reckoning without its uses_measurements=False tag."""
+
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        return EstimatorTags()
+
+
+def test_dead_reckoning_without_its_tag_is_told_it_does_not_use_its_measurements():
+    with pytest.raises(ConformanceError) as failure:
+        check_measurements_matter(UntaggedDeadReckoning)
+    message = str(failure.value)
+    assert "dead reckoning ends" in message
+    assert "Detected cause: the filter does not use its measurements" in message
+    assert "uses_measurements=False" in message
+
+
+def test_tagged_dead_reckoning_skips_the_measurement_check_and_the_report_says_so():
+    with pytest.raises(CheckSkipped, match="tagged uses_measurements=False"):
+        check_measurements_matter(DeadReckoning)
+    report = check_estimator(DeadReckoning)
+    outcomes = {result.check: result.outcome for result in report.results}
+    assert outcomes["check_measurements_matter"] == "skipped"
+    assert "1 skipped" in str(report)
+
+
+@pytest.mark.parametrize("name", ["ekf", "pf"])
+def test_built_in_filters_pull_an_offset_prior_back(name):
+    check_measurements_matter(name)
+
+
+def test_a_textbook_ungated_ekf_from_the_readme_is_told_about_outlier_beams():
+    """The straight run passes; the turning run fails, and the message names grazing beams and the gate."""
+    check_tracks_straight_run(TextbookEKF)
+    with pytest.raises(ConformanceError) as failure:
+        check_tracks_small_run(TextbookEKF)
+    message = str(failure.value)
+    assert "Detected cause: outlier beams" in message
+    assert "chi2.ppf(0.99, 1)" in message
+    assert "sign" not in message  # the turn direction is not blamed
+
+
+def test_tracking_tolerances_come_from_the_references_on_the_same_recording():
+    model = Model()
+    reference, reckoned = _reference_errors(model, "small")
+    assert 0 < reference < reckoned  # the EKF beats dead reckoning on the turning run
+    assert tracking_tolerance(model, "small") == pytest.approx(TOLERANCE_FACTOR * reckoned)
+    # Noise-free odometry: dead reckoning is exact, so the prior's own spread sets the floor.
+    assert tracking_tolerance(model, "straight") == TIGHT_POSITION_STD
+    with pytest.raises(ValueError, match="kind must be 'small' or 'straight', got 'long'"):
+        tracking_tolerance(model, "long")
+
+
+class CrashesInPredict(DeadReckoning):
+    def _predict(self, u: float, w: float, dt: float) -> None:
+        table = [0.0, 1.0]
+        self._mean = self._mean + table[5]
+
+
+def test_a_crash_shows_its_type_message_and_the_estimators_own_line_without_an_unrelated_hint():
+    with pytest.raises(ConformanceError) as failure:
+        check_clone_is_fresh(CrashesInPredict)
+    message = str(failure.value)
+    assert "the estimator raised IndexError: list index out of range" in message
+    line = inspect.getsourcelines(CrashesInPredict._predict)[1] + 2
+    assert f"at {__file__}:{line} in _predict: self._mean = self._mean + table[5]" in message
+    assert "How to fix" not in message
+
+
+# =========================================================================== expected failures
+def test_expected_failures_become_strict_xfail_cases_with_their_reason():
+    reason = "dead reckoning by design"
+    marker = parametrize_with_checks([UntaggedDeadReckoning], expected_failures={"check_measurements_matter": reason})
+    cases = {case.id: case for case in marker.mark.args[1]}
+    (xfail,) = cases["UntaggedDeadReckoning-check_measurements_matter"].marks
+    assert xfail.name == "xfail"
+    assert xfail.kwargs == {"reason": reason, "raises": ConformanceError, "strict": True}
+    assert not cases["UntaggedDeadReckoning-check_heading_wrapped"].marks
+    with pytest.raises(ValueError, match="expected_failures names no check 'check_flies'"):
+        parametrize_with_checks(["pf"], expected_failures={"check_flies": "no"})
+    with pytest.raises(ValueError, match="must be a non-empty reason"):
+        parametrize_with_checks(["pf"], expected_failures={"check_heading_wrapped": ""})
+
+
+def test_check_estimator_reports_expected_failures_and_unexpected_passes():
+    reason = "dead reckoning by design"
+    report = check_estimator(UntaggedDeadReckoning, expected_failures={"check_measurements_matter": reason})
+    result = {r.check: r for r in report.results}["check_measurements_matter"]
+    assert report.passed and result.outcome == "xfailed" and reason in result.message
+    with pytest.raises(ConformanceError, match="passed although expected to fail"):
+        check_estimator(DeadReckoning, expected_failures={"check_heading_wrapped": "thought it was broken"})
+
+
+@parametrize_with_checks([UntaggedDeadReckoning], expected_failures={"check_measurements_matter": "by design"})
+def test_expected_failures_run_through_pytest(estimator, check):
+    check(estimator)
+
+
+# =========================================================================== tags in the kit
+class DefaultFailsItsConstraint(DeadReckoning):
+    _parameter_constraints = {"noise_scale": [Interval(float, 2.0, None)]}
+
+
+class ClaimsParticles(DeadReckoning):
+    @classmethod
+    def estimator_tags(cls) -> EstimatorTags:
+        return dataclasses.replace(super().estimator_tags(), holds_particles=True)
+
+
+def test_the_kit_reads_declared_constraints_and_tags():
+    with pytest.raises(ConformanceError, match="default parameters fail their own declared constraints.*noise_scale"):
+        check_class_attributes(DefaultFailsItsConstraint)
+    with pytest.raises(ConformanceError, match="tagged holds_particles=True but particles is None"):
+        check_particles(ClaimsParticles)

@@ -14,17 +14,17 @@ from filterpy.kalman import (
 from scipy import stats
 
 from filter_zoo.estimators import registry
-from filter_zoo.estimators.gaussian.linalg import cholesky_factor
-from filter_zoo.estimators.gaussian.poses import pose_mean, pose_residual, process_noise
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
 from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
+from filter_zoo.estimators.gaussian.linalg import cholesky_factor
 from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
     RangeMeasurement,
     noise_variance,
     usable_beams,
 )
+from filter_zoo.estimators.gaussian.poses import pose_mean, pose_residual, process_noise
 from filter_zoo.estimators.gaussian.ukf import (
     PoseSigmaPoints,
     UnicycleUnscentedKalmanFilter,
