@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
@@ -152,20 +153,60 @@ class Callable:
 
 @dataclass(frozen=True)
 class Vector:
-    """A sequence of ``length`` elements, each satisfying ``element``."""
+    """A sequence (list, tuple or 1-D array) of ``length`` elements (any number if None), each satisfying ``element``."""
 
-    length: int
+    length: int | None
     element: Constraint
 
     def accepts(self, value: Any) -> bool:
-        """Whether ``value`` has the length and every element passes."""
-        if isinstance(value, (str, bytes, Mapping)) or np.ndim(value) != 1 or len(value) != self.length:
+        """Whether ``value`` is a flat sequence of the length whose every element passes."""
+        if not isinstance(value, (list, tuple, np.ndarray)):
+            return False
+        if self.length is not None and len(value) != self.length:
             return False
         return all(self.element.accepts(item) for item in value)
 
     def describe(self) -> str:
-        """E.g. ``"3 values, each a finite number > 0"``."""
-        return f"{self.length} values, each {self.element.describe()}"
+        """E.g. ``"3 values, each a finite number > 0"`` or ``"a list of values, each ..."``."""
+        count = "a list of values" if self.length is None else f"{self.length} values"
+        return f"{count}, each {self.element.describe()}"
+
+
+@dataclass(frozen=True)
+class Text:
+    """A string."""
+
+    def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is a ``str``."""
+        return isinstance(value, str)
+
+    def describe(self) -> str:
+        """``"a string"``."""
+        return "a string"
+
+
+#: What :class:`SafeName` accepts: a letter or digit, then letters, digits, ``.``, ``_`` or ``-``.
+SAFE_NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+
+
+@dataclass(frozen=True)
+class SafeName:
+    """A name that is safe as one file or folder name on every system.
+
+    Letters, digits, ``.``, ``_`` and ``-``, starting with a letter or digit,
+    at most 100 characters: no path separator, never ``.`` or ``..``.
+    """
+
+    def accepts(self, value: Any) -> bool:
+        """Whether ``value`` is such a name."""
+        return isinstance(value, str) and SAFE_NAME_PATTERN.fullmatch(value) is not None
+
+    def describe(self) -> str:
+        """The rule in words."""
+        return (
+            "a name of letters, digits, '.', '_' or '-' starting with a letter or digit "
+            "(at most 100 characters; usable as a folder name)"
+        )
 
 
 def describe(constraints: Sequence[Constraint]) -> str:
@@ -173,21 +214,24 @@ def describe(constraints: Sequence[Constraint]) -> str:
     return " or ".join(constraint.describe() for constraint in constraints)
 
 
-def check_value(owner: str, name: str, value: Any, constraints: Sequence[Constraint]) -> None:
+def check_value(owner: str, name: str, value: Any, constraints: Sequence[Constraint], separator: str = ": ") -> None:
     """Raise ``ValueError`` naming ``owner``, ``name`` and ``value`` unless some constraint accepts ``value``.
 
     Parameters
     ----------
     owner : str
         What the parameter belongs to, for the message (an estimator's class
-        name, a scenario file and table).
+        name, a scenario table such as ``scenario.arena``).
     name : str
     value : object
     constraints : sequence of Constraint
         Alternatives; one passing is enough.
+    separator : str
+        Between owner and name: ``": "`` (``"ParticleFilter: particle_count must be ..."``)
+        or ``"."`` for a dotted key (``"scenario.arena.centre must be ..."``).
     """
     if not any(constraint.accepts(value) for constraint in constraints):
-        raise ValueError(f"{owner}: {name} must be {describe(constraints)}, got {value!r}")
+        raise ValueError(f"{owner}{separator}{name} must be {describe(constraints)}, got {value!r}")
 
 
 def check_values(owner: str, constraints: Mapping[str, Sequence[Constraint]], values: Mapping[str, Any]) -> None:
@@ -198,6 +242,7 @@ def check_values(owner: str, constraints: Mapping[str, Sequence[Constraint]], va
 
 
 __all__ = [
+    "SAFE_NAME_PATTERN",
     "MAX_ENSEMBLE_SIZE",
     "MAX_PARTICLES",
     "Boolean",
@@ -205,6 +250,8 @@ __all__ = [
     "Constraint",
     "Interval",
     "Options",
+    "SafeName",
+    "Text",
     "Vector",
     "check_value",
     "check_values",

@@ -10,7 +10,10 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
+from filter_zoo.comparisons import cli
 from filter_zoo.comparisons.scenarios import (
+    MAX_DURATION,
+    MAX_FILE_BYTES,
     SCENARIOS,
     PriorSpec,
     Scenario,
@@ -178,7 +181,7 @@ def test_the_shipped_example_loads() -> None:
         ('name = "x"\nsensor = "lidar"', ["scenario.sensor", "'pybullet', 'analytic'"]),
         ('name = "x"\nintegrator = "midpoint"', ["scenario.integrator", "rk4"]),
         ('name = "x"\nbase = "nowhere"', ["scenario.base", "tracking"]),
-        ('name = "x"\nduration = "long"', ["scenario.duration", "seconds"]),
+        ('name = "x"\nduration = "long"', ["scenario.duration", "a finite number in (0, 3600]", "'long'"]),
         ('name = "x"\n[odometry]\nspeed_fraction = -1', ["odometry.speed_fraction", ">= 0"]),
         ('name = "x"\n[kidnap]\npose = [0, 0, 0]', ["scenario.kidnap.time"]),
         ('description = "no name"', ["scenario.name"]),
@@ -214,3 +217,67 @@ def test_scenario_fields_are_validated() -> None:
         Scenario(name="x", controller=lambda ranges: (0.0, 0.0))
     short = SCENARIOS["kidnapped"].with_duration(4.0)
     assert short.duration == 4.0 and short.kidnap_time == pytest.approx(2.0)
+
+
+# ----------------------------------------------------------------------- late or unclear errors, refused up front
+DEEP = "[" * 3000 + "]" * 3000
+LATE_OR_UNCLEAR = [
+    (b'name = "x"\n[arena]\ncylinders = 5\n', "scenario.arena.cylinders must be a list of tables, got 5"),
+    (b'name = "x"\n[arena]\ncentre = 1\n', "scenario.arena.centre must be 2 values, each a finite number, got 1"),
+    (
+        b'name = "x"\n[rangefinder]\nbeam_angles = 7\n',
+        "scenario.rangefinder.beam_angles must be a list of values, each a finite number, got 7",
+    ),
+    (b'name = "x"\nbase = [1]\n', "scenario.base must be one of ['tracking', 'global', "),
+    (
+        b'name = "x"\n[arena]\ncylinders = [{ x = 0.5, y = "up" }]\n',
+        "scenario.arena.cylinders[0].y must be a finite number, got 'up'",
+    ),
+    (b'name = "caf\xe9"\n', "is not UTF-8 text: byte 0xe9 at position 11 cannot be decoded"),
+    (f'name = "x"\nwhere = {DEEP}\n'.encode(), "nests arrays or tables too deeply to be a scenario"),
+    (
+        b'name = "."\n',
+        "scenario.name must be a name of letters, digits, '.', '_' or '-' starting with a letter or digit",
+    ),
+    (b'name = ".."\n', "got '..'"),
+    (b'name = "../escape"\n', "got '../escape'"),
+    (b'name = "a\\\\b"\n', "got 'a\\\\b'"),
+    (b'name = "x"\nworld = "/tmp"\n', "scenario.world must be a name of letters"),
+    (b'name = "x"\nduration = 1e12\n', "scenario.duration must be a finite number in (0, 3600], got 1000000000000.0"),
+    (b'name = "x"\nduration = 3600\ndt = 0.001\n', "scenario.duration / dt must be at most 100000 steps"),
+]
+
+
+@pytest.mark.parametrize(("content", "message"), LATE_OR_UNCLEAR, ids=[m[:40] for _, m in LATE_OR_UNCLEAR])
+def test_bad_files_are_refused_before_any_work_with_one_line_naming_file_key_and_value(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes, message: str
+) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_bytes(content)
+    with pytest.raises(ValueError) as error:
+        load_scenario(path)
+    assert message in str(error.value)
+    assert str(path) in str(error.value)
+    out = tmp_path / "results"
+    status = cli.main(["run", str(path), "--estimators", "pf", "--runs", "1", "--out", str(out)])
+    stderr = capsys.readouterr().err
+    assert status == cli.USAGE_ERROR
+    assert stderr.count("\n") == 1 and stderr.startswith("filter-zoo: error: ")
+    assert " ".join(message.split()) in stderr
+    assert not out.exists()  # nothing written
+
+
+def test_the_same_limits_hold_for_scenarios_built_in_python() -> None:
+    for name in (".", "..", "a/b", "", "x" * 101):
+        with pytest.raises(ValueError, match="scenario.name must be a name of letters"):
+            Scenario(name)
+    with pytest.raises(ValueError, match=r"scenario.duration must be a finite number in \(0, 3600\], got 1e\+12"):
+        Scenario("long", duration=1e12)
+    assert Scenario("x" * 100, duration=MAX_DURATION).duration == MAX_DURATION
+
+
+def test_a_huge_file_is_refused_without_parsing(tmp_path: Path) -> None:
+    path = tmp_path / "huge.toml"
+    path.write_bytes(b'name = "x"\n' + b"#" * MAX_FILE_BYTES)
+    with pytest.raises(ValueError, match=f"more than the {MAX_FILE_BYTES} a scenario file may have"):
+        load_scenario(path)

@@ -1,0 +1,88 @@
+"""The built-in scenarios, by name.
+
+Built-ins use the PyBullet sensor: the data then come from a physics engine's
+ray tests rather than from the analytic caster every estimator uses as its
+map, so an error in that map cannot cancel out between truth and estimate.
+Tests of other layers override ``sensor="analytic"`` (``dataclasses.replace``),
+which is several times faster.
+
+The ``heavy-tailed`` built-in is the reference assignment's part (i) case: the
+true range noise is Student-t (3 degrees of freedom), and *every* estimator is
+told that true model. That is the fair comparison of the claim: with the same
+knowledge, a particle filter can weight particles by the exact heavy-tailed
+density, while a Kalman filter can only use its first two moments (a Gaussian
+of the same variance, ``3 sigma^2``). Giving the filters different knowledge
+would measure the knowledge, not the filters.
+
+Adding a built-in is one more entry in the list :func:`_builtins` returns.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from filter_zoo.comparisons.scenario_model import PriorSpec, Scenario, StartDistribution
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.controllers import Constant
+from filter_zoo.world.noise import StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
+
+
+def _builtins() -> dict[str, Scenario]:
+    arena = Arena()
+    # A circle of radius 0.45 m around the cylinder (radius 0.3 m): the robot's
+    # edge passes about 0.1 m from its surface all the way round.
+    cylinder = arena.cylinders[0]
+    orbit = cylinder.radius + 0.15
+    speed = 0.2
+    tracking = Scenario(
+        name="tracking",
+        description="Gaussian noise, known start (prior 0.1 m / 0.1 rad), Braitenberg drive from a random valid pose",
+        start=StartDistribution("uniform"),
+    )
+    scenarios = [
+        tracking,
+        dataclasses.replace(
+            tracking,
+            name="global",
+            description="Global localisation: uniform prior over the arena, random valid start",
+            prior_spec=PriorSpec("uniform"),
+        ),
+        dataclasses.replace(
+            tracking,
+            name="kidnapped",
+            description="Known start, then teleported to a random valid pose half way (t = 30 s) without odometry",
+            kidnap_time=30.0,
+        ),
+        dataclasses.replace(
+            tracking,
+            name="heavy-tailed",
+            description="Student-t (3 dof) range noise, told to every estimator: part (i), shape vs moments",
+            rangefinder=Rangefinder(noise=StudentTRangeNoise(sigma=0.05, dof=3.0)),
+        ),
+        Scenario(
+            name="near-cylinder",
+            description="Orbit the cylinder 0.1 m from its surface (where the assignment's filter lost accuracy)",
+            arena=arena,
+            controller=Constant(u=speed, w=speed / orbit),
+            duration=30.0,
+            start=StartDistribution("fixed", (cylinder.x, cylinder.y - orbit, 0.0)),
+        ),
+        Scenario(
+            name="offset-arena",
+            description="Arena and cylinder centred at (1, 1); global localisation from the arena centre",
+            arena=arena.translated(1.0, 1.0),
+            start=StartDistribution("fixed", (1.0, 1.0, 0.0)),
+            prior_spec=PriorSpec("uniform"),
+        ),
+    ]
+    return {scenario.name: scenario for scenario in scenarios}
+
+
+#: The built-in scenarios by name.
+SCENARIOS: dict[str, Scenario] = _builtins()
+
+
+def list_scenarios() -> dict[str, str]:
+    """Built-in scenario names with their one-line descriptions."""
+    return {name: scenario.description for name, scenario in SCENARIOS.items()}
