@@ -166,6 +166,6 @@ def test_bad_estimator_parameter_value_fails_before_the_sweep(tmp_path, capsys) 
     code = cli.main(["run", "tracking", "--estimators", "pf:particle_count=-3", "--runs", "1", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2
-    assert err.count("\n") == 1 and "particle_count must be an integer >= 1, got -3" in err
+    assert err.count("\n") == 1 and "particle_count must be an integer in [1, 1000000], got -3" in err
     assert "Traceback" not in err
     assert not out.exists()

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
+from filter_zoo.comparisons import cli
 from filter_zoo.estimators import Estimator, EstimatorTags, get_tags
 from filter_zoo.estimators.parameters import (
     MAX_ENSEMBLE_SIZE,
@@ -166,3 +167,17 @@ def test_get_tags_refuses_non_estimators_and_bad_tags():
         get_tags("nope")
     with pytest.raises(ValueError, match="family must be one of"):
         EstimatorTags(family="kalman")
+
+
+def test_the_cli_refuses_a_huge_particle_count_up_front_in_one_line(tmp_path, capsys):
+    out = tmp_path / "results"
+    status = cli.main(
+        ["run", "tracking", "--estimators", "pf:particle_count=1000000000", "--runs", "1", "--out", str(out)]
+    )
+    err = capsys.readouterr().err
+    assert status == cli.USAGE_ERROR
+    assert err == (
+        "filter-zoo: error: estimator 'pf[particle_count=1000000000]': "
+        "ParticleFilter: particle_count must be an integer in [1, 1000000], got 1000000000\n"
+    )
+    assert not out.exists()
