@@ -145,7 +145,7 @@ def assert_nees_consistent(
     ValueError
         If an argument is malformed.
     """
-    from scipy import stats
+    from filter_zoo.estimators.statistics import nees_band
 
     values = np.asarray(nees, dtype=float)
     if values.ndim != 2 or values.shape[0] < 1 or values.shape[1] < 1:
@@ -159,7 +159,7 @@ def assert_nees_consistent(
     if not 0 <= min_fraction <= 1:
         raise ValueError(f"min_fraction must be in [0, 1], got {min_fraction!r}")
     runs = values.shape[0]
-    low, high = stats.chi2.ppf([(1 - confidence) / 2, (1 + confidence) / 2], df=runs * dof) / runs
+    low, high = nees_band(runs, int(dof), confidence)
     average = values.mean(axis=0)
     inside = (average >= low) & (average <= high)
     fraction = float(inside.mean())
@@ -270,19 +270,19 @@ def assert_tracks(
     float
         The position RMSE (m).
     """
-    from filter_zoo.estimators.checks import replay, tight_prior
+    from filter_zoo.estimators.checks.accuracy import describe_errors, position_errors
+    from filter_zoo.estimators.checks.recordings import replay, tight_prior
 
     if not max_rmse > 0:
         raise ValueError(f"max_rmse must be > 0, got {max_rmse!r}")
     prior = tight_prior(recording.poses[0]) if prior is None else prior
     rng = np.random.default_rng(DEFAULT_SEED) if rng is None else rng
     means, _ = replay(estimator, recording, prior, rng)
-    errors = np.linalg.norm(means[:, :2] - recording.poses[:, :2], axis=1)
+    errors = position_errors(means, recording)
     rmse = float(np.sqrt(np.mean(errors**2)))
     if not rmse <= max_rmse:
-        worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
         raise AssertionError(
             f"{type(estimator).__name__} position RMSE {rmse:.3f} m over {recording.steps} steps exceeds "
-            f"{max_rmse} m (worst error {errors[worst]:.3f} m at step {worst}, final {errors[-1]:.3f} m)"
+            f"{max_rmse} m ({describe_errors(errors)})"
         )
     return rmse

@@ -58,3 +58,21 @@ def nearest_positive_definite(cov: np.ndarray, floor: float = 1e-12) -> np.ndarr
         return cov
     values = np.maximum(values, floor)
     return symmetrise((vectors * values) @ vectors.T)
+
+
+def nees_band(runs: int, dof: int = 3, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``confidence`` band of the run-averaged NEES of a consistent filter.
+
+    Over ``runs`` independent runs, ``runs`` times the run-averaged NEES is
+    chi-square with ``runs * dof`` degrees of freedom (Bar-Shalom, Li and
+    Kirubarajan, 5.4.2), so the band is
+    ``chi2.ppf((1 -+ confidence) / 2, runs * dof) / runs``.
+
+    Returns
+    -------
+    (low, high) : tuple of float
+    """
+    from scipy import stats
+
+    low, high = stats.chi2.ppf([(1 - confidence) / 2, (1 + confidence) / 2], df=runs * dof) / runs
+    return float(low), float(high)

@@ -71,6 +71,12 @@ def position_errors(means: np.ndarray, recording: Recording) -> np.ndarray:
     return np.linalg.norm(means[:, :2] - recording.poses[: len(means), :2], axis=1)
 
 
+def describe_errors(errors: np.ndarray) -> str:
+    """``"worst error 0.123 m at step 45, final 0.067 m"`` for errors (K + 1,), for failure messages."""
+    worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
+    return f"worst error {errors[worst]:.3f} m at step {worst}, final {errors[-1]:.3f} m"
+
+
 def final_error(errors: np.ndarray) -> float:
     """Mean of the last 10 % (at least one) of a run's errors."""
     return float(np.mean(errors[-max(1, len(errors) // 10) :]))
@@ -201,7 +207,6 @@ def _require_tracking(subject: Subject, name: str, kind: str, run: str, generic_
     mean_error = float(np.mean(errors))
     if mean_error <= tolerance:
         return
-    worst = int(np.nanargmax(errors)) if np.isfinite(errors).any() else 0
     reference, reckoned = _reference_errors(estimator.model, kind)
     cause = _tracking_cause(estimator, recording, means, tolerance)
     raise fail(
@@ -209,8 +214,7 @@ def _require_tracking(subject: Subject, name: str, kind: str, run: str, generic_
         name,
         f"on {run.format(steps=recording.steps)} from a tight prior at the true start, the mean position error is "
         f"{mean_error:.3f} m; allowed {tolerance:.3f} m ({TOLERANCE_FACTOR:g} x the larger of the reference EKF's "
-        f"{reference:.3f} m and dead reckoning's {reckoned:.3f} m); worst {errors[worst]:.3f} m at step {worst}, "
-        f"final {errors[-1]:.3f} m.\n  Detected cause: "
+        f"{reference:.3f} m and dead reckoning's {reckoned:.3f} m); {describe_errors(errors)}.\n  Detected cause: "
         + (cause[0] if cause else "none of the kit's counterfactual replays (odometry, turn sign, outlier beams)"),
         cause[1] if cause else generic_fix,
     )

@@ -8,68 +8,34 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from filter_zoo.estimators.checks.accuracy import (
-    check_measurements_matter,
-    check_tracks_small_run,
-    check_tracks_straight_run,
-)
-from filter_zoo.estimators.checks.construction import (
-    check_class_attributes,
-    check_clone_is_fresh,
-    check_constructor_stores_params,
-)
-from filter_zoo.estimators.checks.estimates import (
-    check_covariance_symmetric_psd,
-    check_diagnostics,
-    check_estimate_not_aliased,
-    check_estimate_shapes_and_types,
-    check_heading_wrapped,
-    check_particles,
-)
+from filter_zoo.estimators.checks import accuracy, construction, estimates, inputs, lifecycle, randomness
 from filter_zoo.estimators.checks.framework import CheckSkipped, ConformanceError, label_of
-from filter_zoo.estimators.checks.inputs import (
-    check_bad_input_rejected,
-    check_gaussian_prior,
-    check_inf_and_max_range_readings,
-    check_inputs_not_mutated,
-    check_uniform_prior,
-)
-from filter_zoo.estimators.checks.lifecycle import (
-    check_clone_behaves_like_original,
-    check_predict_grows_uncertainty,
-    check_reset_restarts,
-)
-from filter_zoo.estimators.checks.randomness import (
-    check_no_global_random_state,
-    check_same_seed_reproducible,
-    check_seed_dependence,
-)
 from filter_zoo.estimators.interface import Estimator
 
 _CHECKS: tuple[Callable[..., None], ...] = (
-    check_class_attributes,
-    check_constructor_stores_params,
-    check_clone_is_fresh,
-    check_estimate_shapes_and_types,
-    check_covariance_symmetric_psd,
-    check_heading_wrapped,
-    check_estimate_not_aliased,
-    check_same_seed_reproducible,
-    check_seed_dependence,
-    check_no_global_random_state,
-    check_inputs_not_mutated,
-    check_inf_and_max_range_readings,
-    check_bad_input_rejected,
-    check_gaussian_prior,
-    check_uniform_prior,
-    check_reset_restarts,
-    check_clone_behaves_like_original,
-    check_predict_grows_uncertainty,
-    check_particles,
-    check_diagnostics,
-    check_tracks_straight_run,
-    check_tracks_small_run,
-    check_measurements_matter,
+    construction.check_class_attributes,
+    construction.check_constructor_stores_params,
+    construction.check_clone_is_fresh,
+    estimates.check_estimate_shapes_and_types,
+    estimates.check_covariance_symmetric_psd,
+    estimates.check_heading_wrapped,
+    estimates.check_estimate_not_aliased,
+    randomness.check_same_seed_reproducible,
+    randomness.check_seed_dependence,
+    randomness.check_no_global_random_state,
+    inputs.check_inputs_not_mutated,
+    inputs.check_inf_and_max_range_readings,
+    inputs.check_bad_input_rejected,
+    inputs.check_gaussian_prior,
+    inputs.check_uniform_prior,
+    lifecycle.check_reset_restarts,
+    lifecycle.check_clone_behaves_like_original,
+    lifecycle.check_predict_grows_uncertainty,
+    estimates.check_particles,
+    estimates.check_diagnostics,
+    accuracy.check_tracks_straight_run,
+    accuracy.check_tracks_small_run,
+    accuracy.check_measurements_matter,
 )
 
 

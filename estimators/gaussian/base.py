@@ -247,23 +247,21 @@ class GaussianEstimator(Estimator):
         Floating-point warnings are silenced: an overflow or NaN is caught as a
         non-finite result by :meth:`_finish_step` and counted instead.
         """
-        try:
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                return action()
-        except _STEP_FAILURES:
-            self._restore(snapshot)
+        for retry in (False, True):
+            try:
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    return action()
+            except _STEP_FAILURES:
+                self._restore(snapshot)
+            if retry:
+                self.counters["failed_steps"] += 1
+                return None
             self.counters["recoveries"] += 1
-        mean, cov = self._state()
-        cov, _ = repair_covariance(cov)
-        floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.trace(cov)) / len(cov))
-        self._set_state(mean, nearest_positive_definite(cov, floor=10 * floor))
-        try:
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                return action()
-        except _STEP_FAILURES:
-            self._restore(snapshot)
-            self.counters["failed_steps"] += 1
-            return None
+            mean, cov = self._state()
+            cov, _ = repair_covariance(cov)
+            floor = max(ABSOLUTE_JITTER, RELATIVE_JITTER * float(np.trace(cov)) / len(cov))
+            self._set_state(mean, nearest_positive_definite(cov, floor=10 * floor))
+        return None
 
     def _finish_step(self, snapshot: Any, truncate: bool) -> None:
         """Wrap, check, repair and (optionally) truncate the belief after a step."""
