@@ -271,7 +271,9 @@ def test_the_same_limits_hold_for_scenarios_built_in_python() -> None:
     for name in (".", "..", "a/b", "", "x" * 101):
         with pytest.raises(ValueError, match="scenario.name must be a name of letters"):
             Scenario(name)
-    with pytest.raises(ValueError, match=r"scenario.duration must be a finite number in \(0, 3600\], got 1000000000000\.0"):
+    with pytest.raises(
+        ValueError, match=r"scenario.duration must be a finite number in \(0, 3600\], got 1000000000000\.0"
+    ):
         Scenario("long", duration=1e12)
     assert Scenario("x" * 100, duration=MAX_DURATION).duration == MAX_DURATION
 

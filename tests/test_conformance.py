@@ -612,6 +612,8 @@ def test_a_textbook_ungated_ekf_from_the_readme_is_told_about_outlier_beams():
     assert "Detected cause: outlier beams" in message
     assert "chi2.ppf(0.99, 1)" in message
     assert "sign" not in message  # the turn direction is not blamed
+    # The suggested fix, a per-beam chi-square(1) gate at 0.99, makes it pass.
+    check_tracks_small_run(lambda: TextbookEKF(Model(), gate=float(stats.chi2.ppf(0.99, 1))))
 
 
 def test_tracking_tolerances_come_from_the_references_on_the_same_recording():

@@ -14,13 +14,18 @@ from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step, wrap_
 
 
 class TextbookEKF(Estimator):
-    """Textbook EKF: exact unicycle prediction, finite-difference range Jacobian, every finite beam used."""
+    """Textbook EKF: exact unicycle prediction, finite-difference range Jacobian, every finite beam used.
+
+    ``gate`` is the fix the kit suggests: a beam is used only if its squared
+    innovation is within ``gate`` times its variance (``inf``: no gate).
+    """
 
     description = "Textbook EKF without a gate (a kit test subject)"
 
-    def __init__(self, model, *, step: float = 1e-4) -> None:
+    def __init__(self, model, *, step: float = 1e-4, gate: float = np.inf) -> None:
         super().__init__(model)
         self.step = step
+        self.gate = gate
 
     @classmethod
     def estimator_tags(cls):
@@ -43,7 +48,12 @@ class TextbookEKF(Estimator):
         if not used.any():
             return
         H, innovation = H[used], ranges[used] - expected[0, used]
-        S = H @ self._cov @ H.T + self.model.rangefinder.noise.variance * np.eye(int(used.sum()))
+        variance = self.model.rangefinder.noise.variance
+        passed = innovation**2 <= self.gate * (np.einsum("bi,ij,bj->b", H, self._cov, H) + variance)  # the fix
+        if not passed.any():
+            return
+        H, innovation = H[passed], innovation[passed]
+        S = H @ self._cov @ H.T + variance * np.eye(len(innovation))
         K = self._cov @ H.T @ np.linalg.inv(S)
         self._mean = self._mean + K @ innovation
         self._mean[2] = wrap_angle(self._mean[2])
