@@ -237,6 +237,13 @@ class Scenario:
         if self.sensor not in SENSORS:
             raise ValueError(f"scenario.sensor must be one of {list(SENSORS)}, got {self.sensor!r}")
         integrator_by_name(self.integrator)
+        # Fixed poses are checked now, not when the first trial simulates (a sweep would record failed trials).
+        for key, pose in (
+            ("start.pose", self.start.pose if self.start.kind == "fixed" else None),
+            ("kidnap_pose", self.kidnap_pose),
+        ):
+            if pose is not None and not self.arena.is_valid(np.array([pose]))[0]:
+                raise ValueError(f"scenario.{key} {list(pose)} is outside the walls or inside an obstacle of the arena")
         if self.world != "":
             check_value("scenario", "world", self.world, SCENARIO_CONSTRAINTS["name"], ".")
 

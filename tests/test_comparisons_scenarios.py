@@ -243,6 +243,14 @@ LATE_OR_UNCLEAR = [
     (b'name = "../escape"\n', "got '../escape'"),
     (b'name = "a\\\\b"\n', "got 'a\\\\b'"),
     (b'name = "x"\nworld = "/tmp"\n', "scenario.world must be a name of letters"),
+    (
+        b'name = "x"\n[start]\nkind = "fixed"\npose = [0.5, 0.6, 0.0]\n',
+        "scenario.start.pose [0.5, 0.6, 0.0] is outside the walls or inside an obstacle of the arena",
+    ),
+    (
+        b'name = "x"\n[kidnap]\ntime = 5.0\npose = [9.0, 0.0, 0.0]\n',
+        "scenario.kidnap_pose [9.0, 0.0, 0.0] is outside the walls or inside an obstacle of the arena",
+    ),
     (b'name = "x"\nduration = 1e12\n', "scenario.duration must be a finite number in (0, 3600], got 1000000000000.0"),
     (b'name = "x"\nduration = 3600\ndt = 0.001\n', "scenario.duration / dt must be at most 100000 steps"),
 ]
