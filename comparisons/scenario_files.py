@@ -77,7 +77,7 @@ TABLES: dict[str, type] = {
     "prior": PriorSpec,
 }
 _MODEL_TABLES: dict[str, type] = {"rangefinder": Rangefinder, "odometry": OdometryNoise}
-_POSE = [Vector(3, Interval(float))]
+_POSE: list[Constraint] = [Vector(3, Interval(float))]
 _KIDNAP: dict[str, list[Constraint]] = {"time": [Interval(float)], "pose": _POSE}
 _ALLOWED = sorted([*TOP_LEVEL, *TABLES, "controller", "model", "kidnap"])
 
@@ -140,11 +140,12 @@ def _check_fields(table: Any, cls: type, where: str) -> None:
                 _check_fields(item, shape[0], f"{where}.{key}[{index}]")
         elif isinstance(shape, list):
             check_value(where, key, value, shape, ".")
-        elif dataclasses.is_dataclass(shape):
+        elif isinstance(shape, type) and dataclasses.is_dataclass(shape):
             _check_fields(value, shape, f"{where}.{key}")
         else:
             inner = _require_table(value, f"{where}.{key}")
-            tagged = CONFIG_TYPES.get(inner.get("type")) if isinstance(inner.get("type"), str) else None
+            tag = inner.get("type")
+            tagged = CONFIG_TYPES.get(tag) if isinstance(tag, str) else None
             if tagged is not None:
                 _check_fields(inner, tagged, f"{where}.{key}")
 
@@ -271,7 +272,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
             f"{where} is not UTF-8 text: byte {raw[error.start]:#04x} at position {error.start} cannot be decoded"
         ) from None
     try:
-        data = tomllib.loads(text)
+        data: Mapping[str, Any] = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"{where} is not valid TOML: {error}") from None
     except RecursionError:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -88,7 +89,8 @@ def dead_reckoning(recording: Recording, start: np.ndarray) -> np.ndarray:
     poses[0] = start
     intervals = np.diff(recording.times)
     for k in range(recording.steps):  # sequential by nature: each pose is the previous one moved
-        poses[k + 1] = unicycle_step(poses[k], *map(float, recording.odometry[k]), float(intervals[k]))
+        u, w = (float(value) for value in recording.odometry[k])
+        poses[k + 1] = unicycle_step(poses[k], u, w, float(intervals[k]))
     return poses
 
 
@@ -146,7 +148,7 @@ def grazing_beams(model: Model, recording: Recording) -> np.ndarray:
     return flips | jumps
 
 
-def _variant(recording: Recording, **changes: np.ndarray) -> Recording:
+def _variant(recording: Recording, **changes: Any) -> Recording:
     return dataclasses.replace(recording, **changes)
 
 

@@ -130,9 +130,10 @@ def estimator_frame(error: BaseException, cls: type | None) -> str:
             continue
     outside_kit = [frame for frame in frames if not str(Path(frame.filename).resolve()).startswith(_KIT_FILES)]
     own = [frame for frame in frames if str(Path(frame.filename).resolve()) in own_files]
-    chosen = (own or outside_kit or frames or [None])[-1]
-    if chosen is None:
+    candidates = own or outside_kit or list(frames)
+    if not candidates:
         return "no traceback"
+    chosen = candidates[-1]
     source = f": {chosen.line.strip()}" if chosen.line else ""
     return f"{chosen.filename}:{chosen.lineno} in {chosen.name}{source}"
 

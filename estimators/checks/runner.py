@@ -108,6 +108,7 @@ class ConformanceReport:
 
 def _run_one(check: Callable[..., None], estimator: Any, quick: bool, reason: str | None) -> CheckResult:
     started = time.perf_counter()
+    outcome: Outcome
     try:
         check(estimator, quick=quick)
     except CheckSkipped as skipped:
