@@ -9,11 +9,13 @@ ignored. The registry and conformance tests plug it in by every route.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any, ClassVar
 
 import numpy as np
 
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import Interval
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import symmetrise
 from filter_zoo.estimators.tags import EstimatorTags
@@ -34,6 +36,7 @@ class DeadReckoning(Estimator):
     """
 
     description = "Dead reckoning with linearised covariance growth (a plug-in example)"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {"noise_scale": [Interval(float, 0.0, None)]}
 
     @classmethod
     def estimator_tags(cls) -> EstimatorTags:
@@ -45,8 +48,6 @@ class DeadReckoning(Estimator):
         self.noise_scale = noise_scale
 
     def _reset(self, prior: Prior) -> None:
-        if not (np.isfinite(self.noise_scale) and self.noise_scale >= 0):
-            raise ValueError(f"noise_scale must be finite and >= 0, got {self.noise_scale!r}")
         self._mean, self._cov = prior.moments(self.model.arena)
 
     def _predict(self, u: float, w: float, dt: float) -> None:

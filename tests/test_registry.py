@@ -18,7 +18,18 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.estimators import Estimator, GaussianPrior, Model, available, load, make, register, spec, unregister
+from filter_zoo.estimators import (
+    Estimator,
+    GaussianPrior,
+    Model,
+    UniformPrior,
+    available,
+    load,
+    make,
+    register,
+    spec,
+    unregister,
+)
 from filter_zoo.estimators.checks import check_estimator
 from filter_zoo.estimators.registry import ENTRY_POINT_GROUP
 
@@ -291,3 +302,13 @@ def test_a_registered_name_takes_precedence_over_an_entry_point(plugin_site, reg
 
 def test_package_exports_the_registry_functions():
     assert estimators.make is make and estimators.register is register and estimators.available is available
+
+
+def test_a_plug_in_declares_its_constraints_and_the_registry_checks_them_up_front():
+    from plugin_example import DeadReckoning
+
+    with pytest.raises(ValueError, match=r"DeadReckoning: noise_scale must be a finite number >= 0, got -1\.0"):
+        DeadReckoning.validate_params({"noise_scale": -1.0})
+    instance = DeadReckoning(Model(), noise_scale=-1.0)  # the constructor only stores
+    with pytest.raises(ValueError, match="noise_scale must be a finite number >= 0"):
+        instance.reset(UniformPrior(), np.random.default_rng(0))
