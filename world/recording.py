@@ -99,7 +99,9 @@ class Recording:
             if not np.isfinite(getattr(self, name)).all():
                 raise ValueError(f"recording.{name} must be finite")
         if self.has_truth and not np.isfinite(self.poses).all():
-            raise ValueError("recording.poses must be finite (a log without ground truth sets extra['has_truth'] = False)")
+            raise ValueError(
+                "recording.poses must be finite (a log without ground truth sets extra['has_truth'] = False)"
+            )
         if not self.has_truth and not np.isnan(self.poses).all():
             raise ValueError("recording.poses must be all NaN when extra['has_truth'] is False")
         if steps < 0:
