@@ -40,14 +40,12 @@ from filter_zoo.world.kinematics import wrap_angle
 from filter_zoo.world.noise import OdometryNoise
 from filter_zoo.world.rangefinder import Rangefinder
 from filter_zoo.world.recording import Recording
-from filter_zoo.world.simulation import SENSORS, Kidnap
+from filter_zoo.world.simulation import MAX_STEPS, SENSORS, Kidnap
 from filter_zoo.world.simulation import simulate as simulate_world
 from filter_zoo.world.validation import require_finite, require_non_negative, require_positive
 
 #: Longest run a scenario may ask for (s): an hour of robot time.
 MAX_DURATION = 3600.0
-#: Most control steps (``duration / dt``) a scenario may ask for.
-MAX_STEPS = 100_000
 #: Constraints of the scenario's plain fields, shared with scenario files.
 SCENARIO_CONSTRAINTS: dict[str, list[Any]] = {
     "name": [SafeName()],

@@ -8,7 +8,6 @@ import pytest
 
 from filter_zoo.comparisons.runner import MAX_RUNS
 from filter_zoo.reports.cli import main
-from filter_zoo.world.simulation import MAX_STEPS
 
 SCENARIO_FILES = {
     "no-room": (
@@ -18,11 +17,11 @@ SCENARIO_FILES = {
     ),
     "in-wall": (
         'name = "in-wall"\n[start]\nkind = "fixed"\npose = [1.99, 0.0, 0.0]\n',
-        r"scenario 'in-wall': start\.pose \(1\.99, 0\.0, 0\.0\) is outside the walls or inside an obstacle",
+        r"in-wall\.toml: scenario\.start\.pose \[1\.99, 0\.0, 0\.0\] is outside the walls or inside an obstacle",
     ),
     "in-cylinder": (
         'name = "in-cylinder"\n[start]\nkind = "fixed"\npose = [0.5, 0.6, 0.0]\n',
-        r"scenario 'in-cylinder': start\.pose \(0\.5, 0\.6, 0\.0\) is outside the walls or inside an obstacle",
+        r"in-cylinder\.toml: scenario\.start\.pose \[0\.5, 0\.6, 0\.0\] is outside the walls or inside an obstacle",
     ),
     "gaussian-in-wall": (
         'name = "gaussian-in-wall"\n[start]\nkind = "gaussian"\npose = [3.0, 0.0, 0.0]\nstd = [0.01, 0.01, 0.1]\n',
@@ -30,7 +29,7 @@ SCENARIO_FILES = {
     ),
     "kidnap-in-wall": (
         'name = "kidnap-in-wall"\n[kidnap]\ntime = 1.0\npose = [5.0, 0.0, 0.0]\n',
-        r"scenario 'kidnap-in-wall': kidnap_pose \(5\.0, 0\.0, 0\.0\) is outside the walls",
+        r"kidnap-in-wall\.toml: scenario\.kidnap_pose \[5\.0, 0\.0, 0\.0\] is outside the walls",
     ),
     "too-fast": (
         'name = "too-fast"\n[controller]\ntype = "constant"\nu = 1e308\n',
@@ -38,7 +37,7 @@ SCENARIO_FILES = {
     ),
     "too-long": (
         'name = "too-long"\nduration = 1e12\n',
-        rf"scenario 'too-long': duration must be at most {MAX_STEPS} control periods",
+        r"too-long\.toml: scenario\.duration must be a finite number in \(0, 3600\], got 1000000000000\.0",
     ),
 }
 
@@ -70,7 +69,7 @@ def test_an_invalid_scenario_file_is_refused_before_any_trial(
     "options, expected",
     [
         (["--runs", "100000000"], f"runs must be an integer in [1, {MAX_RUNS}], got 100000000"),
-        (["--duration", "1e12"], f"scenario 'tracking': duration must be at most {MAX_STEPS} control periods"),
+        (["--duration", "1e12"], "scenario.duration must be a finite number in (0, 3600], got 1000000000000.0"),
     ],
     ids=["runs", "duration"],
 )

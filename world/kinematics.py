@@ -11,10 +11,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import overload
 
 import numpy as np
 
 Derivative = Callable[[float, np.ndarray], np.ndarray]
+
+
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: np.ndarray) -> np.ndarray: ...
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
@@ -182,7 +189,7 @@ def unicycle_inputs(poses: np.ndarray, dt: np.ndarray | float) -> tuple[np.ndarr
     """
     poses = np.asarray(poses, dtype=float)
     dt = np.broadcast_to(np.asarray(dt, dtype=float), (len(poses) - 1,))
-    half_turn = wrap_angle(np.diff(poses[:, 2])) / 2
+    half_turn = np.asarray(wrap_angle(np.diff(poses[:, 2]))) / 2
     direction = poses[:-1, 2] + half_turn
     step = np.diff(poses[:, :2], axis=0)
     along = step[:, 0] * np.cos(direction) + step[:, 1] * np.sin(direction)

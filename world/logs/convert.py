@@ -86,7 +86,8 @@ def recording_from_log(
     ranges = np.array(scans.ranges[keep], dtype=float)
     with np.errstate(invalid="ignore"):
         ranges[~np.isfinite(ranges) | (ranges < scans.range_min) | (ranges >= scans.range_max)] = np.inf
-    rangefinder = Rangefinder(beam_angles=tuple(wrap_angle(scans.angles + offset[2])), max_range=scans.range_max)
+    angles = wrap_angle(scans.angles + offset[2])
+    rangefinder = Rangefinder(beam_angles=tuple(float(a) for a in angles), max_range=scans.range_max)
     steps = len(stamps) - 1
     return Recording(
         times=stamps - stamps[0],
@@ -142,7 +143,8 @@ def log_from_recording(recording: Recording, *, time_origin: float = 0.0) -> tup
     odometry = np.empty((recording.steps + 1, 3))
     odometry[0] = recording.poses[0] if np.all(np.isfinite(recording.poses[0])) else 0.0
     for k in range(recording.steps):  # a cumulative chain: each pose depends on the one before
-        odometry[k + 1] = unicycle_step(odometry[k], *recording.odometry[k], dt[k])
+        u, w = recording.odometry[k]
+        odometry[k + 1] = unicycle_step(odometry[k], u, w, dt[k])
     has_truth = bool(recording.extra.get("has_truth", True))
     truth = PoseStream(stamps, recording.poses.copy()) if has_truth else None
     velocities = np.vstack([recording.odometry, recording.odometry[-1:]]) if recording.steps else np.zeros((1, 2))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
@@ -111,6 +112,10 @@ def write_csv_log(streams: LogStreams, folder: str | os.PathLike) -> Path:
     for name, piece in pieces.items():
         if isinstance(piece, PoseStream):
             piece = pd.DataFrame(np.column_stack([piece.stamps, piece.poses]), columns=list(POSE_COLUMNS))
-        text = piece.to_csv(index=False, float_format="%.17g")
-        atomic_write(folder / name, lambda stream, text=text: stream.write(text.encode()))
+        data = piece.to_csv(index=False, float_format="%.17g").encode()
+
+        def write(stream: IO[bytes], data: bytes = data) -> None:
+            stream.write(data)
+
+        atomic_write(folder / name, write)
     return folder

@@ -6,7 +6,9 @@ import math
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +62,9 @@ class _Bag:
     def __init__(self, path: Path) -> None:
         from rosbags.typesys import Stores, get_typestore
 
+        self._reader: Any
+        self._deserialize: Callable[[Any, str], Any] | None
+
         if not path.exists():
             raise LogError(f"{path}: no such bag")
         if path.is_dir():
@@ -90,8 +95,10 @@ class _Bag:
     def messages(self, topics: list[str]):
         """``(topic, msgtype, bag timestamp in ns, message)`` in time order."""
         connections = [connection for connection in self._reader.connections if connection.topic in topics]
+        deserialize = self._deserialize
+        assert deserialize is not None, "messages() is only called inside the bag's with-block"
         for connection, timestamp, raw in self._reader.messages(connections=connections):
-            yield connection.topic, connection.msgtype, timestamp, self._deserialize(raw, connection.msgtype)
+            yield connection.topic, connection.msgtype, timestamp, deserialize(raw, connection.msgtype)
 
 
 def _open_bag(path: Path) -> _Bag:
@@ -275,7 +282,7 @@ def write_bag(
         fields = {"stamp": _time(typestore, nanoseconds(seconds)), "frame_id": frame}
         return types["std_msgs/msg/Header"](**({"seq": sequence} if ros1 else {}), **fields)
 
-    messages: list[tuple[int, str, str, object]] = []  # (stamp ns, topic, type, message)
+    messages: list[tuple[int, str, str, Any]] = []  # (stamp ns, topic, type, message)
     scans = streams.scans
     for index, (stamp, ranges) in enumerate(zip(scans.stamps, scans.ranges)):
         scan = types[SCAN_TYPE](
@@ -331,7 +338,7 @@ def write_bag(
         if ros1:
             from rosbags.rosbag1 import Writer as Ros1Writer
 
-            writer = Ros1Writer(target)
+            writer: Any = Ros1Writer(target)
         else:
             from rosbags.rosbag2 import StoragePlugin, Writer
 
