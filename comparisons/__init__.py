@@ -1,4 +1,4 @@
-"""Comparisons: scenarios, Monte Carlo trials, metrics, the Cramer-Rao bound, a resumable results store and the CLI.
+"""Comparisons: scenarios, Monte Carlo trials, metrics, the Cramer-Rao bound, a resumable results store, the exercises and the bench.
 
 Modules (imported on demand, so ``import comparisons`` stays cheap):
 
@@ -12,5 +12,7 @@ Modules (imported on demand, so ``import comparisons`` stays cheap):
   (:func:`~filter_zoo.comparisons.runner.run_sweep`);
 * :mod:`filter_zoo.comparisons.store`: the results directory
   (:class:`~filter_zoo.comparisons.store.ResultsStore`);
-* :mod:`filter_zoo.comparisons.cli`: ``filter-zoo list | simulate | run | bench``.
+* :mod:`filter_zoo.comparisons.exercises`: the assignment's Exercises 1-2, seeded and stored beside a sweep;
+* :mod:`filter_zoo.comparisons.environment`: machine, thread and package-version information;
+* :mod:`filter_zoo.comparisons.bench`: ``filter-zoo bench`` (the command line is :mod:`filter_zoo.reports.cli`).
 """

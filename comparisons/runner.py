@@ -37,13 +37,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import platform
 import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from importlib import metadata
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -52,6 +50,7 @@ import numpy as np
 from tqdm import tqdm
 
 from filter_zoo.comparisons.bound import scenario_bound
+from filter_zoo.comparisons.environment import package_versions
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore, dumps
 from filter_zoo.comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
@@ -59,7 +58,6 @@ from filter_zoo.world.recording import Recording
 
 WORLD_STREAM = 0
 ESTIMATOR_STREAM = 1
-_VERSIONED = ("filter-zoo", "numpy", "scipy", "filterpy", "pybullet", "pandas", "dask", "distributed")
 
 
 def stable_key(name: str) -> int:
@@ -113,17 +111,6 @@ def trial_task(
 
 
 # ---------------------------------------------------------------- configuration
-def package_versions() -> dict[str, str]:
-    """Python and the versions of the packages results depend on."""
-    versions = {"python": platform.python_version()}
-    for name in _VERSIONED:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            pass
-    return versions
-
-
 def _merged_config(
     store: ResultsStore,
     scenarios: Sequence[Scenario],

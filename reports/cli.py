@@ -1,20 +1,43 @@
-"""The ``filter-zoo`` console script: the comparisons CLI plus the ``report`` subcommand.
+"""The ``filter-zoo`` command line: ``list``, ``simulate``, ``run``, ``bench``, ``exercises`` and ``report``.
+
+One handler per subcommand (``handle_<name>(args) -> int``); ``run`` and
+``report`` run their sweeps through one function, :func:`run_passes`.
+
+Estimators are given as ``name`` or ``name:key=value:key=value`` (values are
+Python literals, else strings), ``package.module:ClassName`` and
+``package.module:ClassName:key=value`` also work; several are separated by
+commas (``--estimators pf:particle_count=2000,ekf``; a comma followed by
+``key=value`` continues the previous estimator's parameters). Results are
+filed under labels such as ``pf[particle_count=2000]``.
 
 ``filter-zoo report`` runs the default comparison sweep (sized to finish in
-about three minutes on a 2-core machine) into ``filter-zoo-report/results``
-and writes ``filter-zoo-report/index.html``; ``filter-zoo report DIR`` builds
-the report from an existing results directory without running anything.
+about three minutes on a 2-core machine) and the assignment's exercises into
+``filter-zoo-report/results`` and writes ``filter-zoo-report/index.html``;
+``filter-zoo report DIR`` builds the report from an existing results directory
+without running or simulating anything.
+
+Errors (unknown names, bad parameters, unwritable directories, bad scenario
+files) print one line on stderr and exit with status 2; no traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
+import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any, NoReturn
 
-# The comparisons CLI's argument types, so both halves of the command line validate alike.
-from filter_zoo.comparisons.cli import CommandError, _positive_int, _seed
+from filter_zoo import estimators
+from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenarios
+from filter_zoo.comparisons.trials import EstimatorConfig
+
+PROGRAM = "filter-zoo"
+#: Exit status of a user error.
+USAGE_ERROR = 2
 
 #: Output directory of ``filter-zoo report`` (not ``reports/``, the package's name).
 DEFAULT_OUT = "filter-zoo-report"
@@ -37,7 +60,229 @@ QUICK_FRONTIER_COUNTS = (100,)
 QUICK_RUNS = 2
 QUICK_DURATION = 10.0
 
+#: Columns of the table ``run`` prints when it finishes.
+_HEADLINE = (
+    "scenario",
+    "estimator",
+    "runs",
+    "failed",
+    "success_rate",
+    "position_rmse_pooled",
+    "pooled_rmse_to_bound",
+    "mean_nees",
+    "step_cost_mean",
+)
 
+
+class CommandError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+#: The report command's user errors (the same as every command's).
+ReportError = CommandError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        # One line instead of usage + message; --help still prints the usage.
+        self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see --help)\n")
+
+
+# ---------------------------------------------------------------- argument types
+def argument_type(
+    convert: Callable[[str], Any], accept: Callable[[Any], bool], requirement: str
+) -> Callable[[str], Any]:
+    """An argparse ``type`` that converts the text and checks it, with a message naming the requirement."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {requirement}, got {text!r}") from None
+        if not accept(value):
+            raise argparse.ArgumentTypeError(f"must be {requirement}, got {text!r}")
+        return value
+
+    return parse
+
+
+positive_int = argument_type(int, lambda value: value >= 1, "a positive integer")
+seed = argument_type(int, lambda value: value >= 0, "an integer >= 0")
+duration = argument_type(float, lambda value: 0 < value < float("inf"), "a finite number of seconds > 0")
+
+
+# ---------------------------------------------------------------- shared pieces
+def split_estimators(text: str) -> list[EstimatorConfig]:
+    """Parse a comma-separated estimator list (see the module docstring)."""
+    specs: list[str] = []
+    for token in (part.strip() for part in text.split(",")):
+        if not token:
+            raise ValueError(f"empty estimator in {text!r}")
+        if specs and "=" in token and ":" not in token.split("=", 1)[0]:
+            specs[-1] = f"{specs[-1]},{token}"
+        else:
+            specs.append(token)
+    return [EstimatorConfig.parse(spec) for spec in specs]
+
+
+def chosen_scenarios(names: Sequence[str], duration: float | None, sensor: str | None = None) -> list[Scenario]:
+    """The named scenarios (built-in or ``.toml``) with the duration and sensor overrides applied."""
+    chosen = []
+    for name in names:
+        scenario = get_scenario(name)
+        if duration is not None:
+            scenario = scenario.with_duration(duration)
+        if sensor is not None:
+            scenario = dataclasses.replace(scenario, sensor=sensor)
+        chosen.append(scenario)
+    return chosen
+
+
+#: One pass of a sweep: its scenarios and estimators.
+SweepPass = tuple[Sequence[Scenario], Sequence[EstimatorConfig]]
+
+
+def run_passes(
+    passes: Sequence[SweepPass],
+    runs: int,
+    root_seed: int,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    command: Sequence[str] | None = None,
+    retry_failed: bool = False,
+    announce: bool = False,
+) -> Any:
+    """Run every pass into one results directory on one executor; returns the :class:`ResultsStore`.
+
+    Every estimator is built on every scenario of its pass first, so unknown
+    names or bad parameters fail before any work (and before anything is
+    written). One worker pool serves all passes: starting spawned workers
+    (imports, JIT) costs seconds each time. ``announce`` prints each pass on
+    stderr as it starts.
+    """
+    from filter_zoo.comparisons.runner import make_executor, run_sweep
+
+    for scenarios, configs in passes:
+        for config in configs:
+            for scenario in scenarios:
+                config.build(scenario.model())
+    store = None
+    executor, close = make_executor(workers, scheduler)
+    try:
+        for scenarios, configs in passes:
+            if announce:
+                print(
+                    f"{PROGRAM}: running {', '.join(s.name for s in scenarios)} x {len(configs)} estimators x "
+                    f"{runs} runs into {out}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            store = run_sweep(
+                scenarios,
+                configs,
+                runs,
+                root_seed,
+                out,
+                executor=executor,
+                command=command,
+                retry_failed=retry_failed,
+            )
+    finally:
+        close()
+    return store
+
+
+def _command(args: argparse.Namespace) -> list[str]:
+    """The command line as typed (:func:`main` stores ``argv`` on ``args``)."""
+    return [PROGRAM, *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
+
+
+# ---------------------------------------------------------------- list, simulate, run
+def handle_list(args: argparse.Namespace) -> int:
+    """Print scenarios and estimators (plug-ins included) with their descriptions."""
+    print("scenarios:")
+    for name, description in list_scenarios().items():
+        print(f"  {name:<16} {description}")
+    print("estimators:")
+    for name, description in estimators.available().items():
+        print(f"  {name:<16} {description}")
+    return 0
+
+
+def handle_simulate(args: argparse.Namespace) -> int:
+    """Simulate one run of a scenario into a recording file."""
+    (scenario,) = chosen_scenarios([args.scenario], args.duration, args.sensor)
+    out = Path(args.out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CommandError(f"cannot create {str(out.parent)!r}: {error.strerror or error}") from None
+    recording = scenario.simulate(args.seed)
+    try:
+        recording.save(out)
+    except OSError as error:
+        raise CommandError(f"cannot write {str(out)!r}: {error.strerror or error}") from None
+    print(f"wrote {out} ({recording.steps} steps, {int(recording.collisions.sum())} collisions)")
+    return 0
+
+
+def handle_run(args: argparse.Namespace) -> int:
+    """Run a sweep into a results directory and print its headline table."""
+    scenarios = chosen_scenarios(args.scenarios, args.duration, args.sensor)
+    store = run_passes(
+        [(scenarios, split_estimators(args.estimators))],
+        args.runs,
+        args.seed,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        command=_command(args),
+        retry_failed=args.retry_failed,
+    )
+    summary = store.summary()
+    failed = int((summary["status"] == "failed").sum()) if len(summary) else 0
+    table = store.aggregate()
+    columns = [c for c in _HEADLINE if c in table]
+    if len(table) and columns:
+        print(table[columns].to_string(index=False, float_format=lambda value: f"{value:.4g}"))
+    print(f"{len(summary)} trials in {store.path} ({failed} failed); table: {store.summary_path}")
+    return 0
+
+
+# ---------------------------------------------------------------- bench
+def handle_bench(args: argparse.Namespace) -> int:
+    """Run the benchmarks, print them and optionally write them as JSON."""
+    json_path = Path(args.json) if args.json else None
+    if json_path is not None and not json_path.parent.exists():
+        raise CommandError(f"--json directory {str(json_path.parent)!r} does not exist")
+    try:
+        # Imported here so every other command starts without the benchmark's imports.
+        bench = importlib.import_module("filter_zoo.comparisons.bench")
+    except ImportError as error:
+        raise CommandError(
+            f"the bench subcommand needs filter_zoo.comparisons.bench, which cannot be imported: {error}"
+        ) from None
+    results = bench.run_benchmarks(quick=bool(args.quick), repeats=args.repeats)
+    print(bench.format_results(results))
+    if json_path is not None:
+        json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"\nwrote {json_path}")
+    return 0
+
+
+# ---------------------------------------------------------------- exercises
+def handle_exercises(args: argparse.Namespace) -> int:
+    """Compute the assignment's Exercises 1-2 into a results directory (resumable)."""
+    from filter_zoo.comparisons.exercises import exercise_settings, run_exercises
+
+    store = run_exercises(args.directory, exercise_settings(quick=args.quick))
+    print(f"exercises stored in {store.path}")
+    return 0
+
+
+# ---------------------------------------------------------------- report
 class SweepPlan:
     """What ``filter-zoo report`` runs: one or more ``(scenarios, estimator specs)`` passes into one store.
 
@@ -58,14 +303,12 @@ class SweepPlan:
 
 def available_estimators(specs: Sequence[str]) -> list[str]:
     """The specs whose estimator class can be imported (a built-in still being written is left out)."""
-    from filter_zoo import estimators
-
     chosen = []
     for spec in specs:
         try:
             estimators.load(spec.split(":", 1)[0])
         except (ImportError, ValueError):
-            print(f"filter-zoo: estimator {spec.split(':', 1)[0]!r} is not available; leaving it out", file=sys.stderr)
+            print(f"{PROGRAM}: estimator {spec.split(':', 1)[0]!r} is not available; leaving it out", file=sys.stderr)
             continue
         chosen.append(spec)
     return chosen
@@ -97,39 +340,9 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
     return SweepPlan(passes, runs, duration)
 
 
-class ReportError(CommandError):
-    """A user error in the report command: printed as one line, exit status 2."""
-
-
-def add_report_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``report`` to a ``filter-zoo`` sub-command parser (the comparisons CLI's ``extend`` hook)."""
-    parser = subparsers.add_parser(
-        "report",
-        help="run the default comparison (or read DIR) and write an HTML report",
-        description=(
-            "Without DIR: run the default sweep (see --scenarios, --estimators, --runs) into OUT/results, then write "
-            "OUT/index.html. With DIR: build the report from that results directory without re-running anything."
-        ),
-    )
-    parser.add_argument(
-        "directory", nargs="?", help="an existing results directory (from `filter-zoo run` or a previous report)"
-    )
-    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
-    parser.add_argument(
-        "--runs", type=_positive_int, help="Monte Carlo runs per scenario (default: sized to ~3 minutes)"
-    )
-    parser.add_argument("--scenarios", help="comma-separated scenario names (default: the report's standard set)")
-    parser.add_argument("--estimators", help="comma-separated estimator specs, e.g. 'pf:particle_count=500,ekf'")
-    parser.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help=f"root seed (default: {DEFAULT_SEED})")
-    parser.add_argument("--workers", type=_positive_int, help="worker processes (default: all cores)")
-    parser.add_argument("--quick", action="store_true", help="smoke-sized run: 2 runs, short scenarios, few estimators")
-    parser.set_defaults(handler=run_report)
-    return parser
-
-
-def run_report(args: argparse.Namespace) -> int:
-    """Handler of ``filter-zoo report``."""
-    from filter_zoo.reports.html import build_report
+def handle_report(args: argparse.Namespace) -> int:
+    """Run the default sweep and the exercises (or read DIR), then write the HTML report."""
+    from filter_zoo.reports.build import build_report
 
     out = Path(args.out)
     if args.directory is not None:
@@ -139,68 +352,185 @@ def run_report(args: argparse.Namespace) -> int:
         if any(getattr(args, name) is not None for name in ("runs", "scenarios", "estimators")):
             raise ReportError("--runs, --scenarios and --estimators choose a new sweep; they cannot be used with DIR")
     else:
-        results = _run_default_sweep(args, out)
-    index = build_report(results, out, command=_command(args), quick=args.quick)
+        results = _run_report_sweep(args, out)
+    index = build_report(results, out, command=_command(args))
     print(f"report written to {index}")
     return 0
 
 
-def _command(args: argparse.Namespace) -> list[str]:
-    """The command line as typed (the comparisons CLI stores ``argv`` on ``args``)."""
-    return ["filter-zoo", *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
-
-
-def _run_default_sweep(args: argparse.Namespace, out: Path) -> Path:
-    """Run the sweep ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``)."""
-    from filter_zoo.comparisons.cli import split_estimators
-    from filter_zoo.comparisons.runner import make_executor, run_sweep
-    from filter_zoo.comparisons.scenarios import get_scenario
+def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
+    """Run what ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``)."""
+    from filter_zoo.comparisons.exercises import exercise_settings, run_exercises
 
     plan = sweep_plan(args.scenarios, args.estimators, args.runs, args.quick)
     results = out / ("results-quick" if args.quick else "results")
-    passes = []
-    for scenario_names, estimator_text in plan.passes:
-        scenarios = [get_scenario(name) for name in scenario_names]
-        if plan.duration is not None:
-            scenarios = [scenario.with_duration(plan.duration) for scenario in scenarios]
-        configs = split_estimators(estimator_text)
-        for config in configs:
-            for scenario in scenarios:
-                config.build(scenario.model())  # unknown names or parameters fail before any work
-        passes.append((scenario_names, scenarios, configs))
-    trials = 0
-    # One worker pool for every pass: starting spawned workers (imports, JIT) costs seconds each time.
-    executor, close = make_executor(args.workers)
-    try:
-        for scenario_names, scenarios, configs in passes:
-            trials += len(scenarios) * len(configs) * plan.runs
-            print(
-                f"filter-zoo: running {', '.join(scenario_names)} x {len(configs)} estimators x {plan.runs} runs "
-                f"into {results}",
-                file=sys.stderr,
-                flush=True,
-            )
-            run_sweep(scenarios, configs, plan.runs, args.seed, results, executor=executor, command=_command(args))
-    finally:
-        close()
+    passes = [(chosen_scenarios(names, plan.duration), split_estimators(text)) for names, text in plan.passes]
+    run_passes(passes, plan.runs, args.seed, results, workers=args.workers, command=_command(args), announce=True)
+    print(f"{PROGRAM}: running the assignment's exercises into {results}", file=sys.stderr, flush=True)
+    run_exercises(results, exercise_settings(quick=args.quick))
+    trials = sum(len(scenarios) * len(configs) * plan.runs for scenarios, configs in passes)
     print(
-        f"filter-zoo: all {trials} trials of the sweep are in {results}; building the report in {out}",
+        f"{PROGRAM}: all {trials} trials of the sweep are in {results}; building the report in {out}",
         file=sys.stderr,
         flush=True,
     )
     return results
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``filter-zoo`` console script; returns the exit status.
+# ---------------------------------------------------------------- parser
+def _add_world_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--duration", type=duration, help="override the scenario's duration (s)")
+    parser.add_argument("--sensor", choices=("pybullet", "analytic"), help="override the scenario's sensor back end")
 
-    The comparisons CLI (``list``, ``simulate``, ``run``, ``bench``) with the
-    ``report`` subcommand added; its error handling prints user errors as one
-    line (exit status 2) and never a traceback.
+
+def _add_list(subparsers: argparse._SubParsersAction) -> None:
+    listing = subparsers.add_parser(
+        "list",
+        help="list scenarios and estimators (plug-ins included)",
+        description="List built-in scenarios and every registered or installed estimator.",
+    )
+    listing.set_defaults(handler=handle_list)
+
+
+def _add_simulate(subparsers: argparse._SubParsersAction) -> None:
+    simulate = subparsers.add_parser(
+        "simulate",
+        help="simulate one run of a scenario into a recording (.npz)",
+        description="Simulate one run of SCENARIO (a built-in name or a .toml file).",
+    )
+    simulate.add_argument("scenario", metavar="SCENARIO", help="built-in name (see `list`) or path to a .toml file")
+    simulate.add_argument("--seed", type=seed, default=0, help="seed of the run (default: 0)")
+    simulate.add_argument("--out", required=True, help="recording file to write (.npz)")
+    _add_world_options(simulate)
+    simulate.set_defaults(handler=handle_simulate)
+
+
+def _add_run(subparsers: argparse._SubParsersAction) -> None:
+    run = subparsers.add_parser(
+        "run",
+        help="run a Monte Carlo sweep into a results directory",
+        description=(
+            "Run every estimator on the same recordings of each SCENARIO, N runs each, into DIR "
+            "(resumable: finished trials are skipped). Estimator specs: name, name:key=value, "
+            "package.module:Class[:key=value], comma-separated."
+        ),
+    )
+    run.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="built-in names or .toml files")
+    run.add_argument(
+        "--estimators", required=True, help="comma-separated estimator specs, e.g. 'pf:particle_count=2000,ekf'"
+    )
+    run.add_argument("--runs", type=positive_int, default=10, help="runs per scenario (default: 10)")
+    run.add_argument("--seed", type=seed, default=0, help="root seed (default: 0)")
+    run.add_argument("--out", required=True, metavar="DIR", help="results directory")
+    where = run.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="local worker processes (default: all cores; 1 = serial)")
+    where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://host:8786")
+    run.add_argument("--retry-failed", action="store_true", help="run trials stored as failed again")
+    _add_world_options(run)
+    run.set_defaults(handler=handle_run)
+
+
+def _add_bench(subparsers: argparse._SubParsersAction) -> None:
+    bench = subparsers.add_parser(
+        "bench",
+        help="measure ray casting, filter steps, resampling and the simulator against their targets",
+        description=(
+            "Time ray casting (analytic vs PyBullet rayTestBatch), particle-filter steps, resampling schemes, "
+            "EKF/UKF steps by measurement model and the closed-loop simulator, side by side in one process."
+        ),
+    )
+    bench.add_argument("--quick", action="store_true", help="few repeats and small inputs (a few seconds); same table")
+    bench.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE")
+    bench.add_argument("--repeats", type=positive_int, help="timed repeats per figure (default 15; 3 with --quick)")
+    bench.set_defaults(handler=handle_bench)
+
+
+def _add_exercises(subparsers: argparse._SubParsersAction) -> None:
+    exercises = subparsers.add_parser(
+        "exercises",
+        help="compute the assignment's Exercises 1-2 into a results directory",
+        description=(
+            "Run the assignment's integration and control exercises (seeded) into DIR/exercises, for "
+            "`filter-zoo report DIR` to show. Resumable: stored runs are kept and not run again."
+        ),
+    )
+    exercises.add_argument("directory", metavar="DIR", help="results directory (created if missing)")
+    exercises.add_argument(
+        "--quick", action="store_true", help="short Exercise 2: 2 seeds of 30 s instead of 6 of 60 s"
+    )
+    exercises.set_defaults(handler=handle_exercises)
+
+
+def _add_report(subparsers: argparse._SubParsersAction) -> None:
+    report = subparsers.add_parser(
+        "report",
+        help="run the default comparison (or read DIR) and write an HTML report",
+        description=(
+            "Without DIR: run the default sweep (see --scenarios, --estimators, --runs) and the assignment's "
+            "exercises into OUT/results, then write OUT/index.html. With DIR: build the report from that results "
+            "directory without running or simulating anything."
+        ),
+    )
+    report.add_argument(
+        "directory", nargs="?", help="an existing results directory (from `filter-zoo run` or a previous report)"
+    )
+    report.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
+    report.add_argument(
+        "--runs", type=positive_int, help="Monte Carlo runs per scenario (default: sized to ~3 minutes)"
+    )
+    report.add_argument("--scenarios", help="comma-separated scenario names (default: the report's standard set)")
+    report.add_argument("--estimators", help="comma-separated estimator specs, e.g. 'pf:particle_count=500,ekf'")
+    report.add_argument("--seed", type=seed, default=DEFAULT_SEED, help=f"root seed (default: {DEFAULT_SEED})")
+    report.add_argument("--workers", type=positive_int, help="worker processes (default: all cores)")
+    report.add_argument(
+        "--quick",
+        action="store_true",
+        help="smoke-sized run: 2 runs, short scenarios, few estimators, short exercises (no effect with DIR)",
+    )
+    report.set_defaults(handler=handle_report)
+
+
+def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None = None) -> argparse.ArgumentParser:
+    """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands (for embedding and tests)."""
+    parser = _Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+    for add in (_add_list, _add_simulate, _add_run, _add_bench, _add_exercises, _add_report):
+        add(subparsers)
+    if extend is not None:
+        extend(subparsers)
+    return parser
+
+
+def main(
+    argv: Sequence[str] | None = None, extend: Callable[[argparse._SubParsersAction], object] | None = None
+) -> int:
+    """Entry point of the ``filter-zoo`` console script; returns the exit status (never raises for user errors).
+
+    User errors print one line on stderr and return 2; an unexpected error
+    prints one line and returns 1; Ctrl-C returns 130.
     """
-    from filter_zoo.comparisons.cli import main as comparisons_main
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(extend)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:
+        return int(exit_.code or 0) if not isinstance(exit_.code, str) else USAGE_ERROR
+    args.argv = argv
+    try:
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        print(f"{PROGRAM}: interrupted; finished trials are kept, re-run the same command to resume", file=sys.stderr)
+        return 130
+    except (CommandError, ValueError, OSError) as error:
+        print(f"{PROGRAM}: error: {_one_line(error)}", file=sys.stderr)
+        return USAGE_ERROR
+    except Exception as error:  # noqa: BLE001 - the promise is one line, never a traceback
+        print(f"{PROGRAM}: error: {type(error).__name__}: {_one_line(error)}", file=sys.stderr)
+        return 1
 
-    return comparisons_main(argv, extend=add_report_parser)
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 if __name__ == "__main__":

@@ -60,7 +60,7 @@ def test_quick_bench_succeeds_and_prints_every_section(quick_run: tuple[int, str
     assert results["quick"] is True
     for name in bench.SECTIONS:
         assert results["sections"][name]["title"] in printed
-    assert "Targets (issue 7)" in printed
+    assert "\nTargets\n" in printed and "issue" not in printed.lower()
     assert results["machine"]["cpu"] in printed
 
 
@@ -87,7 +87,7 @@ def test_every_figure_is_a_positive_finite_number(quick_run: tuple[int, str, dic
             assert isinstance(value, float) and math.isfinite(value) and value >= 0, (name, key, value)
 
 
-def test_rows_are_labelled_as_the_issue_asks(quick_run: tuple[int, str, dict]) -> None:
+def test_rows_are_labelled_as_documented(quick_run: tuple[int, str, dict]) -> None:
     sections = quick_run[2]["sections"]
     assert [row["particles"] for row in sections["particle_filter"]["rows"]] == list(bench.PARTICLE_COUNTS)
     schemes = [(row["particles"], row["scheme"]) for row in sections["resampling"]["rows"]]
@@ -128,7 +128,7 @@ def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict
 
 
 def test_linear_measurement_is_affine_with_its_own_jacobian() -> None:
-    matrix = bench._linear_matrix(5)
+    matrix = bench.linear_matrix(5)
     model = bench.LinearMeasurement(matrix, 0.05**2)
     states = np.random.default_rng(0).normal(size=(4, 3))
     np.testing.assert_allclose(model.expected(states), states @ matrix.T + bench.LINEAR_OFFSET)

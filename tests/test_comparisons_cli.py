@@ -1,4 +1,4 @@
-"""The comparisons command line: every subcommand, --help, and one-line errors with exit codes."""
+"""The command line: every subcommand, --help, and one-line errors with exit codes."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.comparisons import cli
 from filter_zoo.comparisons.scenarios import SCENARIOS
+from filter_zoo.reports import cli
 from filter_zoo.world.recording import Recording
 
 TESTS = Path(__file__).resolve().parent
@@ -139,9 +139,9 @@ def test_errors_are_one_line_with_a_nonzero_exit(tmp_path: Path, capsys: pytest.
 def test_bench_missing_module_gives_a_clear_message(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setitem(sys.modules, "filter_zoo.comparisons.bench", None)  # as if comparisons/bench.py were absent
+    monkeypatch.setitem(sys.modules, "filter_zoo.comparisons.bench", None)  # as if the bench package were absent
     code, _, err = run(["bench"], capsys)
-    assert code == 2 and err.count("\n") == 1 and "comparisons/bench.py" in err
+    assert code == 2 and err.count("\n") == 1 and "filter_zoo.comparisons.bench" in err
 
 
 def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
@@ -156,7 +156,7 @@ def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_module_entry_point() -> None:
     completed = subprocess.run(
-        [sys.executable, "-m", "filter_zoo.comparisons.cli", "run", "x"], capture_output=True, text=True, check=False
+        [sys.executable, "-m", "filter_zoo.reports.cli", "run", "x"], capture_output=True, text=True, check=False
     )
     assert completed.returncode == 2 and completed.stderr.count("\n") == 1
 

@@ -14,13 +14,15 @@ import pandas as pd
 import pytest
 from PIL import Image
 
+from filter_zoo.comparisons.exercises import exercise_settings, run_exercises
 from filter_zoo.comparisons.runner import run_sweep
 from filter_zoo.comparisons.scenarios import get_scenario
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.trials import EstimatorConfig
 from filter_zoo.reports import part_i
 from filter_zoo.reports.cli import main
-from filter_zoo.reports.html import SECTION_TITLES, SUMMARY_COLUMNS
+from filter_zoo.reports.sections import SECTION_TITLES
+from filter_zoo.reports.sections.summary import SUMMARY_COLUMNS
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SCENARIOS = ("tracking", "global", "heavy-tailed")
@@ -81,7 +83,7 @@ class _Page(HTMLParser):
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    """A 2-run sweep of 5 s scenarios, then `filter-zoo report DIR --quick` on it."""
+    """A 2-run sweep of 5 s scenarios and the quick exercises, then `filter-zoo report DIR --quick` on it."""
     root = tmp_path_factory.mktemp("report")
     results = root / "results"
     scenarios = [get_scenario(name).with_duration(5.0) for name in SCENARIOS]
@@ -94,6 +96,7 @@ def built(tmp_path_factory):
         workers=1,
         progress=False,
     )
+    run_exercises(results, exercise_settings(quick=True))
     before = {path: path.stat().st_mtime_ns for path in results.rglob("*.npz")}
     out = root / "site"
     assert main(["report", str(results), "--out", str(out), "--quick"]) == 0
@@ -102,7 +105,7 @@ def built(tmp_path_factory):
     page = (out / "index.html").read_text(encoding="utf-8")
     parser = _Page()
     parser.feed(page)
-    return {"store": ResultsStore(results), "out": out, "page": page, "parsed": parser}
+    return {"store": ResultsStore(results), "results": results, "out": out, "page": page, "parsed": parser}
 
 
 def test_every_section_is_present(built):
@@ -327,3 +330,47 @@ def test_sweep_plan_defaults_and_overrides():
     assert len(cli.sweep_plan("global", None, None, quick=False).passes) == 1
     with pytest.raises(cli.ReportError, match="empty"):
         cli.sweep_plan("global,,tracking", None, None, quick=False)
+
+
+def _raise(*args, **kwargs):
+    raise AssertionError("the report must not simulate")
+
+
+class _NoScene:
+    def __init__(self, *args, **kwargs):
+        _raise()
+
+
+def _without_timestamp(page: str) -> str:
+    return re.sub(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d UTC", "", page)
+
+
+def test_report_from_dir_rerenders_from_stored_results_alone(built, tmp_path, monkeypatch):
+    import filter_zoo.comparisons.scenarios as scenarios
+    import filter_zoo.world as world
+    import filter_zoo.world.scene as scene
+    import filter_zoo.world.simulation as simulation
+
+    for module, name in ((simulation, "simulate"), (world, "simulate"), (scenarios, "simulate_world")):
+        monkeypatch.setattr(module, name, _raise)
+    monkeypatch.setattr(scene, "Scene", _NoScene)
+    out = tmp_path / "again"
+    assert main(["report", str(built["results"]), "--out", str(out), "--quick"]) == 0
+    page = (out / "index.html").read_text(encoding="utf-8")
+    # Deterministic: the same page (but for when it was generated) and the same figures, byte for byte.
+    assert _without_timestamp(page) == _without_timestamp(built["page"]).replace(str(built["out"]), str(out))
+    for path in sorted(built["out"].glob("*.png")):
+        assert (out / path.name).read_bytes() == path.read_bytes(), path.name
+
+
+def test_report_without_stored_exercises_says_so(built, tmp_path):
+    import shutil
+
+    results = tmp_path / "results"
+    shutil.copytree(built["results"], results, ignore=shutil.ignore_patterns("exercises"))
+    out = tmp_path / "site"
+    assert main(["report", str(results), "--out", str(out)]) == 0
+    parsed = _Page()
+    parsed.feed((out / "index.html").read_text(encoding="utf-8"))
+    assert any("no stored runs of Exercises 1 and 2" in paragraph for paragraph in parsed.paragraphs)
+    assert not list(out.glob("exercise1-*.png")) and (out / "exercise3-trajectory.png").is_file()

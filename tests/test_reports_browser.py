@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from filter_zoo.reports.figures import FigureWriter, new_figure
-from filter_zoo.reports.html import Block, Paragraph, Section, make_footer, render, table_from_frame
+from filter_zoo.reports.formatting import table_from_frame
+from filter_zoo.reports.page import Block, Paragraph, Section
+from filter_zoo.reports.render import make_footer, render
 
 CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
 

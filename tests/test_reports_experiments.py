@@ -1,4 +1,4 @@
-"""Section 7's experiments: Exercise 1 integration table and Exercise 2 robustness metrics."""
+"""The assignment's experiments: Exercise 1 integration, Exercise 2 robustness metrics, and their stored runs."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from filter_zoo.reports import experiments
+from filter_zoo.comparisons import exercises as experiments
+from filter_zoo.comparisons.exercise_store import ExerciseStore, MissingExercise
+from filter_zoo.reports.exercise_figures import exercise_one_figures
 from filter_zoo.world.kinematics import exercise_one_exact
 
 
@@ -70,7 +72,7 @@ def test_adaptive_fixes_the_under_sampled_loop(exercise_one):
 def test_figures_are_written(exercise_one, tmp_path):
     from filter_zoo.reports.figures import FigureWriter
 
-    saved = experiments.exercise_one_figures(exercise_one, FigureWriter(tmp_path))
+    saved = exercise_one_figures(exercise_one, FigureWriter(tmp_path))
     assert len(saved) == 7
     for figure in saved:
         assert figure.path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -157,3 +159,45 @@ def test_exercise_two_compares_both_controllers_on_the_same_starts():
 def test_exercise_two_rejects_bad_seed_count():
     with pytest.raises(ValueError, match="seeds"):
         experiments.exercise_two(seeds=0)
+
+
+def test_stored_exercises_read_back_equal_and_are_not_recomputed(tmp_path, monkeypatch):
+    settings = {
+        "exercise1": {"duration": 4.0, "continuous_steps": (0.5, 0.1), "loop_steps": (1.5,)},
+        "exercise2": {"seeds": 2, "duration": 4.0, "noise_levels": (0.05,)},
+    }
+    store = experiments.run_exercises(tmp_path, settings)
+    files = {path: path.stat().st_mtime_ns for path in store.path.rglob("*") if path.is_file()}
+    one, two = experiments.load_exercises(tmp_path)
+    fresh_one = experiments.exercise_one(**settings["exercise1"])
+    fresh_two = experiments.exercise_two(**settings["exercise2"])
+    assert one.table().equals(fresh_one.table())
+    for stored, fresh in zip(one.runs, fresh_one.runs):
+        assert np.array_equal(stored.states, fresh.states) and np.array_equal(stored.times, fresh.times)
+    assert two.runs.equals(fresh_two.runs)
+    for name, recording in two.paths.items():
+        assert recording.equals(fresh_two.paths[name])
+    # Re-running computes nothing: every file is left as it was.
+    monkeypatch.setattr("filter_zoo.world.simulation.simulate", _no_simulation)
+    experiments.run_exercises(tmp_path, settings)
+    assert {path: path.stat().st_mtime_ns for path in files} == files
+    # A new setting adds runs beside the old ones; the seeds of the old runs are unchanged.
+    monkeypatch.undo()
+    more = {**settings, "exercise2": {**settings["exercise2"], "seeds": 3}}
+    experiments.run_exercises(tmp_path, more)
+    grown = experiments.load_exercises(tmp_path)[1].runs
+    assert len(grown) == 6 and grown[grown["seed"] < 2].reset_index(drop=True).equals(two.runs)
+    record = ExerciseStore(tmp_path).read_json("control/runs/rule-based_sigma=0.05_T=4_analytic_seed=2-2")
+    assert record["spawn_keys"] == {"root_seed": 2, "start": [2, 2, 0], "noise": list(record["spawn_keys"]["noise"])}
+    assert record["spawn_keys"]["noise"][:3] == [2, 2, 1]
+
+
+def _no_simulation(*args, **kwargs):
+    raise AssertionError("stored runs must not be simulated again")
+
+
+def test_reading_missing_exercises_computes_nothing(tmp_path):
+    assert experiments.load_exercises(tmp_path) is None
+    with pytest.raises(MissingExercise, match="is not stored"):
+        experiments.exercise_two(seeds=1, duration=2.0, store=ExerciseStore(tmp_path), compute=False)
+    assert not (tmp_path / "exercises").exists()

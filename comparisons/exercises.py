@@ -1,34 +1,39 @@
-"""Section 7 of the report: the reference assignment's experiments, regenerated from code.
+"""The reference assignment's exercises as seeded, stored runs (the report only reads them).
 
 * **Exercise 1** (integration): Euler and RK4 on ``x' = u cos(theta), y' = u
   sin(theta), theta' = cos(t)`` for ``dt = 1, 0.5, 0.1, 0.01`` (the
   assignment's figures 1-2); the 1 Hz perception-action loop ``theta' =
   cos(floor(t))`` for ``dt = 2, 1.5`` (figures 3-4); recursive step doubling
-  on top of both (figures 5-6); and a table of the final-position error
-  against a tight ``scipy.integrate.solve_ivp`` reference with the number of
-  derivative evaluations each run used.
+  on top of both (figures 5-6); and the final-position error against a tight
+  ``scipy.integrate.solve_ivp`` reference with the number of derivative
+  evaluations each run used. Deterministic.
 * **Exercise 2** (control): Braitenberg and rule-based paths in the arena
-  (figures 7-8) and their robustness measured over several seeds and sensor
-  noise levels: collisions, time stuck, path smoothness.
-* **Exercise 3** (localisation): the seed particle filter's trajectory and
-  error over time (figures 12-13) and its convergence over repeated runs,
-  read from a results store (see :func:`exercise_three`).
+  (figures 7-8) and their robustness over several seeds and sensor noise
+  levels: collisions, time stuck, path smoothness. Seeded (see :func:`exercise_two`).
+* **Exercise 3** (localisation): per-run convergence of the seed particle
+  filter, computed from a sweep's stored trials (:func:`exercise_three`).
+
+:func:`run_exercises` computes every missing run of Exercises 1-2 into a
+results directory (layout in :mod:`filter_zoo.comparisons.exercise_store`);
+:func:`load_exercises` reads them back without computing anything.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from filter_zoo.reports.figures import TRUTH_COLOUR, FigureWriter, SavedFigure, draw_arena, legend_outside, new_figure
+from filter_zoo.comparisons.exercise_store import ExerciseStore
+from filter_zoo.comparisons.runner import stable_key
 from filter_zoo.world.integrators import RK4, Adaptive, Euler, Integrator, integrate
 from filter_zoo.world.kinematics import exercise_one_system
 
-#: The step sizes of the assignment's figures 1-2 (continuous command).
 CONTINUOUS_STEPS = (1.0, 0.5, 0.1, 0.01)
 #: The step sizes of figures 3-6 (1 Hz perception-action loop).
 LOOP_STEPS = (2.0, 1.5)
@@ -146,42 +151,87 @@ def _held(
     return lambda t, state: derivative(t0, state)
 
 
+def _integration_plan(continuous_steps: Sequence[float], loop_steps: Sequence[float]) -> list[tuple[str, str, float]]:
+    plan = [("continuous", name, float(dt)) for name in ("Euler", "RK4") for dt in continuous_steps]
+    plan += [("1 Hz loop", name, float(dt)) for name in ("Euler", "RK4") for dt in loop_steps]
+    plan += [("1 Hz loop", name, float(dt)) for name in ("adaptive Euler", "adaptive RK4") for dt in loop_steps]
+    plan += [("continuous", name, float(max(continuous_steps))) for name in ("adaptive Euler", "adaptive RK4")]
+    return plan
+
+
 def exercise_one(
     duration: float = 10.0,
     u: float = 1.0,
     continuous_steps: Sequence[float] = CONTINUOUS_STEPS,
     loop_steps: Sequence[float] = LOOP_STEPS,
     tolerance: float = ADAPTIVE_TOLERANCE,
+    *,
+    store: ExerciseStore | None = None,
+    compute: bool = True,
 ) -> ExerciseOne:
-    """Run every Exercise 1 integration.
+    """Every Exercise 1 integration, read from ``store`` where stored, else computed (and stored).
 
     Euler and RK4 run on the continuous system at ``continuous_steps`` and on
     the 1 Hz loop at ``loop_steps``; adaptive Euler and adaptive RK4 run on the
     1 Hz loop at ``loop_steps`` (where fixed steps under-sample the command,
     the case part (g) addresses) and on the continuous system at the largest
-    continuous step.
+    continuous step. With ``compute=False`` nothing is computed: a run missing
+    from ``store`` raises :class:`~filter_zoo.comparisons.exercise_store.MissingExercise`.
     """
-    methods: dict[str, Integrator] = {
-        "Euler": Euler(),
-        "RK4": RK4(),
-        "adaptive Euler": Adaptive(Euler(), tolerance=tolerance),
-        "adaptive RK4": Adaptive(RK4(), tolerance=tolerance),
+    methods: dict[str, Callable[[], Integrator]] = {
+        "Euler": Euler,
+        "RK4": RK4,
+        "adaptive Euler": lambda: Adaptive(Euler(), tolerance=tolerance),
+        "adaptive RK4": lambda: Adaptive(RK4(), tolerance=tolerance),
     }
-    plan = [("continuous", name, dt) for name in ("Euler", "RK4") for dt in continuous_steps]
-    plan += [("1 Hz loop", name, dt) for name in ("Euler", "RK4") for dt in loop_steps]
-    plan += [("1 Hz loop", name, dt) for name in ("adaptive Euler", "adaptive RK4") for dt in loop_steps]
-    plan += [("continuous", name, max(continuous_steps)) for name in ("adaptive Euler", "adaptive RK4")]
-    solutions = {system: reference_solution(system, duration, u) for system in ("continuous", "1 Hz loop")}
-    runs = []
-    for system, name, dt in plan:
+    common = f"T={duration:g}_u={u:g}"
+    solutions: dict[str, Callable[[np.ndarray], np.ndarray]] = {}
+
+    def solution(system: str) -> Callable[[np.ndarray], np.ndarray]:
+        if system not in solutions:
+            solutions[system] = reference_solution(system, duration, u)
+        return solutions[system]
+
+    def integrated(system: str, name: str, dt: float) -> dict[str, Any]:
         derivative = exercise_one_system(u, None if system == "continuous" else 1.0)
-        times, states, evaluations = integrate(derivative, np.zeros(3), 0.0, duration, dt, methods[name])
-        exact_end = solutions[system](times[-1:])[0]
+        times, states, evaluations = integrate(derivative, np.zeros(3), 0.0, duration, dt, methods[name]())
+        exact_end = solution(system)(times[-1:])[0]
         error = float(np.hypot(*(states[-1, :2] - exact_end[:2])))
-        runs.append(IntegrationRun(system, name, float(dt), times, states, int(evaluations), error))
+        return {"times": times, "states": states, "evaluations": int(evaluations), "final_error": error}
+
+    runs = []
+    for system, name, dt in _integration_plan(continuous_steps, loop_steps):
+        tol = f"_tol={tolerance:g}" if name.startswith("adaptive") else ""
+        key = f"integration/{system}_{name}_dt={dt:g}_{common}{tol}"
+        data = _stored_or_computed(store, key, compute, lambda: integrated(system, name, dt))
+        runs.append(
+            IntegrationRun(
+                system, name, dt, data["times"], data["states"], int(data["evaluations"]), float(data["final_error"])
+            )
+        )
     dense = np.linspace(0.0, duration, 2001)
-    references = {system: (dense, solution(dense)) for system, solution in solutions.items()}
+    references = {}
+    for system in ("continuous", "1 Hz loop"):
+        data = _stored_or_computed(
+            store,
+            f"integration/reference_{system}_{common}",
+            compute,
+            lambda: {"times": dense, "states": solution(system)(dense)},
+        )
+        references[system] = (data["times"], data["states"])
     return ExerciseOne(runs, references, float(duration))
+
+
+def _stored_or_computed(
+    store: ExerciseStore | None, key: str, compute: bool, make: Callable[[], dict[str, Any]]
+) -> dict[str, Any]:
+    """The arrays of ``key`` from ``store``, else ``make()`` (written to ``store``) when ``compute``."""
+    if store is not None and (not compute or store.file(key, ".npz").is_file()):
+        return store.read_arrays(key)
+    data = make()
+    if store is not None:
+        store.write_arrays(key, {name: np.asarray(value) for name, value in data.items()})
+    return data
 
 
 def observed_order(runs: Sequence[IntegrationRun]) -> float:
@@ -189,85 +239,6 @@ def observed_order(runs: Sequence[IntegrationRun]) -> float:
     steps = np.log([run.dt for run in runs])
     errors = np.log([run.final_error for run in runs])
     return float(np.polyfit(steps, errors, 1)[0])
-
-
-_STEP_STYLES = ("o-", "s-", "^-", ".-")
-
-
-def exercise_one_figures(result: ExerciseOne, writer: FigureWriter) -> list[SavedFigure]:
-    """Figures 1-6 of the assignment, each with the reference path for comparison."""
-    panels = [
-        ("continuous", "Euler", "exercise1-euler", "Figure 1: Euler integration of theta' = cos(t) for several steps."),
-        ("continuous", "RK4", "exercise1-rk4", "Figure 2: RK4 integration of theta' = cos(t) for several steps."),
-        (
-            "1 Hz loop",
-            "Euler",
-            "exercise1-loop-euler",
-            "Figure 3: Euler with a 1 Hz perception-action loop, w = cos(floor t).",
-        ),
-        (
-            "1 Hz loop",
-            "RK4",
-            "exercise1-loop-rk4",
-            "Figure 4: RK4 with a 1 Hz perception-action loop, w = cos(floor t).",
-        ),
-        (
-            "1 Hz loop",
-            "adaptive Euler",
-            "exercise1-adaptive-euler",
-            "Figure 5: adaptive step doubling on Euler, 1 Hz loop.",
-        ),
-        ("1 Hz loop", "adaptive RK4", "exercise1-adaptive-rk4", "Figure 6: adaptive step doubling on RK4, 1 Hz loop."),
-    ]
-    saved = []
-    for system, method, name, caption in panels:
-        figure, ax = new_figure(5.5, 4.0)
-        reference_times, reference_states = result.references[system]
-        ax.plot(
-            reference_states[:, 0],
-            reference_states[:, 1],
-            color=TRUTH_COLOUR,
-            linewidth=2.5,
-            alpha=0.35,
-            label="solve_ivp reference",
-        )
-        for style, run in zip(_STEP_STYLES, result.select(system, method)):
-            ax.plot(
-                run.states[:, 0],
-                run.states[:, 1],
-                style,
-                markersize=3,
-                linewidth=1,
-                label=f"dt = {run.dt:g} s ({run.evaluations} evaluations)",
-            )
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"{method}, {system}, {result.duration:g} s")
-        legend_outside(ax)
-        saved.append(writer.save(figure, name, caption + " The thick grey line is the solve_ivp reference."))
-    figure, ax = new_figure(5.5, 4.0)
-    for method, marker in (("Euler", "o"), ("RK4", "s")):
-        runs = result.select("continuous", method)
-        ax.loglog(
-            [run.dt for run in runs],
-            [max(run.final_error, 1e-16) for run in runs],
-            marker + "-",
-            label=f"{method} (observed order {observed_order(runs[-2:] if method == 'Euler' else runs[1:3]):.2f})",
-        )
-    ax.set_xlabel("step dt (s)")
-    ax.set_ylabel("final position error (m)")
-    ax.set_title("Convergence, continuous system")
-    ax.grid(True, which="both", alpha=0.3)
-    legend_outside(ax)
-    saved.append(
-        writer.save(
-            figure,
-            "exercise1-convergence",
-            "Final-position error against step size (log-log); the slope is the observed order.",
-        )
-    )
-    return saved
 
 
 # --------------------------------------------------------------------------- Exercise 2
@@ -389,21 +360,44 @@ def _controllers() -> dict:
     return {"Braitenberg": Braitenberg(), "rule-based": RuleBased()}
 
 
+#: First word of every Exercise 2 spawn key (the sweep's streams use 0 and 1).
+EXERCISE_TWO_STREAM = 2
+
+
+def exercise_two_seeds(
+    root_seed: int, seed: int, sigma: float
+) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """The start and noise streams of robustness run ``seed`` at range noise ``sigma``.
+
+    The start, ``SeedSequence(root_seed, spawn_key=(2, seed, 0))``, is shared
+    by every noise level and both controllers, so the robustness figures
+    compare like with like; the noise, ``(2, seed, 1, key(sigma))`` with
+    ``key`` the runner's :func:`~filter_zoo.comparisons.runner.stable_key` of
+    ``f"{sigma:g}"``, is shared by both controllers. Adding seeds or noise
+    levels changes no other run's streams.
+    """
+    start = np.random.SeedSequence(root_seed, spawn_key=(EXERCISE_TWO_STREAM, int(seed), 0))
+    noise = np.random.SeedSequence(root_seed, spawn_key=(EXERCISE_TWO_STREAM, int(seed), 1, stable_key(f"{sigma:g}")))
+    return start, noise
+
+
 def exercise_two(
     seeds: int = 6,
     duration: float = 60.0,
     noise_levels: Sequence[float] = NOISE_LEVELS,
     root_seed: int = 2,
     sensor: str = "analytic",
-    arena=None,
+    *,
+    store: ExerciseStore | None = None,
+    compute: bool = True,
 ) -> ExerciseTwo:
-    """Drive both controllers and measure their robustness.
+    """Drive both controllers and measure their robustness (read from ``store`` where stored).
 
     Each (controller, noise level, seed) run starts from a uniformly drawn
-    valid pose (so the robustness figures are not about one lucky start) with
-    its own stream from ``numpy.random.SeedSequence(root_seed)``; the same
-    seed gives the same start and noise for both controllers, so they are
-    compared on equal terms.
+    valid pose of the default arena (so the robustness figures are not about
+    one lucky start) with the streams of :func:`exercise_two_seeds`, so the
+    controllers are compared on equal terms. The two paths of figures 7-8
+    start at ``(0, 0, 0)`` with seed ``root_seed`` and the default sensor.
 
     Parameters
     ----------
@@ -417,100 +411,78 @@ def exercise_two(
     sensor : str
         ``"analytic"`` (default: the exact caster, which agrees with PyBullet's
         rays to well under 2 cm, and is several times faster) or ``"pybullet"``.
-    arena : filter_zoo.world.arena.Arena or None
-        Default ``Arena()``.
+    store : ExerciseStore, optional
+        Where runs are read from and written to.
+    compute : bool
+        ``False``: read only (a missing run raises
+        :class:`~filter_zoo.comparisons.exercise_store.MissingExercise`).
     """
-    from filter_zoo.world.arena import Arena
-    from filter_zoo.world.noise import GaussianRangeNoise
-    from filter_zoo.world.rangefinder import Rangefinder
-    from filter_zoo.world.simulation import simulate
-
     if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)) or seeds < 1:
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
-    arena = Arena() if arena is None else arena
+    from filter_zoo.world.arena import Arena
+
+    arena = Arena()
     controllers = _controllers()
-    paths = {
-        name: simulate(arena=arena, controller=controller, duration=duration, seed=root_seed, sensor=sensor)
-        for name, controller in controllers.items()
-    }
+    common = f"T={duration:g}_{sensor}_seed={root_seed}"
+    paths = {}
+    for name, controller in controllers.items():
+        key = f"control/path_{name}_{common}"
+        if store is not None and (not compute or store.file(key, ".npz").is_file()):
+            paths[name] = store.read_recording(key)
+            continue
+        paths[name] = _simulate(arena=arena, controller=controller, duration=duration, seed=root_seed, sensor=sensor)
+        if store is not None:
+            store.write_recording(key, paths[name])
     rows = []
-    streams = np.random.SeedSequence(root_seed).spawn(len(noise_levels) * seeds)
-    for level_index, sigma in enumerate(noise_levels):
-        rangefinder = Rangefinder(noise=GaussianRangeNoise(sigma=float(sigma)))
+    for sigma in noise_levels:
         for seed in range(seeds):
-            stream = streams[level_index * seeds + seed]
-            start_stream, run_stream = stream.spawn(2)
-            start = arena.sample_valid(1, np.random.default_rng(start_stream))[0]
             for name, controller in controllers.items():
-                recording = simulate(
-                    arena=arena,
-                    rangefinder=rangefinder,
-                    controller=controller,
-                    duration=duration,
-                    start=tuple(start),
-                    rng=np.random.default_rng(run_stream),
-                    sensor=sensor,
-                )
-                metrics = robustness_metrics(recording.times, recording.poses, recording.executed, recording.collisions)
-                rows.append(
-                    {
-                        "controller": name,
-                        "range noise sigma (m)": float(sigma),
-                        "seed": seed,
-                        "start": tuple(np.round(start, 3)),
-                        **metrics,
-                    }
-                )
-    return ExerciseTwo(paths, pd.DataFrame(rows), float(duration))
+                key = f"control/runs/{name}_sigma={sigma:g}_{common}-{seed}"
+                if store is not None and (not compute or store.file(key, ".json").is_file()):
+                    row = store.read_json(key)
+                else:
+                    row = _robustness_run(arena, controller, float(sigma), seed, duration, root_seed, sensor)
+                    row = {"controller": name, **row}
+                    if store is not None:
+                        store.write_json(key, row)
+                rows.append({**row, "start": tuple(row["start"])})
+    # Stored JSON has sorted keys: fix the column order (the spawn keys stay in the files).
+    frame = pd.DataFrame(rows, columns=["controller", "range noise sigma (m)", "seed", "start", *ROBUSTNESS_COLUMNS])
+    return ExerciseTwo(paths, frame, float(duration))
 
 
-def exercise_two_figures(result: ExerciseTwo, writer: FigureWriter) -> list[SavedFigure]:
-    """Figures 7-8 (paths) and the robustness-vs-noise figure."""
-    saved = []
-    for index, (name, recording) in enumerate(result.paths.items()):
-        figure, ax = new_figure(4.8, 4.4)
-        draw_arena(ax, recording.arena)
-        ax.plot(recording.poses[:, 0], recording.poses[:, 1], color="#1f77b4", linewidth=1.2, label="path")
-        ax.plot(*recording.poses[0, :2], "go", label="start")
-        ax.plot(*recording.poses[-1, :2], "rs", label="end")
-        hits = np.flatnonzero(recording.collisions)
-        if hits.size:
-            ax.plot(recording.poses[hits + 1, 0], recording.poses[hits + 1, 1], "kx", markersize=5, label="collision")
-        ax.set_title(f"{name} controller, {result.duration:g} s from (0, 0, 0)")
-        legend_outside(ax)
-        number = 7 + index
-        saved.append(
-            writer.save(
-                figure,
-                f"exercise2-{name.lower()}-path",
-                f"Figure {number}: path of the robot with the {name} controller.",
-            )
-        )
-    table = result.table()
-    metrics = [
-        ("time stuck (s)", "time stuck (s)"),
-        ("collisions", "collision episodes per run"),
-        ("mean |dtheta/dt| (rad/s)", "heading-change rate (rad/s)"),
-        ("mean |dw/dt| (rad/s^2)", "command change rate (rad/s²)"),
-    ]
-    figure, axes = new_figure(3.6, 3.0, ncols=len(metrics))
-    for ax, (column, label) in zip(axes, metrics):
-        for name, group in table.groupby("controller", sort=False):
-            ax.plot(group["range noise sigma (m)"], group[column], "o-", label=name)
-        ax.set_xscale("log")
-        ax.set_xlabel("range noise sigma (m)")
-        ax.set_ylabel(label)
-    axes[-1].legend(fontsize="small")
-    figure.tight_layout()
-    saved.append(
-        writer.save(
-            figure,
-            "exercise2-robustness",
-            f"Robustness against sensor noise: means over {int(table['seeds'].iloc[0])} random valid starts per point, "
-            f"{result.duration:g} s each. Stuck = moved less than {STUCK_DISTANCE} m in {STUCK_WINDOW:g} s.",
-        )
+def _simulate(**kwargs: Any) -> Any:
+    from filter_zoo.world.simulation import simulate
+
+    return simulate(**kwargs)
+
+
+def _robustness_run(
+    arena: Any, controller: Any, sigma: float, seed: int, duration: float, root_seed: int, sensor: str
+) -> dict[str, Any]:
+    """One robustness run: its metrics, start pose and spawn keys (without the controller's name)."""
+    from filter_zoo.world.noise import GaussianRangeNoise
+    from filter_zoo.world.rangefinder import Rangefinder
+
+    start_stream, noise_stream = exercise_two_seeds(root_seed, seed, sigma)
+    start = arena.sample_valid(1, np.random.default_rng(start_stream))[0]
+    recording = _simulate(
+        arena=arena,
+        rangefinder=Rangefinder(noise=GaussianRangeNoise(sigma=sigma)),
+        controller=controller,
+        duration=duration,
+        start=tuple(start),
+        rng=np.random.default_rng(noise_stream),
+        sensor=sensor,
     )
-    return saved
+    metrics = robustness_metrics(recording.times, recording.poses, recording.executed, recording.collisions)
+    return {
+        "range noise sigma (m)": sigma,
+        "seed": seed,
+        "start": [round(float(value), 3) for value in start],
+        **metrics,
+        "spawn_keys": {"root_seed": root_seed, "start": start_stream.spawn_key, "noise": noise_stream.spawn_key},
+    }
 
 
 # --------------------------------------------------------------------------- Exercise 3
@@ -562,66 +534,40 @@ def exercise_three(scenario: str, label: str, trials: Sequence, threshold: float
     return ExerciseThree(scenario, label, list(trials), pd.DataFrame(rows), threshold)
 
 
-def exercise_three_figures(
-    result: ExerciseThree, representative: int, arena, writer: FigureWriter, palette
-) -> list[SavedFigure]:
-    """Figure 12 (trajectory with the localisation output), figure 13 (error) and convergence over runs.
+# --------------------------------------------------------------------------- stored runs
+def exercise_settings(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """The keyword arguments of :func:`exercise_one` and :func:`exercise_two` the report uses.
 
-    ``representative`` is the run drawn in figure 12 (the first stored run if absent);
-    ``arena`` the scenario's :class:`filter_zoo.world.arena.Arena`; ``palette`` a :class:`filter_zoo.reports.figures.Palette`.
+    ``quick`` shortens Exercise 2 (2 seeds of 30 s instead of 6 of 60 s);
+    Exercise 1 always runs in full (it takes about two seconds).
     """
-    from filter_zoo.reports.figures import trajectory_figure
-
-    colour = palette.colour(result.label)
-    by_run = {int(trial.run): trial for trial in result.trials}
-    trial = by_run.get(representative, result.trials[0])
-    saved = []
-    track = {
-        result.label: {
-            "means": trial.means,
-            "covs": trial.covs,
-            "snapshot_steps": trial.snapshot_steps,
-            "snapshot_poses": trial.snapshot_poses,
-            "particles": True,
-        }
+    return {
+        "exercise1": {"duration": 10.0, "u": 1.0},
+        "exercise2": {"seeds": 2 if quick else 6, "duration": 30.0 if quick else 60.0, "root_seed": 2},
     }
-    figure = trajectory_figure(
-        arena, trial.true_poses, track, palette, f"{result.label} in {result.scenario}, run {trial.run}"
+
+
+def run_exercises(results: str | Path, settings: dict[str, dict[str, Any]] | None = None) -> ExerciseStore:
+    """Compute every missing Exercise 1-2 run of ``settings`` into ``results/exercises`` (resumable).
+
+    The settings are recorded last, as the ones the report shows; runs of
+    other settings already stored are kept.
+    """
+    settings = exercise_settings() if settings is None else settings
+    store = ExerciseStore(results)
+    exercise_one(**settings["exercise1"], store=store)
+    exercise_two(**settings["exercise2"], store=store)
+    store.write_settings(settings)
+    return store
+
+
+def load_exercises(results: str | Path) -> tuple[ExerciseOne, ExerciseTwo] | None:
+    """Exercises 1-2 as stored in ``results`` (``None`` if they were never run there); computes nothing."""
+    store = ExerciseStore(results)
+    settings = store.settings()
+    if settings is None:
+        return None
+    return (
+        exercise_one(**settings["exercise1"], store=store, compute=False),
+        exercise_two(**settings["exercise2"], store=store, compute=False),
     )
-    saved.append(
-        writer.save(
-            figure,
-            "exercise3-trajectory",
-            "Figure 12: trajectory of the robot with the seed particle filter's localisation output "
-            "and its particle cloud at a few instants.",
-        )
-    )
-    figure, ax = new_figure(6.4, 3.8)
-    for other in result.trials:
-        ax.plot(other.times, other.position_errors, color=colour, alpha=0.25, linewidth=0.7)
-    ax.plot(trial.times, trial.position_errors, color=colour, linewidth=1.6, label=f"run {trial.run}")
-    ax.axhline(result.threshold, color="#999999", linestyle=":", label=f"threshold {result.threshold:g} m")
-    ax.set_yscale("log")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("position error (m)")
-    ax.set_title(f"Localisation error, {len(result.trials)} runs (thin lines)")
-    legend_outside(ax)
-    saved.append(writer.save(figure, "exercise3-error", "Figure 13: localisation error of the seed particle filter."))
-    figure, ax = new_figure(6.4, 3.6)
-    times = result.trials[0].times
-    converged = np.asarray(result.runs["convergence time (s)"], dtype=float)
-    share = (converged[None, :] <= (times - times[0])[:, None]).mean(axis=1)
-    ax.step(times, share * 100, where="post", color=colour, label=result.label)
-    ax.set_ylim(-2, 102)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("runs converged (%)")
-    ax.set_title(f"Convergence over {len(result.trials)} repeated runs ({result.scenario})")
-    legend_outside(ax)
-    saved.append(
-        writer.save(
-            figure,
-            "exercise3-convergence",
-            "Share of runs whose error has dropped below the threshold for good, by time.",
-        )
-    )
-    return saved

@@ -1,0 +1,270 @@
+"""The benchmark cases of ``filter-zoo bench``, one function each, in the order they print.
+
+1. ``ray_casting``: the estimators' expected-reading computation
+   (:meth:`filter_zoo.estimators.model.Model.expected_ranges`, i.e. the compiled
+   :meth:`filter_zoo.world.arena.Arena.cast`) against PyBullet's ``rayTestBatch``
+   (:meth:`filter_zoo.world.scene.Scene.scan`) on the same uniform valid poses and beams:
+   rays per second, their ratio, and the largest disagreement on walls (where
+   both are exact up to rounding).
+2. ``particle_filter``: one step of ``pf`` (predict + update + resample) for
+   1,000, 10,000 and 100,000 particles, with ``resample_threshold=1`` so it
+   resamples every step (the worst case); ``t(100k) / t(10k)`` shows how the
+   cost grows.
+3. ``resampling``: the four schemes of :mod:`filter_zoo.estimators.particle.resampling`
+   at 10,000 and 1,000,000 particles against ``rng.choice(N, N, p=w)``.
+4. ``gaussian_filters``: EKF and UKF steps (predict + update) with the real
+   ray-cast measurement model, the same estimators with a trivial linear
+   measurement model of the same dimension (:mod:`.linear`), and bare filterpy
+   filters (same motion model, no gating, repair or truncation) with the
+   trivial model. The 1.5x target is reported both ways: ray-cast over linear
+   in the same estimator (what the measurement model costs) and ray-cast
+   estimator over bare filterpy (what the model and the shared machinery cost
+   together).
+5. ``simulator``: closed-loop :func:`filter_zoo.world.simulation.simulate` steps per second
+   with each sensor back end (scene construction included).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from filter_zoo.comparisons.bench.harness import SEED, BenchInputs, bench_case, median_seconds, time_filter_steps
+from filter_zoo.comparisons.bench.linear import (
+    bare_filterpy_steps,
+    linear_matrix,
+    linear_recording,
+    with_linear_model,
+)
+from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
+from filter_zoo.estimators.gaussian.ukf import UnscentedKalman
+from filter_zoo.estimators.particle.resampling import RESAMPLERS
+from filter_zoo.estimators.particle.sir import ParticleFilter
+from filter_zoo.world.simulation import simulate
+
+#: Particle counts of the particle-filter case.
+PARTICLE_COUNTS = (1_000, 10_000, 100_000)
+#: Particle counts of the resampling case.
+RESAMPLING_COUNTS = (10_000, 1_000_000)
+#: Surfaces numbered below this are walls (see :meth:`filter_zoo.world.arena.Arena.cast`).
+_FIRST_CYLINDER_SURFACE = 4
+
+
+# --------------------------------------------------------------------- 1. ray casting
+@bench_case("ray_casting")
+def ray_casting(inputs: BenchInputs) -> dict[str, Any]:
+    """Rays per second of :meth:`Model.expected_ranges` and :meth:`Scene.scan` on the same rays."""
+    sizes, model = inputs.sizes, inputs.model
+    from filter_zoo.world.scene import Scene
+
+    rng = np.random.default_rng(SEED)
+    arena, rangefinder = model.arena, model.rangefinder
+    poses = arena.sample_valid(int(sizes["ray_poses"]), rng)
+    rays = poses.shape[0] * rangefinder.beam_count
+    repeats = int(sizes["repeats"])
+
+    analytic = median_seconds(lambda: model.expected_ranges(poses), repeats)
+    with Scene(arena, rangefinder) as scene:
+        bullet = median_seconds(
+            lambda: scene.scan(poses, rangefinder.angles, rangefinder.max_range), max(3, repeats // 3)
+        )
+        bullet_ranges, bullet_surface = scene.scan(
+            poses, rangefinder.angles, rangefinder.max_range, return_surface=True
+        )
+    analytic_ranges, analytic_surface = arena.cast(
+        poses, rangefinder.angles, rangefinder.max_range, return_surface=True
+    )
+
+    walls = (
+        (analytic_surface == bullet_surface) & (analytic_surface >= 0) & (analytic_surface < _FIRST_CYLINDER_SURFACE)
+    )
+    cylinders = (analytic_surface == bullet_surface) & (analytic_surface >= _FIRST_CYLINDER_SURFACE)
+    wall_difference = float(np.max(np.abs(analytic_ranges[walls] - bullet_ranges[walls]), initial=0.0))
+    cylinder_difference = (
+        float(np.median(np.abs(analytic_ranges[cylinders] - bullet_ranges[cylinders]))) if cylinders.any() else 0.0
+    )
+    rows = [
+        {
+            "caster": caster,
+            "rays": rays,
+            "median_ms": 1e3 * timing.wall,
+            "cpu_ms": 1e3 * timing.cpu,
+            "rays_per_s": rays / timing.wall,
+            "speedup_vs_rayTestBatch": bullet.wall / timing.wall,
+        }
+        for caster, timing in (
+            ("Model.expected_ranges (Arena.cast, numba)", analytic),
+            ("Scene.scan (PyBullet rayTestBatch)", bullet),
+        )
+    ]
+    rows[1]["speedup_vs_rayTestBatch"] = 1.0
+    summary = {
+        "speedup": bullet.wall / analytic.wall,
+        "speedup_cpu": bullet.cpu / analytic.cpu,
+        "rays_per_cpu_s": rays / analytic.cpu,
+        "max_wall_difference_m": wall_difference,
+        "median_cylinder_difference_m": cylinder_difference,
+        "surface_agreement": float(np.mean(analytic_surface == bullet_surface)),
+    }
+    return {"title": "1. Particle ray casting (same poses and beams)", "rows": rows, "summary": summary}
+
+
+@bench_case("particle_filter")
+def particle_filter(inputs: BenchInputs) -> dict[str, Any]:
+    """``pf`` step times with forced resampling for each of :data:`PARTICLE_COUNTS`."""
+    sizes, model, recording = inputs.sizes, inputs.model, inputs.recording
+    rows = []
+    for count in PARTICLE_COUNTS:
+        # Fewer steps at 100k keep the full bench short; the median is still over many.
+        steps = int(sizes["pf_steps"]) if count <= 10_000 else max(3, int(sizes["pf_steps"]) // 2)
+        estimator = ParticleFilter(model, particle_count=count, resample_threshold=1.0)
+        times = time_filter_steps(estimator, recording, inputs.prior(), steps)
+        rows.append(
+            {
+                "particles": count,
+                "predict_ms": 1e3 * times["predict"].wall,
+                "update_ms": 1e3 * times["update"].wall,
+                "step_ms": 1e3 * times["step"].wall,
+                "step_cpu_ms": 1e3 * times["step"].cpu,
+                "us_per_particle": 1e6 * times["step"].wall / count,
+                "resampled_every_step": bool(estimator.counters["resamples"] == times["updates"]),
+            }
+        )
+    step = {row["particles"]: row for row in rows}
+    summary = {
+        "step_10k_ms": step[10_000]["step_ms"],
+        "growth_100k_over_10k": step[100_000]["step_ms"] / step[10_000]["step_ms"],
+        "step_10k_cpu_ms": step[10_000]["step_cpu_ms"],
+        "growth_100k_over_10k_cpu": step[100_000]["step_cpu_ms"] / step[10_000]["step_cpu_ms"],
+    }
+    return {
+        "title": "2. Particle-filter step, pf (predict + update + forced resample)",
+        "rows": rows,
+        "summary": summary,
+    }
+
+
+# --------------------------------------------------------------------- 3. resampling
+def _resampling_weights(count: int, rng: np.random.Generator) -> np.ndarray:
+    """Weights like a filter's after a scan: log-likelihoods of a spread of errors, normalised."""
+    log_weights = -0.5 * rng.chisquare(5, count)
+    weights = np.exp(log_weights - log_weights.max())
+    return weights / weights.sum()
+
+
+@bench_case("resampling")
+def resampling(inputs: BenchInputs) -> dict[str, Any]:
+    """Each scheme against ``rng.choice(N, N, p=w)`` on the same weights."""
+    sizes = inputs.sizes
+    rows = []
+    summary: dict[str, float] = {}
+    for count in RESAMPLING_COUNTS:
+        # A million-particle draw takes long enough that fewer repeats give a stable median.
+        large = count > 10_000
+        repeats = int(sizes["large_repeats"]) if large else int(sizes["repeats"])
+        warmup = not (large and repeats == 1)
+        rng = np.random.default_rng(SEED)
+        weights = _resampling_weights(count, rng)
+        baseline = median_seconds(lambda: rng.choice(count, count, p=weights), repeats, warmup)
+        rows.append(
+            {
+                "particles": count,
+                "scheme": "rng.choice (baseline)",
+                "median_ms": 1e3 * baseline.wall,
+                "cpu_ms": 1e3 * baseline.cpu,
+                "speedup": 1.0,
+                "speedup_cpu": 1.0,
+            }
+        )
+        for name, scheme in RESAMPLERS.items():
+            timing = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
+            rows.append(
+                {
+                    "particles": count,
+                    "scheme": name,
+                    "median_ms": 1e3 * timing.wall,
+                    "cpu_ms": 1e3 * timing.cpu,
+                    "speedup": baseline.wall / timing.wall,
+                    "speedup_cpu": baseline.cpu / timing.cpu,
+                }
+            )
+            summary[f"{name}_speedup_{count}"] = baseline.wall / timing.wall
+            summary[f"{name}_speedup_{count}_cpu"] = baseline.cpu / timing.cpu
+    return {"title": "3. Resampling schemes vs rng.choice", "rows": rows, "summary": summary}
+
+
+@bench_case("gaussian_filters")
+def gaussian_filters(inputs: BenchInputs) -> dict[str, Any]:
+    """EKF and UKF steps: ray-cast model, trivial model, bare filterpy with the trivial model."""
+    sizes, model, recording = inputs.sizes, inputs.model, inputs.recording
+    steps = int(sizes["gaussian_steps"])
+    variance = model.rangefinder.noise.variance
+    matrix = linear_matrix(model.rangefinder.beam_count)
+    linear = linear_recording(recording, matrix, math.sqrt(variance))
+    rows = []
+    summary: dict[str, float] = {}
+    for kind, estimator_class in (("ekf", ExtendedKalman), ("ukf", UnscentedKalman)):
+        ray_cast = time_filter_steps(estimator_class(model), recording, inputs.prior(), steps)["step"]
+        trivial = time_filter_steps(
+            with_linear_model(estimator_class, model, matrix, variance), linear, inputs.prior(), steps
+        )["step"]
+        bare = bare_filterpy_steps(kind, model, linear, matrix, variance, steps)
+        for label, timing in (
+            (f"filter-zoo {kind}, ray-cast model", ray_cast),
+            (f"filter-zoo {kind}, linear model", trivial),
+            (f"bare filterpy {kind.upper()}, linear model", bare),
+        ):
+            rows.append(
+                {
+                    "filter": kind,
+                    "variant": label,
+                    "step_us": 1e6 * timing.wall,
+                    "step_cpu_us": 1e6 * timing.cpu,
+                    "ratio_to_bare_filterpy": timing.wall / bare.wall,
+                    "ratio_to_linear_model": timing.wall / trivial.wall,
+                }
+            )
+        summary[f"{kind}_ray_cast_over_bare_filterpy"] = ray_cast.wall / bare.wall
+        summary[f"{kind}_ray_cast_over_linear_model"] = ray_cast.wall / trivial.wall
+        summary[f"{kind}_ray_cast_over_bare_filterpy_cpu"] = ray_cast.cpu / bare.cpu
+        summary[f"{kind}_ray_cast_over_linear_model_cpu"] = ray_cast.cpu / trivial.cpu
+    return {
+        "title": "4. Gaussian filters: step (predict + update) by measurement model",
+        "rows": rows,
+        "summary": summary,
+    }
+
+
+# --------------------------------------------------------------------- 5. simulator
+@bench_case("simulator")
+def simulator(inputs: BenchInputs) -> dict[str, Any]:
+    """Closed-loop steps per second of :func:`simulate` with each sensor."""
+    sizes = inputs.sizes
+    seconds = float(sizes["simulated_seconds"])
+    repeats = max(3, int(sizes["repeats"]) // 3)
+    rows = []
+    for sensor in ("pybullet", "analytic"):
+        steps = simulate(duration=seconds, seed=SEED, sensor=sensor).steps
+        timing = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
+        rows.append(
+            {
+                "sensor": sensor,
+                "steps": steps,
+                "median_ms": 1e3 * timing.wall,
+                "cpu_ms": 1e3 * timing.cpu,
+                "steps_per_s": steps / timing.wall,
+            }
+        )
+    summary = {
+        "pybullet_steps_per_s": rows[0]["steps_per_s"],
+        "analytic_steps_per_s": rows[1]["steps_per_s"],
+        "pybullet_steps_per_cpu_s": rows[0]["steps"] / (1e-3 * rows[0]["cpu_ms"]),
+        "analytic_steps_per_cpu_s": rows[1]["steps"] / (1e-3 * rows[1]["cpu_ms"]),
+    }
+    return {
+        "title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)",
+        "rows": rows,
+        "summary": summary,
+    }

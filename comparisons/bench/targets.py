@@ -1,0 +1,98 @@
+"""The performance targets ``filter-zoo bench`` reports as met or missed, on both clocks.
+
+Each :class:`Target` names the case it reads and how to read the figure on
+each clock from that case's result; a new target is one more entry in
+:data:`TARGETS`. Nothing asserts a target: they are printed for the README.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+Reader = Callable[[Mapping[str, Any]], float]
+
+
+def summary(key: str) -> Reader:
+    """Read ``key`` of a case's summary."""
+    return lambda case: float(case["summary"][key])
+
+
+def first_row(column: str) -> Reader:
+    """Read ``column`` of a case's first row."""
+    return lambda case: float(case["rows"][0][column])
+
+
+@dataclass(frozen=True)
+class Target:
+    """One target: ``wall(case) <relation> bound`` (and the same on CPU time with ``cpu``)."""
+
+    name: str
+    case: str
+    wall: Reader
+    cpu: Reader
+    relation: str
+    bound: float
+
+    def judge(self, cases: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+        """The row of the targets table for these case results."""
+        wall, cpu = self.wall(cases[self.case]), self.cpu(cases[self.case])
+        return {
+            "target": self.name,
+            "bound": f"{self.relation} {self.bound:g}",
+            "measured": wall,
+            "met": self.met(wall),
+            "measured_cpu": cpu,
+            "met_cpu": self.met(cpu),
+        }
+
+    def met(self, value: float) -> bool:
+        """Whether ``value`` meets the bound."""
+        return bool(value >= self.bound if self.relation == ">=" else value <= self.bound)
+
+
+def _same_on_both_clocks(name: str, case: str, key: str, relation: str, bound: float) -> Target:
+    return Target(name, case, summary(key), summary(f"{key}_cpu"), relation, bound)
+
+
+TARGETS: tuple[Target, ...] = (
+    Target(
+        "ray casting rays/s (one thread)", "ray_casting", first_row("rays_per_s"), summary("rays_per_cpu_s"), ">=", 25e6
+    ),
+    Target(
+        "ray casting speed-up vs rayTestBatch", "ray_casting", summary("speedup"), summary("speedup_cpu"), ">=", 50.0
+    ),
+    Target(
+        "ray casting max |wall difference| vs Bullet (m)",
+        "ray_casting",
+        summary("max_wall_difference_m"),
+        summary("max_wall_difference_m"),
+        "<=",
+        1e-9,
+    ),
+    Target(
+        "pf step at 10k particles (ms)",
+        "particle_filter",
+        summary("step_10k_ms"),
+        summary("step_10k_cpu_ms"),
+        "<=",
+        2.0,
+    ),
+    _same_on_both_clocks("pf step growth 10k -> 100k", "particle_filter", "growth_100k_over_10k", "<=", 11.0),
+    _same_on_both_clocks("systematic vs rng.choice at 10k", "resampling", "systematic_speedup_10000", ">=", 3.0),
+    _same_on_both_clocks("systematic vs rng.choice at 1M", "resampling", "systematic_speedup_1000000", ">=", 8.0),
+    *(
+        _same_on_both_clocks(name.format(kind=kind), "gaussian_filters", key.format(kind=kind), "<=", 1.5)
+        for kind in ("ekf", "ukf")
+        for name, key in (
+            ("{kind} ray-cast / linear model, same estimator", "{kind}_ray_cast_over_linear_model"),
+            ("{kind} ray-cast model / bare filterpy linear", "{kind}_ray_cast_over_bare_filterpy"),
+        )
+    ),
+)
+
+
+def judge_targets(cases: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Every target whose case ran, against the measured figures."""
+    return [target.judge(cases) for target in TARGETS if target.case in cases]

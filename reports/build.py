@@ -1,0 +1,83 @@
+"""``filter-zoo report``'s page: a results directory in, ``OUT/index.html`` out, from stored results alone.
+
+:func:`build_report` turns a results directory (see
+:mod:`filter_zoo.comparisons.store`; the exercises beside it, see
+:mod:`filter_zoo.comparisons.exercise_store`) into ``OUT/index.html``: one
+self-contained file (figures embedded as base64, inline CSS, no scripts, no
+network), plus every figure as a PNG, the animated GIF and the per-trial table
+``trials.csv`` beside it. The sections are those of
+:data:`filter_zoo.reports.sections.SECTIONS`, in that order, then the
+reproducibility footer. Nothing is simulated: rebuilding from the same
+directory gives the same page (but for the time it was generated).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from filter_zoo.reports.context import ReportContext
+from filter_zoo.reports.render import make_footer, render
+from filter_zoo.reports.sections import SECTIONS
+
+TITLE = "filter-zoo report"
+INTRO = (
+    "Which estimator should you trust, how accurate is it, and what does it cost? Each estimator ran on "
+    "identical simulated recordings; accuracy is compared with the posterior Cramer-Rao bound."
+)
+
+
+def build_report(
+    results: str | Path,
+    out: str | Path,
+    *,
+    command: Sequence[str] | str | None = None,
+    progress: bool | None = None,
+) -> Path:
+    """Write ``OUT/index.html`` (and PNGs, GIF, ``trials.csv``) from a results directory.
+
+    Parameters
+    ----------
+    results : path-like
+        A directory written by the comparisons runner (``ValueError`` if it is not one).
+    out : path-like
+        Output directory (created).
+    command : sequence of str or str, optional
+        The command line to print in the footer (default: ``sys.argv``).
+    progress : bool or None
+        Show a progress bar on stderr (``None``: only on a terminal).
+
+    Returns
+    -------
+    pathlib.Path
+        The ``index.html`` written.
+    """
+    from tqdm import tqdm
+
+    from filter_zoo.reports.figures import FigureWriter
+
+    out = Path(out)
+    writer = FigureWriter(out)
+    context = ReportContext.open(results, out, writer)
+    files = [context.export_trials_csv().name]
+    sections = []
+    with tqdm(
+        SECTIONS, desc="report", unit="section", disable=None if progress is None else not progress, leave=False
+    ) as bar:
+        for number, spec in enumerate(bar, start=1):
+            bar.set_postfix_str(spec.title)
+            section = spec.build(context)
+            if section is not None:
+                section.number = number
+                sections.append(section)
+    files += [figure.path.name for figure in writer.saved]
+    files += [path.name for path in sorted(out.glob("*.gif"))]
+    return render(
+        out / "index.html",
+        title=TITLE,
+        intro=INTRO,
+        sections=sections,
+        footer=make_footer(command, context.root_seed, files, number=len(SECTIONS) + 1),
+        palette=list(context.palette.items()),
+        notes=context.notes,
+    )

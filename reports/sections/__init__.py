@@ -1,0 +1,51 @@
+"""The report's sections, one module each, in page order.
+
+Each module defines ``ID`` (the HTML anchor), ``TITLE`` and
+``build(context: ReportContext) -> Section | None``: a function from the
+stored results (:class:`filter_zoo.reports.context.ReportContext`) to the
+section's content (:mod:`filter_zoo.reports.page`); ``None`` leaves the section
+out. Adding a section is writing such a module and listing it in
+:data:`SECTIONS` where it belongs on the page; the page numbers sections by
+their place here, and the reproducibility footer comes last.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import ModuleType
+
+from filter_zoo.reports.context import ReportContext
+from filter_zoo.reports.page import Section
+from filter_zoo.reports.sections import (
+    accuracy_cost,
+    consistency,
+    error_over_time,
+    experiments,
+    part_i,
+    summary,
+    trajectories,
+)
+
+
+@dataclass(frozen=True)
+class SectionSpec:
+    """One registered section: anchor, title and builder."""
+
+    id: str
+    title: str
+    build: Callable[[ReportContext], Section | None]
+
+    @classmethod
+    def of(cls, module: ModuleType) -> SectionSpec:
+        """The spec of a section module (its ``ID``, ``TITLE`` and ``build``)."""
+        return cls(module.ID, module.TITLE, module.build)
+
+
+#: Every section, in page order.
+SECTIONS: tuple[SectionSpec, ...] = tuple(
+    SectionSpec.of(module)
+    for module in (summary, accuracy_cost, error_over_time, trajectories, consistency, part_i, experiments)
+)
+#: Section anchors and titles, in page order (the reproducibility footer follows them).
+SECTION_TITLES = {spec.id: spec.title for spec in SECTIONS}

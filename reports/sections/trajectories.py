@@ -1,0 +1,135 @@
+"""Section: one representative run per scenario, and the global-localisation animation.
+
+The animation re-runs the stored trial's particle filter on its stored recording with its
+stored seed (the same stream as in the sweep) to draw clouds at more instants than the
+trial kept; nothing is simulated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from filter_zoo.reports.context import ReportContext
+from filter_zoo.reports.formatting import slug
+from filter_zoo.reports.page import Animation, Block, Paragraph, Section
+
+ID = "trajectories"
+TITLE = "Trajectories"
+
+
+def build(context: ReportContext) -> Section:
+    """The section: one representative run per scenario, and the global-localisation animation."""
+    from filter_zoo.reports.figures import trajectory_figure
+
+    section = Section(
+        ID,
+        TITLE,
+        paragraphs=[
+            Paragraph(
+                "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
+                "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
+                "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
+            )
+        ],
+    )
+    for scenario in context.scenarios:
+        run = context.representative_run(scenario)
+        labels = context.trajectory_labels(scenario)
+        tracks = _tracks(context, scenario, run, labels)
+        if not tracks:
+            continue
+        recording = context.store.recording(scenario, run)
+        figure = trajectory_figure(recording.arena, recording.poses, tracks, context.palette, f"{scenario}, run {run}")
+        section.blocks.append(
+            Block(
+                figures=[
+                    context.writer.save(
+                        figure, f"trajectory-{slug(scenario)}", f"Trajectories in {scenario}, run {run}."
+                    )
+                ]
+            )
+        )
+    animation = _animation_block(context)
+    if animation is not None:
+        section.blocks.append(animation)
+    return section
+
+
+def _tracks(context: ReportContext, scenario: str, run: int, labels: Sequence[str]) -> dict[str, dict]:
+    tracks = {}
+    for label in labels:
+        if run not in context.ok_runs(scenario, label):
+            continue
+        trial = context.trial(scenario, label, run)
+        steps = np.asarray(trial.snapshot_steps, dtype=int)
+        if steps.size == 0:
+            from filter_zoo.comparisons.trials import snapshot_steps
+
+            steps = snapshot_steps(len(trial.times) - 1, trial.kidnap_step)
+        tracks[label] = {
+            "means": trial.means,
+            "covs": trial.covs,
+            "snapshot_steps": steps,
+            "snapshot_poses": trial.snapshot_poses,
+            "particles": context.is_particle(label),
+        }
+    return tracks
+
+
+def _animation_block(context: ReportContext) -> Block | None:
+    from filter_zoo.reports import animation
+    from filter_zoo.reports.figures import file_data_uri
+
+    scenario = next((name for name in ("global", "offset-arena") if name in context.scenarios), None)
+    if scenario is None:
+        return None
+    labels = context.trajectory_labels(scenario)
+    particle = next(
+        (
+            label
+            for label in labels
+            if context.is_particle(label) and label.startswith("pf") and not label.startswith("pf-seed")
+        ),
+        None,
+    ) or next((label for label in labels if context.is_particle(label)), None)
+    if particle is None:
+        return None
+    run = context.representative_run(scenario)
+    try:
+        estimator, prior, recording, rng = _rebuild(context, scenario, particle, run)
+    except (ImportError, KeyError, ValueError) as error:
+        context.notes.append(f"animation skipped: {error}")
+        return None
+    steps = animation.frame_steps(recording.steps, 16)
+    frames = animation.particle_frames(estimator, prior, recording, steps, rng)
+    gaussian = {
+        label: (context.trial(scenario, label, run).means, context.trial(scenario, label, run).covs)
+        for label in labels
+        if not context.is_particle(label) and run in context.ok_runs(scenario, label)
+    }
+    path = animation.write_animation(
+        context.out / f"animation-{slug(scenario)}.gif", recording, particle, frames, steps, gaussian, context.palette
+    )
+    caption = (
+        f"Global localisation ({scenario}, run {run}): {particle}'s particle cloud collapsing onto the "
+        f"robot (left) and the Gaussian filters' 95 % ellipses (right), {len(steps)} frames spaced "
+        f"geometrically in time."
+    )
+    return Block(
+        "Animation: global localisation", animation=Animation(file_data_uri(path, "image/gif"), caption, path.name)
+    )
+
+
+def _rebuild(context: ReportContext, scenario: str, label: str, run: int) -> tuple[Any, Any, Any, np.random.Generator]:
+    """The estimator, prior, recording and generator of a stored trial, to re-run it (same stream)."""
+    from filter_zoo.comparisons.runner import estimator_seed
+    from filter_zoo.comparisons.scenarios import scenario_from_dict
+
+    scenario_object = scenario_from_dict(context.config["scenarios"][scenario])
+    recording = context.store.recording(scenario, run)
+    estimator = context.rebuild_estimator(scenario, label)
+    rng = np.random.default_rng(estimator_seed(int(context.root_seed), scenario, run, label))
+    return estimator, scenario_object.prior(recording), recording, rng
