@@ -378,43 +378,70 @@ def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
 
 
 # ---------------------------------------------------------------- parser
+#: Each subcommand's one-line help (in ``filter-zoo --help``) and its description (in its own ``--help``).
+_TEXTS = {
+    "list": (
+        "list scenarios and estimators (plug-ins included)",
+        "List built-in scenarios and every registered or installed estimator.",
+    ),
+    "simulate": (
+        "simulate one run of a scenario into a recording (.npz)",
+        "Simulate one run of SCENARIO (a built-in name or a .toml file).",
+    ),
+    "run": (
+        "run a Monte Carlo sweep into a results directory",
+        "Run every estimator on the same recordings of each SCENARIO, N runs each, into DIR "
+        "(resumable: finished trials are skipped). Estimator specs: name, name:key=value, "
+        "package.module:Class[:key=value], comma-separated.",
+    ),
+    "bench": (
+        "measure ray casting, filter steps, resampling and the simulator against their targets",
+        "Time ray casting (analytic vs PyBullet rayTestBatch), particle-filter steps, resampling schemes, "
+        "EKF/UKF steps by measurement model and the closed-loop simulator, side by side in one process.",
+    ),
+    "exercises": (
+        "compute the assignment's Exercises 1-2 into a results directory",
+        "Run the assignment's integration and control exercises (seeded) into DIR/exercises, for "
+        "`filter-zoo report DIR` to show. Resumable: stored runs are kept and not run again.",
+    ),
+    "report": (
+        "run the default comparison (or read DIR) and write an HTML report",
+        "Without DIR: run the default sweep (see --scenarios, --estimators, --runs) and the assignment's "
+        "exercises into OUT/results, then write OUT/index.html. With DIR: build the report from that results "
+        "directory without running or simulating anything.",
+    ),
+}
+
+
+def _subcommand(
+    subparsers: argparse._SubParsersAction, name: str, handler: Callable[[argparse.Namespace], int]
+) -> argparse.ArgumentParser:
+    """Add the subcommand ``name`` (texts from :data:`_TEXTS`), run by ``handler(args) -> int``."""
+    help_text, description = _TEXTS[name]
+    parser = subparsers.add_parser(name, help=help_text, description=description)
+    parser.set_defaults(handler=handler)
+    return parser
+
+
 def _add_world_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=duration, help="override the scenario's duration (s)")
     parser.add_argument("--sensor", choices=("pybullet", "analytic"), help="override the scenario's sensor back end")
 
 
 def _add_list(subparsers: argparse._SubParsersAction) -> None:
-    listing = subparsers.add_parser(
-        "list",
-        help="list scenarios and estimators (plug-ins included)",
-        description="List built-in scenarios and every registered or installed estimator.",
-    )
-    listing.set_defaults(handler=handle_list)
+    _subcommand(subparsers, "list", handle_list)
 
 
 def _add_simulate(subparsers: argparse._SubParsersAction) -> None:
-    simulate = subparsers.add_parser(
-        "simulate",
-        help="simulate one run of a scenario into a recording (.npz)",
-        description="Simulate one run of SCENARIO (a built-in name or a .toml file).",
-    )
+    simulate = _subcommand(subparsers, "simulate", handle_simulate)
     simulate.add_argument("scenario", metavar="SCENARIO", help="built-in name (see `list`) or path to a .toml file")
     simulate.add_argument("--seed", type=seed, default=0, help="seed of the run (default: 0)")
     simulate.add_argument("--out", required=True, help="recording file to write (.npz)")
     _add_world_options(simulate)
-    simulate.set_defaults(handler=handle_simulate)
 
 
 def _add_run(subparsers: argparse._SubParsersAction) -> None:
-    run = subparsers.add_parser(
-        "run",
-        help="run a Monte Carlo sweep into a results directory",
-        description=(
-            "Run every estimator on the same recordings of each SCENARIO, N runs each, into DIR "
-            "(resumable: finished trials are skipped). Estimator specs: name, name:key=value, "
-            "package.module:Class[:key=value], comma-separated."
-        ),
-    )
+    run = _subcommand(subparsers, "run", handle_run)
     run.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="built-in names or .toml files")
     run.add_argument(
         "--estimators", required=True, help="comma-separated estimator specs, e.g. 'pf:particle_count=2000,ekf'"
@@ -427,50 +454,25 @@ def _add_run(subparsers: argparse._SubParsersAction) -> None:
     where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://host:8786")
     run.add_argument("--retry-failed", action="store_true", help="run trials stored as failed again")
     _add_world_options(run)
-    run.set_defaults(handler=handle_run)
 
 
 def _add_bench(subparsers: argparse._SubParsersAction) -> None:
-    bench = subparsers.add_parser(
-        "bench",
-        help="measure ray casting, filter steps, resampling and the simulator against their targets",
-        description=(
-            "Time ray casting (analytic vs PyBullet rayTestBatch), particle-filter steps, resampling schemes, "
-            "EKF/UKF steps by measurement model and the closed-loop simulator, side by side in one process."
-        ),
-    )
+    bench = _subcommand(subparsers, "bench", handle_bench)
     bench.add_argument("--quick", action="store_true", help="few repeats and small inputs (a few seconds); same table")
     bench.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE")
     bench.add_argument("--repeats", type=positive_int, help="timed repeats per figure (default 15; 3 with --quick)")
-    bench.set_defaults(handler=handle_bench)
 
 
 def _add_exercises(subparsers: argparse._SubParsersAction) -> None:
-    exercises = subparsers.add_parser(
-        "exercises",
-        help="compute the assignment's Exercises 1-2 into a results directory",
-        description=(
-            "Run the assignment's integration and control exercises (seeded) into DIR/exercises, for "
-            "`filter-zoo report DIR` to show. Resumable: stored runs are kept and not run again."
-        ),
-    )
+    exercises = _subcommand(subparsers, "exercises", handle_exercises)
     exercises.add_argument("directory", metavar="DIR", help="results directory (created if missing)")
     exercises.add_argument(
         "--quick", action="store_true", help="short Exercise 2: 2 seeds of 30 s instead of 6 of 60 s"
     )
-    exercises.set_defaults(handler=handle_exercises)
 
 
 def _add_report(subparsers: argparse._SubParsersAction) -> None:
-    report = subparsers.add_parser(
-        "report",
-        help="run the default comparison (or read DIR) and write an HTML report",
-        description=(
-            "Without DIR: run the default sweep (see --scenarios, --estimators, --runs) and the assignment's "
-            "exercises into OUT/results, then write OUT/index.html. With DIR: build the report from that results "
-            "directory without running or simulating anything."
-        ),
-    )
+    report = _subcommand(subparsers, "report", handle_report)
     report.add_argument(
         "directory", nargs="?", help="an existing results directory (from `filter-zoo run` or a previous report)"
     )
@@ -487,7 +489,6 @@ def _add_report(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="smoke-sized run: 2 runs, short scenarios, few estimators, short exercises (no effect with DIR)",
     )
-    report.set_defaults(handler=handle_report)
 
 
 def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None = None) -> argparse.ArgumentParser:

@@ -83,6 +83,28 @@ class ReportContext:
         ]
         return sorted(int(run) for run in rows["run"])
 
+    def ok_trials(self, scenario: str, label: str) -> list[Any]:
+        """The successful trials of ``label`` in ``scenario``, in run order."""
+        return [self.trial(scenario, label, run) for run in self.ok_runs(scenario, label)]
+
+    def per_step(self, scenario: str, labels: list[str], attribute: str) -> tuple[Any, dict[str, np.ndarray]]:
+        """The time grid and, per label with successful trials, ``attribute`` of each, stacked (runs, K+1).
+
+        ``(None, {})`` when no label has a successful trial in ``scenario``.
+        """
+        times, values = None, {}
+        for label in labels:
+            trials = self.ok_trials(scenario, label)
+            if trials:
+                times = trials[0].times
+                values[label] = np.stack([getattr(trial, attribute) for trial in trials])
+        return times, values
+
+    def aggregate_rows(self, scenario: str) -> list[tuple[str, pd.Series]]:
+        """``(label, aggregate row)`` of every estimator with one in ``scenario``, in display order."""
+        rows = ((label, self.aggregate_row(scenario, label)) for label in self.scenario_labels(scenario))
+        return [(label, row) for label, row in rows if row is not None]
+
     def scenario_labels(self, scenario: str) -> list[str]:
         present = set(self.summary.loc[self.summary["scenario"] == scenario, "estimator"])
         return [label for label in self.labels if label in present]

@@ -25,13 +25,23 @@ def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, 
     return code, captured.out, captured.err
 
 
-@pytest.mark.parametrize("command", [[], ["list"], ["simulate"], ["run"], ["bench"]])
+@pytest.mark.parametrize("command", [[], ["list"], ["simulate"], ["run"], ["bench"], ["exercises"], ["report"]])
 def test_help_for_every_subcommand(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run([*command, "--help"], capsys)
     assert code == 0
     assert out.startswith("usage: filter-zoo")
-    expected = {"": "COMMAND", "list": "List built-in", "simulate": "--seed", "run": "--estimators", "bench": "usage"}
+    expected = {
+        "": "COMMAND",
+        "list": "List built-in",
+        "simulate": "--seed",
+        "run": "--estimators",
+        "bench": "usage",
+        "exercises": "DIR/exercises",
+        "report": "--quick",
+    }
     assert expected[command[0] if command else ""] in out
+    # User-facing text speaks of the software, not of how it was planned.
+    assert "issue" not in out.lower()
 
 
 def test_list_shows_scenarios_and_estimators_with_plugins(capsys: pytest.CaptureFixture[str]) -> None:

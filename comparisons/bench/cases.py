@@ -31,7 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from filter_zoo.comparisons.bench.harness import SEED, BenchInputs, bench_case, median_seconds, time_filter_steps
+from filter_zoo.comparisons.bench.harness import (
+    SEED,
+    BenchInputs,
+    bench_case,
+    clock_columns,
+    median_seconds,
+    time_filter_steps,
+)
 from filter_zoo.comparisons.bench.linear import (
     bare_filterpy_steps,
     linear_matrix,
@@ -168,30 +175,16 @@ def resampling(inputs: BenchInputs) -> dict[str, Any]:
         rng = np.random.default_rng(SEED)
         weights = _resampling_weights(count, rng)
         baseline = median_seconds(lambda: rng.choice(count, count, p=weights), repeats, warmup)
-        rows.append(
-            {
-                "particles": count,
-                "scheme": "rng.choice (baseline)",
-                "median_ms": 1e3 * baseline.wall,
-                "cpu_ms": 1e3 * baseline.cpu,
-                "speedup": 1.0,
-                "speedup_cpu": 1.0,
-            }
-        )
+        timings = {"rng.choice (baseline)": baseline}
         for name, scheme in RESAMPLERS.items():
-            timing = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
-            rows.append(
-                {
-                    "particles": count,
-                    "scheme": name,
-                    "median_ms": 1e3 * timing.wall,
-                    "cpu_ms": 1e3 * timing.cpu,
-                    "speedup": baseline.wall / timing.wall,
-                    "speedup_cpu": baseline.cpu / timing.cpu,
-                }
-            )
-            summary[f"{name}_speedup_{count}"] = baseline.wall / timing.wall
-            summary[f"{name}_speedup_{count}_cpu"] = baseline.cpu / timing.cpu
+            timings[name] = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
+        for name, timing in timings.items():
+            speedup, speedup_cpu = baseline.wall / timing.wall, baseline.cpu / timing.cpu
+            row = {"particles": count, "scheme": name, **clock_columns(timing, 1e3, "median_ms", "cpu_ms")}
+            rows.append({**row, "speedup": speedup, "speedup_cpu": speedup_cpu})
+            if name in RESAMPLERS:
+                summary[f"{name}_speedup_{count}"] = speedup
+                summary[f"{name}_speedup_{count}_cpu"] = speedup_cpu
     return {"title": "3. Resampling schemes vs rng.choice", "rows": rows, "summary": summary}
 
 
@@ -220,8 +213,7 @@ def gaussian_filters(inputs: BenchInputs) -> dict[str, Any]:
                 {
                     "filter": kind,
                     "variant": label,
-                    "step_us": 1e6 * timing.wall,
-                    "step_cpu_us": 1e6 * timing.cpu,
+                    **clock_columns(timing, 1e6, "step_us", "step_cpu_us"),
                     "ratio_to_bare_filterpy": timing.wall / bare.wall,
                     "ratio_to_linear_model": timing.wall / trivial.wall,
                 }

@@ -74,6 +74,11 @@ class Timing(NamedTuple):
     cpu: float
 
 
+def clock_columns(timing: Timing, scale: float, wall: str, cpu: str) -> dict[str, float]:
+    """``{wall: scale * timing.wall, cpu: scale * timing.cpu}``: a figure's two columns in a case's rows."""
+    return {wall: scale * timing.wall, cpu: scale * timing.cpu}
+
+
 def now() -> Timing:
     """Both clocks' current readings."""
     return Timing(time.perf_counter(), time.process_time())

@@ -8,6 +8,7 @@ ray caster's and from filterpy's.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -66,19 +67,7 @@ def linear_recording(recording: Recording, matrix: np.ndarray, sigma: float) -> 
         + LINEAR_OFFSET
         + sigma * rng.standard_normal((len(recording.poses), matrix.shape[0]))
     )
-    return Recording(
-        times=recording.times,
-        poses=recording.poses,
-        executed=recording.executed,
-        odometry=recording.odometry,
-        ranges=readings,
-        collisions=recording.collisions,
-        arena=recording.arena,
-        rangefinder=recording.rangefinder,
-        odometry_noise=recording.odometry_noise,
-        kidnap_step=recording.kidnap_step,
-        seed=recording.seed,
-    )
+    return dataclasses.replace(recording, ranges=readings)
 
 
 def with_linear_model(estimator_class: type, model: Model, matrix: np.ndarray, variance: float) -> Any:

@@ -1,16 +1,19 @@
 """The report's sections, one module each, in page order.
 
-Each module defines ``ID`` (the HTML anchor), ``TITLE`` and
-``build(context: ReportContext) -> Section | None``: a function from the
+Each module defines ``ID`` (the HTML anchor), ``TITLE`` and either
+``build(context: ReportContext) -> Section | None``, a function from the
 stored results (:class:`filter_zoo.reports.context.ReportContext`) to the
-section's content (:mod:`filter_zoo.reports.page`); ``None`` leaves the section
-out. Adding a section is writing such a module and listing it in
-:data:`SECTIONS` where it belongs on the page; the page numbers sections by
-their place here, and the reproducibility footer comes last.
+section's content (:mod:`filter_zoo.reports.page`; ``None`` leaves the section
+out), or, for a section with one block per scenario, ``INTRO`` (its opening
+paragraph) and ``scenario_block(context, scenario) -> Block | None``. Adding a
+section is writing such a module and listing it in :data:`SECTIONS` where it
+belongs on the page; the page numbers sections by their place here, and the
+reproducibility footer comes last.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
@@ -26,6 +29,7 @@ from filter_zoo.reports.sections import (
     summary,
     trajectories,
 )
+from filter_zoo.reports.sections.common import per_scenario
 
 
 @dataclass(frozen=True)
@@ -38,8 +42,16 @@ class SectionSpec:
 
     @classmethod
     def of(cls, module: ModuleType) -> SectionSpec:
-        """The spec of a section module (its ``ID``, ``TITLE`` and ``build``)."""
-        return cls(module.ID, module.TITLE, module.build)
+        """The spec of a section module (its ``ID``, ``TITLE`` and ``build`` or ``scenario_block``)."""
+        if hasattr(module, "build"):
+            return cls(module.ID, module.TITLE, module.build)
+        return cls(
+            module.ID,
+            module.TITLE,
+            functools.partial(
+                per_scenario, section_id=module.ID, title=module.TITLE, intro=module.INTRO, block=module.scenario_block
+            ),
+        )
 
 
 #: Every section, in page order.

@@ -7,60 +7,47 @@ import math
 import numpy as np
 
 from filter_zoo.reports.context import ReportContext
+from filter_zoo.reports.figures import accuracy_cost_figure, family
 from filter_zoo.reports.formatting import slug
-from filter_zoo.reports.page import Block, Paragraph, Section
+from filter_zoo.reports.page import Block
+from filter_zoo.reports.sections.common import figure_block
 
 ID = "accuracy-cost"
 TITLE = "Accuracy vs cost"
+#: The section's opening paragraph.
+INTRO = (
+    "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
+    "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
+    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound."
+)
 
 
-def build(context: ReportContext) -> Section:
-    """The section: RMSE vs step cost per scenario (particle counts as a frontier, bound as a line)."""
-    from filter_zoo.reports.figures import accuracy_cost_figure, family
-
-    section = Section(
-        ID,
-        TITLE,
-        paragraphs=[
-            Paragraph(
-                "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
-                "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
-                "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound."
-            )
-        ],
-    )
-    for scenario in context.scenarios:
-        rows = []
-        for label in context.scenario_labels(scenario):
-            row = context.aggregate_row(scenario, label)
-            if row is None or not np.isfinite(row.get("position_rmse", math.nan)):
-                continue
-            rows.append(
-                {
-                    "label": label,
-                    "family": family(label),
-                    "cost": float(row["step_cost_mean"]),
-                    "rmse": float(row["position_rmse"]),
-                    "rmse_low": float(row["position_rmse_low"]),
-                    "rmse_high": float(row["position_rmse_high"]),
-                    "particles": context.particle_count(label),
-                }
-            )
-        if not rows:
+def scenario_block(context: ReportContext, scenario: str) -> Block | None:
+    """Accuracy against cost in one scenario: the figure, or ``None`` without a finite RMSE."""
+    rows = []
+    for label, row in context.aggregate_rows(scenario):
+        if not np.isfinite(row.get("position_rmse", math.nan)):
             continue
-        bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
-        figure = accuracy_cost_figure(
-            rows, float(bound.iloc[0]) if len(bound) else math.nan, context.palette, f"Accuracy vs cost: {scenario}"
+        rows.append(
+            {
+                "label": label,
+                "family": family(label),
+                "cost": float(row["step_cost_mean"]),
+                "rmse": float(row["position_rmse"]),
+                "rmse_low": float(row["position_rmse_low"]),
+                "rmse_high": float(row["position_rmse_high"]),
+                "particles": context.particle_count(label),
+            }
         )
-        section.blocks.append(
-            Block(
-                figures=[
-                    context.writer.save(
-                        figure,
-                        f"accuracy-cost-{slug(scenario)}",
-                        f"Accuracy vs cost in {scenario} ({int(context.aggregate_row(scenario, rows[0]['label'])['runs'])} runs).",
-                    )
-                ]
-            )
-        )
-    return section
+    if not rows:
+        return None
+    bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
+    figure = accuracy_cost_figure(
+        rows, float(bound.iloc[0]) if len(bound) else math.nan, context.palette, f"Accuracy vs cost: {scenario}"
+    )
+    return figure_block(
+        context,
+        figure,
+        f"accuracy-cost-{slug(scenario)}",
+        f"Accuracy vs cost in {scenario} ({int(context.aggregate_row(scenario, rows[0]['label'])['runs'])} runs).",
+    )

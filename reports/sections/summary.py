@@ -11,10 +11,20 @@ import pandas as pd
 
 from filter_zoo.reports.context import ReportContext
 from filter_zoo.reports.formatting import format_number, parameters_text, table_from_frame
-from filter_zoo.reports.page import Block, Paragraph, Section
+from filter_zoo.reports.page import Block, Paragraph
 
 ID = "summary"
 TITLE = "Summary"
+#: The section's opening paragraph.
+INTRO = (
+    "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
+    "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
+    "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
+    "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
+    "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
+    "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
+    "highlighted."
+)
 
 #: Summary table: displayed column -> (aggregate column, best direction or None, scale for display).
 SUMMARY_COLUMNS = {
@@ -39,80 +49,56 @@ _INTERVALS = {
 }
 
 
-def build(context: ReportContext) -> Section:
-    """The section: per scenario, every estimator's headline numbers; best values highlighted."""
-    section = Section(
-        ID,
-        TITLE,
-        paragraphs=[
-            Paragraph(
-                "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
-                "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
-                "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
-                "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
-                "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
-                "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
-                "highlighted."
-            )
-        ],
+def scenario_block(context: ReportContext, scenario: str) -> Block | None:
+    """The summary table of one scenario (``None`` when no estimator has an aggregate row there)."""
+    records = []
+    for label, row in context.aggregate_rows(scenario):
+        record = {
+            "estimator": label,
+            "parameters": parameters_text(context.names.get(label, label), context.effective_params(scenario, label)),
+        }
+        for title, (column, _, _) in SUMMARY_COLUMNS.items():
+            record[title] = row.get(column, math.nan)
+        records.append((record, row))
+    if not records:
+        return None
+    frame = pd.DataFrame([record for record, _ in records])
+    rows_by_label = {record["estimator"]: row for record, row in records}
+
+    def formatter(column: str, scale: float) -> Callable[[Any, pd.Series], str]:
+        def show(value: Any, record: pd.Series) -> str:
+            if column in ("runs", "failed"):
+                return str(int(value))
+            text = format_number(float(value) * scale)
+            if column in _INTERVALS:
+                low_name, high_name = _INTERVALS[column]
+                row = rows_by_label[record["estimator"]]
+                low, high = row.get(low_name, math.nan), row.get(high_name, math.nan)
+                if np.isfinite(low) and np.isfinite(high):
+                    text += f" [{format_number(low * scale)}, {format_number(high * scale)}]"
+            if column == "convergence_time":
+                rate = rows_by_label[record["estimator"]].get("converged_rate", math.nan)
+                if np.isfinite(rate) and rate < 1:
+                    text += f" ({format_number(rate * 100)} % converged)"
+            return text
+
+        return show
+
+    formats = {title: formatter(column, scale) for title, (column, _, scale) in SUMMARY_COLUMNS.items()}
+    best = {title: direction for title, (_, direction, _) in SUMMARY_COLUMNS.items() if direction}
+    table = table_from_frame(
+        f"summary-{scenario}",
+        frame,
+        key="estimator",
+        formats=formats,
+        best=best,
+        text_columns=("estimator", "parameters"),
     )
-    for scenario in context.scenarios:
-        records = []
-        for label in context.scenario_labels(scenario):
-            row = context.aggregate_row(scenario, label)
-            if row is None:
-                continue
-            record = {
-                "estimator": label,
-                "parameters": parameters_text(
-                    context.names.get(label, label), context.effective_params(scenario, label)
-                ),
-            }
-            for title, (column, _, _) in SUMMARY_COLUMNS.items():
-                record[title] = row.get(column, math.nan)
-            records.append((record, row))
-        if not records:
-            continue
-        frame = pd.DataFrame([record for record, _ in records])
-        rows_by_label = {record["estimator"]: row for record, row in records}
-
-        def formatter(column: str, scale: float) -> Callable[[Any, pd.Series], str]:
-            def show(value: Any, record: pd.Series) -> str:
-                if column in ("runs", "failed"):
-                    return str(int(value))
-                text = format_number(float(value) * scale)
-                if column in _INTERVALS:
-                    low_name, high_name = _INTERVALS[column]
-                    row = rows_by_label[record["estimator"]]
-                    low, high = row.get(low_name, math.nan), row.get(high_name, math.nan)
-                    if np.isfinite(low) and np.isfinite(high):
-                        text += f" [{format_number(low * scale)}, {format_number(high * scale)}]"
-                if column == "convergence_time":
-                    rate = rows_by_label[record["estimator"]].get("converged_rate", math.nan)
-                    if np.isfinite(rate) and rate < 1:
-                        text += f" ({format_number(rate * 100)} % converged)"
-                return text
-
-            return show
-
-        formats = {title: formatter(column, scale) for title, (column, _, scale) in SUMMARY_COLUMNS.items()}
-        best = {title: direction for title, (_, direction, _) in SUMMARY_COLUMNS.items() if direction}
-        table = table_from_frame(
-            f"summary-{scenario}",
-            frame,
-            key="estimator",
-            formats=formats,
-            best=best,
-            text_columns=("estimator", "parameters"),
-        )
-        description = context.config.get("scenarios", {}).get(scenario, {}).get("description", "")
-        bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
-        bound_text = (
-            f" Whole-run position bound: {format_number(float(bound.iloc[0]))} m."
-            if len(bound) and np.isfinite(bound.iloc[0])
-            else ""
-        )
-        section.blocks.append(
-            Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))], tables=[table])
-        )
-    return section
+    description = context.config.get("scenarios", {}).get(scenario, {}).get("description", "")
+    bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
+    bound_text = (
+        f" Whole-run position bound: {format_number(float(bound.iloc[0]))} m."
+        if len(bound) and np.isfinite(bound.iloc[0])
+        else ""
+    )
+    return Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))], tables=[table])

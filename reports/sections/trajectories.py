@@ -12,50 +12,42 @@ from typing import Any
 
 import numpy as np
 
+from filter_zoo.reports import animation
 from filter_zoo.reports.context import ReportContext
+from filter_zoo.reports.figures import trajectory_figure
 from filter_zoo.reports.formatting import slug
-from filter_zoo.reports.page import Animation, Block, Paragraph, Section
+from filter_zoo.reports.page import Animation, Block, Section
+from filter_zoo.reports.sections.common import figure_block, per_scenario
 
 ID = "trajectories"
 TITLE = "Trajectories"
+#: The section's opening paragraph.
+INTRO = (
+    "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
+    "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
+    "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
+)
 
 
 def build(context: ReportContext) -> Section:
     """The section: one representative run per scenario, and the global-localisation animation."""
-    from filter_zoo.reports.figures import trajectory_figure
-
-    section = Section(
-        ID,
-        TITLE,
-        paragraphs=[
-            Paragraph(
-                "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
-                "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
-                "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
-            )
-        ],
-    )
-    for scenario in context.scenarios:
-        run = context.representative_run(scenario)
-        labels = context.trajectory_labels(scenario)
-        tracks = _tracks(context, scenario, run, labels)
-        if not tracks:
-            continue
-        recording = context.store.recording(scenario, run)
-        figure = trajectory_figure(recording.arena, recording.poses, tracks, context.palette, f"{scenario}, run {run}")
-        section.blocks.append(
-            Block(
-                figures=[
-                    context.writer.save(
-                        figure, f"trajectory-{slug(scenario)}", f"Trajectories in {scenario}, run {run}."
-                    )
-                ]
-            )
-        )
+    section = per_scenario(context, ID, TITLE, INTRO, scenario_block)
     animation = _animation_block(context)
     if animation is not None:
         section.blocks.append(animation)
     return section
+
+
+def scenario_block(context: ReportContext, scenario: str) -> Block | None:
+    """The representative run of one scenario, drawn (``None`` when no estimator has it)."""
+    run = context.representative_run(scenario)
+    labels = context.trajectory_labels(scenario)
+    tracks = _tracks(context, scenario, run, labels)
+    if not tracks:
+        return None
+    recording = context.store.recording(scenario, run)
+    figure = trajectory_figure(recording.arena, recording.poses, tracks, context.palette, f"{scenario}, run {run}")
+    return figure_block(context, figure, f"trajectory-{slug(scenario)}", f"Trajectories in {scenario}, run {run}.")
 
 
 def _tracks(context: ReportContext, scenario: str, run: int, labels: Sequence[str]) -> dict[str, dict]:
@@ -80,7 +72,6 @@ def _tracks(context: ReportContext, scenario: str, run: int, labels: Sequence[st
 
 
 def _animation_block(context: ReportContext) -> Block | None:
-    from filter_zoo.reports import animation
     from filter_zoo.reports.figures import file_data_uri
 
     scenario = next((name for name in ("global", "offset-arena") if name in context.scenarios), None)
