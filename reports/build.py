@@ -2,7 +2,7 @@
 
 :func:`build_report` turns a results directory (see
 :mod:`filter_zoo.comparisons.store`; the exercises beside it, see
-:mod:`filter_zoo.comparisons.exercise_store`) into ``OUT/index.html``: one
+:mod:`filter_zoo.comparisons.exercises.store`) into ``OUT/index.html``: one
 self-contained file (figures embedded as base64, inline CSS, no scripts, no
 network), plus every figure as a PNG, the animated GIF and the per-trial table
 ``trials.csv`` beside it. The sections are those of

@@ -34,31 +34,11 @@ from typing import Any, NoReturn
 from filter_zoo import estimators
 from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenarios
 from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.reports.sweep_plan import DEFAULT_OUT, DEFAULT_SEED, sweep_plan
 
 PROGRAM = "filter-zoo"
 #: Exit status of a user error.
 USAGE_ERROR = 2
-
-#: Output directory of ``filter-zoo report`` (not ``reports/``, the package's name).
-DEFAULT_OUT = "filter-zoo-report"
-#: Root seed of the default sweep.
-DEFAULT_SEED = 2026
-#: Scenarios of the default sweep: every part (i) question needs one of them.
-DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder")
-#: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question).
-DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf", "ckf", "enkf")
-#: Extra particle counts run on :data:`FRONTIER_SCENARIO` only, for the cost-accuracy frontier
-#: (``pf``'s default of 2000 particles is in the main pass).
-FRONTIER_COUNTS = (50, 200, 500, 10000)
-FRONTIER_SCENARIO = "tracking"
-#: Runs per scenario of the default sweep, sized so ``filter-zoo report`` takes under 3 minutes on 2 cores.
-DEFAULT_RUNS = 5
-#: The smoke-sized ``--quick`` sweep: 10 s scenarios, 2 runs.
-QUICK_SCENARIOS = ("tracking", "global", "heavy-tailed")
-QUICK_ESTIMATORS = ("pf-seed", "pf:particle_count=300", "ekf", "ekf:truncate=False")
-QUICK_FRONTIER_COUNTS = (100,)
-QUICK_RUNS = 2
-QUICK_DURATION = 10.0
 
 #: Columns of the table ``run`` prints when it finishes.
 _HEADLINE = (
@@ -76,10 +56,6 @@ _HEADLINE = (
 
 class CommandError(Exception):
     """A user error: printed as one line, exit status 2."""
-
-
-#: The report command's user errors (the same as every command's).
-ReportError = CommandError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -283,63 +259,6 @@ def handle_exercises(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- report
-class SweepPlan:
-    """What ``filter-zoo report`` runs: one or more ``(scenarios, estimator specs)`` passes into one store.
-
-    Attributes
-    ----------
-    passes : list of (tuple of str, str)
-        Scenario names and a comma-separated estimator list per pass.
-    runs : int
-    duration : float or None
-        Scenario duration override (``--quick`` only).
-    """
-
-    def __init__(self, passes: list[tuple[tuple[str, ...], str]], runs: int, duration: float | None) -> None:
-        self.passes = passes
-        self.runs = runs
-        self.duration = duration
-
-
-def available_estimators(specs: Sequence[str]) -> list[str]:
-    """The specs whose estimator class can be imported (a built-in still being written is left out)."""
-    chosen = []
-    for spec in specs:
-        try:
-            estimators.load(spec.split(":", 1)[0])
-        except (ImportError, ValueError):
-            print(f"{PROGRAM}: estimator {spec.split(':', 1)[0]!r} is not available; leaving it out", file=sys.stderr)
-            continue
-        chosen.append(spec)
-    return chosen
-
-
-def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | None, quick: bool) -> SweepPlan:
-    """The passes of the sweep for the given ``--scenarios``, ``--estimators``, ``--runs`` and ``--quick``.
-
-    Without ``--estimators`` the default (or quick) estimator set runs on every
-    scenario, plus particle filters at :data:`FRONTIER_COUNTS` particles on the
-    frontier scenario when it is among the scenarios. With ``--estimators``
-    exactly those run, everywhere.
-    """
-    names = (
-        tuple(name.strip() for name in scenarios.split(","))
-        if scenarios
-        else (QUICK_SCENARIOS if quick else DEFAULT_SCENARIOS)
-    )
-    if any(not name for name in names):
-        raise ReportError(f"--scenarios has an empty name: {scenarios!r}")
-    runs = runs or (QUICK_RUNS if quick else DEFAULT_RUNS)
-    duration = QUICK_DURATION if quick else None
-    if estimators_text:
-        return SweepPlan([(names, estimators_text)], runs, duration)
-    passes = [(names, ",".join(available_estimators(QUICK_ESTIMATORS if quick else DEFAULT_ESTIMATORS)))]
-    frontier = QUICK_FRONTIER_COUNTS if quick else FRONTIER_COUNTS
-    if FRONTIER_SCENARIO in names and frontier:
-        passes.append(((FRONTIER_SCENARIO,), ",".join(f"pf:particle_count={count}" for count in frontier)))
-    return SweepPlan(passes, runs, duration)
-
-
 def handle_report(args: argparse.Namespace) -> int:
     """Run the default sweep and the exercises (or read DIR), then write the HTML report."""
     from filter_zoo.reports.build import build_report
@@ -348,9 +267,9 @@ def handle_report(args: argparse.Namespace) -> int:
     if args.directory is not None:
         results = Path(args.directory)
         if not results.is_dir():
-            raise ReportError(f"results directory {str(results)!r} does not exist")
+            raise CommandError(f"results directory {str(results)!r} does not exist")
         if any(getattr(args, name) is not None for name in ("runs", "scenarios", "estimators")):
-            raise ReportError("--runs, --scenarios and --estimators choose a new sweep; they cannot be used with DIR")
+            raise CommandError("--runs, --scenarios and --estimators choose a new sweep; they cannot be used with DIR")
     else:
         results = _run_report_sweep(args, out)
     index = build_report(results, out, command=_command(args))

@@ -314,7 +314,7 @@ def test_nees_band_covers_a_consistent_filter_at_its_confidence():
 
 
 def test_sweep_plan_defaults_and_overrides():
-    from filter_zoo.reports import cli
+    from filter_zoo.reports import sweep_plan as cli
 
     plan = cli.sweep_plan(None, None, None, quick=False)
     (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators) = plan.passes
@@ -328,7 +328,7 @@ def test_sweep_plan_defaults_and_overrides():
     chosen = cli.sweep_plan("global,tracking", "ekf", 3, quick=False)
     assert chosen.passes == [(("global", "tracking"), "ekf")] and chosen.runs == 3
     assert len(cli.sweep_plan("global", None, None, quick=False).passes) == 1
-    with pytest.raises(cli.ReportError, match="empty"):
+    with pytest.raises(ValueError, match="empty"):
         cli.sweep_plan("global,,tracking", None, None, quick=False)
 
 

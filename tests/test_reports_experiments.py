@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from filter_zoo.comparisons import exercises as experiments
-from filter_zoo.comparisons.exercise_store import ExerciseStore, MissingExercise
+from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExercise
 from filter_zoo.reports.exercise_figures import exercise_one_figures
 from filter_zoo.world.kinematics import exercise_one_exact
 

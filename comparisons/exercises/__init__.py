@@ -1,0 +1,111 @@
+"""The reference assignment's exercises as seeded, stored runs (the report only reads them).
+
+* **Exercise 1** (integration): Euler and RK4 on ``x' = u cos(theta), y' = u
+  sin(theta), theta' = cos(t)`` for ``dt = 1, 0.5, 0.1, 0.01`` (the
+  assignment's figures 1-2); the 1 Hz perception-action loop ``theta' =
+  cos(floor(t))`` for ``dt = 2, 1.5`` (figures 3-4); recursive step doubling
+  on top of both (figures 5-6); and the final-position error against a tight
+  ``scipy.integrate.solve_ivp`` reference with the number of derivative
+  evaluations each run used. Deterministic.
+* **Exercise 2** (control): Braitenberg and rule-based paths in the arena
+  (figures 7-8) and their robustness over several seeds and sensor noise
+  levels: collisions, time stuck, path smoothness. Seeded (see :func:`exercise_two`).
+* **Exercise 3** (localisation): per-run convergence of the seed particle
+  filter, computed from a sweep's stored trials (:func:`exercise_three`).
+
+:func:`run_exercises` computes every missing run of Exercises 1-2 into a
+results directory (layout in :mod:`filter_zoo.comparisons.exercises.store`);
+:func:`load_exercises` reads them back without computing anything.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from filter_zoo.comparisons.exercises.control import (
+    NOISE_LEVELS,
+    ROBUSTNESS_COLUMNS,
+    STUCK_DISTANCE,
+    STUCK_WINDOW,
+    ExerciseTwo,
+    exercise_two,
+    exercise_two_seeds,
+    robustness_metrics,
+)
+from filter_zoo.comparisons.exercises.integration import (
+    ADAPTIVE_TOLERANCE,
+    CONTINUOUS_STEPS,
+    LOOP_STEPS,
+    ExerciseOne,
+    IntegrationRun,
+    exercise_one,
+    observed_order,
+    reference_solution,
+)
+from filter_zoo.comparisons.exercises.localisation import ExerciseThree, exercise_three
+from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExercise
+
+__all__ = [
+    "ADAPTIVE_TOLERANCE",
+    "CONTINUOUS_STEPS",
+    "LOOP_STEPS",
+    "NOISE_LEVELS",
+    "ROBUSTNESS_COLUMNS",
+    "STUCK_DISTANCE",
+    "STUCK_WINDOW",
+    "ExerciseOne",
+    "ExerciseStore",
+    "ExerciseThree",
+    "ExerciseTwo",
+    "IntegrationRun",
+    "MissingExercise",
+    "exercise_one",
+    "exercise_settings",
+    "exercise_three",
+    "exercise_two",
+    "exercise_two_seeds",
+    "load_exercises",
+    "observed_order",
+    "reference_solution",
+    "robustness_metrics",
+    "run_exercises",
+]
+
+
+def exercise_settings(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """The keyword arguments of :func:`exercise_one` and :func:`exercise_two` the report uses.
+
+    ``quick`` shortens Exercise 2 (2 seeds of 30 s instead of 6 of 60 s);
+    Exercise 1 always runs in full (it takes about two seconds).
+    """
+    return {
+        "exercise1": {"duration": 10.0, "u": 1.0},
+        "exercise2": {"seeds": 2 if quick else 6, "duration": 30.0 if quick else 60.0, "root_seed": 2},
+    }
+
+
+def run_exercises(results: str | Path, settings: dict[str, dict[str, Any]] | None = None) -> ExerciseStore:
+    """Compute every missing Exercise 1-2 run of ``settings`` into ``results/exercises`` (resumable).
+
+    The settings are recorded last, as the ones the report shows; runs of
+    other settings already stored are kept.
+    """
+    settings = exercise_settings() if settings is None else settings
+    store = ExerciseStore(results)
+    exercise_one(**settings["exercise1"], store=store)
+    exercise_two(**settings["exercise2"], store=store)
+    store.write_settings(settings)
+    return store
+
+
+def load_exercises(results: str | Path) -> tuple[ExerciseOne, ExerciseTwo] | None:
+    """Exercises 1-2 as stored in ``results`` (``None`` if they were never run there); computes nothing."""
+    store = ExerciseStore(results)
+    settings = store.settings()
+    if settings is None:
+        return None
+    return (
+        exercise_one(**settings["exercise1"], store=store, compute=False),
+        exercise_two(**settings["exercise2"], store=store, compute=False),
+    )

@@ -1,0 +1,258 @@
+"""Exercise 2 (control): Braitenberg and rule-based driving, and their robustness over seeds and noise levels.
+
+The paths of the assignment's figures 7-8 and, per controller, noise level and
+seed, a run from a random valid start scored by :func:`robustness_metrics`
+(collisions, time stuck, path smoothness). Seeded by :func:`exercise_two_seeds`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from filter_zoo.comparisons.exercises.store import ExerciseStore
+from filter_zoo.comparisons.runner import stable_key
+
+#: The columns :func:`robustness_metrics` returns, in order.
+ROBUSTNESS_COLUMNS = (
+    "collisions",
+    "collision time (s)",
+    "time stuck (s)",
+    "distance (m)",
+    "mean |dw/dt| (rad/s^2)",
+    "mean |dtheta/dt| (rad/s)",
+)
+#: A robot is "stuck" when it covers less than this distance (m) ...
+STUCK_DISTANCE = 0.05
+#: ... over this long a window (s).
+STUCK_WINDOW = 2.0
+
+
+def robustness_metrics(
+    times: np.ndarray,
+    poses: np.ndarray,
+    executed: np.ndarray,
+    collisions: np.ndarray,
+    stuck_distance: float = STUCK_DISTANCE,
+    stuck_window: float = STUCK_WINDOW,
+) -> dict[str, float]:
+    """How well a controller drove one run.
+
+    Parameters
+    ----------
+    times : numpy.ndarray, shape (K+1,)
+    poses : numpy.ndarray, shape (K+1, 3)
+        True poses.
+    executed : numpy.ndarray, shape (K, 2)
+        Commanded ``(u, w)`` per interval.
+    collisions : numpy.ndarray of bool, shape (K,)
+        Intervals in which the robot was stopped by an obstacle.
+    stuck_distance, stuck_window : float
+        The robot counts as stuck at ``t_k`` when the straight-line distance
+        between its positions at ``t_k`` and ``t_k + stuck_window`` is below
+        ``stuck_distance`` (so dithering in place counts as stuck).
+
+    Returns
+    -------
+    dict
+        ``collisions`` (number of separate collision episodes), ``collision time (s)``,
+        ``time stuck (s)``, ``distance (m)`` travelled, ``mean |dw/dt| (rad/s^2)``
+        (command smoothness), ``mean |dtheta/dt| (rad/s)`` (heading-change rate).
+    """
+    times = np.asarray(times, dtype=float)
+    poses = np.asarray(poses, dtype=float)
+    executed = np.asarray(executed, dtype=float)
+    collisions = np.asarray(collisions, dtype=bool)
+    steps = len(times) - 1
+    if poses.shape != (steps + 1, 3) or executed.shape != (steps, 2) or collisions.shape != (steps,):
+        raise ValueError(
+            f"poses, executed and collisions must have shapes ({steps + 1}, 3), ({steps}, 2), ({steps},); "
+            f"got {poses.shape}, {executed.shape}, {collisions.shape}"
+        )
+    intervals = np.diff(times)
+    # Episodes, not steps: a robot pinned to a wall for 3 s collided once.
+    episodes = int(np.count_nonzero(collisions[1:] & ~collisions[:-1]) + (collisions[0] if steps else 0))
+    window_steps = max(1, int(round(stuck_window / np.median(intervals)))) if steps else 1
+    if steps >= window_steps:
+        displacement = np.hypot(*(poses[window_steps:, :2] - poses[:-window_steps, :2]).T)
+        time_stuck = float(np.sum(intervals[: len(displacement)][displacement < stuck_distance]))
+    else:
+        time_stuck = 0.0
+    heading_rate = np.abs(np.diff(np.unwrap(poses[:, 2]))) / intervals
+    command_rate = np.abs(np.diff(executed[:, 1])) / intervals[1:] if steps > 1 else np.zeros(1)
+    values = (
+        float(episodes),
+        float(np.sum(intervals[collisions])),
+        time_stuck,
+        float(np.sum(np.hypot(*np.diff(poses[:, :2], axis=0).T))),
+        float(np.mean(command_rate)),
+        float(np.mean(heading_rate)),
+    )
+    return dict(zip(ROBUSTNESS_COLUMNS, values))
+
+
+#: Range-noise standard deviations (m) the robustness study sweeps; 0.05 m is the default sensor.
+NOISE_LEVELS = (0.01, 0.05, 0.2)
+
+
+@dataclass(frozen=True)
+class ExerciseTwo:
+    """Exercise 2: one path per controller from the assignment's start, and robustness over seeds.
+
+    Attributes
+    ----------
+    paths : dict
+        ``controller name -> Recording`` from the start pose ``(0, 0, 0)`` with the default sensor.
+    runs : pandas.DataFrame
+        One row per (controller, noise level, seed) with the :func:`robustness_metrics` columns,
+        ``controller``, ``range noise sigma (m)``, ``seed`` and the random ``start`` pose.
+    duration : float
+        Length of every run (s).
+    """
+
+    paths: dict
+    runs: pd.DataFrame
+    duration: float
+
+    def table(self) -> pd.DataFrame:
+        """Mean of every metric per controller and noise level (over seeds), with the seed count."""
+        metrics = list(ROBUSTNESS_COLUMNS)
+        grouped = self.runs.groupby(["controller", "range noise sigma (m)"], sort=False)
+        table = grouped[metrics].mean()
+        table.insert(0, "seeds", grouped.size())
+        return table.reset_index()
+
+
+def _controllers() -> dict:
+    from filter_zoo.world.controllers import Braitenberg, RuleBased
+
+    return {"Braitenberg": Braitenberg(), "rule-based": RuleBased()}
+
+
+#: First word of every Exercise 2 spawn key (the sweep's streams use 0 and 1).
+EXERCISE_TWO_STREAM = 2
+
+
+def exercise_two_seeds(
+    root_seed: int, seed: int, sigma: float
+) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """The start and noise streams of robustness run ``seed`` at range noise ``sigma``.
+
+    The start, ``SeedSequence(root_seed, spawn_key=(2, seed, 0))``, is shared
+    by every noise level and both controllers, so the robustness figures
+    compare like with like; the noise, ``(2, seed, 1, key(sigma))`` with
+    ``key`` the runner's :func:`~filter_zoo.comparisons.runner.stable_key` of
+    ``f"{sigma:g}"``, is shared by both controllers. Adding seeds or noise
+    levels changes no other run's streams.
+    """
+    start = np.random.SeedSequence(root_seed, spawn_key=(EXERCISE_TWO_STREAM, int(seed), 0))
+    noise = np.random.SeedSequence(root_seed, spawn_key=(EXERCISE_TWO_STREAM, int(seed), 1, stable_key(f"{sigma:g}")))
+    return start, noise
+
+
+def exercise_two(
+    seeds: int = 6,
+    duration: float = 60.0,
+    noise_levels: Sequence[float] = NOISE_LEVELS,
+    root_seed: int = 2,
+    sensor: str = "analytic",
+    *,
+    store: ExerciseStore | None = None,
+    compute: bool = True,
+) -> ExerciseTwo:
+    """Drive both controllers and measure their robustness (read from ``store`` where stored).
+
+    Each (controller, noise level, seed) run starts from a uniformly drawn
+    valid pose of the default arena (so the robustness figures are not about
+    one lucky start) with the streams of :func:`exercise_two_seeds`, so the
+    controllers are compared on equal terms. The two paths of figures 7-8
+    start at ``(0, 0, 0)`` with seed ``root_seed`` and the default sensor.
+
+    Parameters
+    ----------
+    seeds : int
+        Runs per controller and noise level.
+    duration : float
+        Seconds per run.
+    noise_levels : sequence of float
+        Range-noise standard deviations (m), Gaussian.
+    root_seed : int
+    sensor : str
+        ``"analytic"`` (default: the exact caster, which agrees with PyBullet's
+        rays to well under 2 cm, and is several times faster) or ``"pybullet"``.
+    store : ExerciseStore, optional
+        Where runs are read from and written to.
+    compute : bool
+        ``False``: read only (a missing run raises
+        :class:`~filter_zoo.comparisons.exercises.store.MissingExercise`).
+    """
+    if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)) or seeds < 1:
+        raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    from filter_zoo.world.arena import Arena
+
+    arena = Arena()
+    controllers = _controllers()
+    common = f"T={duration:g}_{sensor}_seed={root_seed}"
+    paths = {}
+    for name, controller in controllers.items():
+        key = f"control/path_{name}_{common}"
+        if store is not None and (not compute or store.file(key, ".npz").is_file()):
+            paths[name] = store.read_recording(key)
+            continue
+        paths[name] = _simulate(arena=arena, controller=controller, duration=duration, seed=root_seed, sensor=sensor)
+        if store is not None:
+            store.write_recording(key, paths[name])
+    rows = []
+    for sigma in noise_levels:
+        for seed in range(seeds):
+            for name, controller in controllers.items():
+                key = f"control/runs/{name}_sigma={sigma:g}_{common}-{seed}"
+                if store is not None and (not compute or store.file(key, ".json").is_file()):
+                    row = store.read_json(key)
+                else:
+                    row = _robustness_run(arena, controller, float(sigma), seed, duration, root_seed, sensor)
+                    row = {"controller": name, **row}
+                    if store is not None:
+                        store.write_json(key, row)
+                rows.append({**row, "start": tuple(row["start"])})
+    # Stored JSON has sorted keys: fix the column order (the spawn keys stay in the files).
+    frame = pd.DataFrame(rows, columns=["controller", "range noise sigma (m)", "seed", "start", *ROBUSTNESS_COLUMNS])
+    return ExerciseTwo(paths, frame, float(duration))
+
+
+def _simulate(**kwargs: Any) -> Any:
+    from filter_zoo.world.simulation import simulate
+
+    return simulate(**kwargs)
+
+
+def _robustness_run(
+    arena: Any, controller: Any, sigma: float, seed: int, duration: float, root_seed: int, sensor: str
+) -> dict[str, Any]:
+    """One robustness run: its metrics, start pose and spawn keys (without the controller's name)."""
+    from filter_zoo.world.noise import GaussianRangeNoise
+    from filter_zoo.world.rangefinder import Rangefinder
+
+    start_stream, noise_stream = exercise_two_seeds(root_seed, seed, sigma)
+    start = arena.sample_valid(1, np.random.default_rng(start_stream))[0]
+    recording = _simulate(
+        arena=arena,
+        rangefinder=Rangefinder(noise=GaussianRangeNoise(sigma=sigma)),
+        controller=controller,
+        duration=duration,
+        start=tuple(start),
+        rng=np.random.default_rng(noise_stream),
+        sensor=sensor,
+    )
+    metrics = robustness_metrics(recording.times, recording.poses, recording.executed, recording.collisions)
+    return {
+        "range noise sigma (m)": sigma,
+        "seed": seed,
+        "start": [round(float(value), 3) for value in start],
+        **metrics,
+        "spawn_keys": {"root_seed": root_seed, "start": start_stream.spawn_key, "noise": noise_stream.spawn_key},
+    }
