@@ -41,7 +41,7 @@ def table_from_frame(
     frame: pd.DataFrame,
     *,
     key: str | None = None,
-    formats: Mapping[str, Callable[[Any], str]] | None = None,
+    formats: Mapping[str, Callable[[Any, pd.Series], str]] | None = None,
     best: Mapping[str, str] | None = None,
     text_columns: Sequence[str] = (),
 ) -> Table:

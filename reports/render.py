@@ -7,7 +7,7 @@ import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import jinja2
 
@@ -59,4 +59,9 @@ def render(
     page = environment.get_template(TEMPLATE).render(
         title=title, intro=intro, sections=list(sections), footer=footer, palette=list(palette), notes=list(notes)
     )
-    return atomic_write(path, lambda stream: stream.write(page.encode("utf-8")))
+    data = page.encode("utf-8")
+
+    def write(stream: IO[bytes]) -> None:
+        stream.write(data)
+
+    return atomic_write(path, write)

@@ -236,25 +236,16 @@ def simulator(inputs: BenchInputs) -> dict[str, Any]:
     sizes = inputs.sizes
     seconds = float(sizes["simulated_seconds"])
     repeats = max(3, int(sizes["repeats"]) // 3)
-    rows = []
+    rows: list[dict[str, Any]] = []
+    per_wall_s, per_cpu_s = {}, {}
     for sensor in ("pybullet", "analytic"):
         steps = simulate(duration=seconds, seed=SEED, sensor=sensor).steps
         timing = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
-        rows.append(
-            {
-                "sensor": sensor,
-                "steps": steps,
-                "median_ms": 1e3 * timing.wall,
-                "cpu_ms": 1e3 * timing.cpu,
-                "steps_per_s": steps / timing.wall,
-            }
-        )
-    summary = {
-        "pybullet_steps_per_s": rows[0]["steps_per_s"],
-        "analytic_steps_per_s": rows[1]["steps_per_s"],
-        "pybullet_steps_per_cpu_s": rows[0]["steps"] / (1e-3 * rows[0]["cpu_ms"]),
-        "analytic_steps_per_cpu_s": rows[1]["steps"] / (1e-3 * rows[1]["cpu_ms"]),
-    }
+        per_wall_s[f"{sensor}_steps_per_s"] = steps / timing.wall
+        per_cpu_s[f"{sensor}_steps_per_cpu_s"] = steps / timing.cpu
+        row = {"sensor": sensor, "steps": steps, **clock_columns(timing, 1e3, "median_ms", "cpu_ms")}
+        rows.append({**row, "steps_per_s": steps / timing.wall})
+    summary = {**per_wall_s, **per_cpu_s}
     return {
         "title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)",
         "rows": rows,

@@ -21,7 +21,7 @@ import json
 import os
 import re
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -74,7 +74,11 @@ class ExerciseStore:
     def write_json(self, key: str, data: dict[str, Any]) -> Path:
         """Write ``data`` as the JSON of ``key`` atomically."""
         text = dumps(data).encode("utf-8")
-        return atomic_write(self.file(key, ".json"), lambda stream: stream.write(text))
+
+        def write(stream: IO[bytes]) -> None:
+            stream.write(text)
+
+        return atomic_write(self.file(key, ".json"), write)
 
     # ------------------------------------------------------------ arrays
     def read_arrays(self, key: str) -> dict[str, np.ndarray]:

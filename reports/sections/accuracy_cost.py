@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,8 @@ INTRO = (
 
 def scenario_block(context: ReportContext, scenario: str) -> Block | None:
     """Accuracy against cost in one scenario: the figure, or ``None`` without a finite RMSE."""
-    rows = []
+    rows: list[dict[str, Any]] = []
+    runs = 0
     for label, row in context.aggregate_rows(scenario):
         if not np.isfinite(row.get("position_rmse", math.nan)):
             continue
@@ -39,6 +41,7 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
                 "particles": context.particle_count(label),
             }
         )
+        runs = runs or int(row["runs"])  # the caption quotes the first row's run count
     if not rows:
         return None
     bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
@@ -49,5 +52,5 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
         context,
         figure,
         f"accuracy-cost-{slug(scenario)}",
-        f"Accuracy vs cost in {scenario} ({int(context.aggregate_row(scenario, rows[0]['label'])['runs'])} runs).",
+        f"Accuracy vs cost in {scenario} ({runs} runs).",
     )
