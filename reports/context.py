@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -186,10 +187,9 @@ class ReportContext:
                 chosen[name] = label
         return list(chosen.values())
 
+    @functools.cached_property
     def exercises(self) -> Any:
         """Exercises 1-2 as stored beside the sweep (``None`` if they were not run into it); computes nothing."""
         from filter_zoo.comparisons.exercises import load_exercises
 
-        if not hasattr(self, "_exercises"):
-            self._exercises = load_exercises(self.store.path)
-        return self._exercises
+        return load_exercises(self.store.path)

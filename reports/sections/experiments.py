@@ -24,7 +24,7 @@ TITLE = "The assignment's experiments"
 def build(context: ReportContext) -> Section:
     """The section: Exercises 1-2 as stored beside the sweep, Exercise 3 from its pf-seed trials."""
     section = Section(ID, TITLE)
-    stored = context.exercises()
+    stored = context.exercises
     if stored is None:
         section.blocks.append(
             Block(
