@@ -44,13 +44,10 @@ def robustness_metrics(
 
     Parameters
     ----------
-    times : numpy.ndarray, shape (K+1,)
-    poses : numpy.ndarray, shape (K+1, 3)
-        True poses.
-    executed : numpy.ndarray, shape (K, 2)
-        Commanded ``(u, w)`` per interval.
-    collisions : numpy.ndarray of bool, shape (K,)
-        Intervals in which the robot was stopped by an obstacle.
+    times, poses, executed, collisions : numpy.ndarray
+        A :class:`~filter_zoo.world.recording.Recording`'s arrays of those names:
+        shapes (K+1,), (K+1, 3) true poses, (K, 2) commanded ``(u, w)`` per
+        interval, and (K,) bool, the intervals in which an obstacle stopped the robot.
     stuck_distance, stuck_window : float
         The robot counts as stuck at ``t_k`` when the straight-line distance
         between its positions at ``t_k`` and ``t_k + stuck_window`` is below

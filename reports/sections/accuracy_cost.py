@@ -15,12 +15,6 @@ from filter_zoo.reports.sections.common import figure_block
 
 ID = "accuracy-cost"
 TITLE = "Accuracy vs cost"
-#: The section's opening paragraph.
-INTRO = (
-    "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
-    "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
-    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound."
-)
 
 
 def scenario_block(context: ReportContext, scenario: str) -> Block | None:
@@ -54,3 +48,11 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
         f"accuracy-cost-{slug(scenario)}",
         f"Accuracy vs cost in {scenario} ({runs} runs).",
     )
+
+
+#: The section's opening paragraph (read when the section registry is built).
+INTRO = (
+    "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
+    "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
+    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound."
+)

@@ -12,17 +12,13 @@ from filter_zoo.reports.sections.common import figure_block
 
 ID = "consistency"
 TITLE = "Consistency"
-#: The section's opening paragraph.
-INTRO = (
-    "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
-    "stays inside the shaded band most of the time; above it, the filter is over-confident (its "
-    "covariance is too small for its errors); below, it is pessimistic."
-)
 
 
 def scenario_block(context: ReportContext, scenario: str) -> Block | None:
     """NEES in one scenario: the share of steps inside the band and the figure (``None`` without trials)."""
-    times, values = context.per_step(scenario, context.trajectory_labels(scenario), "nees")
+    # One variant per family, as in the trajectories: the band is read per curve.
+    labels = context.trajectory_labels(scenario)
+    times, values = context.per_step(scenario, labels, "nees")
     if not values:
         return None
     figure = nees_figure(times, values, context.palette, f"NEES: {scenario}")
@@ -39,3 +35,11 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
         f"Average NEES over time in {scenario}.",
         Paragraph(f"{scenario}: share of steps inside the band: " + ", ".join(fractions) + "."),
     )
+
+
+#: The section's opening paragraph (read when the section registry is built).
+INTRO = (
+    "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
+    "stays inside the shaded band most of the time; above it, the filter is over-confident (its "
+    "covariance is too small for its errors); below, it is pessimistic."
+)

@@ -10,11 +10,6 @@ from filter_zoo.reports.sections.common import figure_block
 
 ID = "error-over-time"
 TITLE = "Error over time"
-#: The section's opening paragraph.
-INTRO = (
-    "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
-    "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step."
-)
 
 
 def scenario_block(context: ReportContext, scenario: str) -> Block | None:
@@ -37,3 +32,10 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
     return figure_block(
         context, figure, f"error-over-time-{slug(scenario)}", f"Position error over time in {scenario}."
     )
+
+
+#: The section's opening paragraph (read when the section registry is built).
+INTRO = (
+    "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
+    "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step."
+)

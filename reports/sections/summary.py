@@ -15,16 +15,6 @@ from filter_zoo.reports.page import Block, Paragraph
 
 ID = "summary"
 TITLE = "Summary"
-#: The section's opening paragraph.
-INTRO = (
-    "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
-    "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
-    "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
-    "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
-    "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
-    "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
-    "highlighted."
-)
 
 #: Summary table: displayed column -> (aggregate column, best direction or None, scale for display).
 SUMMARY_COLUMNS = {
@@ -102,3 +92,15 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
         else ""
     )
     return Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))], tables=[table])
+
+
+#: The section's opening paragraph (read when the section registry is built).
+INTRO = (
+    "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
+    "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
+    "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
+    "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
+    "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
+    "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
+    "highlighted."
+)

@@ -21,12 +21,6 @@ from filter_zoo.reports.sections.common import figure_block, per_scenario
 
 ID = "trajectories"
 TITLE = "Trajectories"
-#: The section's opening paragraph.
-INTRO = (
-    "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
-    "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
-    "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
-)
 
 
 def build(context: ReportContext) -> Section:
@@ -124,3 +118,11 @@ def _rebuild(context: ReportContext, scenario: str, label: str, run: int) -> tup
     estimator = context.rebuild_estimator(scenario, label)
     rng = np.random.default_rng(estimator_seed(int(context.root_seed), scenario, run, label))
     return estimator, scenario_object.prior(recording), recording, rng
+
+
+#: The section's opening paragraph (read when the section registry is built).
+INTRO = (
+    "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
+    "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
+    "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
+)
