@@ -1,4 +1,4 @@
-"""Comparisons: scenarios, Monte Carlo trials, metrics, the Cramer-Rao bound, a resumable results store and the CLI.
+"""Comparisons: scenarios, Monte Carlo trials, metrics, the Cramer-Rao bound, a resumable results store, the exercises and the bench.
 
 Modules (imported on demand, so ``import comparisons`` stays cheap):
 
@@ -16,5 +16,8 @@ Modules (imported on demand, so ``import comparisons`` stays cheap):
 * :mod:`filter_zoo.comparisons.verdicts`: claims and their agrees / contradicts / undecided verdicts;
 * :mod:`filter_zoo.comparisons.frontier`: the particle filter's cost at each Kalman filter's accuracy;
 * :mod:`filter_zoo.comparisons.sequential`: adding runs until claims are decided, within a budget;
-* :mod:`filter_zoo.comparisons.cli`: ``filter-zoo list | simulate | run | bench``.
+* :mod:`filter_zoo.comparisons.truth_free`: scores for logs without ground truth;
+* :mod:`filter_zoo.comparisons.exercises`: the assignment's Exercises 1-2, seeded and stored beside a sweep;
+* :mod:`filter_zoo.comparisons.environment`: machine, thread and package-version information;
+* :mod:`filter_zoo.comparisons.bench`: ``filter-zoo bench`` (the command line is :mod:`filter_zoo.reports.cli`).
 """

@@ -58,7 +58,6 @@ import hashlib
 import json
 import math
 import os
-import platform
 import signal
 import sys
 import threading
@@ -67,7 +66,6 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from importlib import metadata
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -76,6 +74,7 @@ import numpy as np
 from tqdm import tqdm
 
 from filter_zoo.comparisons.bound import scenario_bound
+from filter_zoo.comparisons.environment import package_versions
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore, dumps
 from filter_zoo.comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
@@ -91,7 +90,6 @@ ESTIMATOR_STREAM = 1
 MAX_RUNS = 100_000
 PROGRAM = "filter-zoo"
 _PR_SET_PDEATHSIG = 1
-_VERSIONED = ("filter-zoo", "numpy", "scipy", "filterpy", "pybullet", "pandas", "dask", "distributed")
 
 
 def stable_key(name: str) -> int:
@@ -145,17 +143,6 @@ def trial_task(
 
 
 # ---------------------------------------------------------------- configuration
-def package_versions() -> dict[str, str]:
-    """Python and the versions of the packages results depend on."""
-    versions = {"python": platform.python_version()}
-    for name in _VERSIONED:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            pass
-    return versions
-
-
 def _merged_config(
     store: ResultsStore,
     scenarios: Sequence[Scenario],

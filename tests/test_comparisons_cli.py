@@ -1,4 +1,4 @@
-"""The comparisons command line: every subcommand, --help, and one-line errors with exit codes."""
+"""The command line: every subcommand, --help, and one-line errors with exit codes."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.comparisons import cli
 from filter_zoo.comparisons.scenarios import SCENARIOS
+from filter_zoo.reports import cli
 from filter_zoo.world.recording import Recording
 
 TESTS = Path(__file__).resolve().parent
@@ -25,13 +25,23 @@ def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, 
     return code, captured.out, captured.err
 
 
-@pytest.mark.parametrize("command", [[], ["list"], ["simulate"], ["run"], ["bench"]])
+@pytest.mark.parametrize("command", [[], ["list"], ["simulate"], ["run"], ["bench"], ["exercises"], ["report"]])
 def test_help_for_every_subcommand(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run([*command, "--help"], capsys)
     assert code == 0
     assert out.startswith("usage: filter-zoo")
-    expected = {"": "COMMAND", "list": "List built-in", "simulate": "--seed", "run": "--estimators", "bench": "usage"}
+    expected = {
+        "": "COMMAND",
+        "list": "List built-in",
+        "simulate": "--seed",
+        "run": "--estimators",
+        "bench": "usage",
+        "exercises": "DIR/exercises",
+        "report": "--quick",
+    }
     assert expected[command[0] if command else ""] in out
+    # User-facing text speaks of the software, not of how it was planned.
+    assert "issue" not in out.lower()
 
 
 def test_list_shows_scenarios_and_estimators_with_plugins(capsys: pytest.CaptureFixture[str]) -> None:
@@ -139,9 +149,9 @@ def test_errors_are_one_line_with_a_nonzero_exit(tmp_path: Path, capsys: pytest.
 def test_bench_missing_module_gives_a_clear_message(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setitem(sys.modules, "filter_zoo.comparisons.bench", None)  # as if comparisons/bench.py were absent
+    monkeypatch.setitem(sys.modules, "filter_zoo.comparisons.bench", None)  # as if the bench package were absent
     code, _, err = run(["bench"], capsys)
-    assert code == 2 and err.count("\n") == 1 and "comparisons/bench.py" in err
+    assert code == 2 and err.count("\n") == 1 and "filter_zoo.comparisons.bench" in err
 
 
 def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
@@ -156,7 +166,7 @@ def test_extend_adds_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_module_entry_point() -> None:
     completed = subprocess.run(
-        [sys.executable, "-m", "filter_zoo.comparisons.cli", "run", "x"], capture_output=True, text=True, check=False
+        [sys.executable, "-m", "filter_zoo.reports.cli", "run", "x"], capture_output=True, text=True, check=False
     )
     assert completed.returncode == 2 and completed.stderr.count("\n") == 1
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.comparisons import cli
+from filter_zoo.reports import cli
 from filter_zoo.comparisons.scenarios import (
     MAX_DURATION,
     MAX_FILE_BYTES,

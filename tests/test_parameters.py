@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.comparisons import cli
+from filter_zoo.reports import cli
 from filter_zoo.estimators import Estimator, EstimatorTags, get_tags
 from filter_zoo.estimators.parameters import (
     MAX_ENSEMBLE_SIZE,
