@@ -1,4 +1,4 @@
-"""The ``filter-zoo`` command line: ``list``, ``simulate``, ``run``, ``bench``, ``exercises`` and ``report``.
+"""The ``filter-zoo`` command line: ``list``, ``simulate``, ``run``, ``bench``, ``exercises``, ``report``, ``import``, ``export``.
 
 One handler per subcommand (``handle_<name>(args) -> int``); ``run`` and
 ``report`` run their sweeps through one function, :func:`run_passes`.
@@ -34,6 +34,7 @@ from typing import Any, NoReturn
 from filter_zoo import estimators
 from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenarios
 from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.reports.log_commands import add_log_commands
 from filter_zoo.reports.sweep_plan import DEFAULT_OUT, DEFAULT_SEED, sweep_plan
 
 PROGRAM = "filter-zoo"
@@ -414,7 +415,7 @@ def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None =
     """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands (for embedding and tests)."""
     parser = _Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
-    for add in (_add_list, _add_simulate, _add_run, _add_bench, _add_exercises, _add_report):
+    for add in (_add_list, _add_simulate, _add_run, _add_bench, _add_exercises, _add_report, add_log_commands):
         add(subparsers)
     if extend is not None:
         extend(subparsers)

@@ -328,10 +328,9 @@ def write_bag(
                 rotation=_quaternion(typestore, float(offset[2])),
             ),
         )
-        messages.append(
-            (nanoseconds(scans.stamps[0]) - 1, "/tf_static", TF_TYPE, types[TF_TYPE](transforms=[transform]))
-        )
-    messages.sort(key=lambda item: item[0])
+        first = nanoseconds(min(scans.stamps[0], streams.odometry.stamps[0]))
+        messages.insert(0, (first, "/tf_static", TF_TYPE, types[TF_TYPE](transforms=[transform])))
+    messages.sort(key=lambda item: item[0])  # stable: /tf_static stays ahead of messages with its stamp
     staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     target = staging / path.name
     try:
