@@ -94,7 +94,10 @@ def normalised_innovation_squared(model: Model, estimate: Estimate, ranges: np.n
         return float("nan"), 0
     innovation = ranges[usable] - predicted[usable]
     H = H[usable]
-    S = H @ estimate.cov @ H.T + model.rangefinder.noise.variance * np.eye(dof)  # S = H P H^T + R
+    variance = getattr(model.rangefinder.noise, "variance", None)
+    if variance is None:
+        raise ValueError(f"NIS needs a range noise with a variance; {model.rangefinder.noise!r} has none")
+    S = H @ estimate.cov @ H.T + variance * np.eye(dof)  # S = H P H^T + R
     return float(innovation @ np.linalg.solve(S, innovation)), dof
 
 

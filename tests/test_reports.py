@@ -346,7 +346,7 @@ def _without_timestamp(page: str) -> str:
 
 
 def test_report_from_dir_rerenders_from_stored_results_alone(built, tmp_path, monkeypatch):
-    import filter_zoo.comparisons.scenarios as scenarios
+    import filter_zoo.comparisons.scenario_model as scenarios
     import filter_zoo.world as world
     import filter_zoo.world.scene as scene
     import filter_zoo.world.simulation as simulation

@@ -36,9 +36,6 @@ class RangeNoise(Protocol):
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray: ...
 
-    @property
-    def variance(self) -> float: ...
-
 
 @dataclass(frozen=True)
 class GaussianRangeNoise:
