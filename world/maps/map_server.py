@@ -1,0 +1,172 @@
+"""Read and write occupancy grids in ROS ``map_server`` format: a YAML file naming a PGM or PNG image.
+
+The YAML keys are map_server's: ``image`` (path, relative to the YAML file),
+``resolution`` (m per cell), ``origin`` (``[x, y, yaw]`` of the lower-left
+pixel's corner), ``negate`` (0 or 1), ``occupied_thresh`` and ``free_thresh``,
+and optionally ``mode``. Only map_server's default ``trinary`` mode is
+supported, and only ``yaw = 0`` (amcl ignores the yaw too).
+
+The pixel rule is map_server's (``image_loader.cpp``), exactly:
+
+* the mean over *all* channels of the pixel (in trinary mode map_server
+  averages an alpha channel in with the colours);
+* ``negate = 0``: ``p = (255 - mean) / 255``; ``negate = 1``: ``p = mean / 255``;
+* ``p > occupied_thresh`` -> occupied (100), else ``p < free_thresh`` -> free
+  (0), else unknown (-1);
+* image row 0 is the *top* of the map: it becomes grid row ``H - 1``.
+
+:func:`write_map_server` writes what ``map_saver`` writes: an 8-bit PGM with
+254 for free, 0 for occupied and 205 for unknown, ``negate: 0``,
+``occupied_thresh: 0.65``, ``free_thresh: 0.196``, which read back to the same
+cells.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import yaml
+from PIL import Image, UnidentifiedImageError
+
+from filter_zoo.world.maps.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+
+#: What map_saver writes, and what :func:`write_map_server` writes.
+SAVER_FREE, SAVER_OCCUPIED, SAVER_UNKNOWN = 254, 0, 205
+SAVER_OCCUPIED_THRESH, SAVER_FREE_THRESH = 0.65, 0.196
+_REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
+
+
+def _number(path: Path, key: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{path}: {key} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def cells_from_image(pixels: np.ndarray, negate: bool, occupied_thresh: float, free_thresh: float) -> np.ndarray:
+    """map_server's trinary rule (see the module docstring) on pixels (rows, columns[, channels]) -> cells (H, W)."""
+    pixels = np.asarray(pixels, dtype=float)
+    mean = pixels.mean(axis=-1) if pixels.ndim == 3 else pixels
+    occupancy = mean / 255.0 if negate else (255.0 - mean) / 255.0
+    cells = np.where(occupancy > occupied_thresh, OCCUPIED, np.where(occupancy < free_thresh, FREE, UNKNOWN))
+    return cells[::-1].astype(np.int8)
+
+
+def read_map_server(yaml_path: str | os.PathLike, robot_radius: float = 0.0525) -> OccupancyGrid:
+    """Load a map_server map.
+
+    Parameters
+    ----------
+    yaml_path : path
+        The map's YAML file.
+    robot_radius : float
+        Radius of the robot's disc (m), for validity.
+
+    Returns
+    -------
+    OccupancyGrid
+
+    Raises
+    ------
+    ValueError
+        One message naming the file and the problem: missing or malformed
+        YAML, a missing or invalid key (resolution <= 0, origin not three
+        finite numbers, thresholds outside [0, 1]), an unreadable image, or a
+        map with no free space.
+    """
+    path = Path(yaml_path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read map file ({error.strerror or error})") from None
+    try:
+        description = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path}: malformed YAML ({str(error).splitlines()[0]})") from None
+    if not isinstance(description, dict):
+        raise ValueError(f"{path}: a map file must be a YAML mapping with keys {list(_REQUIRED)}")
+    missing = [key for key in _REQUIRED if key not in description]
+    if missing:
+        raise ValueError(f"{path}: missing key(s) {missing}")
+    mode = description.get("mode", "trinary")
+    if mode != "trinary":
+        raise ValueError(f"{path}: mode must be 'trinary' (the only mode supported), got {mode!r}")
+    resolution = _number(path, "resolution", description["resolution"])
+    if resolution <= 0:
+        raise ValueError(f"{path}: resolution must be > 0, got {resolution!r}")
+    origin = description["origin"]
+    if not isinstance(origin, list) or len(origin) != 3:
+        raise ValueError(f"{path}: origin must be [x, y, yaw], got {origin!r}")
+    x0, y0, yaw = (_number(path, "origin", value) for value in origin)
+    if yaw != 0:
+        raise ValueError(f"{path}: origin yaw must be 0 (rotated maps are not supported), got {yaw!r}")
+    negate = description["negate"]
+    if negate not in (0, 1) or isinstance(negate, float):
+        raise ValueError(f"{path}: negate must be 0 or 1, got {negate!r}")
+    occupied_thresh = _number(path, "occupied_thresh", description["occupied_thresh"])
+    free_thresh = _number(path, "free_thresh", description["free_thresh"])
+    if not 0 <= free_thresh <= occupied_thresh <= 1:
+        raise ValueError(
+            f"{path}: thresholds must satisfy 0 <= free_thresh <= occupied_thresh <= 1, "
+            f"got free_thresh={free_thresh!r}, occupied_thresh={occupied_thresh!r}"
+        )
+    image_name = description["image"]
+    if not isinstance(image_name, str) or not image_name:
+        raise ValueError(f"{path}: image must be a file name, got {image_name!r}")
+    image_path = Path(image_name) if os.path.isabs(image_name) else path.parent / image_name
+    try:
+        with Image.open(image_path) as image:
+            image.load()
+            if image.mode == "P":
+                image = image.convert("RGBA" if "transparency" in image.info else "RGB")
+            elif image.mode == "1":
+                image = image.convert("L")
+            if image.mode not in ("L", "LA", "RGB", "RGBA"):
+                raise ValueError(
+                    f"{path}: image {image_path} has pixel mode {image.mode!r}; expected 8-bit grey or colour"
+                )
+            pixels = np.asarray(image)
+    except (OSError, UnidentifiedImageError) as error:
+        raise ValueError(f"{path}: cannot read image {image_path} ({error})") from None
+    cells = cells_from_image(pixels, bool(negate), occupied_thresh, free_thresh)
+    try:
+        return OccupancyGrid(cells, resolution, (x0, y0), robot_radius)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+
+
+def write_map_server(grid: OccupancyGrid, yaml_path: str | os.PathLike, image_name: str | None = None) -> Path:
+    """Write ``grid`` as map_saver does (see the module docstring); returns the YAML path.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    yaml_path : path
+        Where the YAML goes; the image goes next to it.
+    image_name : str or None
+        Image file name (``.pgm`` or ``.png``); default the YAML's stem + ``.pgm``.
+    """
+    if not isinstance(grid, OccupancyGrid):
+        raise ValueError(f"grid must be an OccupancyGrid, got {grid!r}")
+    path = Path(yaml_path)
+    image_name = path.with_suffix(".pgm").name if image_name is None else image_name
+    if Path(image_name).suffix.lower() not in (".pgm", ".png"):
+        raise ValueError(f"image_name must end in .pgm or .png, got {image_name!r}")
+    if not path.parent.is_dir():
+        raise ValueError(f"{path}: directory {path.parent} does not exist")
+    pixels = np.select(
+        [grid.cells == FREE, grid.cells == OCCUPIED], [SAVER_FREE, SAVER_OCCUPIED], SAVER_UNKNOWN
+    ).astype(np.uint8)[::-1]
+    Image.fromarray(pixels, mode="L").save(path.parent / image_name)
+    description = {
+        "image": image_name,
+        "resolution": grid.resolution,
+        "origin": [grid.origin[0], grid.origin[1], 0.0],
+        "negate": 0,
+        "occupied_thresh": SAVER_OCCUPIED_THRESH,
+        "free_thresh": SAVER_FREE_THRESH,
+    }
+    path.write_text(yaml.safe_dump(description, sort_keys=False))
+    return path
