@@ -78,7 +78,136 @@ with _silenced_c_output():
 RAY_BATCH = pybullet.MAX_RAY_INTERSECTION_BATCH_SIZE - 1
 
 
-class Scene:
+class BulletWorld:
+    """What every headless PyBullet world here shares: its own client, a visual-only robot, batched ray tests.
+
+    Subclasses build their obstacles, then call :meth:`_build_robot`.
+    """
+
+    _client: BulletClient | None = None
+    sensor_height: float = SENSOR_HEIGHT
+
+    @staticmethod
+    def _connect() -> BulletClient:
+        with _silenced_c_output():
+            return BulletClient(connection_mode=pybullet.DIRECT)
+
+    def _build_robot(self, radius: float, position: tuple[float, float]) -> int:
+        client = self._require_client()
+        # Visual shape only: no collision shape, so rays (and the robot's own beams) pass through it.
+        visual = client.createVisualShape(
+            pybullet.GEOM_CYLINDER,
+            radius=max(radius, 1e-3),
+            length=2 * self.sensor_height,
+            rgbaColor=[0.2, 0.4, 0.9, 1.0],
+        )
+        return client.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=visual,
+            basePosition=[position[0], position[1], self.sensor_height],
+        )
+
+    # ------------------------------------------------------------------ lifetime
+    def _require_client(self) -> BulletClient:
+        if self._client is None:
+            raise RuntimeError("scene is closed")
+        return self._client
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` has disconnected the physics client."""
+        return self._client is None
+
+    @property
+    def client_id(self) -> int:
+        """PyBullet's id of this scene's physics client."""
+        return self._require_client()._client
+
+    def close(self) -> None:
+        """Disconnect the physics client; safe to call twice."""
+        if self._client is not None:
+            client, self._client = self._client, None
+            client.disconnect()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ queries
+    def set_robot_pose(self, pose: np.ndarray) -> None:
+        """Move the robot body to ``pose`` ``(x, y, theta)``."""
+        if np.shape(pose) != (3,):
+            raise ValueError(f"pose must be (x, y, theta), got {pose!r}")
+        require_finite("pose", pose)
+        client = self._require_client()
+        x, y, theta = (float(v) for v in pose)
+        client.resetBasePositionAndOrientation(
+            self.robot_id, [x, y, self.sensor_height], client.getQuaternionFromEuler([0.0, 0.0, theta])
+        )
+
+    def robot_pose(self) -> np.ndarray:
+        """The robot body's pose ``(x, y, theta)``, shape (3,)."""
+        client = self._require_client()
+        position, orientation = client.getBasePositionAndOrientation(self.robot_id)
+        return np.array([position[0], position[1], client.getEulerFromQuaternion(orientation)[2]])
+
+    def ray_test(self, starts: np.ndarray, ends: np.ndarray, num_threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """``rayTestBatch`` over any number of rays (batched below PyBullet's limit).
+
+        Parameters
+        ----------
+        starts, ends : numpy.ndarray, shape (R, 3)
+        num_threads : int
+            Bullet's threads for the test (1: one thread; 0: all cores).
+
+        Returns
+        -------
+        bodies : numpy.ndarray of int, shape (R,)
+            Body hit, -1 for none.
+        fractions : numpy.ndarray, shape (R,)
+            Hit position as a fraction of the way from start to end.
+        """
+        client = self._require_client()
+        bodies = np.empty(len(starts), dtype=int)
+        fractions = np.empty(len(starts))
+        for first in range(0, len(starts), RAY_BATCH):
+            chunk = slice(first, first + RAY_BATCH)
+            results = client.rayTestBatch(starts[chunk].tolist(), ends[chunk].tolist(), numThreads=num_threads)
+            # Each result is (body id, link, hit fraction, hit position, hit normal); transpose in C.
+            hit_bodies, _, hit_fractions, _, _ = zip(*results)
+            bodies[chunk] = hit_bodies
+            fractions[chunk] = hit_fractions
+        return bodies, fractions
+
+    def scan_bodies(
+        self, poses: np.ndarray, beam_angles: np.ndarray, max_range: float, num_threads: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Ranges (N, B) (``inf`` for no hit) and the body each ray hit (N, B) from poses along beams, horizontally."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"poses must have shape (N, 3) or (3,), got {np.shape(poses)}")
+        require_finite("poses", poses)
+        angles = np.atleast_1d(np.asarray(beam_angles, dtype=float))
+        require_finite("beam_angles", angles)
+        require_positive("max_range", max_range)
+        headings = (poses[:, 2:3] + angles[None, :]).ravel()
+        starts = np.empty((headings.size, 3))
+        starts[:, 0] = np.repeat(poses[:, 0], angles.size)
+        starts[:, 1] = np.repeat(poses[:, 1], angles.size)
+        starts[:, 2] = self.sensor_height
+        ends = starts.copy()
+        ends[:, 0] += max_range * np.cos(headings)
+        ends[:, 1] += max_range * np.sin(headings)
+        bodies, fractions = self.ray_test(starts, ends, num_threads)
+        shape = (poses.shape[0], angles.size)
+        ranges = np.where(bodies >= 0, fractions * max_range, np.inf).reshape(shape)
+        return ranges, bodies.reshape(shape)
+
+
+class Scene(BulletWorld):
     """A headless PyBullet world built from an :class:`~filter_zoo.world.arena.Arena`.
 
     Parameters
@@ -110,10 +239,9 @@ class Scene:
         self.arena = arena
         self.rangefinder = rangefinder
         self.sensor_height = float(sensor_height)
-        with _silenced_c_output():
-            self._client: BulletClient | None = BulletClient(connection_mode=pybullet.DIRECT)
+        self._client = self._connect()
         self.wall_ids, self.cylinder_ids = self._build_obstacles()
-        self.robot_id = self._build_robot()
+        self.robot_id = self._build_robot(self.arena.robot_radius, self.arena.centre)
 
     # ------------------------------------------------------------------ construction
     def _build_obstacles(self) -> tuple[list[int], list[int]]:
@@ -149,66 +277,6 @@ class Scene:
             )
         return wall_ids, cylinder_ids
 
-    def _build_robot(self) -> int:
-        client = self._require_client()
-        # Visual shape only: no collision shape, so rays (and the robot's own beams) pass through it.
-        visual = client.createVisualShape(
-            pybullet.GEOM_CYLINDER,
-            radius=max(self.arena.robot_radius, 1e-3),
-            length=2 * self.sensor_height,
-            rgbaColor=[0.2, 0.4, 0.9, 1.0],
-        )
-        x, y = self.arena.centre
-        return client.createMultiBody(
-            baseMass=0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual, basePosition=[x, y, self.sensor_height]
-        )
-
-    # ------------------------------------------------------------------ lifetime
-    def _require_client(self) -> BulletClient:
-        if self._client is None:
-            raise RuntimeError("scene is closed")
-        return self._client
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` has disconnected the physics client."""
-        return self._client is None
-
-    @property
-    def client_id(self) -> int:
-        """PyBullet's id of this scene's physics client."""
-        return self._require_client()._client
-
-    def close(self) -> None:
-        """Disconnect the physics client; safe to call twice."""
-        if self._client is not None:
-            client, self._client = self._client, None
-            client.disconnect()
-
-    def __enter__(self) -> Scene:
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.close()
-
-    # ------------------------------------------------------------------ queries
-    def set_robot_pose(self, pose: np.ndarray) -> None:
-        """Move the robot body to ``pose`` ``(x, y, theta)``."""
-        if np.shape(pose) != (3,):
-            raise ValueError(f"pose must be (x, y, theta), got {pose!r}")
-        require_finite("pose", pose)
-        client = self._require_client()
-        x, y, theta = (float(v) for v in pose)
-        client.resetBasePositionAndOrientation(
-            self.robot_id, [x, y, self.sensor_height], client.getQuaternionFromEuler([0.0, 0.0, theta])
-        )
-
-    def robot_pose(self) -> np.ndarray:
-        """The robot body's pose ``(x, y, theta)``, shape (3,)."""
-        client = self._require_client()
-        position, orientation = client.getBasePositionAndOrientation(self.robot_id)
-        return np.array([position[0], position[1], client.getEulerFromQuaternion(orientation)[2]])
-
     def scan(
         self,
         poses: np.ndarray,
@@ -236,36 +304,10 @@ class Scene:
             ``inf`` where no surface lies within ``max_range``.
         surface : numpy.ndarray of int, shape (N, B), if ``return_surface``
         """
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"poses must have shape (N, 3) or (3,), got {np.shape(poses)}")
-        require_finite("poses", poses)
-        angles = self.rangefinder.angles if beam_angles is None else np.atleast_1d(np.asarray(beam_angles, dtype=float))
-        require_finite("beam_angles", angles)
+        angles = self.rangefinder.angles if beam_angles is None else beam_angles
         max_range = self.rangefinder.max_range if max_range is None else max_range
-        require_positive("max_range", max_range)
-        client = self._require_client()
-
-        headings = (poses[:, 2:3] + angles[None, :]).ravel()
-        starts = np.empty((headings.size, 3))
-        starts[:, 0] = np.repeat(poses[:, 0], angles.size)
-        starts[:, 1] = np.repeat(poses[:, 1], angles.size)
-        starts[:, 2] = self.sensor_height
-        ends = starts.copy()
-        ends[:, 0] += max_range * np.cos(headings)
-        ends[:, 1] += max_range * np.sin(headings)
-
-        bodies = np.empty(headings.size, dtype=int)
-        fractions = np.empty(headings.size)
-        for first in range(0, headings.size, RAY_BATCH):
-            chunk = slice(first, first + RAY_BATCH)
-            results = client.rayTestBatch(starts[chunk].tolist(), ends[chunk].tolist())
-            # Each result is (body id, link, hit fraction, hit position, hit normal); transpose in C.
-            hit_bodies, _, hit_fractions, _, _ = zip(*results)
-            bodies[chunk] = hit_bodies
-            fractions[chunk] = hit_fractions
-        shape = (poses.shape[0], angles.size)
-        ranges = np.where(bodies >= 0, fractions * max_range, np.inf).reshape(shape)
+        ranges, bodies = self.scan_bodies(poses, angles, max_range)
+        shape = ranges.shape
         if not return_surface:
             return ranges
         # Body ids are small non-negative integers; the extra last slot maps "no body" (-1) to -1.
