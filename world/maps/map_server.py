@@ -123,13 +123,13 @@ def read_map_server(yaml_path: str | os.PathLike, robot_radius: float = 0.0525) 
                 image = image.convert("RGBA" if "transparency" in image.info else "RGB")
             elif image.mode == "1":
                 image = image.convert("L")
-            if image.mode not in ("L", "LA", "RGB", "RGBA"):
-                raise ValueError(
-                    f"{path}: image {image_path} has pixel mode {image.mode!r}; expected 8-bit grey or colour"
-                )
+            mode = image.mode
             pixels = np.asarray(image)
-    except (OSError, UnidentifiedImageError) as error:
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as error:
+        # Pillow reports a corrupt header as ValueError or SyntaxError, a missing or unknown file as OSError.
         raise ValueError(f"{path}: cannot read image {image_path} ({error})") from None
+    if mode not in ("L", "LA", "RGB", "RGBA"):
+        raise ValueError(f"{path}: image {image_path} has pixel mode {mode!r}; expected 8-bit grey or colour")
     cells = cells_from_image(pixels, bool(negate), occupied_thresh, free_thresh)
     try:
         return OccupancyGrid(cells, resolution, (x0, y0), robot_radius)
