@@ -121,7 +121,8 @@ class MapScene(BulletWorld):
             boxes.append(
                 (
                     (0.5 * (x1 + x2), 0.5 * (y1 + y2), math.atan2(y2 - y1, x2 - x1)),
-                    (0.5 * length, 0.5 * SEGMENT_THICKNESS),
+                    # Half a thickness longer at each end, so joined edges leave no gap at a corner.
+                    (0.5 * (length + SEGMENT_THICKNESS), 0.5 * SEGMENT_THICKNESS),
                 )
             )
         return boxes, [tuple(row) for row in world_map.circle_array]
