@@ -145,11 +145,11 @@ def test_polygon_scene_agrees_with_the_exact_caster(arena_as_polygons):
     exact = arena_as_polygons.cast(poses, angles, 3.5)
     both = np.isfinite(bullet) & np.isfinite(exact)
     difference = np.abs(bullet[both] - exact[both])
-    # Walls are boxes 1 mm thick centred on the segment: hits come 0.5 mm early. Measured on these
-    # 18,000 rays: median 0.6 mm; 8 rays graze the cylinder's tangent and are decided differently
+    # Walls are boxes 1 mm thick centred on the segment: hits come 0.5 mm / cos(incidence) early.
+    # Measured on these 18,000 rays: median 0.6 mm, 99th percentile 2.9 mm; 8 rays graze the cylinder's tangent and are decided differently
     # (Bullet's cylinder is marginally fat, as tests/test_world_scene.py finds for the arena).
     assert np.median(difference) == pytest.approx(5e-4, abs=2e-4)
-    assert np.quantile(difference, 0.99) < 2e-3
+    assert np.quantile(difference, 0.99) < 5e-3
     assert (difference > 0.01).sum() + (np.isfinite(bullet) != np.isfinite(exact)).sum() <= 20
 
 
