@@ -177,3 +177,11 @@ def test_scenes_that_fail_to_load_give_one_clear_error(tmp_path):
     text.write_text("hello")
     with pytest.raises(ValueError, match=r"\.urdf or \.sdf"):
         FileScene(text)
+
+
+def test_a_scene_with_nothing_at_sensor_height_cannot_be_sliced():
+    # stadium.sdf collides only through its ground mesh (Bullet gives it an infinite box): level rays never return.
+    with FileScene("stadium.sdf") as scene:
+        assert np.isinf(scene.scan(np.zeros(3), np.linspace(-math.pi, math.pi, 36, endpoint=False), 500.0)).all()
+        with pytest.raises(ValueError, match="no obstacle at the sensor height"):
+            grid_from_scene(scene, 0.2)

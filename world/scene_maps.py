@@ -206,16 +206,40 @@ class FileScene(BulletWorld):
         return f"FileScene({str(self.path)!r})"
 
 
+#: Bounding boxes beyond this (m) count as unbounded; then the slice's extent is probed with
+#: this many rays of this length from the origin at the sensor height.
+_UNBOUNDED = 1e6
+_PROBES = 720
+_PROBE_LENGTH = 1000.0
+
+
 def _scene_bounds(scene: BulletWorld) -> tuple[float, float, float, float]:
     client = scene._require_client()
     lows, highs = [], []
     for body in getattr(scene, "obstacle_ids", []):
         for link in range(-1, client.getNumJoints(body)):
             low, high = client.getAABB(body, link)
-            lows.append(low)
-            highs.append(high)
+            # Only what the horizontal slice can meet: a floor plane below the sensor (infinite in
+            # x and y) would otherwise make the bounds unbounded.
+            if low[2] <= scene.sensor_height <= high[2]:
+                lows.append(low)
+                highs.append(high)
+    unbounded = [k for k, (low, high) in enumerate(zip(lows, highs)) if max(map(abs, (*low, *high))) > _UNBOUNDED]
+    if unbounded:
+        # Bullet gives static triangle meshes an infinite box: probe the slice with long rays from the origin instead.
+        lows = [low for k, low in enumerate(lows) if k not in unbounded]
+        highs = [high for k, high in enumerate(highs) if k not in unbounded]
+        angles = np.linspace(-math.pi, math.pi, _PROBES, endpoint=False)
+        starts = np.column_stack((np.zeros(_PROBES), np.zeros(_PROBES), np.full(_PROBES, scene.sensor_height)))
+        ends = starts + np.column_stack((np.cos(angles), np.sin(angles), np.zeros(_PROBES))) * _PROBE_LENGTH
+        bodies, fractions = scene.ray_test(starts, ends)
+        points = starts + fractions[:, None] * (ends - starts)
+        hits = points[bodies >= 0]
+        if len(hits):
+            lows.append(hits.min(axis=0))
+            highs.append(hits.max(axis=0))
     if not lows:
-        raise ValueError("the scene has no obstacle bodies to slice")
+        raise ValueError(f"the scene has no obstacle at the sensor height {scene.sensor_height} m to slice")
     low, high = np.min(lows, axis=0), np.max(highs, axis=0)
     return float(low[0]), float(high[0]), float(low[1]), float(high[1])
 
@@ -244,7 +268,9 @@ def grid_from_scene(
     resolution : float
         Cell side (m), > 0.
     bounds : (x_min, x_max, y_min, y_max) or None
-        Region to map; default the obstacles' bounding boxes plus one cell.
+        Region to map; default the bounding boxes of the bodies that reach the
+        sensor's height, plus one cell (for a static mesh, whose box Bullet
+        makes infinite, the extent of 720 rays of 1 km from the origin).
     free_seed : (x, y) or None
         If given, only the free cells connected to this point's cell are
         free and the other unoccupied cells unknown (what the robot can reach).

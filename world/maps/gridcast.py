@@ -17,10 +17,17 @@ grid maps' hot loop. Each ray alternates two exact moves:
 
 One array holds the safe distances (float32, in cells) with ``-1`` marking blocking
 cells, so each step is one memory read. Rays that leave the grid hit
-nothing (``inf``); a ray that starts in a blocking cell reads 0. A lookup
-table (range_libc's fastest) was not chosen: for 400 x 400 cells x 720
-headings it needs 230 MB in uint16 and quantises pose and heading, where
-this caster is exact on the grid's squares.
+nothing (``inf``); a ray that starts in a blocking cell reads 0.
+
+Measured with ``python -c "from filter_zoo.comparisons.bench_worlds import
+bench_worlds; print(bench_worlds())"`` (office grid, 60 beams of the 360-beam
+3.5 m lidar, 1,995 clustered particle poses, one thread, on a shared 2-core
+2.6 GHz Xeon VM): 15.6 M rays per CPU-second, 100x ``rayTestBatch`` on the
+same map, median difference from it 2e-15 m, maximum 1.8 cm (rays through a
+box corner). That is below range_libc's lookup-table figure, so particle
+filters that accept quantisation get
+:class:`~filter_zoo.world.maps.gridlut.GridLookupTable` (243 M rays per
+CPU-second there, median difference 1.6 cm); this caster stays the exact one.
 """
 
 from __future__ import annotations
