@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from filter_zoo.world.lidar import Lidar
-from filter_zoo.world.maps.protocol import DifferentiableMap, require_map
+from filter_zoo.world.maps.protocol import DifferentiableMap, Map, require_map
 from filter_zoo.world.noise import GaussianRangeNoise, RangeNoise
 
 
@@ -37,7 +37,7 @@ class BeamModel:
         Default Gaussian with 5 cm standard deviation.
     """
 
-    world_map: object
+    world_map: Map
     lidar: Lidar
     noise: RangeNoise = GaussianRangeNoise(0.05)
 

@@ -220,6 +220,10 @@ class LikelihoodFieldModel:
             NaN for readings without an end point.
         jacobian : numpy.ndarray, shape (N, B', 3), if asked
         """
+        out, derivatives = self._distances(poses, readings, jacobian)
+        return (out, derivatives) if jacobian else out
+
+    def _distances(self, poses: np.ndarray, readings: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         if jacobian and self.interpolation != "bilinear":
             raise ValueError("the distance field is piecewise constant with interpolation='nearest'; use 'bilinear'")
         poses = np.ascontiguousarray(np.atleast_2d(np.asarray(poses, dtype=float)))
@@ -242,7 +246,7 @@ class LikelihoodFieldModel:
             out,
             derivatives,
         )
-        return (out, derivatives) if jacobian else out
+        return out, derivatives
 
     def _beam_terms(self, distances: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         hit = self.z_hit * np.exp(-(distances**2) / (2 * self.sigma_hit**2))
@@ -250,7 +254,7 @@ class LikelihoodFieldModel:
 
     def log_likelihood(self, poses: np.ndarray, readings: np.ndarray) -> np.ndarray:
         """Log-likelihood of one scan from each pose, shape (N,) (see the module docstring)."""
-        distances = self.distances(poses, readings)
+        distances, _ = self._distances(poses, readings, jacobian=False)
         _, density = self._beam_terms(distances)
         with np.errstate(divide="ignore"):
             missing = math.log(self.z_max) if self.z_max > 0 else -math.inf
@@ -259,7 +263,7 @@ class LikelihoodFieldModel:
 
     def gradient(self, poses: np.ndarray, readings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Log-likelihood (N,) and its gradient with respect to ``(x, y, theta)`` (N, 3); bilinear only."""
-        distances, d_distance = self.distances(poses, readings, jacobian=True)
+        distances, d_distance = self._distances(poses, readings, jacobian=True)
         hit, density = self._beam_terms(np.nan_to_num(distances))
         # d log p / d distance = -(hit / p) distance / sigma^2; beams without an end point contribute nothing.
         slope = np.where(np.isnan(distances), 0.0, -hit / density * np.nan_to_num(distances) / self.sigma_hit**2)

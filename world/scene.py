@@ -86,6 +86,8 @@ class BulletWorld:
 
     _client: BulletClient | None = None
     sensor_height: float = SENSOR_HEIGHT
+    #: Bullet body id of the robot, set by the subclass from :meth:`_build_robot`.
+    robot_id: int = -1
 
     @staticmethod
     def _connect() -> BulletClient:

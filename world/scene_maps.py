@@ -136,7 +136,7 @@ class MapScene(BulletWorld):
         return f"MapScene({self.map!r}, {len(self.obstacle_ids)} bodies, {state})"
 
 
-def scene_for(world_map: object, sensor_height: float = SENSOR_HEIGHT) -> BulletWorld:
+def scene_for(world_map: Arena | OccupancyGrid | PolygonMap, sensor_height: float = SENSOR_HEIGHT) -> BulletWorld:
     """The PyBullet scene of any map: :class:`Scene` for an :class:`Arena`, :class:`MapScene` otherwise."""
     if isinstance(world_map, Arena):
         return Scene(world_map, sensor_height=sensor_height)
@@ -320,8 +320,8 @@ def grid_from_scene(
             (np.column_stack((xs, np.full(width, start_y))), np.column_stack((xs, np.full(width, stop_y))), (0.0, sign))
         )
     z = scene.sensor_height
-    for starts, stops, direction in lines:
-        direction = np.array(direction)
+    for starts, stops, heading in lines:
+        direction = np.array(heading)
         current = starts.copy()
         active = np.arange(len(starts))
         for _ in range(max_hits_per_line):

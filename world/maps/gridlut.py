@@ -17,11 +17,12 @@ Memory is ``H * W * bins * 2`` bytes: 115 MB for the 400 x 400 office at
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
 
+from filter_zoo.world.maps.grid import OccupancyGrid
 from filter_zoo.world.maps.gridcast import _cast_one
 
 _NO_RETURN = 65535
@@ -104,14 +105,13 @@ class GridLookupTable:
         For ``bins < 8``, a non-positive ``max_range``, or a table above ``max_bytes``.
     """
 
-    grid: object
+    grid: OccupancyGrid
     max_range: float
     bins: int = 360
     max_bytes: int = DEFAULT_MAX_BYTES
+    table: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from filter_zoo.world.maps.grid import OccupancyGrid
-
         if not isinstance(self.grid, OccupancyGrid):
             raise ValueError(f"grid must be an OccupancyGrid, got {self.grid!r}")
         if not (isinstance(self.max_range, (int, float)) and math.isfinite(self.max_range) and self.max_range > 0):

@@ -117,8 +117,9 @@ def read_map_server(yaml_path: str | os.PathLike, robot_radius: float = 0.0525) 
         raise ValueError(f"{path}: image must be a file name, got {image_name!r}")
     image_path = Path(image_name) if os.path.isabs(image_name) else path.parent / image_name
     try:
-        with Image.open(image_path) as image:
-            image.load()
+        with Image.open(image_path) as opened:
+            opened.load()
+            image: Image.Image = opened
             if image.mode == "P":
                 image = image.convert("RGBA" if "transparency" in image.info else "RGB")
             elif image.mode == "1":

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numba
@@ -197,6 +197,8 @@ class PolygonMap:
     walls: tuple = ()
     circles: tuple = ()
     robot_radius: float = 0.0525
+    segments: np.ndarray = field(init=False, repr=False)
+    circle_array: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         boundary = _as_vertices("polygon_map.boundary", self.boundary)
