@@ -185,3 +185,30 @@ def test_a_scene_with_nothing_at_sensor_height_cannot_be_sliced():
         assert np.isinf(scene.scan(np.zeros(3), np.linspace(-math.pi, math.pi, 36, endpoint=False), 500.0)).all()
         with pytest.raises(ValueError, match="no obstacle at the sensor height"):
             grid_from_scene(scene, 0.2)
+
+
+def test_the_simulator_runs_on_a_grid_map_with_the_360_beam_lidar():
+    from filter_zoo.world.controllers import Constant
+    from filter_zoo.world.simulation import simulate
+
+    grid = office_grid()
+    rangefinder = lds_360().rangefinder()
+    runs = {
+        sensor: simulate(
+            arena=grid,
+            rangefinder=rangefinder,
+            controller=Constant(0.2, 0.3),
+            duration=5.0,
+            start=(-8.0, -8.0, 0.0),
+            seed=3,
+            sensor=sensor,
+        )
+        for sensor in ("analytic", "pybullet")
+    }
+    analytic, bullet = runs["analytic"].ranges, runs["pybullet"].ranges
+    assert analytic.shape == (51, 360) and grid.is_valid(runs["analytic"].poses).all()
+    # Same seed, same noise draws: the two ground truths differ only where the casters do (corners).
+    assert np.array_equal(runs["analytic"].poses, runs["pybullet"].poses)
+    both = np.isfinite(analytic) & np.isfinite(bullet)
+    assert np.median(np.abs(analytic[both] - bullet[both])) < 1e-9
+    assert np.mean(np.isfinite(analytic) == np.isfinite(bullet)) > 0.999

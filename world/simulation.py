@@ -34,6 +34,7 @@ from filter_zoo.world.arena import Arena
 from filter_zoo.world.controllers import Braitenberg
 from filter_zoo.world.integrators import RK4, Integrator, integrator_by_name
 from filter_zoo.world.kinematics import controlled, wrap_angle
+from filter_zoo.world.maps.protocol import require_map
 from filter_zoo.world.noise import OdometryNoise
 from filter_zoo.world.rangefinder import Rangefinder
 from filter_zoo.world.recording import Recording
@@ -87,8 +88,9 @@ def _validate(
     sensor: Any,
 ) -> tuple[Integrator, np.ndarray, int]:
     """Every check :func:`simulate` makes, before any work. Returns (integrator, start pose, steps)."""
+    # Any map with free space and ray casting serves (the arena, a polygon map, an occupancy grid).
+    require_map("arena", arena)
     for name, value, kind in (
-        ("arena", arena, Arena),
         ("rangefinder", rangefinder, Rangefinder),
         ("odometry_noise", odometry_noise, OdometryNoise),
     ):
@@ -189,8 +191,12 @@ def simulate(
 
     Parameters
     ----------
-    arena : Arena
-        Default ``Arena()``: 4 m square, one cylinder.
+    arena : Arena or Map
+        Default ``Arena()``: 4 m square, one cylinder. Any
+        :class:`~filter_zoo.world.maps.protocol.Map` (a polygon map, an
+        occupancy grid) runs too, its PyBullet scene from
+        :class:`~filter_zoo.world.scene_maps.MapScene`; such a recording is not
+        saveable yet (its file format stores an arena).
     rangefinder : Rangefinder
         Beams, max range and the true range noise. Default ``Rangefinder()``.
     odometry_noise : OdometryNoise
@@ -246,7 +252,12 @@ def simulate(
         # Imported here so runs on the analytic sensor never load PyBullet.
         from filter_zoo.world.scene import Scene
 
-        scene = Scene(arena, rangefinder)
+        if isinstance(arena, Arena):
+            scene = Scene(arena, rangefinder)
+        else:
+            from filter_zoo.world.scene_maps import MapScene
+
+            scene = MapScene(arena)
 
     def scan(current: np.ndarray) -> np.ndarray:
         if scene is not None:
