@@ -2,7 +2,10 @@
 
 :func:`run_trial` follows the :class:`~filter_zoo.world.recording.Recording` timeline:
 ``reset(prior, rng)``, ``update(ranges[0])``, then for each step ``k``
-``predict(*odometry[k], dt)`` and ``update(ranges[k + 1])``. After every
+``predict(*odometry[k], dt)`` and ``update(ranges[k + 1])``; an estimator
+whose ``wants_truth_heading`` attribute is true also gets the robot's true
+heading at the start of the step, ``predict(..., truth_heading=poses[k, 2])``
+(pf-seed, reproducing the assignment's filter). After every
 update it keeps the estimate (mean, covariance) and the estimator's
 diagnostics, and it times predict and update separately, in wall time
 (``time.perf_counter``) and CPU time (``time.process_time``).
@@ -331,9 +334,9 @@ def run_trial(
                 chosen = np.linspace(0, count - 1, min(count, SNAPSHOT_PARTICLES)).round().astype(int)
                 snapshots.append((row, np.asarray(particles.poses)[chosen], np.asarray(particles.weights)[chosen]))
 
-    def timed(row: int, kind: str, call: Any, *args: Any) -> None:
+    def timed(row: int, kind: str, call: Any, *args: Any, **keywords: Any) -> None:
         wall, cpu = time.perf_counter(), time.process_time()
-        call(*args)
+        call(*args, **keywords)
         timings[f"{kind}_cpu"][row] = time.process_time() - cpu
         timings[f"{kind}_wall"][row] = time.perf_counter() - wall
 
@@ -341,9 +344,13 @@ def run_trial(
     timed(0, "update", instance.update, recording.ranges[0])
     record(0)
     dt = recording.dt
+    # Ground truth reaches only an estimator that asks for it (pf-seed reproducing the assignment's theta_true).
+    truth = {"truth_heading": 0.0} if getattr(instance, "wants_truth_heading", False) else {}
     for k in range(steps):
         u, w = recording.odometry[k]
-        timed(k + 1, "predict", instance.predict, float(u), float(w), dt)
+        if truth:
+            truth["truth_heading"] = float(recording.poses[k, 2])
+        timed(k + 1, "predict", instance.predict, float(u), float(w), dt, **truth)
         timed(k + 1, "update", instance.update, recording.ranges[k + 1])
         record(k + 1)
 

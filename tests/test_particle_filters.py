@@ -12,9 +12,9 @@ from filter_zoo.estimators import GaussianPrior, Model, UniformPrior, make
 from filter_zoo.estimators.particle.amcl import AdaptiveMonteCarloLocalization, kld_bound
 from filter_zoo.estimators.particle.resampling import effective_sample_size
 from filter_zoo.estimators.particle.seed import SeedParticleFilter, replace_unlikely, replacement_threshold
-from filter_zoo.estimators.particle.sir import ParticleFilter
+from filter_zoo.estimators.particle.sir import ParticleFilter, tempering_exponent
 from filter_zoo.world.kinematics import wrap_angle
-from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
 
 NAMES = ("pf-seed", "pf", "amcl")
@@ -74,17 +74,27 @@ def test_seed_rule_draws_sources_in_proportion_to_weight():
     assert stats.chisquare(counts, 6000 * np.array([0.4, 0.3, 0.2]) / 0.9).pvalue > 1e-3
 
 
-def test_seed_rule_below_zero_threshold_replaces_nothing():
-    # One-hot weights over 10 particles: mean 0.1, std 0.3, threshold 0.1 - 0.15 < 0, so even the
-    # nine zero-weight particles survive.
+def test_seed_rule_below_zero_threshold_replaces_only_the_invalid_particles():
+    # One-hot weights over 10 particles: mean 0.1, std 0.3, threshold 0.1 - 0.15 < 0. No positive
+    # weight is below it, but the nine zero-weight (invalid) particles are still removed, as the
+    # assignment's part (e) says, each re-drawn as a copy of the only survivor.
     weights = np.zeros(10)
     weights[4] = 1.0
     assert replacement_threshold(weights, 0.5) == pytest.approx(-0.05)
     poses = np.random.default_rng(0).normal(size=(10, 3))
     new_poses, new_weights, replaced = replace_unlikely(poses, weights, 0.5, np.random.default_rng(1))
-    assert not replaced.any()
-    np.testing.assert_array_equal(new_poses, poses)
+    np.testing.assert_array_equal(replaced, weights == 0)
+    np.testing.assert_array_equal(new_poses, np.repeat(poses[4:5], 10, axis=0))
+    # The copies share the weight the replaced particles held (none): the estimate is unchanged.
     np.testing.assert_array_equal(new_weights, weights)
+
+    # Uneven but all positive: the threshold is negative and nothing at all is replaced.
+    positive = np.array([0.91] + [0.01] * 9)
+    assert replacement_threshold(positive, 0.5) < 0
+    same_poses, same_weights, none = replace_unlikely(poses, positive, 0.5, np.random.default_rng(1))
+    assert not none.any()
+    np.testing.assert_array_equal(same_poses, poses)
+    np.testing.assert_array_equal(same_weights, positive)
 
 
 def test_seed_threshold_is_non_positive_exactly_when_ess_at_most_n_eta2_over_1_plus_eta2():
@@ -109,6 +119,29 @@ def test_seed_filter_replaces_invalid_particle_by_a_valid_copy():
     assert estimator.counters["replaced"] == 1
     assert MODEL.arena.is_valid(estimator.particles.poses).all()
     assert any(np.allclose(estimator.particles.poses[9], poses[i]) for i in range(9))
+
+
+@pytest.mark.parametrize("eta", [0.5, 50.0])
+def test_seed_filter_always_removes_every_invalid_particle(eta):
+    # eta = 50 puts the mean - eta*std threshold far below zero (the rule is off): the invalid
+    # particles must go all the same, and nothing else may.
+    estimator = _reset("pf-seed", seed=4, eta=eta)
+    truth = np.array([-1.0, -1.0, 0.3])
+    rng = np.random.default_rng(9)
+    valid = truth + rng.normal(0.0, 0.05, size=(30, 3))
+    outside = np.array([[3.0, 0.0, 0.0], [0.0, -2.5, 1.0], [1.9, 1.95, 0.0]])
+    poses = np.vstack([valid, [INSIDE_CYLINDER] * 7, outside])
+    _place(estimator, poses)
+    invalid = ~MODEL.arena.is_valid(poses)
+    assert invalid.sum() == 10
+    estimator.update(MODEL.expected_ranges(truth))
+    after = estimator.particles
+    assert MODEL.arena.is_valid(after.poses).all()
+    for row in after.poses[invalid]:
+        assert any(np.array_equal(row, pose) for pose in valid)  # re-drawn as a copy of a valid particle
+    if eta == 50.0:
+        assert estimator.counters["replaced"] == 10
+        np.testing.assert_array_equal(after.poses[~invalid], poses[~invalid])
 
 
 def test_soft_validity_penalises_instead_of_removing():
@@ -158,10 +191,80 @@ def test_sir_motion_moments_match_the_odometry_noise():
     _interval_check(turning.particles.poses[:, 2], 0.8 * dt, float(std_w) * dt)
 
 
+def _noiseless_seed(heading_source: str, count: int = 4, seed: int = 0):
+    """pf-seed with no motion noise at all (zero fraction and zero floors), so a step is exact."""
+    model = Model(odometry=OdometryNoise(0.1, 0.1, 0.0, 0.0))
+    estimator = make("pf-seed", model, heading_source=heading_source, motion_noise=0.0, particle_count=count)
+    estimator.reset(UniformPrior(), np.random.default_rng(seed))
+    return estimator
+
+
+def test_seed_truth_heading_step_is_the_assignments_update_in_its_own_frame():
+    # The assignment (Exercise 3 (c)): x += dx sin(theta_a), y += dx cos(theta_a), theta += dtheta,
+    # with theta_a measured from +y, clockwise (Webots). This package's theta is from +x,
+    # anticlockwise, so theta_a = pi/2 - theta and the assignment's dtheta = -w dt.
+    estimator = _noiseless_seed("truth")
+    start = np.array([[0.2, -0.4, 2.0], [-1.0, 1.0, -0.5], [1.2, 0.3, 3.0], [0.0, -1.5, 0.0]])
+    _place(estimator, start)
+    true_heading, u, w, dt = 0.9, 0.3, 0.4, 0.1
+    estimator.predict(u, w, dt, truth_heading=true_heading)
+    moved = estimator.particles.poses
+
+    dx = u * dt  # 0.03 m
+    theta_a = math.pi / 2 - true_heading  # 0.6708 rad from +y, clockwise
+    # By hand: sin(0.6708) = 0.62161, cos(0.6708) = 0.78333 -> (+0.018648, +0.023500) for every particle.
+    assert dx * math.sin(theta_a) == pytest.approx(0.018648, abs=1e-6)
+    assert dx * math.cos(theta_a) == pytest.approx(0.023500, abs=1e-6)
+    np.testing.assert_allclose(moved[:, 0], start[:, 0] + dx * math.sin(theta_a), atol=1e-15)
+    np.testing.assert_allclose(moved[:, 1], start[:, 1] + dx * math.cos(theta_a), atol=1e-15)
+    # Each particle's own heading turns by dtheta; in the assignment's frame by -w dt.
+    own_a = math.pi / 2 - start[:, 2]
+    np.testing.assert_allclose(wrap_angle(math.pi / 2 - moved[:, 2]), wrap_angle(own_a - w * dt), atol=1e-12)
+    assert estimator.diagnostics().get("missing_truth_headings", 0) == 0
+
+
+def test_seed_truth_heading_source_uses_the_heading_given_at_each_step():
+    estimator = _noiseless_seed("truth")
+    _place(estimator, np.zeros((4, 3)))
+    for heading in (0.0, math.pi / 2, -2.0):
+        before = estimator.particles.poses
+        estimator.predict(0.2, 0.0, 0.5, truth_heading=heading)
+        step = estimator.particles.poses - before
+        np.testing.assert_allclose(
+            step[:, :2], np.tile([0.1 * math.cos(heading), 0.1 * math.sin(heading)], (4, 1)), atol=1e-15
+        )
+    # A plain predict (no true heading) dead-reckons from the last one given, and is counted.
+    before = estimator.particles.poses
+    estimator.predict(0.2, 1.0, 0.5)
+    np.testing.assert_allclose(
+        (estimator.particles.poses - before)[0, :2], [0.1 * math.cos(-2.0), 0.1 * math.sin(-2.0)]
+    )
+    assert estimator.shared_heading == pytest.approx(-1.5)
+    assert estimator.diagnostics()["missing_truth_headings"] == 1
+
+
+def test_seed_odometry_heading_source_starts_at_the_true_start_heading_then_dead_reckons():
+    estimator = _noiseless_seed("odometry")
+    _place(estimator, np.zeros((4, 3)))
+    estimator.predict(0.2, 0.4, 0.5, truth_heading=1.1)  # the odometry frame's start heading
+    np.testing.assert_allclose(
+        estimator.particles.poses[:, :2], np.tile([0.1 * math.cos(1.1), 0.1 * math.sin(1.1)], (4, 1))
+    )
+    assert estimator.shared_heading == pytest.approx(1.3)
+    before = estimator.particles.poses
+    estimator.predict(0.2, 0.0, 0.5, truth_heading=-3.0)  # later true headings are not used
+    np.testing.assert_allclose(
+        (estimator.particles.poses - before)[:, :2], np.tile([0.1 * math.cos(1.3), 0.1 * math.sin(1.3)], (4, 1))
+    )
+    assert estimator.diagnostics().get("missing_truth_headings", 0) == 0
+
+
 @pytest.mark.parametrize("prior_heading", [0.7, -2.5])
-def test_seed_motion_follows_the_odometry_heading_with_the_stated_noise(prior_heading):
+def test_seed_odometry_heading_without_truth_starts_at_the_prior_heading_with_the_stated_noise(prior_heading):
     u, dt, count = 0.2, 0.1, 20000
-    estimator = _reset("pf-seed", GaussianPrior([0, 0, prior_heading], TIGHT), particle_count=count, seed=6)
+    estimator = _reset(
+        "pf-seed", GaussianPrior([0, 0, prior_heading], TIGHT), particle_count=count, seed=6, heading_source="odometry"
+    )
     headings = np.random.default_rng(0).uniform(-np.pi, np.pi, count)
     start = np.column_stack((np.zeros(count), np.zeros(count), headings))
     _place(estimator, start)
@@ -172,30 +275,76 @@ def test_seed_motion_follows_the_odometry_heading_with_the_stated_noise(prior_he
     _interval_check(moved[:, 0], u * dt * math.cos(prior_heading), position_std)
     _interval_check(moved[:, 1], u * dt * math.sin(prior_heading), position_std)
     _interval_check(wrap_angle(moved[:, 2] - headings), 0.0, MODEL.odometry.turn_floor * dt)
-    assert estimator.odometry_heading == pytest.approx(prior_heading)
+    assert estimator.shared_heading == pytest.approx(prior_heading)
 
 
 def test_seed_motion_with_particle_heading_moves_along_each_heading():
-    u, dt, count = 0.2, 0.1, 20000
-    estimator = _reset("pf-seed", heading_source="particle", particle_count=count, seed=7)
-    start = np.column_stack((np.zeros(count), np.zeros(count), np.full(count, 2.0)))
+    estimator = _noiseless_seed("particle")
+    start = np.array([[0.0, 0.0, 2.0], [0.5, 0.5, -1.0], [0.0, 0.0, 0.0], [1.0, -1.0, 3.0]])
     _place(estimator, start)
-    estimator.predict(u, 0.0, dt)
-    moved = estimator.particles.poses
-    position_std = (0.3 * u + MODEL.odometry.speed_floor) * dt
-    _interval_check(moved[:, 0], u * dt * math.cos(2.0), position_std)
-    _interval_check(moved[:, 1], u * dt * math.sin(2.0), position_std)
+    estimator.predict(0.2, 0.0, 0.5, truth_heading=0.3)  # ignored by this source
+    step = estimator.particles.poses - start
+    np.testing.assert_allclose(step[:, 0], 0.1 * np.cos(start[:, 2]), atol=1e-15)
+    np.testing.assert_allclose(step[:, 1], 0.1 * np.sin(start[:, 2]), atol=1e-15)
 
 
 def test_seed_uniform_prior_starts_odometry_heading_at_zero_and_integrates_it():
-    estimator = _reset("pf-seed")
-    assert estimator.odometry_heading == 0.0
+    estimator = _reset("pf-seed", heading_source="odometry")
+    assert estimator.shared_heading == 0.0
     for _ in range(5):
         estimator.predict(0.1, 0.4, 0.5)
-    assert estimator.odometry_heading == pytest.approx(1.0)
+    assert estimator.shared_heading == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(("source", "wants"), [("truth", True), ("odometry", True), ("particle", False)])
+def test_trial_runner_passes_the_true_heading_only_to_sources_that_want_it(source, wants):
+    from filter_zoo.comparisons.scenarios import get_scenario
+    from filter_zoo.comparisons.trials import EstimatorConfig, run_trial
+
+    scenario = get_scenario("global").with_duration(2.0)
+    recording = scenario.simulate(seed=3)
+    estimator = make("pf-seed", scenario.model(), heading_source=source)
+    assert estimator.wants_truth_heading is wants
+    result = run_trial(scenario, EstimatorConfig("pf-seed", {"heading_source": source}), recording, seed=1)
+    assert result.ok, result.error
+    missing = result.diagnostics.get("missing_truth_headings", np.zeros(1))
+    assert np.nan_to_num(missing).max() == 0
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, "north", np.array([0.1, 0.2]), True])
+def test_seed_rejects_a_bad_truth_heading_and_changes_nothing(value):
+    estimator = _reset("pf-seed", seed=2)
+    before = estimator.particles.poses
+    with pytest.raises(ValueError, match="truth_heading"):
+        estimator.predict(0.1, 0.0, 0.1, truth_heading=value)
+    np.testing.assert_array_equal(estimator.particles.poses, before)
 
 
 # ---------------------------------------------------------------- estimate
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize(
+    ("u", "w", "dt"), [(0.0, 5.0, 1e308), (1e308, 0.0, 10.0), (1e200, 0.0, 1.0), (0.2, 1e308, 2.0)]
+)
+def test_an_absurd_predict_is_undone_and_counted_never_nan(name, u, w, dt):
+    # Finite but absurd odometry overflows the motion (inf or NaN poses, or moments that would
+    # overflow): the step is undone, counted in failed_steps, and the estimate stays finite.
+    estimator = _reset(name, GaussianPrior([-1.0, -1.0, 0.3], TIGHT), seed=1)
+    estimator.update(MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3])))
+    before = estimator.particles
+    estimate = estimator.estimate()
+    estimator.predict(u, w, dt)
+    after = estimator.estimate()
+    assert np.isfinite(after.mean).all() and np.isfinite(after.cov).all()
+    np.testing.assert_array_equal(after.mean, estimate.mean)
+    np.testing.assert_array_equal(estimator.particles.poses, before.poses)
+    assert estimator.diagnostics()["failed_steps"] == 1
+    # The filter goes on normally afterwards.
+    estimator.predict(0.1, 0.0, 0.1)
+    estimator.update(MODEL.expected_ranges(np.array([-0.99, -1.0, 0.3])))
+    assert np.isfinite(estimator.estimate().mean).all()
+    assert estimator.diagnostics()["failed_steps"] == 1
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_estimate_is_weighted_mean_with_circular_heading(name):
     estimator = _reset(name)
@@ -419,15 +568,16 @@ def test_sir_weights_accumulate_between_resamples():
 
 def test_sir_resamples_only_when_ess_below_threshold():
     scan = MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3]))
-    never = _reset("pf", particle_count=500, resample_threshold=0.0)
-    always = _reset("pf", particle_count=500, resample_threshold=1.0)
+    # A wide count no larger than particle_count keeps the count fixed at 500.
+    never = _reset("pf", particle_count=500, wide_particle_count=500, resample_threshold=0.0)
+    always = _reset("pf", particle_count=500, wide_particle_count=500, resample_threshold=1.0)
     for estimator in (never, always):
         estimator.update(scan)
     assert never.counters["resamples"] == 0
     assert always.counters["resamples"] == 1
     # After resampling the weights are equal and the set is drawn from the weighted particles.
     np.testing.assert_allclose(always.particles.weights, 1 / 500)
-    default = _reset("pf", particle_count=500)
+    default = _reset("pf", particle_count=500, wide_particle_count=500)
     default.update(scan)
     assert default.counters["resamples"] == 1  # a uniform prior against a sharp scan: ESS far below N/2
 
@@ -435,7 +585,7 @@ def test_sir_resamples_only_when_ess_below_threshold():
 @pytest.mark.parametrize("resampler", ["stratified", "residual", "multinomial"])
 def test_sir_accepts_every_scheme_and_a_callable(resampler):
     scan = MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3]))
-    estimator = _reset("pf", particle_count=300, resampler=resampler)
+    estimator = _reset("pf", particle_count=300, wide_particle_count=300, resampler=resampler)
     estimator.update(scan)
     assert estimator.counters["resamples"] == 1
     calls = []
@@ -444,10 +594,66 @@ def test_sir_accepts_every_scheme_and_a_callable(resampler):
         calls.append(len(weights))
         return np.full(len(weights) if count is None else count, int(np.argmax(weights)))
 
-    custom = _reset("pf", particle_count=300, resampler=keep_heaviest)
+    custom = _reset("pf", particle_count=300, wide_particle_count=300, resampler=keep_heaviest)
     custom.update(scan)
     assert calls == [300]
     assert len(np.unique(custom.particles.poses, axis=0)) == 1
+
+
+def test_tempering_exponent_keeps_the_target_effective_sample_size():
+    rng = np.random.default_rng(11)
+    log_weights = np.full(1000, -math.log(1000))
+    log_likelihood = -0.5 * (rng.normal(size=1000) / 0.05) ** 2
+    log_likelihood[:10] = -np.inf  # off the map: stays impossible at any beta
+    beta = tempering_exponent(log_weights, log_likelihood, 300.0)
+    assert 0 < beta < 1
+
+    def ess(b):
+        with np.errstate(invalid="ignore"):
+            combined = np.where(np.isinf(log_likelihood), -np.inf, b * log_likelihood)
+        return effective_sample_size(np.exp(combined - combined.max()))
+
+    assert ess(beta) == pytest.approx(300.0, rel=1e-6)
+    assert ess(min(1.0, beta * 1.01)) < 300.0
+    # A likelihood that already keeps the target is used whole.
+    assert tempering_exponent(log_weights, 0.01 * rng.normal(size=1000), 300.0) == 1.0
+
+
+def test_pf_is_wide_and_tempered_from_a_uniform_prior_and_sheds_particles_once_narrow():
+    truth = np.array([-1.0, -1.0, 0.3])
+    scan = MODEL.expected_ranges(truth)
+    estimator = _reset("pf", seed=12)
+    assert estimator.particle_total == 10000
+    estimator.update(scan)
+    info = estimator.diagnostics()
+    assert info["tempered_updates"] == 1
+    # The tempered scan keeps an effective sample size of at least 0.3 N (it may then resample).
+    assert info["particles"] == 10000
+    # A narrow set (spread 0.02 m) is neither tempered nor kept wide: it drops to 2000 at once.
+    _place(estimator, truth + np.random.default_rng(1).normal(0.0, 0.01, size=(10000, 3)))
+    estimator.update(scan)
+    info = estimator.diagnostics()
+    assert info["tempered_updates"] == 1
+    assert info["particles"] == 2000
+
+
+def test_pf_tempered_update_weights_are_the_likelihood_to_the_power_beta():
+    truth = np.array([-1.0, -1.0, 0.3])
+    scan = MODEL.expected_ranges(truth)
+    estimator = _reset("pf", seed=13, particle_count=400, wide_particle_count=400, resample_threshold=0.0)
+    poses = estimator.particles.poses
+    log_likelihood = estimator._scan_log_likelihood(scan)
+    beta = tempering_exponent(estimator.log_weights, log_likelihood, 0.3 * 400)
+    assert beta < 1
+    estimator.update(scan)
+    np.testing.assert_array_equal(estimator.particles.poses, poses)
+    with np.errstate(invalid="ignore"):
+        expected = np.exp(
+            np.where(np.isinf(log_likelihood), -np.inf, beta * log_likelihood)
+            - (beta * log_likelihood[np.isfinite(log_likelihood)]).max()
+        )
+    np.testing.assert_allclose(estimator.particles.weights, expected / expected.sum(), rtol=1e-9, atol=1e-300)
+    assert effective_sample_size(estimator.particles.weights) == pytest.approx(120.0, rel=1e-6)
 
 
 def test_amcl_particle_count_adapts_to_the_spread():

@@ -24,6 +24,13 @@ the particle count and cheap per particle.
   as :func:`scipy.special.logsumexp`, without its generic-array overhead,
   which costs more than the rest of the normalisation at 10,000 particles).
 
+A motion step that leaves any particle non-finite, or so far out (beyond
+:data:`POSITION_LIMIT`) that the moments of the set would overflow, comes
+from absurd (finite) odometry such as ``predict(0, 5, 1e308)``: the whole step
+is undone (the particles are left as they were) and counted in
+``self.counters["failed_steps"]``, as the Kalman filters do, so ``estimate()``
+stays finite.
+
 Degeneracy is never fatal: when no particle has a positive finite weight (all
 invalid, or every likelihood zero), :meth:`ParticleEstimator._recover`
 re-draws the particles from the prior and weighs them with the same scan; if
@@ -52,6 +59,9 @@ from filter_zoo.world.rangefinder import Rangefinder
 PARTICLE_BLOCK = 16384
 #: ``log`` of the smallest normal double: weights below ``exp`` of it are zero.
 LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
+#: Largest |x| or |y| (m) a predicted particle may reach: squared residuals of
+#: such positions (<= (2e150)^2 = 4e300) and their weighted sums stay finite.
+POSITION_LIMIT = 1e150
 
 
 def particle_blocks(count: int) -> Iterator[slice]:
@@ -176,6 +186,33 @@ class ParticleEstimator(Estimator):
         return Particles(self.poses.copy(), self.weights)
 
     # ----------------------------------------------------------- motion
+    def predict(self, u: float, w: float, dt: float) -> None:
+        """Propagate the particles; a step that makes them non-finite is undone and counted (``failed_steps``)."""
+        self._require_reset()
+        before = self._motion_state()
+        # An overflow is caught below as a non-finite result and counted, not warned about.
+        with np.errstate(over="ignore", invalid="ignore"):
+            super().predict(u, w, dt)
+        if not self._motion_is_finite():
+            self._restore_motion_state(before)
+            self.counters["failed_steps"] += 1
+
+    def _motion_state(self) -> tuple:
+        """What a predict changes, to undo it (subclasses with more motion state extend it).
+
+        Motion replaces ``self.poses`` by a new array and never writes into it,
+        so keeping the reference is enough.
+        """
+        return (self.poses,)
+
+    def _restore_motion_state(self, state: tuple) -> None:
+        self.poses = state[0]
+
+    def _motion_is_finite(self) -> bool:
+        poses = self.poses
+        with np.errstate(invalid="ignore"):
+            return bool(np.isfinite(poses).all() and np.abs(poses[:, :2]).max() < POSITION_LIMIT)
+
     def _sample_motion(self, u: float, w: float, dt: float) -> None:
         """Move every particle along its own heading with its own noisy copy of the odometry.
 

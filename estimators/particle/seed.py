@@ -1,4 +1,4 @@
-"""``pf-seed``: the reference assignment's particle filter (Exercise 3, parts (b)-(h)), faithfully.
+"""``pf-seed``: the reference assignment's particle filter (Exercise 3, parts (b)-(h)), as the assignment ran it.
 
 What it does, part by part, and where this implementation had to choose:
 
@@ -6,55 +6,73 @@ What it does, part by part, and where this implementation had to choose:
     the cylinders). A Gaussian prior is also accepted (its draws, which may be
     invalid and then get zero weight at the first scan).
 (c) Motion: the reported step ``(u dt, w dt)`` is turned into the world frame
-    with the *odometry's own* heading, not each particle's
-    (``heading_source="odometry"``), exactly as the assignment does with its
-    ``theta_true`` from the odom topic. Here the estimator only sees the
-    reported odometry, so that heading is the odometry's dead-reckoned one: it
-    starts at the Gaussian prior's mean heading, or at 0 for a uniform prior
-    (no better guess exists), and drifts with the odometry noise. With a
-    uniform prior every particle therefore moves in the same world direction
-    whatever its own heading, which is the assignment's behaviour and the
-    filter's main weakness; ``heading_source="particle"`` turns each
-    particle's step by its own heading instead. (Measured from a uniform
-    prior on default recordings, where the robot starts at heading 0 so the
-    odometry heading starts right: the default ended within 0.2 m in 13/50
-    runs, the particle heading in 0/30, since this filter's broad likelihood
-    and weak resampling never pin down the heading.) The assignment writes
-    ``x += dx sin(theta)``, ``y += dx cos(theta)``: the sine and cosine are
-    swapped because of Webots' frame; this package uses the standard unicycle
-    convention (``x += dx cos(theta)``, ``y += dx sin(theta)``, exact arc).
+    with one heading shared by every particle, chosen by ``heading_source``:
+
+    * ``"truth"`` (the default): the robot's *true* heading at the start of
+      the step, as the assignment's filter read ``theta_true`` from the odom
+      topic of a simulator whose odometry was the robot's exact pose. This
+      leaks ground truth into the estimator, exactly as the assignment's
+      filter did; it is the default because this estimator exists to
+      reproduce the assignment's experiment under the assignment's own
+      conditions. The trial runner supplies the heading from the recording as
+      ``predict(u, w, dt, truth_heading=...)`` to every estimator whose
+      :attr:`wants_truth_heading` is true. A predict without it (a plain
+      interface call) dead-reckons from the last heading given, counted in
+      ``counters["missing_truth_headings"]``.
+    * ``"odometry"``: the dead-reckoned odometry heading, started at the
+      heading the odometry frame really has: the robot's true start heading
+      (the first ``truth_heading`` given; the assignment's robot starts at
+      the origin of its odometry frame), then integrating the reported
+      ``w dt``, drift included. Only the start heading is leaked. Without any
+      ``truth_heading`` it starts at the Gaussian prior's mean heading, or 0
+      for a uniform prior.
+    * ``"particle"``: each particle's own heading (exact unicycle arc), which
+      leaks nothing and is the standard sample motion model.
+
+    Frames: the assignment writes ``x += dx sin(theta)``, ``y += dx cos(theta)``
+    (``dx = u dt``), i.e. its heading is measured from the +y axis and is
+    positive clockwise (a compass bearing), and its ``theta += w dt`` makes
+    ``w`` clockwise-positive too. This package measures ``theta`` from +x,
+    counter-clockwise, with the same ``x, y``; the two are related by
+    ``theta_assignment = pi/2 - theta`` and ``w_assignment = -w``, and the
+    assignment's update is then exactly ``x += dx cos(theta)``,
+    ``y += dx sin(theta)``, ``theta += w dt``: a straight step along the
+    heading at the start of the step, which is what ``"truth"`` and
+    ``"odometry"`` apply.
     Noise: independent zero-mean Gaussians ``e1, e2`` on x and y and ``e3`` on
     the heading with standard deviations ``motion_noise * |u|`` and
-    ``motion_noise * |w|`` (the assignment's 10 %, later 30 %, the default).
-    The assignment states them per step in units of speed; this
+    ``motion_noise * |w|`` (the assignment's 10 %, raised to 30 % in part (g),
+    the default). The assignment states them per step in units of speed; this
     implementation reads them as rates, so a step's standard deviation is
     ``(motion_noise * |u| + speed_floor) * dt`` (m) and
     ``(motion_noise * |w| + turn_floor) * dt`` (rad), independent of the
     control period. The floors are the model's assumed odometry floors, so a
-    robot at rest still has a little noise. (The literal per-step reading is
-    ``motion_noise / dt``, i.e. 3.0 at 10 Hz; it ended within 0.2 m in 2/30
-    runs against the default's 13/50.)
+    robot at rest still has a little noise.
 (e) Weight = product of per-beam Gaussian likelihoods with standard deviation
-    ``sigma`` (0.8 m, the course default), computed afresh at every scan (the
-    assignment *sets* the weight to the likelihood; it does not accumulate).
-    ``inf`` readings are scored as max range. Invalid particles get weight zero.
-    Resampling rule: with normalised weights of mean ``mu`` (= 1/N) and
-    standard deviation ``s``, every particle with weight ``< mu - eta * s`` is
-    replaced by a copy of a particle drawn in proportion to weight (see
-    :func:`replace_unlikely`). When ``mu - eta * s <= 0`` (weights so uneven
-    that ``s >= mu / eta``, e.g. one particle holding most of the weight) no
-    particle is below it and nothing is replaced, not even zero-weight ones: the
-    rule switches itself off exactly when a filter most needs to resample.
-    That happens whenever the effective sample size falls to ``N/5`` or below
-    (for eta = 0.5), which a sharp likelihood or many particles make common:
-    measured on a default recording at 10,000 particles, nothing was replaced
-    in the first 100 steps.
+    ``sigma``, computed afresh at every scan (the assignment *sets* the weight
+    to the likelihood; it does not accumulate). ``inf`` readings are scored
+    as max range. Invalid particles get weight zero, "so they are removed in
+    the re-sampling step": every zero-weight particle is replaced at every
+    update. Resampling rule: with normalised weights of mean ``mu`` (= 1/N)
+    and standard deviation ``s``, every particle with weight
+    ``< mu - eta * s`` is also replaced, each by a copy of a surviving
+    particle drawn in proportion to weight (see :func:`replace_unlikely`).
+    When ``mu - eta * s <= 0`` no positive weight is below it, so only the
+    invalid particles are replaced: that happens exactly when the effective
+    sample size is at most ``N eta^2 / (1 + eta^2)`` (``N/5`` for eta = 0.5).
+    This is the assignment's rule taken literally, not an exception added
+    here; the assignment gives no other rule for that case.
 (h) The assignment's proposed fix for the collapse near obstacles:
     ``soft_validity`` is the probability with which an invalid particle is
     merely penalised (weight multiplied by ``invalid_penalty``) instead of
-    zeroed. Default 0 (off), so the default filter is the assignment's own;
-    the report can switch it on (``soft_validity=0.5`` ended within 0.2 m in
-    5/30 global-localisation runs: no better than off here).
+    zeroed (and then removed). Default 0 (off), so the default filter is the
+    assignment's own.
+
+Defaults from the course material: ``particle_count=50`` (the course
+skeleton's ``num_particles = 50``; the assignment gives no count) and
+``sigma=0.8`` m (the skeleton's per-beam ``sigma = .8``); ``motion_noise=0.3``
+and ``eta=0.5`` are the assignment's part (g) choices. Measured success rates
+are in the README, not here (they go stale).
 """
 
 from __future__ import annotations
@@ -75,7 +93,7 @@ from filter_zoo.world.noise import GaussianRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
 from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
-HEADING_SOURCES = ("odometry", "particle")
+HEADING_SOURCES = ("truth", "odometry", "particle")
 
 
 def replacement_threshold(weights: np.ndarray, eta: float) -> float:
@@ -86,25 +104,28 @@ def replacement_threshold(weights: np.ndarray, eta: float) -> float:
 def replace_unlikely(
     poses: np.ndarray, weights: np.ndarray, eta: float, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The assignment's resampling rule: replace every particle below ``mean - eta * std``.
+    """The assignment's resampling step: replace the invalid particles and every one below ``mean - eta * std``.
 
-    Each replaced particle becomes a copy of one of the other (surviving)
-    particles, drawn multinomially in proportion to weight. The copies share the weight
-    the replaced particles held, equally, so the weights still sum to one and
-    the copies count as much as what they replaced.
+    Invalid particles are those of weight exactly zero; they are replaced
+    whatever the threshold. Each replaced particle becomes a copy of one of
+    the other (surviving) particles, drawn multinomially in proportion to
+    weight. The copies share the weight the replaced particles held, equally,
+    so the weights still sum to one and the copies count as much as what they
+    replaced.
 
     Parameters
     ----------
     poses : numpy.ndarray, shape (N, 3)
     weights : numpy.ndarray, shape (N,)
-        Normalised.
+        Normalised, with at least one positive weight.
     eta : float
         Threshold in standard deviations below the mean.
     rng : numpy.random.Generator
 
-    The threshold is <= 0, and nothing is replaced, exactly when the
-    effective sample size ``1 / sum(w^2)`` is at most ``N eta^2 / (1 + eta^2)``
-    (N/5 for eta = 0.5), since ``var(w) = 1/(N ESS) - 1/N^2``.
+    The threshold is <= 0, and only zero weights are replaced, exactly when
+    the effective sample size ``1 / sum(w^2)`` is at most
+    ``N eta^2 / (1 + eta^2)`` (N/5 for eta = 0.5), since
+    ``var(w) = 1/(N ESS) - 1/N^2``.
 
     Returns
     -------
@@ -113,12 +134,13 @@ def replace_unlikely(
     weights : numpy.ndarray, shape (N,)
         New normalised weights.
     replaced : numpy.ndarray of bool, shape (N,)
-        Which particles were replaced; none when the threshold is <= 0.
+        Which particles were replaced.
     """
-    replaced = weights < replacement_threshold(weights, eta)
+    invalid = weights == 0.0
+    replaced = invalid | (weights < replacement_threshold(weights, eta))
     if replaced.all():
-        # Only round-off can do this (equal weights whose computed mean exceeds each): keep them all.
-        replaced[:] = False
+        # Only round-off can put every positive weight below the mean (equal weights): keep those.
+        replaced = invalid
     poses = poses.copy()
     weights = weights.copy()
     count = int(replaced.sum())
@@ -130,6 +152,27 @@ def replace_unlikely(
     return poses, weights, replaced
 
 
+def straight_step(poses: np.ndarray, heading: float, u: float, w: float, dt: float) -> np.ndarray:
+    """The assignment's part (c) update with a shared heading: ``x += u dt cos(heading)``, ``y += u dt sin(heading)``.
+
+    ``theta += w dt`` for every particle. In the assignment's own frame
+    (heading from +y, clockwise) the same step reads ``x += dx sin``,
+    ``y += dx cos`` (see the module docstring).
+
+    Parameters
+    ----------
+    poses : numpy.ndarray, shape (N, 3)
+    heading : float
+        The shared heading in this package's frame (rad, from +x, anticlockwise).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 3), a new array (headings not wrapped).
+    """
+    distance = u * dt
+    return poses + np.array([distance * math.cos(heading), distance * math.sin(heading), w * dt])
+
+
 class SeedParticleFilter(ParticleEstimator):
     """The assignment's particle filter (see the module docstring for every choice).
 
@@ -139,16 +182,19 @@ class SeedParticleFilter(ParticleEstimator):
         Its arena and beam geometry are used; its range noise is not (the
         likelihood is Gaussian with ``sigma``), its odometry floors are.
     particle_count : int
-        Number of particles; default 1000.
+        Number of particles; default 50, the course skeleton's ``num_particles``.
     motion_noise : float
-        Noise standard deviation as a fraction of ``|u|`` and ``|w|``; 0.3.
-    heading_source : {"odometry", "particle"}
-        Whose heading turns each step into the world frame; ``"odometry"``
-        (the assignment's part (c)) by default.
+        Noise standard deviation as a fraction of ``|u|`` and ``|w|``; 0.3 (part (g)).
+    heading_source : {"truth", "odometry", "particle"}
+        Which heading turns each step into the world frame: the robot's true
+        heading (default, the assignment's part (c); leaks ground truth), the
+        dead-reckoned odometry heading from the true start heading, or each
+        particle's own.
     sigma : float
-        Per-beam Gaussian likelihood standard deviation (m); 0.8, the course default.
+        Per-beam Gaussian likelihood standard deviation (m); 0.8, the course
+        skeleton's ``sigma``.
     eta : float
-        Resampling threshold in standard deviations; 0.5 (the assignment's choice).
+        Resampling threshold in standard deviations; 0.5 (the assignment's part (g)).
     soft_validity : float
         Probability in [0, 1] that an invalid particle is penalised rather than
         zeroed (part (h)); default 0 (off).
@@ -156,15 +202,18 @@ class SeedParticleFilter(ParticleEstimator):
         Factor in (0, 1] multiplying a softly kept invalid particle's weight; 0.1.
     """
 
-    description: ClassVar[str] = "The assignment's particle filter: odometry-heading motion, mean - eta*std resampling"
+    description: ClassVar[str] = (
+        "The assignment's particle filter: moves by the robot's true heading (as the assignment did), "
+        "mean - eta*std resampling"
+    )
 
     def __init__(
         self,
         model: Model,
         *,
-        particle_count: int = 1000,
+        particle_count: int = 50,
         motion_noise: float = 0.3,
-        heading_source: str = "odometry",
+        heading_source: str = "truth",
         sigma: float = 0.8,
         eta: float = 0.5,
         soft_validity: float = 0.0,
@@ -178,6 +227,11 @@ class SeedParticleFilter(ParticleEstimator):
         self.eta = eta
         self.soft_validity = soft_validity
         self.invalid_penalty = invalid_penalty
+
+    @property
+    def wants_truth_heading(self) -> bool:
+        """Whether ``predict`` should be given ``truth_heading`` (the ``"truth"`` and ``"odometry"`` sources)."""
+        return self.heading_source in ("truth", "odometry")
 
     # ----------------------------------------------------------- set-up
     def _validate_parameters(self) -> None:
@@ -200,17 +254,59 @@ class SeedParticleFilter(ParticleEstimator):
 
     def _reset(self, prior: Prior) -> None:
         super()._reset(prior)
-        # The dead-reckoned odometry pose whose heading turns every step (part (c)).
-        self._odometry_pose = np.zeros(3)
-        if isinstance(prior, GaussianPrior):
-            self._odometry_pose = prior.mean.copy()
+        # The shared heading that turns every step (part (c)): dead-reckoned between true headings.
+        self._heading = float(prior.mean[2]) if isinstance(prior, GaussianPrior) else 0.0
+        self._heading_anchored = False
+        self._truth_heading: float | None = None
 
     @property
-    def odometry_heading(self) -> float:
-        """The dead-reckoned heading used when ``heading_source="odometry"`` (rad)."""
-        return float(self._odometry_pose[2])
+    def shared_heading(self) -> float:
+        """The heading the next ``"truth"`` or ``"odometry"`` step turns by, without a new true heading (rad)."""
+        return float(self._heading)
 
     # ----------------------------------------------------------- motion
+    def predict(self, u: float, w: float, dt: float, *, truth_heading: float | None = None) -> None:
+        """Propagate with reported odometry; ``truth_heading`` is the robot's true heading at the step's start (rad).
+
+        Only the ``"truth"`` source uses it at every step and ``"odometry"``
+        at its first; ``"particle"`` ignores it. The trial runner passes it
+        when :attr:`wants_truth_heading` is true.
+        """
+        if truth_heading is not None:
+            if (
+                isinstance(truth_heading, bool)
+                or np.shape(truth_heading) != ()
+                or np.asarray(truth_heading).dtype.kind not in "iuf"
+            ):
+                raise ValueError(f"truth_heading must be a real scalar, got {truth_heading!r}")
+            if not math.isfinite(float(truth_heading)):
+                raise ValueError(f"truth_heading must be finite, got {truth_heading!r}")
+            truth_heading = float(truth_heading)
+        self._truth_heading = truth_heading
+        try:
+            super().predict(u, w, dt)
+        finally:
+            self._truth_heading = None
+
+    def _motion_state(self) -> tuple:
+        return (self.poses, self._heading, self._heading_anchored)
+
+    def _restore_motion_state(self, state: tuple) -> None:
+        self.poses, self._heading, self._heading_anchored = state
+
+    def _step_heading(self) -> float:
+        """The shared heading of this step, updating the dead-reckoning anchor from the true heading if given."""
+        truth = self._truth_heading
+        if self.heading_source == "truth":
+            if truth is None:
+                self.counters["missing_truth_headings"] += 1
+                return self._heading
+            return truth
+        if truth is not None and not self._heading_anchored:
+            self._heading_anchored = True
+            return truth
+        return self._heading
+
     def _predict(self, u: float, w: float, dt: float) -> None:
         count = self.particle_total
         floors = self.model.odometry
@@ -219,14 +315,12 @@ class SeedParticleFilter(ParticleEstimator):
         noise = self.rng.standard_normal((count, 3))
         noise[:, :2] *= position_std
         noise[:, 2] *= heading_std
-        if self.heading_source == "odometry":
-            moved = unicycle_step(self._odometry_pose, u, w, dt)
-            step = moved - self._odometry_pose
-            step[2] = w * dt
-            self._odometry_pose = moved
-            poses = self.poses + step + noise
-        else:
+        if self.heading_source == "particle":
             poses = unicycle_step(self.poses, u, w, dt) + noise
+        else:
+            heading = self._step_heading()
+            poses = straight_step(self.poses, heading, u, w, dt) + noise
+            self._heading = float(wrap_angle(heading + w * dt))
         poses[:, 2] = wrap_angle(poses[:, 2])
         self.poses = poses
 

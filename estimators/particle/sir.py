@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -9,7 +10,9 @@ import numpy as np
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.particle.base import ParticleEstimator
 from filter_zoo.estimators.particle.resampling import EffectiveSampleSizeTrigger, Resampler, get_resampler
-from filter_zoo.world.validation import require_probability
+from filter_zoo.estimators.priors import Prior
+from filter_zoo.estimators.statistics import weighted_pose_moments
+from filter_zoo.world.validation import require_positive, require_probability
 
 
 def require_particle_count(name: str, value: object) -> int:
@@ -19,8 +22,38 @@ def require_particle_count(name: str, value: object) -> int:
     return int(value)
 
 
+def tempering_exponent(log_weights: np.ndarray, log_likelihood: np.ndarray, target_ess: float) -> float:
+    """Largest ``beta`` in (0, 1] whose weights ``w * L**beta`` keep an effective sample size >= ``target_ess``.
+
+    Bisection (40 halvings) on ``beta``; 1 when the full likelihood already
+    keeps the target. ``-inf`` log-likelihoods (poses off the map) stay ``-inf``
+    at every ``beta``.
+    """
+    with np.errstate(invalid="ignore"):
+
+        def ess(beta: float) -> float:
+            combined = log_weights + beta * log_likelihood
+            combined = np.where(np.isnan(combined), -np.inf, combined)
+            peak = combined.max()
+            if not math.isfinite(peak):
+                return 0.0
+            weights = np.exp(combined - peak)
+            return float(weights.sum() ** 2 / np.einsum("i,i->", weights, weights))
+
+        if ess(1.0) >= target_ess:
+            return 1.0
+        low, high = 0.0, 1.0
+        for _ in range(40):
+            middle = 0.5 * (low + high)
+            if ess(middle) >= target_ess:
+                low = middle
+            else:
+                high = middle
+    return max(low, np.finfo(float).tiny)
+
+
 class ParticleFilter(ParticleEstimator):
-    """Standard SIR particle filter with effective-sample-size triggered resampling.
+    """SIR particle filter with ESS-triggered resampling, widened and tempered while the belief is wide.
 
     * Motion: every particle draws its own noisy ``(u, w)`` from the model's
       assumed odometry noise and follows the exact unicycle arc from its own
@@ -32,22 +65,50 @@ class ParticleFilter(ParticleEstimator):
     * Resampling: by ``resampler`` only when the effective sample size drops
       below ``resample_threshold * N`` (Liu & Chen 1995), weights then reset
       to equal.
+    * While the belief is wide (position spread ``sqrt(var x + var y)`` of
+      the weighted set above ``wide_spread``), which is global localisation:
+
+      - the set holds ``wide_particle_count`` particles (drawn so many from
+        the prior at reset, kept at each resampling while wide), and sheds the
+        surplus down to ``particle_count`` at the first update at which the
+        belief is narrow (for a tight Gaussian prior, the first update);
+      - the scan likelihood is tempered, ``p(z | x)^beta`` with the largest
+        ``beta`` in (0, 1] that keeps the effective sample size at least
+        ``wide_ess * N`` (:func:`tempering_exponent`, as in adaptive
+        tempering of SMC samplers, e.g. Jasra et al. 2011). Five sharp beams
+        otherwise leave a handful of particles carrying all the weight after
+        the first scan, and the set collapses onto whichever of the arena's
+        near-symmetric poses happened to be sampled closest, often the wrong
+        one. Tempering spends a few scans narrowing the belief instead of
+        one, and counts each tempered update in ``tempered_updates``.
+
+      Once narrow (tracking), the filter is the plain SIR filter with
+      ``particle_count`` particles and the exact likelihood.
 
     Parameters
     ----------
     model : Model
     particle_count : int
-        Number of particles ``N``. Default 2000: global localisation from a
-        uniform prior on the default 60 s recordings (five beams, 5 cm range
-        noise, 4 m x 4 m arena) ended within 0.2 m in 44/50 runs with 500
-        particles, 49/50 with 1000 and 50/50 with 2000, and a step at 2000
-        costs about a millisecond. (Named ``particle_count`` because
-        ``particles`` is the interface's property for the weighted set.)
+        Number of particles ``N`` once the belief is narrow; 2000. (Named
+        ``particle_count`` because ``particles`` is the interface's property
+        for the weighted set.)
     resampler : str or callable
         ``"systematic"`` (default), ``"stratified"``, ``"residual"`` or
         ``"multinomial"``, or any function ``(weights, rng, count=None) -> indices``.
     resample_threshold : float
         Fraction of ``N`` in [0, 1]; default 0.5.
+    wide_particle_count : int
+        Number of particles while the belief is wide; 10000. A value no larger
+        than ``particle_count`` keeps the count fixed.
+    wide_spread : float
+        Position spread (m) above which the belief counts as wide; 0.5.
+    wide_ess : float
+        Fraction of ``N`` in [0, 1] the tempered update keeps as effective
+        sample size while wide; 0.3. 0 switches tempering off.
+
+    The defaults were tuned on ``filter-zoo run global`` with root seeds 101
+    and 102 (40 runs each); measured success rates, on other seeds, are in
+    the README.
     """
 
     description: ClassVar[str] = (
@@ -61,30 +122,63 @@ class ParticleFilter(ParticleEstimator):
         particle_count: int = 2000,
         resampler: str | Resampler = "systematic",
         resample_threshold: float = 0.5,
+        wide_particle_count: int = 10000,
+        wide_spread: float = 0.5,
+        wide_ess: float = 0.3,
     ) -> None:
         super().__init__(model)
         self.particle_count = particle_count
         self.resampler = resampler
         self.resample_threshold = resample_threshold
+        self.wide_particle_count = wide_particle_count
+        self.wide_spread = wide_spread
+        self.wide_ess = wide_ess
 
     def _validate_parameters(self) -> None:
         require_particle_count("particle_count", self.particle_count)
         get_resampler(self.resampler)
         require_probability("resample_threshold", self.resample_threshold)
+        require_particle_count("wide_particle_count", self.wide_particle_count)
+        require_positive("wide_spread", self.wide_spread)
+        require_probability("wide_ess", self.wide_ess)
 
     def _initial_count(self) -> int:
+        return self._count_for(math.inf)
+
+    def _count_for(self, spread: float) -> int:
+        """Particles to keep for a belief of position spread ``spread`` (m): the wide count above ``wide_spread``."""
+        if spread > self.wide_spread:
+            return max(int(self.particle_count), int(self.wide_particle_count))
         return int(self.particle_count)
 
-    def _reset(self, prior) -> None:
+    def _reset(self, prior: Prior) -> None:
         super()._reset(prior)
         self._trigger = EffectiveSampleSizeTrigger(self.resampler, self.resample_threshold)
+        self._scheme = get_resampler(self.resampler)
 
     def _predict(self, u: float, w: float, dt: float) -> None:
         self._sample_motion(u, w, dt)
 
+    def position_spread(self) -> float:
+        """``sqrt(var x + var y)`` of the weighted particle set (m)."""
+        _, cov = weighted_pose_moments(self.poses, self.weights)
+        return math.sqrt(max(cov[0, 0] + cov[1, 1], 0.0))
+
     def _update(self, ranges: np.ndarray) -> None:
-        self._weigh(ranges)
-        indices = self._trigger(self.weights, self.rng)
-        if indices is not None:
+        log_likelihood = self._scan_log_likelihood(ranges)
+        if self.wide_ess > 0 and self.position_spread() > self.wide_spread:
+            log_likelihood = log_likelihood * tempering_exponent(
+                self.log_weights, log_likelihood, self.wide_ess * self.particle_total
+            )
+            self.counters["tempered_updates"] += 1
+        self._weigh(ranges, log_likelihood)
+        weights = self.weights
+        resample = self._trigger.should_resample(weights)
+        count = self.particle_total
+        if resample or count > self.particle_count:
+            count = self._count_for(self.position_spread())
+            # A narrowed belief sheds its surplus particles at once, even while its weights are healthy.
+            resample = resample or count != self.particle_total
+        if resample:
             self.counters["resamples"] += 1
-            self._resample_by(indices)
+            self._resample_by(self._scheme(weights, self.rng, count))
