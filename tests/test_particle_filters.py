@@ -627,7 +627,7 @@ def test_pf_is_wide_and_tempered_from_a_uniform_prior_and_sheds_particles_once_n
     estimator.update(scan)
     info = estimator.diagnostics()
     assert info["tempered_updates"] == 1
-    # The tempered scan keeps an effective sample size of at least 0.3 N (it may then resample).
+    # The tempered scan keeps an effective sample size of at least 0.5 N (it may then resample).
     assert info["particles"] == 10000
     # A narrow set (spread 0.02 m) is neither tempered nor kept wide: it drops to 2000 at once.
     _place(estimator, truth + np.random.default_rng(1).normal(0.0, 0.01, size=(10000, 3)))
@@ -643,7 +643,7 @@ def test_pf_tempered_update_weights_are_the_likelihood_to_the_power_beta():
     estimator = _reset("pf", seed=13, particle_count=400, wide_particle_count=400, resample_threshold=0.0)
     poses = estimator.particles.poses
     log_likelihood = estimator._scan_log_likelihood(scan)
-    beta = tempering_exponent(estimator.log_weights, log_likelihood, 0.3 * 400)
+    beta = tempering_exponent(estimator.log_weights, log_likelihood, 0.5 * 400)
     assert beta < 1
     estimator.update(scan)
     np.testing.assert_array_equal(estimator.particles.poses, poses)
@@ -653,7 +653,7 @@ def test_pf_tempered_update_weights_are_the_likelihood_to_the_power_beta():
             - (beta * log_likelihood[np.isfinite(log_likelihood)]).max()
         )
     np.testing.assert_allclose(estimator.particles.weights, expected / expected.sum(), rtol=1e-9, atol=1e-300)
-    assert effective_sample_size(estimator.particles.weights) == pytest.approx(120.0, rel=1e-6)
+    assert effective_sample_size(estimator.particles.weights) == pytest.approx(200.0, rel=1e-6)
 
 
 def test_amcl_particle_count_adapts_to_the_spread():

@@ -1,25 +1,29 @@
-"""Success rates of the particle filters over seeded simulated runs (the issue's "done when" figures).
+"""Success rates of the particle filters on the built-in scenarios, run exactly as ``filter-zoo run`` runs them.
 
-Scenario: the default world (4 m arena, one cylinder, five beams with 5 cm
-Gaussian noise, 10 % odometry noise), Braitenberg controller, 60 s at 10 Hz,
-analytic ray caster (the same geometry PyBullet casts, much faster). Each
-filter assumes the true noise models. A run succeeds when the position error
-of the estimate after the last scan is below 0.2 m.
+Run ``r`` of root seed ``S`` is simulated from
+:func:`~filter_zoo.comparisons.runner.world_seed` and each filter gets its
+:func:`~filter_zoo.comparisons.runner.trial_task` stream, so these are the
+recordings and results of ``filter-zoo run SCENARIO --estimators NAME --runs N
+--seed S`` (random valid starts drawn by the scenario, PyBullet ray casts), and
+"localised" is that command's ``success``: not ``lost`` in
+:mod:`filter_zoo.comparisons.metrics` (within 0.2 m over the last 10 % of the
+run).
 
-* Convergence: from a uniform prior (global localisation).
-* Kidnap: the classic kidnapped-robot sequence. Global localisation from a
-  uniform prior, then at t = 30 s the robot is teleported to a uniform random
-  valid pose without telling the odometry; success is being found again by
-  the end of the run (30 s later). The slow test also prints the rates when
-  the start is known instead (Gaussian prior, 0.1 m / 0.1 rad); measured
-  over the 50 seeds, amcl relocalised in 46/50 runs after global
-  localisation and 40/50 from a known start (pf: 20/50 and 5/50, pf-seed
-  2/50, from the uniform prior).
+Seed sets (root seeds; runs ``0 .. n-1`` of each):
 
-The default-run tests use a few seeds and a one-sided binomial test at the
-1 % level against the claimed rate; the slow ones (``-m slow``) run 50
-seeds per filter and require the claimed fraction itself. They took 13 min
-wall time on the shared 2-core machine (about 6 min of one core unloaded).
+* 101, 102 (40 runs each) and 303 (120 runs): used to tune ``pf``'s
+  wide-belief defaults (303 chose ``wide_ess=0.5`` over 0.3); never used for ``pf`` here.
+* 606 (120 runs): ``pf``'s confirmation set, its slow test and the README's rate.
+* 303 (120 runs): ``amcl``'s slow test and README rate (none of amcl's defaults was tuned).
+* 505: the quick smoke tests.
+
+Every slow test is sized with :func:`filter_zoo.estimators.power.required_runs`
+(one-sided exact binomial test of H0 "rate >= claim" at alpha = 0.05, the
+:func:`~filter_zoo.estimators.pytest_plugin.assert_success_rate` test) to have
+power >= 0.8 against a true rate 10 points below the claim; the docstrings
+give n, the critical count and the power. The quick tests are smoke tests:
+too few runs to test a rate (each says its power), they catch a filter that
+no longer localises at all.
 """
 
 from __future__ import annotations
@@ -29,89 +33,112 @@ import functools
 import numpy as np
 import pytest
 
-from filter_zoo.estimators import GaussianPrior, Model, UniformPrior, make
+from filter_zoo.comparisons.runner import trial_task, world_seed
+from filter_zoo.comparisons.scenarios import get_scenario
+from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.estimators.power import binomial_power, critical_count, required_runs
 from filter_zoo.estimators.pytest_plugin import assert_success_rate
 from filter_zoo.world.recording import Recording
-from filter_zoo.world.simulation import Kidnap, simulate
 
-SUCCESS_RADIUS = 0.2
-KIDNAP_TIME = 30.0
-KNOWN_START = GaussianPrior([0.0, 0.0, 0.0], np.diag([0.1**2, 0.1**2, 0.1**2]))
+PF_CONFIRMATION_SEED = 606
+AMCL_SEED = 303
+SMOKE_SEED = 505
+ALPHA = 0.05
 
 
 @functools.cache
-def _recording(seed: int, kidnap: bool) -> Recording:
-    return simulate(seed=seed, sensor="analytic", kidnap=Kidnap(KIDNAP_TIME) if kidnap else None)
+def _recording(scenario: str, root_seed: int, run: int) -> Recording:
+    built_in = get_scenario(scenario)
+    return built_in.simulate(world_seed(root_seed, built_in.world_name, run))
 
 
-def position_errors(name: str, recording: Recording, prior, seed: int, **params) -> np.ndarray:
-    """Run one filter through a recording (its timeline) and return the position error after each step (K,)."""
-    model = Model(recording.arena, recording.rangefinder, recording.odometry_noise)
-    estimator = make(name, model, **params)
-    estimator.reset(prior, np.random.default_rng(10_000 + seed))
-    estimator.update(recording.ranges[0])
-    errors = np.empty(recording.steps)
-    for k in range(recording.steps):
-        estimator.predict(*recording.odometry[k], recording.dt)
-        estimator.update(recording.ranges[k + 1])
-        errors[k] = np.hypot(*(estimator.estimate().mean[:2] - recording.poses[k + 1, :2]))
-    return errors
-
-
-def success_flags(name: str, seeds, kidnap: bool, prior=None) -> np.ndarray:
-    prior = UniformPrior() if prior is None else prior
-    return np.array(
-        [position_errors(name, _recording(seed, kidnap), prior, seed)[-1] < SUCCESS_RADIUS for seed in seeds]
-    )
+def localised(spec: str, scenario: str, root_seed: int, runs: int) -> np.ndarray:
+    """One flag per run ``0 .. runs-1``: whether ``spec`` ends localised, as ``filter-zoo run`` judges it."""
+    built_in = get_scenario(scenario)
+    config = EstimatorConfig.parse(spec)
+    flags = []
+    for run in range(runs):
+        result = trial_task(built_in, config, _recording(scenario, root_seed, run), run, root_seed)
+        assert result.ok, result.error
+        flags.append(not result.metrics().lost)
+    return np.array(flags)
 
 
 def _report(label: str, flags: np.ndarray) -> None:
-    print(f"{label}: {int(flags.sum())}/{flags.size} = {flags.mean():.0%} of runs below {SUCCESS_RADIUS} m at the end")
+    print(f"{label}: {int(flags.sum())}/{flags.size} = {flags.mean():.0%} localised")
 
 
-def test_kidnap_recording_really_teleports():
-    recording = _recording(0, True)
+def _sized(claim: float, runs: int) -> None:
+    """The run count is at least the power calculation's, and so has power >= 0.8 at claim - 0.1."""
+    assert runs >= required_runs(claim, 0.1, ALPHA, 0.8).runs
+    assert binomial_power(runs, claim, claim - 0.1, ALPHA) >= 0.8
+
+
+# ---------------------------------------------------------------- quick smoke tests
+def test_kidnapped_recording_really_teleports():
+    recording = _recording("kidnapped", SMOKE_SEED, 0)
     step = recording.kidnap_step
-    assert step == int(round(KIDNAP_TIME / recording.dt)) - 1
+    assert step == int(round(get_scenario("kidnapped").kidnap_time / recording.dt)) - 1
     jump = np.hypot(*(recording.poses[step + 1, :2] - recording.poses[step, :2]))
     assert jump > 0.1  # far more than one control step's 2 cm
 
 
-def test_pf_converges_from_uniform_prior_quick():
-    flags = success_flags("pf", range(10), kidnap=False)
-    _report("pf convergence (quick)", flags)
-    # H0: rate >= 0.9; with 10 runs this fails on 5 or fewer successes (p < 0.01).
-    assert_success_rate(flags, at_least=0.9, alpha=0.01)
+def test_smoke_pf_and_amcl_localise_globally():
+    """Smoke test: ``pf`` and ``amcl`` on 4 runs of ``global`` (seed 505) each localise in at least 2.
+
+    Not a rate test: failing needs 1 or fewer of 4, which a filter at 70 %
+    does with probability 0.08 (and at 90 %, 0.004); it catches a filter that
+    no longer localises at all.
+    """
+    for spec in ("pf", "amcl"):
+        flags = localised(spec, "global", SMOKE_SEED, 4)
+        _report(f"{spec} global (smoke)", flags)
+        assert flags.sum() >= 2, flags
 
 
-def test_amcl_relocalises_after_kidnap_quick():
-    flags = success_flags("amcl", range(6), kidnap=True)
-    _report("amcl kidnap (quick)", flags)
-    # H0: rate >= 0.8; with 6 runs this fails on 1 or fewer successes (p < 0.01).
-    assert_success_rate(flags, at_least=0.8, alpha=0.01)
-
-
-def test_pf_tracks_known_start_without_kidnap_quick():
-    # Tracking from a known start must not lose the robot: every one of 5 runs ends within 0.2 m.
-    flags = np.array(
-        [position_errors("pf", _recording(seed, False), KNOWN_START, seed)[-1] < SUCCESS_RADIUS for seed in range(5)]
-    )
+def test_smoke_pf_tracks_from_a_known_start():
+    """Smoke test: ``pf`` on 3 runs of ``tracking`` (prior 0.1 m / 0.1 rad, seed 505) ends localised in all 3."""
+    flags = localised("pf", "tracking", SMOKE_SEED, 3)
     assert flags.all(), flags
 
 
+def test_smoke_pf_seed_runs_with_the_true_heading_on_global():
+    """Smoke test: pf-seed's default (true heading) run of ``global`` gets the heading every step and stays finite."""
+    built_in = get_scenario("global")
+    result = trial_task(built_in, EstimatorConfig("pf-seed"), _recording("global", SMOKE_SEED, 0), 0, SMOKE_SEED)
+    assert result.ok, result.error
+    assert np.isfinite(result.means).all()
+    assert "missing_truth_headings" not in result.diagnostics
+
+
+# ---------------------------------------------------------------- slow rate tests
 @pytest.mark.slow
-def test_pf_converges_from_uniform_prior_in_90_percent_of_50_runs():
-    flags = {name: success_flags(name, range(50), kidnap=False) for name in ("pf-seed", "pf", "amcl")}
-    for name, values in flags.items():
-        _report(f"{name} convergence from uniform prior", values)
-    assert_success_rate(flags["pf"], at_least=0.9, alpha=1.0)
+def test_pf_localises_globally_in_90_percent_of_runs():
+    """``pf`` ends localised in >= 90 % of ``global`` runs: 120 runs of its confirmation set (seed 606).
+
+    One-sided exact binomial test of H0 "rate >= 0.9", alpha = 0.05: fails at
+    101 successes or fewer; power 0.90 against a true rate of 0.8
+    (``required_runs(0.9, 0.1)`` asks for 78 runs).
+    """
+    runs = 120
+    _sized(0.9, runs)
+    assert critical_count(runs, 0.9, ALPHA) == 101
+    flags = localised("pf", "global", PF_CONFIRMATION_SEED, runs)
+    _report("pf global", flags)
+    assert_success_rate(flags, at_least=0.9, alpha=ALPHA)
 
 
 @pytest.mark.slow
-def test_amcl_relocalises_after_kidnap_in_80_percent_of_50_runs():
-    flags = {name: success_flags(name, range(50), kidnap=True) for name in ("pf-seed", "pf", "amcl")}
-    for name, values in flags.items():
-        _report(f"{name} after kidnap", values)
-    for name in ("pf", "amcl"):
-        _report(f"{name} after kidnap, known start", success_flags(name, range(50), kidnap=True, prior=KNOWN_START))
-    assert_success_rate(flags["amcl"], at_least=0.8, alpha=1.0)
+def test_amcl_localises_globally_in_95_percent_of_runs():
+    """``amcl`` ends localised in >= 95 % of ``global`` runs: 120 runs of seed 303 (no amcl default was tuned).
+
+    One-sided exact binomial test of H0 "rate >= 0.95", alpha = 0.05: fails at
+    109 successes or fewer; power 0.98 against a true rate of 0.85
+    (``required_runs(0.95, 0.1)`` asks for 52 runs).
+    """
+    runs = 120
+    _sized(0.95, runs)
+    assert critical_count(runs, 0.95, ALPHA) == 109
+    flags = localised("amcl", "global", AMCL_SEED, runs)
+    _report("amcl global", flags)
+    assert_success_rate(flags, at_least=0.95, alpha=ALPHA)

@@ -11,7 +11,6 @@ from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.particle.base import ParticleEstimator
 from filter_zoo.estimators.particle.resampling import EffectiveSampleSizeTrigger, Resampler, get_resampler
 from filter_zoo.estimators.priors import Prior
-from filter_zoo.estimators.statistics import weighted_pose_moments
 from filter_zoo.world.validation import require_positive, require_probability
 
 
@@ -20,6 +19,19 @@ def require_particle_count(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     return int(value)
+
+
+def position_spread(poses: np.ndarray, weights: np.ndarray) -> float:
+    """``sqrt(var x + var y)`` (m) of weighted poses (N, 3) with normalised weights (N,).
+
+    The position block of :func:`~filter_zoo.estimators.statistics.weighted_pose_moments`
+    without the circular heading moments, which cost five times as much; einsum
+    rather than ``@``, which numpy hands to multi-threaded BLAS.
+    """
+    positions = poses[:, :2]
+    mean = np.einsum("i,ij->j", weights, positions)
+    residual = positions - mean
+    return math.sqrt(max(float(np.einsum("i,ij,ij->", weights, residual, residual)), 0.0))
 
 
 def tempering_exponent(log_weights: np.ndarray, log_likelihood: np.ndarray, target_ess: float) -> float:
@@ -104,15 +116,16 @@ class ParticleFilter(ParticleEstimator):
         Position spread (m) above which the belief counts as wide; 0.5.
     wide_ess : float
         Fraction of ``N`` in [0, 1] the tempered update keeps as effective
-        sample size while wide; 0.3. 0 switches tempering off.
+        sample size while wide; 0.5. 0 switches tempering off.
 
     The defaults were tuned on ``filter-zoo run global`` with root seeds 101
-    and 102 (40 runs each); measured success rates, on other seeds, are in
-    the README.
+    and 102 (40 runs each) and 303 (120 runs, which chose 0.5 over 0.3 for
+    ``wide_ess``); measured success rates, on other seeds, are in the README.
     """
 
     description: ClassVar[str] = (
-        "SIR particle filter: per-particle motion, configured likelihood, ESS-triggered resampling"
+        "SIR particle filter: per-particle motion, configured likelihood, ESS-triggered resampling, "
+        "more particles and a tempered likelihood while the belief is wide"
     )
 
     def __init__(
@@ -124,7 +137,7 @@ class ParticleFilter(ParticleEstimator):
         resample_threshold: float = 0.5,
         wide_particle_count: int = 10000,
         wide_spread: float = 0.5,
-        wide_ess: float = 0.3,
+        wide_ess: float = 0.5,
     ) -> None:
         super().__init__(model)
         self.particle_count = particle_count
@@ -161,8 +174,7 @@ class ParticleFilter(ParticleEstimator):
 
     def position_spread(self) -> float:
         """``sqrt(var x + var y)`` of the weighted particle set (m)."""
-        _, cov = weighted_pose_moments(self.poses, self.weights)
-        return math.sqrt(max(cov[0, 0] + cov[1, 1], 0.0))
+        return position_spread(self.poses, self.weights)
 
     def _update(self, ranges: np.ndarray) -> None:
         log_likelihood = self._scan_log_likelihood(ranges)
