@@ -540,7 +540,7 @@ def test_injection_draws_random_poses_with_probability_one_minus_fast_over_slow(
 )
 def test_sir_weights_use_the_models_own_range_noise(noise):
     model = Model(rangefinder=Rangefinder(noise=noise))
-    estimator = ParticleFilter(model, particle_count=3, resample_threshold=0.0)
+    estimator = ParticleFilter(model, particle_count=3, resample_threshold=0.0, wide_ess=0.0)  # exact likelihood
     estimator.reset(UniformPrior(), np.random.default_rng(0))
     poses = np.array([[-1.0, -1.0, 0.3], [-1.05, -0.95, 0.35], [1.2, -1.3, 2.0]])
     _place(estimator, poses)
@@ -577,7 +577,7 @@ def test_sir_resamples_only_when_ess_below_threshold():
     assert always.counters["resamples"] == 1
     # After resampling the weights are equal and the set is drawn from the weighted particles.
     np.testing.assert_allclose(always.particles.weights, 1 / 500)
-    default = _reset("pf", particle_count=500, wide_particle_count=500)
+    default = _reset("pf", particle_count=500, wide_particle_count=500, wide_ess=0.0)
     default.update(scan)
     assert default.counters["resamples"] == 1  # a uniform prior against a sharp scan: ESS far below N/2
 
@@ -585,7 +585,7 @@ def test_sir_resamples_only_when_ess_below_threshold():
 @pytest.mark.parametrize("resampler", ["stratified", "residual", "multinomial"])
 def test_sir_accepts_every_scheme_and_a_callable(resampler):
     scan = MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3]))
-    estimator = _reset("pf", particle_count=300, wide_particle_count=300, resampler=resampler)
+    estimator = _reset("pf", particle_count=300, wide_particle_count=300, wide_ess=0.0, resampler=resampler)
     estimator.update(scan)
     assert estimator.counters["resamples"] == 1
     calls = []
@@ -594,7 +594,7 @@ def test_sir_accepts_every_scheme_and_a_callable(resampler):
         calls.append(len(weights))
         return np.full(len(weights) if count is None else count, int(np.argmax(weights)))
 
-    custom = _reset("pf", particle_count=300, wide_particle_count=300, resampler=keep_heaviest)
+    custom = _reset("pf", particle_count=300, wide_particle_count=300, wide_ess=0.0, resampler=keep_heaviest)
     custom.update(scan)
     assert calls == [300]
     assert len(np.unique(custom.particles.poses, axis=0)) == 1

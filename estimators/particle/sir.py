@@ -92,7 +92,11 @@ class ParticleFilter(ParticleEstimator):
         the first scan, and the set collapses onto whichever of the arena's
         near-symmetric poses happened to be sampled closest, often the wrong
         one. Tempering spends a few scans narrowing the belief instead of
-        one, and counts each tempered update in ``tempered_updates``.
+        one, and counts each tempered update in ``tempered_updates``. With
+        the defaults (``wide_ess = resample_threshold = 0.5``) a tempered
+        update leaves the effective sample size at the trigger, so the wide
+        set is not resampled: its weights sharpen scan by scan until the
+        belief is narrow, and the first resampling then sheds the surplus.
 
       Once narrow (tracking), the filter is the plain SIR filter with
       ``particle_count`` particles and the exact likelihood.
