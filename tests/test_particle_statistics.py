@@ -13,8 +13,7 @@ Seed sets (root seeds; runs ``0 .. n-1`` of each):
 
 * 101, 102 (40 runs each) and 303 (120 runs): used to tune ``pf``'s
   wide-belief defaults (303 chose ``wide_ess=0.5`` over 0.3); never used for ``pf`` here.
-* 606 (120 runs): ``pf``'s confirmation set, its slow test and the README's rate.
-* 303 (120 runs): ``amcl``'s slow test and README rate (none of amcl's defaults was tuned).
+* 606 (120 runs): the confirmation set; the slow tests and the README's rates.
 * 505: the quick smoke tests.
 
 Every slow test is sized with :func:`filter_zoo.estimators.power.required_runs`
@@ -40,8 +39,7 @@ from filter_zoo.estimators.power import binomial_power, critical_count, required
 from filter_zoo.estimators.pytest_plugin import assert_success_rate
 from filter_zoo.world.recording import Recording
 
-PF_CONFIRMATION_SEED = 606
-AMCL_SEED = 303
+CONFIRMATION_SEED = 606
 SMOKE_SEED = 505
 ALPHA = 0.05
 
@@ -114,7 +112,7 @@ def test_smoke_pf_seed_runs_with_the_true_heading_on_global():
 # ---------------------------------------------------------------- slow rate tests
 @pytest.mark.slow
 def test_pf_localises_globally_in_90_percent_of_runs():
-    """``pf`` ends localised in >= 90 % of ``global`` runs: 120 runs of its confirmation set (seed 606).
+    """``pf`` ends localised in >= 90 % of ``global`` runs: 120 runs of the confirmation set (seed 606).
 
     One-sided exact binomial test of H0 "rate >= 0.9", alpha = 0.05: fails at
     101 successes or fewer; power 0.90 against a true rate of 0.8
@@ -123,14 +121,14 @@ def test_pf_localises_globally_in_90_percent_of_runs():
     runs = 120
     _sized(0.9, runs)
     assert critical_count(runs, 0.9, ALPHA) == 101
-    flags = localised("pf", "global", PF_CONFIRMATION_SEED, runs)
+    flags = localised("pf", "global", CONFIRMATION_SEED, runs)
     _report("pf global", flags)
     assert_success_rate(flags, at_least=0.9, alpha=ALPHA)
 
 
 @pytest.mark.slow
 def test_amcl_localises_globally_in_95_percent_of_runs():
-    """``amcl`` ends localised in >= 95 % of ``global`` runs: 120 runs of seed 303 (no amcl default was tuned).
+    """``amcl`` ends localised in >= 95 % of ``global`` runs: 120 runs of the confirmation set (seed 606).
 
     One-sided exact binomial test of H0 "rate >= 0.95", alpha = 0.05: fails at
     109 successes or fewer; power 0.98 against a true rate of 0.85
@@ -139,6 +137,6 @@ def test_amcl_localises_globally_in_95_percent_of_runs():
     runs = 120
     _sized(0.95, runs)
     assert critical_count(runs, 0.95, ALPHA) == 109
-    flags = localised("amcl", "global", AMCL_SEED, runs)
+    flags = localised("amcl", "global", CONFIRMATION_SEED, runs)
     _report("amcl global", flags)
     assert_success_rate(flags, at_least=0.95, alpha=ALPHA)
