@@ -24,6 +24,10 @@ Assertion helpers (plain functions; import them from this module)
     :func:`assert_nees_consistent`, :func:`assert_success_rate`,
     :func:`assert_tracks`.
 
+Sizing statistical tests
+    :func:`required_runs` (runs a success-rate test needs for a stated power)
+    and :func:`binomial_power`, the same rule :func:`assert_success_rate` uses.
+
 The module imports only numpy at load time (pytest loads it in every session);
 the kit, scipy and the simulator are imported when a fixture or helper is used.
 """
@@ -40,6 +44,29 @@ if TYPE_CHECKING:
     from filter_zoo.estimators.model import Model
     from filter_zoo.estimators.priors import Prior
     from filter_zoo.world.recording import Recording
+
+if TYPE_CHECKING:
+    from filter_zoo.estimators.power import RunRequirement
+
+
+def required_runs(claimed: float, shortfall: float, alpha: float = 0.05, power: float = 0.8) -> RunRequirement:
+    """Runs a one-sided exact binomial test of ``rate >= claimed`` needs to detect ``claimed - shortfall``.
+
+    Returns ``(runs, critical_count, power, size)``: fail the claim at ``critical_count``
+    successes or fewer. See :func:`filter_zoo.estimators.power.required_runs`; e.g.
+    ``required_runs(0.9, 0.1)`` asks for 78 runs that fail at 65 or fewer.
+    """
+    from filter_zoo.estimators.power import required_runs as compute
+
+    return compute(claimed, shortfall, alpha=alpha, power=power)
+
+
+def binomial_power(runs: int, claimed: float, true_rate: float, alpha: float = 0.05) -> float:
+    """Power of :func:`assert_success_rate`'s test with ``runs`` runs when the true rate is ``true_rate``."""
+    from filter_zoo.estimators.power import binomial_power as compute
+
+    return compute(runs, claimed, true_rate, alpha=alpha)
+
 
 #: Seed of the ``rng`` fixture when neither the marker nor the option sets one.
 DEFAULT_SEED = 20240917

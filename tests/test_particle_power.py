@@ -82,3 +82,11 @@ def test_critical_count_vectorises_over_run_counts():
 def test_bad_arguments_name_the_field(call, field):
     with pytest.raises(ValueError, match=field):
         call()
+
+
+def test_the_pytest_plugin_offers_the_same_sizing():
+    from filter_zoo.estimators import power
+    from filter_zoo.estimators.pytest_plugin import binomial_power, required_runs
+
+    assert required_runs(0.9, 0.1) == power.required_runs(0.9, 0.1)
+    assert binomial_power(78, 0.9, 0.8) == power.binomial_power(78, 0.9, 0.8)
