@@ -311,6 +311,37 @@ def snapshot_steps(steps: int, kidnap_step: int = -1) -> np.ndarray:
 
 
 @threadpool_limits.wrap(limits=1)
+class TruthFreeScorer:
+    """Per-step scores that need no ground truth, for recordings of logs without a truth topic.
+
+    Before each update: the scan's log-likelihood under the estimator's predicted belief
+    (:func:`~filter_zoo.comparisons.truth_free.predictive_log_likelihood`) and, for Gaussian
+    filters, the NIS of the scan and its degrees of freedom. They are stored as per-step
+    diagnostics (``predictive_log_likelihood``, ``nis``, ``nis_dof``). Scoring draws from its
+    own fixed-seed generator, so the estimator's random stream is the same with or without it.
+    """
+
+    def __init__(self, instance: estimators.Estimator, rows: int) -> None:
+        self.instance = instance
+        self.gaussian = estimators.get_tags(instance).family == "gaussian"
+        self.rng = np.random.default_rng(0)
+        self.values = {name: np.full(rows, np.nan) for name in ("predictive_log_likelihood", "nis", "nis_dof")}
+
+    def score(self, row: int, ranges: np.ndarray) -> None:
+        from filter_zoo.comparisons.truth_free import normalised_innovation_squared, predictive_log_likelihood
+
+        estimate, model = self.instance.estimate(), self.instance.model
+        self.values["predictive_log_likelihood"][row] = predictive_log_likelihood(
+            model, estimate, self.instance.particles, ranges, self.rng
+        )
+        if self.gaussian:
+            nis, dof = normalised_innovation_squared(model, estimate, ranges)
+            self.values["nis"][row], self.values["nis_dof"][row] = nis, dof
+
+    def columns(self) -> dict[str, np.ndarray]:
+        return self.values
+
+
 def run_trial(
     scenario: Scenario,
     estimator: EstimatorConfig,
@@ -385,16 +416,22 @@ def run_trial(
     instance.reset(prior, rng)
     timed(0, "update", instance.update, recording.ranges[0])
     record(0)
-    dt = recording.dt
+    dts = np.diff(recording.times)  # a log's scans are not evenly spaced
     # Ground truth reaches only an estimator that asks for it (pf-seed reproducing the assignment's theta_true).
-    truth = {"truth_heading": 0.0} if getattr(instance, "wants_truth_heading", False) else {}
+    wants_truth = getattr(instance, "wants_truth_heading", False) and recording.has_truth
+    truth = {"truth_heading": 0.0} if wants_truth else {}
+    scores = None if recording.has_truth else TruthFreeScorer(instance, rows)
     for k in range(steps):
         u, w = recording.odometry[k]
         if truth:
             truth["truth_heading"] = float(recording.poses[k, 2])
-        timed(k + 1, "predict", instance.predict, float(u), float(w), dt, **truth)
+        timed(k + 1, "predict", instance.predict, float(u), float(w), float(dts[k]), **truth)
+        if scores is not None:
+            scores.score(k + 1, recording.ranges[k + 1])
         timed(k + 1, "update", instance.update, recording.ranges[k + 1])
         record(k + 1)
+    if scores is not None:
+        diagnostics.update(scores.columns())
 
     width = max((len(poses) for _, poses, _ in snapshots), default=0)
     snapshot_poses = np.full((len(snapshots), width, 3), np.nan)

@@ -81,3 +81,54 @@ def test_pairwise_disagreement_is_the_position_distance():
     assert list(out) == [("a", "b"), ("a", "c"), ("b", "c")]
     np.testing.assert_allclose(out[("a", "b")], [5.0, 0.0])
     np.testing.assert_allclose(out[("a", "c")], [0.0, np.sqrt(2)])
+
+
+class _LogScenario:
+    """The two things run_trial asks of a scenario, for a recording imported from a log."""
+
+    name = "log"
+
+    def __init__(self, recording, start):
+        self.recording, self.start = recording, start
+
+    def model(self):
+        return Model(self.recording.arena, self.recording.rangefinder, self.recording.odometry_noise)
+
+    def prior(self, recording):
+        from filter_zoo.estimators import GaussianPrior
+
+        return GaussianPrior(self.start, np.diag([1e-3, 1e-3, 1e-3]))
+
+
+def test_trials_on_a_log_without_truth_record_truth_free_scores():
+    from filter_zoo.comparisons.trials import EstimatorConfig, run_trial
+    from filter_zoo.world import simulate
+    from filter_zoo.world.logs import LogStreams, recording_from_log
+    from filter_zoo.world.logs.convert import log_from_recording
+
+    simulated = simulate(duration=10.0, seed=8, sensor="analytic")
+    streams, _ = log_from_recording(simulated)
+    blind = recording_from_log(
+        LogStreams(streams.scans, streams.odometry, None, streams.laser_offset, "log"), simulated.arena
+    )
+    scenario = _LogScenario(blind, simulated.poses[0])
+    ekf = run_trial(scenario, EstimatorConfig("ekf"), blind, seed=1)
+    pf = run_trial(scenario, EstimatorConfig("pf", {"particle_count": 300, "wide_particle_count": 300}), blind, seed=1)
+    for result in (ekf, pf):
+        scores = result.diagnostics["predictive_log_likelihood"][1:]
+        assert np.isfinite(scores).all()
+        # well-tracked 5-beam scans with 5 cm Gaussian noise: log density near 5 * log N(0; 0.05) = 10.4
+        assert 0.0 < np.median(scores) < 10.4
+        assert np.isnan(result.true_poses).all()
+    nis, dof = ekf.diagnostics["nis"][1:], ekf.diagnostics["nis_dof"][1:]
+    assert np.median(dof) >= 3 and np.nanmedian(nis / dof) < 3.0
+    assert np.isnan(pf.diagnostics["nis"]).all()  # NIS is for Gaussian beliefs only
+
+
+def test_trials_with_truth_do_not_pay_for_truth_free_scores():
+    from filter_zoo.comparisons.scenarios import get_scenario
+    from filter_zoo.comparisons.trials import EstimatorConfig, run_trial
+
+    scenario = get_scenario("tracking").with_duration(2.0)
+    result = run_trial(scenario, EstimatorConfig("ekf"), scenario.simulate(0), seed=1)
+    assert "predictive_log_likelihood" not in result.diagnostics
