@@ -200,7 +200,9 @@ def trial_metrics(
     index = convergence_index(errors, threshold)
     converged_at = math.inf if index is None else float(times[index] - times[0])
     duration = float(times[-1] - times[0])
-    lost = not converged_at <= (1.0 - hold_fraction) * duration
+    lost: bool | None = not converged_at <= (1.0 - hold_fraction) * duration
+    if np.isnan(true_poses).all():  # a log without ground truth: no error, so no convergence and no "lost"
+        converged_at, lost = math.nan, None
     step_wall = np.asarray(predict_wall, dtype=float)[1:] + np.asarray(update_wall, dtype=float)[1:]
     if predict_cpu is not None and update_cpu is not None:
         step_cpu = np.asarray(predict_cpu, dtype=float)[1:] + np.asarray(update_cpu, dtype=float)[1:]
@@ -214,7 +216,7 @@ def trial_metrics(
         final_error=float(errors[-1]),
         mean_nees=float(np.mean(nees(true_poses, means, covs))),
         convergence_time=converged_at,
-        lost=bool(lost),
+        lost=None if lost is None else bool(lost),
         step_cost_mean=float(np.mean(step_wall)) if has_steps else math.nan,
         step_cost_p95=float(np.percentile(step_wall, 95)) if has_steps else math.nan,
         step_cpu_mean=float(np.mean(step_cpu)) if has_steps else math.nan,
@@ -414,8 +416,12 @@ def aggregate(
         ok = group[group["status"] == "ok"]
         row["runs"] = int(len(group))
         row["failed"] = int(len(group) - len(ok))
-        successes = int((~ok["lost"].astype(bool)).sum()) if len(ok) else 0
-        row["success_rate"], row["success_low"], row["success_high"] = wilson_interval(successes, len(ok), confidence)
+        # A log without ground truth has no "lost" (NA): its runs count for no rate.
+        known = ok["lost"].dropna().astype(bool) if len(ok) else ok["lost"]
+        successes = int((~known).sum())
+        row["success_rate"], row["success_low"], row["success_high"] = wilson_interval(
+            successes, len(known), confidence
+        )
         if "convergence_time" in ok:
             times = ok["convergence_time"].astype(float)
             converged = times[np.isfinite(times)]

@@ -537,6 +537,10 @@ def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[st
         recordings = [store.recording(scenario.name, run) for run in used if store.has_recording(scenario.name, run)]
         if not recordings:
             continue
+        if not all(recording.has_truth for recording in recordings):
+            store.remove_bound(scenario.name)
+            problems.append(f"no Cramer-Rao bound for scenario {scenario.name!r}: its log has no ground truth")
+            continue
         try:
             with np.errstate(over="raise", invalid="raise", divide="raise"):
                 bound = scenario_bound(recordings, [scenario.prior(r) for r in recordings])

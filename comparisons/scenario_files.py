@@ -280,6 +280,10 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     if set(data) == {"scenario"} and isinstance(data["scenario"], Mapping):
         data = data["scenario"]
     try:
+        if "log" in data:  # a recorded log replayed instead of a simulation
+            from filter_zoo.comparisons.log_scenario import log_scenario_from_dict
+
+            return log_scenario_from_dict(data, path.parent)
         return scenario_from_dict(data)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None

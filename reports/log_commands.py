@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 
 from filter_zoo.comparisons.scenarios import get_scenario
-from filter_zoo.world.logs import read_bag, read_csv_log, recording_from_log, write_bag
+from filter_zoo.world.logs import read_log, recording_from_log, write_bag
 from filter_zoo.world.logs.convert import log_from_recording
 from filter_zoo.world.recording import Recording
 
@@ -74,20 +74,10 @@ def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
 
 def handle_import(args: argparse.Namespace) -> int:
     """Read a log, check it, and write it as a recording."""
-    log = Path(args.log)
     world_map = get_scenario(args.map).arena
-    if log.is_dir() and (log / "scans.csv").exists():
-        truth = log / "truth.csv"
-        streams = read_csv_log(
-            log / "scans.csv",
-            log / "odometry.csv",
-            truth if truth.exists() else None,
-            laser_offset=args.laser_offset or (0.0, 0.0, 0.0),
-        )
-    else:
-        streams = read_bag(
-            log, scan_topic=args.scan, odom_topic=args.odom, truth_topic=args.truth, laser_offset=args.laser_offset
-        )
+    streams = read_log(
+        args.log, scan_topic=args.scan, odom_topic=args.odom, truth_topic=args.truth, laser_offset=args.laser_offset
+    )
     recording = recording_from_log(streams, world_map)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

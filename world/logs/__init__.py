@@ -14,6 +14,7 @@ from __future__ import annotations
 from filter_zoo.world.logs.convert import recording_from_log
 from filter_zoo.world.logs.csv_log import read_csv_log, write_csv_log
 from filter_zoo.world.logs.rosbag import read_bag, write_bag
+from filter_zoo.world.logs.source import read_log
 from filter_zoo.world.logs.streams import LogError, LogStreams, PoseStream, ScanStream
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "ScanStream",
     "read_bag",
     "read_csv_log",
+    "read_log",
     "recording_from_log",
     "write_bag",
     "write_csv_log",
