@@ -244,6 +244,31 @@ def diagnostic_shares(diagnostics: Mapping[str, np.ndarray]) -> dict[str, float]
     return {column: step_share(diagnostics[key]) for key, column in STEP_SHARE_COUNTERS.items() if key in diagnostics}
 
 
+def truth_free_scores(diagnostics: Mapping[str, np.ndarray], confidence: float = 0.95) -> dict[str, float]:
+    """Per-trial scores of a run without ground truth, from the per-step columns trials record for it.
+
+    ``predictive_log_likelihood``: the mean over scans of each scan's log density under
+    the predicted belief (higher: the filter's belief explains the data better);
+    ``nis_in_band``: for Gaussian filters, the share of scans whose NIS lies inside the
+    two-sided ``confidence`` chi-square band of its degrees of freedom (near
+    ``confidence`` for a consistent filter). Empty when the trial had ground truth.
+    """
+    out: dict[str, float] = {}
+    if "predictive_log_likelihood" in diagnostics:
+        scores = np.asarray(diagnostics["predictive_log_likelihood"], dtype=float)[1:]
+        finite = scores[np.isfinite(scores)]
+        out["predictive_log_likelihood"] = float(np.mean(finite)) if finite.size else math.nan
+    if "nis" in diagnostics and "nis_dof" in diagnostics:
+        nis = np.asarray(diagnostics["nis"], dtype=float)[1:]
+        dof = np.asarray(diagnostics["nis_dof"], dtype=float)[1:]
+        usable = np.isfinite(nis) & (dof > 0)
+        if usable.any():
+            tail = (1.0 - confidence) / 2
+            low, high = stats.chi2.ppf(tail, dof[usable]), stats.chi2.ppf(1.0 - tail, dof[usable])
+            out["nis_in_band"] = float(np.mean((nis[usable] >= low) & (nis[usable] <= high)))
+    return out
+
+
 def ratio_basis(scenario_tables: Mapping[str, object]) -> str:
     """``"converged part"`` for a uniform prior or a kidnap, else ``"whole run"`` (see the module docstring).
 
@@ -365,6 +390,8 @@ AGGREGATED_METRICS = (
     "step_cost_p95",
     "step_cpu_mean",
     "truncation_share",
+    "predictive_log_likelihood",
+    "nis_in_band",
 )
 
 

@@ -94,7 +94,7 @@ import pandas as pd
 
 from filter_zoo.comparisons.bound import Bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
-from filter_zoo.comparisons.metrics import bound_ratio_terms, diagnostic_shares, ratio_basis
+from filter_zoo.comparisons.metrics import bound_ratio_terms, diagnostic_shares, ratio_basis, truth_free_scores
 from filter_zoo.comparisons.trials import TrialResult
 from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
 from filter_zoo.world.recording import Recording
@@ -283,7 +283,13 @@ class ResultsStore:
             "error": result.error,
             "kidnap_step": result.kidnap_step,
             "info": result.info,
-            "metrics": None if metrics is None else {**metrics.as_dict(), **diagnostic_shares(result.diagnostics)},
+            "metrics": None
+            if metrics is None
+            else {
+                **metrics.as_dict(),
+                **diagnostic_shares(result.diagnostics),
+                **truth_free_scores(result.diagnostics),
+            },
             "diagnostics": {
                 key: {"final": _last_finite(values), "mean": _nanmean(values)}
                 for key, values in result.diagnostics.items()

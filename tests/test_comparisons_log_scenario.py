@@ -103,3 +103,18 @@ def test_bad_log_scenarios_are_one_line_and_write_nothing(logs, tmp_path, capsys
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and __import__("re").search(message, err), err
     assert not out.exists()
+
+
+def test_the_summary_carries_the_truth_free_scores(logs, tmp_path):
+    folder, original = logs
+    start = ", ".join(f"{value:.6f}" for value in original.poses[0])
+    toml = _scenario_file(
+        folder, "scored", 'file = "blind.npz"', f'kind = "gaussian"\npose = [{start}]\nstd = [0.05, 0.05, 0.05]'
+    )
+    out = tmp_path / "results"
+    assert main(["run", str(toml), "--estimators", "ekf,amcl", "--runs", "1", "--workers", "1", "--out", str(out)]) == 0
+    table = ResultsStore(out).aggregate().set_index("estimator")
+    assert table.loc["ekf", "predictive_log_likelihood"] > 0 and table.loc["amcl", "predictive_log_likelihood"] > 0
+    # A consistent EKF's NIS sits inside its 95 % band on most scans; NIS is not defined for amcl's particles.
+    assert 0.6 < table.loc["ekf", "nis_in_band"] <= 1.0
+    assert np.isnan(table.loc["amcl", "nis_in_band"])
