@@ -5,14 +5,24 @@ from __future__ import annotations
 import numpy as np
 
 from filter_zoo.comparisons.exercises import (
+    LOOP_STEPS,
     STUCK_DISTANCE,
     STUCK_WINDOW,
+    THRESHOLDS,
     ExerciseOne,
     ExerciseThree,
     ExerciseTwo,
     observed_order,
 )
-from filter_zoo.reports.figures import TRUTH_COLOUR, FigureWriter, SavedFigure, draw_arena, legend_outside, new_figure
+from filter_zoo.reports.figures import (
+    TRUTH_COLOUR,
+    FigureWriter,
+    Palette,
+    SavedFigure,
+    draw_arena,
+    legend_outside,
+    new_figure,
+)
 
 _STEP_STYLES = ("o-", "s-", "^-", ".-")
 
@@ -54,7 +64,9 @@ def exercise_one_figures(result: ExerciseOne, writer: FigureWriter) -> list[Save
             alpha=0.35,
             label="solve_ivp reference",
         )
-        for style, run in zip(_STEP_STYLES, result.select(system, method)):
+        # Figures 3-4 show the under-sampling steps; the finer uniform runs are in the table.
+        steps = LOOP_STEPS if system == "1 Hz loop" else None
+        for style, run in zip(_STEP_STYLES, result.select(system, method, steps)):
             ax.plot(
                 run.states[:, 0],
                 run.states[:, 1],
@@ -142,66 +154,75 @@ def exercise_two_figures(result: ExerciseTwo, writer: FigureWriter) -> list[Save
     return saved
 
 
-def exercise_three_figures(
-    result: ExerciseThree, representative: int, arena, writer: FigureWriter, palette
-) -> list[SavedFigure]:
-    """Figure 12 (trajectory with the localisation output), figure 13 (error) and convergence over runs.
+def exercise_three_figures(result: ExerciseThree, writer: FigureWriter, palette: Palette) -> list[SavedFigure]:
+    """Figure 12 (trajectory with the localisation output), figure 13 (error) and success against particle count.
 
-    ``representative`` is the run drawn in figure 12 (the first stored run if absent);
-    ``arena`` the scenario's :class:`filter_zoo.world.arena.Arena`; ``palette`` a :class:`filter_zoo.reports.figures.Palette`.
+    Figures 12-13 show the assignment's own filter (the first arm); figure 12
+    the run whose final error is the median one.
     """
     from filter_zoo.reports.figures import trajectory_figure
 
-    colour = palette.colour(result.label)
-    by_run = {int(trial.run): trial for trial in result.trials}
-    trial = by_run.get(representative, result.trials[0])
-    saved = []
+    own = result.arms[0]
+    label = own.label
+    colour = palette.colour(label)
+    trials = [result.trials[own.name, run] for run in range(own.runs)]
+    order = np.argsort([trial.position_errors[-1] for trial in trials], kind="stable")
+    trial = trials[int(order[(len(order) - 1) // 2])]
+    arena = result.scenarios[own.scenario].arena
     track = {
-        result.label: {
+        label: {
             "means": trial.means,
-            "covs": trial.covs,
-            "snapshot_steps": trial.snapshot_steps,
-            "snapshot_poses": trial.snapshot_poses,
+            "covs": trial.extra.get("covs", np.full((len(trial.means), 3, 3), np.nan)),
+            "snapshot_steps": trial.extra.get("snapshot_steps", np.zeros(0, dtype=int)),
+            "snapshot_poses": trial.extra.get("snapshot_poses", np.zeros((0, 0, 3))),
             "particles": True,
         }
     }
-    figure = trajectory_figure(
-        arena, trial.true_poses, track, palette, f"{result.label} in {result.scenario}, run {trial.run}"
-    )
-    saved.append(
+    saved = [
         writer.save(
-            figure,
+            trajectory_figure(arena, trial.true_poses, track, palette, f"{label} from (0, 0, 0), run {trial.run}"),
             "exercise3-trajectory",
-            "Figure 12: trajectory of the robot with the seed particle filter's localisation output "
-            "and its particle cloud at a few instants.",
+            "Figure 12: trajectory of the robot with the assignment's particle filter's localisation output and "
+            "its particle cloud at a few instants (the run with the median final error).",
         )
-    )
+    ]
     figure, ax = new_figure(6.4, 3.8)
-    for other in result.trials:
+    for other in trials:
         ax.plot(other.times, other.position_errors, color=colour, alpha=0.25, linewidth=0.7)
     ax.plot(trial.times, trial.position_errors, color=colour, linewidth=1.6, label=f"run {trial.run}")
-    ax.axhline(result.threshold, color="#999999", linestyle=":", label=f"threshold {result.threshold:g} m")
+    for threshold, style in zip(THRESHOLDS, (":", "--")):
+        ax.axhline(threshold, color="#999999", linestyle=style, label=f"{threshold:g} m")
     ax.set_yscale("log")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position error (m)")
-    ax.set_title(f"Localisation error, {len(result.trials)} runs (thin lines)")
+    ax.set_title(f"Localisation error, {len(trials)} runs (thin lines)")
     legend_outside(ax)
-    saved.append(writer.save(figure, "exercise3-error", "Figure 13: localisation error of the seed particle filter."))
-    figure, ax = new_figure(6.4, 3.6)
-    times = result.trials[0].times
-    converged = np.asarray(result.runs["convergence time (s)"], dtype=float)
-    share = (converged[None, :] <= (times - times[0])[:, None]).mean(axis=1)
-    ax.step(times, share * 100, where="post", color=colour, label=result.label)
+    saved.append(
+        writer.save(figure, "exercise3-error", "Figure 13: localisation error of the assignment's particle filter.")
+    )
+    rates = result.rates()
+    sweep = rates[rates["arm"].str.startswith("N = ")]
+    counts = [int(arm.params["particle_count"]) for arm in result.arms if arm.name in set(sweep["arm"])]
+    figure, ax = new_figure(6.0, 3.8)
+    for threshold, marker in zip(THRESHOLDS, ("o", "s")):
+        rate = sweep[f"rate {threshold:g} m"].to_numpy(float) * 100
+        low = sweep[f"Wilson low {threshold:g} m"].to_numpy(float) * 100
+        high = sweep[f"Wilson high {threshold:g} m"].to_numpy(float) * 100
+        ax.errorbar(
+            counts, rate, yerr=[rate - low, high - rate], fmt=marker + "-", capsize=3, label=f"within {threshold:g} m"
+        )
+    ax.set_xscale("log")
     ax.set_ylim(-2, 102)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("runs converged (%)")
-    ax.set_title(f"Convergence over {len(result.trials)} repeated runs ({result.scenario})")
+    ax.set_xlabel("particles")
+    ax.set_ylabel("runs localised (%)")
+    ax.set_title(f"Success against particle count ({int(sweep['runs'].iloc[0])} runs each)")
     legend_outside(ax)
     saved.append(
         writer.save(
             figure,
-            "exercise3-convergence",
-            "Share of runs whose error has dropped below the threshold for good, by time.",
+            "exercise3-particle-count",
+            "Share of runs localised (error within the threshold over the last 10 % of the run) against the "
+            "particle count, with 95 % Wilson intervals; every count on the same recordings.",
         )
     )
     return saved

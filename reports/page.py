@@ -31,6 +31,8 @@ class Cell:
     value: float | None = None
     css: str = ""
     column: str = ""
+    #: Anchor id elsewhere on the page the cell's text links to ("" for none).
+    link: str = ""
 
 
 @dataclass

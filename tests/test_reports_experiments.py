@@ -124,6 +124,20 @@ def test_turning_rates_on_known_commands():
     assert metrics["mean |dw/dt| (rad/s^2)"] == pytest.approx(2.0 / dt)
 
 
+def test_steering_jumps_count_only_abrupt_changes():
+    steps, dt = 60, 0.1
+    times = np.arange(steps + 1) * dt
+    poses = np.zeros((steps + 1, 3))
+    executed = np.zeros((steps, 2))
+    # Three switches of 0.785 rad/s (above the 0.4 threshold) and a slow ramp of 0.01 rad/s per step (below).
+    executed[10:20, 1] = np.pi / 4
+    executed[30:40, 1] = -np.pi / 4
+    executed[40:, 1] = -np.pi / 4 + 0.01 * np.arange(steps - 40)
+    metrics = experiments.robustness_metrics(times, poses, executed, np.zeros(steps, dtype=bool))
+    # Jumps at steps 10, 20 and 30 over a 6 s run: 30 per minute.
+    assert metrics["steering jumps (1/min)"] == pytest.approx(3 * 60 / 6.0)
+
+
 def test_collision_episodes_and_time():
     times, poses, executed, _ = _straight(steps=6)
     collisions = np.array([True, True, False, False, True, False])
@@ -168,7 +182,8 @@ def test_stored_exercises_read_back_equal_and_are_not_recomputed(tmp_path, monke
     }
     store = experiments.run_exercises(tmp_path, settings)
     files = {path: path.stat().st_mtime_ns for path in store.path.rglob("*") if path.is_file()}
-    one, two = experiments.load_exercises(tmp_path)
+    one, two, three = experiments.load_exercises(tmp_path)
+    assert three is None  # these settings have no Exercise 3
     fresh_one = experiments.exercise_one(**settings["exercise1"])
     fresh_two = experiments.exercise_two(**settings["exercise2"])
     assert one.table().equals(fresh_one.table())
@@ -185,9 +200,9 @@ def test_stored_exercises_read_back_equal_and_are_not_recomputed(tmp_path, monke
     monkeypatch.undo()
     more = {**settings, "exercise2": {**settings["exercise2"], "seeds": 3}}
     experiments.run_exercises(tmp_path, more)
-    grown = experiments.load_exercises(tmp_path)[1].runs
+    grown = experiments.load_exercises(tmp_path).two.runs
     assert len(grown) == 6 and grown[grown["seed"] < 2].reset_index(drop=True).equals(two.runs)
-    record = ExerciseStore(tmp_path).read_json("control/runs/rule-based_sigma=0.05_T=4_analytic_seed=2-2")
+    record = ExerciseStore(tmp_path).read_json("control/runs/rule-based_sigma=0.05_T=4_analytic_seed=2_metrics=2-2")
     assert record["spawn_keys"] == {"root_seed": 2, "start": [2, 2, 0], "noise": list(record["spawn_keys"]["noise"])}
     assert record["spawn_keys"]["noise"][:3] == [2, 2, 1]
 

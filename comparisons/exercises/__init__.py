@@ -10,10 +10,12 @@
 * **Exercise 2** (control): Braitenberg and rule-based paths in the arena
   (figures 7-8) and their robustness over several seeds and sensor noise
   levels: collisions, time stuck, path smoothness. Seeded (see :func:`exercise_two`).
-* **Exercise 3** (localisation): per-run convergence of the seed particle
-  filter, computed from a sweep's stored trials (:func:`exercise_three`).
+* **Exercise 3** (localisation): the seed particle filter as the assignment
+  ran it (start at the odometry origin, the true heading, 50 particles), a
+  particle-count sweep, part (g)'s kidnapping and part (h)'s soft validity,
+  paired on the same recordings (:func:`exercise_three`).
 
-:func:`run_exercises` computes every missing run of Exercises 1-2 into a
+:func:`run_exercises` computes every missing run of the three exercises into a
 results directory (layout in :mod:`filter_zoo.comparisons.exercises.store`);
 :func:`load_exercises` reads them back without computing anything.
 """
@@ -21,11 +23,12 @@ results directory (layout in :mod:`filter_zoo.comparisons.exercises.store`);
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from filter_zoo.comparisons.exercises.control import (
     NOISE_LEVELS,
     ROBUSTNESS_COLUMNS,
+    STEERING_JUMP,
     STUCK_DISTANCE,
     STUCK_WINDOW,
     ExerciseTwo,
@@ -43,19 +46,49 @@ from filter_zoo.comparisons.exercises.integration import (
     observed_order,
     reference_solution,
 )
-from filter_zoo.comparisons.exercises.localisation import ExerciseThree, exercise_three
+from filter_zoo.comparisons.exercises.localisation import (
+    ASSIGNMENT_THRESHOLD,
+    NEAR_CYLINDER,
+    PARTICLE_COUNTS,
+    SEPARATED_RATES,
+    SOFT_VALIDITY,
+    THRESHOLDS,
+    Arm,
+    ExerciseThree,
+    LocalisationTrial,
+    exercise_three,
+    exercise_three_arms,
+    exercise_three_scenarios,
+    localised,
+    runs_to_separate,
+)
 from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExercise
 
 __all__ = [
     "ADAPTIVE_TOLERANCE",
+    "ASSIGNMENT_THRESHOLD",
+    "NEAR_CYLINDER",
+    "PARTICLE_COUNTS",
+    "SEPARATED_RATES",
+    "SOFT_VALIDITY",
+    "THRESHOLDS",
+    "Arm",
+    "Exercises",
+    "LocalisationTrial",
+    "exercise_three_arms",
+    "exercise_three_scenarios",
+    "localised",
+    "runs_to_separate",
     "CONTINUOUS_STEPS",
     "LOOP_STEPS",
     "NOISE_LEVELS",
     "ROBUSTNESS_COLUMNS",
+    "STEERING_JUMP",
     "STUCK_DISTANCE",
     "STUCK_WINDOW",
     "ExerciseOne",
     "ExerciseStore",
+    "EXERCISE_THREE_RUNS",
     "ExerciseThree",
     "ExerciseTwo",
     "IntegrationRun",
@@ -73,39 +106,66 @@ __all__ = [
 ]
 
 
-def exercise_settings(quick: bool = False) -> dict[str, dict[str, Any]]:
-    """The keyword arguments of :func:`exercise_one` and :func:`exercise_two` the report uses.
+#: Runs per Exercise 3 arm: at least :func:`runs_to_separate` (21 for 50 % against 90 %), rounded up to 30.
+EXERCISE_THREE_RUNS = 30
 
-    ``quick`` shortens Exercise 2 (2 seeds of 30 s instead of 6 of 60 s);
-    Exercise 1 always runs in full (it takes about two seconds).
+
+class Exercises(NamedTuple):
+    """The stored exercises (``three`` is ``None`` in a directory from before Exercise 3 was stored)."""
+
+    one: ExerciseOne
+    two: ExerciseTwo
+    three: ExerciseThree | None
+
+
+def exercise_settings(quick: bool = False) -> dict[str, dict[str, Any]]:
+    """The keyword arguments of the three exercise functions the report uses.
+
+    ``quick`` shortens Exercise 2 (2 seeds of 30 s instead of 6 of 60 s) and
+    Exercise 3 (2 runs of 10 s, 1 of the heading extras, instead of
+    :data:`EXERCISE_THREE_RUNS` runs of 60 s and 10); Exercise 1 always runs
+    in full (it takes about two seconds).
     """
     return {
         "exercise1": {"duration": 10.0, "u": 1.0},
         "exercise2": {"seeds": 2 if quick else 6, "duration": 30.0 if quick else 60.0, "root_seed": 2},
+        "exercise3": {
+            "runs": 2 if quick else EXERCISE_THREE_RUNS,
+            "extra_runs": 1 if quick else 10,
+            "duration": 10.0 if quick else 60.0,
+            "root_seed": 3,
+        },
     }
 
 
-def run_exercises(results: str | Path, settings: dict[str, dict[str, Any]] | None = None) -> ExerciseStore:
-    """Compute every missing Exercise 1-2 run of ``settings`` into ``results/exercises`` (resumable).
+def run_exercises(
+    results: str | Path, settings: dict[str, dict[str, Any]] | None = None, workers: int | None = None
+) -> ExerciseStore:
+    """Compute every missing exercise run of ``settings`` into ``results/exercises`` (resumable).
 
     The settings are recorded last, as the ones the report shows; runs of
-    other settings already stored are kept.
+    other settings already stored are kept. Exercise 3 runs on ``workers``
+    processes (default: one per core).
     """
     settings = exercise_settings() if settings is None else settings
     store = ExerciseStore(results)
     exercise_one(**settings["exercise1"], store=store)
     exercise_two(**settings["exercise2"], store=store)
+    if "exercise3" in settings:
+        exercise_three(**settings["exercise3"], store=store, workers=workers)
     store.write_settings(settings)
     return store
 
 
-def load_exercises(results: str | Path) -> tuple[ExerciseOne, ExerciseTwo] | None:
-    """Exercises 1-2 as stored in ``results`` (``None`` if they were never run there); computes nothing."""
+def load_exercises(results: str | Path) -> Exercises | None:
+    """The exercises as stored in ``results`` (``None`` if they were never run there); computes nothing."""
     store = ExerciseStore(results)
     settings = store.settings()
     if settings is None:
         return None
-    return (
+    three = settings.get("exercise3")
+    return Exercises(
         exercise_one(**settings["exercise1"], store=store, compute=False),
         exercise_two(**settings["exercise2"], store=store, compute=False),
+        None if three is None else exercise_three(**three, store=store, compute=False),
     )

@@ -25,11 +25,17 @@ ROBUSTNESS_COLUMNS = (
     "distance (m)",
     "mean |dw/dt| (rad/s^2)",
     "mean |dtheta/dt| (rad/s)",
+    "steering jumps (1/min)",
 )
 #: A robot is "stuck" when it covers less than this distance (m) ...
 STUCK_DISTANCE = 0.05
 #: ... over this long a window (s).
 STUCK_WINDOW = 2.0
+#: A change of the turn command by more than this within one control step is a steering jump (rad/s):
+#: about half of both controllers' default ``w_max = pi/4``, far above what range noise makes the Braitenberg command move.
+STEERING_JUMP = 0.4
+#: Version of the robustness metrics, part of every stored run's key (a new metric recomputes the runs).
+METRICS_VERSION = 2
 
 
 def robustness_metrics(
@@ -39,6 +45,7 @@ def robustness_metrics(
     collisions: np.ndarray,
     stuck_distance: float = STUCK_DISTANCE,
     stuck_window: float = STUCK_WINDOW,
+    steering_jump: float = STEERING_JUMP,
 ) -> dict[str, float]:
     """How well a controller drove one run.
 
@@ -52,6 +59,10 @@ def robustness_metrics(
         The robot counts as stuck at ``t_k`` when the straight-line distance
         between its positions at ``t_k`` and ``t_k + stuck_window`` is below
         ``stuck_distance`` (so dithering in place counts as stuck).
+    steering_jump : float
+        A step whose turn command differs from the previous one by more than
+        this (rad/s) is a steering jump (an abrupt switch, as a rule-based
+        controller makes; continuous steering changes little per step).
 
     Returns
     -------
@@ -80,7 +91,9 @@ def robustness_metrics(
     else:
         time_stuck = 0.0
     heading_rate = np.abs(np.diff(np.unwrap(poses[:, 2]))) / intervals
-    command_rate = np.abs(np.diff(executed[:, 1])) / intervals[1:] if steps > 1 else np.zeros(1)
+    command_change = np.abs(np.diff(executed[:, 1])) if steps > 1 else np.zeros(1)
+    command_rate = command_change / intervals[1:] if steps > 1 else np.zeros(1)
+    duration = float(times[-1] - times[0]) if steps else 0.0
     values = (
         float(episodes),
         float(np.sum(intervals[collisions])),
@@ -88,6 +101,7 @@ def robustness_metrics(
         float(np.sum(np.hypot(*np.diff(poses[:, :2], axis=0).T))),
         float(np.mean(command_rate)),
         float(np.mean(heading_rate)),
+        float(np.count_nonzero(command_change > steering_jump) * 60.0 / duration) if duration > 0 else 0.0,
     )
     return dict(zip(ROBUSTNESS_COLUMNS, values))
 
@@ -207,7 +221,7 @@ def exercise_two(
     for sigma in noise_levels:
         for seed in range(seeds):
             for name, controller in controllers.items():
-                key = f"control/runs/{name}_sigma={sigma:g}_{common}-{seed}"
+                key = f"control/runs/{name}_sigma={sigma:g}_{common}_metrics={METRICS_VERSION}-{seed}"
                 if store is not None and (not compute or store.file(key, ".json").is_file()):
                     row = store.read_json(key)
                 else:

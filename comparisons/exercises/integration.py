@@ -3,7 +3,8 @@
 Euler and RK4 on ``x' = u cos(theta), y' = u sin(theta), theta' = cos(t)`` for
 ``dt = 1, 0.5, 0.1, 0.01`` (the assignment's figures 1-2); the 1 Hz
 perception-action loop ``theta' = cos(floor(t))`` for ``dt = 2, 1.5`` (figures
-3-4); recursive step doubling on top of both (figures 5-6); the final-position
+3-4), and at the continuous steps too, so that the step doubling of figures 5-6
+can be compared with uniform steps of the same accuracy; the final-position
 error of each run and the derivative evaluations it used. Deterministic.
 """
 
@@ -25,6 +26,8 @@ from filter_zoo.world.kinematics import exercise_one_system
 CONTINUOUS_STEPS = (1.0, 0.5, 0.1, 0.01)
 #: The step sizes of figures 3-6 (1 Hz perception-action loop).
 LOOP_STEPS = (2.0, 1.5)
+#: A finer uniform step on the loop, so some uniform run is as accurate as the adaptive Euler runs.
+LOOP_FINE_STEP = 0.001
 #: Tolerance of the adaptive runs (allowed disagreement per second, m/s).
 ADAPTIVE_TOLERANCE = 1e-3
 
@@ -78,9 +81,13 @@ class ExerciseOne:
     references: dict[str, tuple[np.ndarray, np.ndarray]]
     duration: float
 
-    def select(self, system: str, method: str) -> list[IntegrationRun]:
-        """The runs of one system and method, in step order."""
-        return [run for run in self.runs if run.system == system and run.method == method]
+    def select(self, system: str, method: str, steps: Sequence[float] | None = None) -> list[IntegrationRun]:
+        """The runs of one system and method (at ``steps`` only, if given), in step order."""
+        return [
+            run
+            for run in self.runs
+            if run.system == system and run.method == method and (steps is None or run.dt in steps)
+        ]
 
     def table(self) -> pd.DataFrame:
         """Final-position error and derivative evaluations per run, one row each."""
@@ -141,7 +148,9 @@ def _held(
 
 def _integration_plan(continuous_steps: Sequence[float], loop_steps: Sequence[float]) -> list[tuple[str, str, float]]:
     plan = [("continuous", name, float(dt)) for name in ("Euler", "RK4") for dt in continuous_steps]
-    plan += [("1 Hz loop", name, float(dt)) for name in ("Euler", "RK4") for dt in loop_steps]
+    # Uniform steps on the loop at the continuous steps too: what step doubling must beat at equal accuracy.
+    uniform = [*loop_steps, *(dt for dt in (*continuous_steps, LOOP_FINE_STEP) if dt not in loop_steps)]
+    plan += [("1 Hz loop", name, float(dt)) for name in ("Euler", "RK4") for dt in uniform]
     plan += [("1 Hz loop", name, float(dt)) for name in ("adaptive Euler", "adaptive RK4") for dt in loop_steps]
     plan += [("continuous", name, float(max(continuous_steps))) for name in ("adaptive Euler", "adaptive RK4")]
     return plan
@@ -160,7 +169,7 @@ def exercise_one(
     """Every Exercise 1 integration, read from ``store`` where stored, else computed (and stored).
 
     Euler and RK4 run on the continuous system at ``continuous_steps`` and on
-    the 1 Hz loop at ``loop_steps``; adaptive Euler and adaptive RK4 run on the
+    the 1 Hz loop at ``loop_steps``, ``continuous_steps`` and :data:`LOOP_FINE_STEP`; adaptive Euler and adaptive RK4 run on the
     1 Hz loop at ``loop_steps`` (where fixed steps under-sample the command,
     the case part (g) addresses) and on the continuous system at the largest
     continuous step. With ``compute=False`` nothing is computed: a run missing

@@ -1,37 +1,38 @@
-"""Section: the assignment's experiments, Exercises 1-3, from stored results only.
+"""Section: the assignment's experiments, from stored results only: the table of its claims, then Exercises 1-3.
 
-Exercises 1-2 are read from the runs stored beside the sweep
-(:func:`filter_zoo.comparisons.exercises.load_exercises`); Exercise 3 from the
-sweep's own ``pf-seed`` trials. Nothing is simulated or integrated here.
+The three exercises are read from the runs stored beside the sweep
+(:func:`filter_zoo.comparisons.exercises.load_exercises`); the claims table is
+:func:`filter_zoo.comparisons.exercises.claims.assignment_claims` of them.
+Nothing is simulated or integrated here.
 """
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 
 from filter_zoo.comparisons import exercises
+from filter_zoo.comparisons.exercises.claims import ALPHA, AssignmentClaim, assignment_claims
 from filter_zoo.reports.context import ReportContext
 from filter_zoo.reports.exercise_figures import exercise_one_figures, exercise_three_figures, exercise_two_figures
 from filter_zoo.reports.figures import FigureWriter
 from filter_zoo.reports.formatting import format_number, table_from_frame
-from filter_zoo.reports.page import Block, Paragraph, Section
+from filter_zoo.reports.page import Block, Cell, Column, Paragraph, Row, Section, Table
 
 ID = "experiments"
 TITLE = "The assignment's experiments"
 
 
 def build(context: ReportContext) -> Section:
-    """The section: Exercises 1-2 as stored beside the sweep, Exercise 3 from its pf-seed trials."""
+    """The section: the claims table, then Exercises 1-3 as stored beside the sweep."""
     section = Section(ID, TITLE)
     stored = context.exercises
     if stored is None:
         section.blocks.append(
             Block(
-                "Exercises 1 and 2",
+                "Exercises 1 to 3",
                 paragraphs=[
                     Paragraph(
-                        "The results directory holds no stored runs of Exercises 1 and 2; "
+                        "The results directory holds no stored runs of the assignment's exercises; "
                         "`filter-zoo exercises DIR` computes them into it (`filter-zoo report` without DIR does so "
                         "itself).",
                         "contradiction",
@@ -39,13 +40,80 @@ def build(context: ReportContext) -> Section:
                 ],
             )
         )
+        return section
+    section.blocks += [
+        claims_block(stored),
+        _exercise_one_block(stored.one, context.writer),
+        _exercise_two_block(stored.two, context.writer),
+    ]
+    if stored.three is None:
+        section.blocks.append(
+            Block(
+                "Exercise 3: the assignment's particle filter",
+                paragraphs=[
+                    Paragraph(
+                        "These stored exercises have no Exercise 3 runs (they predate it); "
+                        "`filter-zoo exercises DIR` adds them.",
+                        "contradiction",
+                    )
+                ],
+            )
+        )
     else:
-        section.blocks += [
-            _exercise_one_block(stored[0], context.writer),
-            _exercise_two_block(stored[1], context.writer),
-        ]
-    section.blocks.append(exercise_three_block(context))
+        section.blocks.append(exercise_three_block(stored.three, context))
     return section
+
+
+#: Columns of the claims table, in order.
+CLAIM_COLUMNS = ("exercise", "part", "claim", "reading", "measured", "verdict", "rule")
+
+
+def claims_table(rows: list[AssignmentClaim]) -> Table:
+    """The claims as a page table: one row per claim and reading, keyed ``claim-<name>``.
+
+    A part (i) row's verdict cell links to its line in the verdict block
+    (anchor ``verdict-<name>``).
+    """
+    table_rows = []
+    for row in rows:
+        cells = [
+            Cell(str(row.exercise), float(row.exercise), "", "exercise"),
+            Cell(f"({row.part})", None, "text", "part"),
+            Cell(row.claim, None, "text", "claim"),
+            Cell(row.reading, None, "text", "reading"),
+            Cell(row.measured, None, "text", "measured"),
+            Cell(row.verdict, None, "contradiction" if row.verdict == "contradicts" else "text", "verdict", row.link),
+            Cell(row.rule, None, "text", "rule"),
+        ]
+        table_rows.append(Row(cells, f"claim-{row.name}"))
+    columns = [Column(name, "" if name == "exercise" else "text") for name in CLAIM_COLUMNS]
+    return Table("assignment-claims", columns, table_rows)
+
+
+def claims_block(stored: exercises.Exercises) -> Block:
+    """The table of the assignment's claims with its rules and a count of verdicts."""
+    rows = assignment_claims(stored)
+    counts = pd.Series([row.verdict for row in rows]).value_counts()
+    tally = ", ".join(f"{int(count)} {word}" for word, count in counts.items())
+    return Block(
+        "The assignment's claims",
+        paragraphs=[
+            Paragraph(
+                "Each claim the assignment makes about its own experiments, quoted or closely paraphrased, with what "
+                "this run measured and a verdict. Where the assignment is ambiguous there is one row per reading. "
+                "Exercise 1 and the Braitenberg sign are deterministic: the verdict is the stated comparison of the "
+                "computed numbers. Where two settings share recordings (Exercise 2's controllers share starts and "
+                "noise streams; Exercise 3's settings share recordings), the verdict comes from a two-sided paired "
+                "test (Wilcoxon signed-rank, or exact McNemar for a success flag) with Holm's correction across "
+                f"every paired row: agrees when the adjusted p-value is below {ALPHA:g} with the claimed sign, "
+                'contradicts with the other sign, undecided otherwise. A success rate against a level ("most '
+                'runs") agrees when its 95 % Wilson interval lies above the level and contradicts when it lies '
+                "below. The part (i) claims are judged in the verdict block; their rows link there."
+            ),
+            Paragraph(f"{len(rows)} rows: {tally}."),
+        ],
+        tables=[claims_table(rows)],
+    )
 
 
 def _exercise_one_block(one: exercises.ExerciseOne, writer: FigureWriter) -> Block:
@@ -153,71 +221,56 @@ def _exercise_two_findings(summary: pd.DataFrame) -> list[Paragraph]:
     return paragraphs
 
 
-def exercise_three_block(context: ReportContext) -> Block:
-    """Exercise 3 from the store's ``pf-seed`` trials (a note when the sweep has none)."""
-    block = Block("Exercise 3: the seed particle filter")
-    scenario = next(
-        (
-            name
-            for name in ("global", "offset-arena", *context.scenarios)
-            if name in context.scenarios and "pf-seed" in context.scenario_labels(name)
-        ),
-        None,
-    )
-    if scenario is None:
-        block.paragraphs.append(
-            Paragraph("The sweep did not run pf-seed, so Exercise 3 is not shown.", "contradiction")
-        )
-        return block
-    runs = context.ok_runs(scenario, "pf-seed")
-    trials = [context.trial(scenario, "pf-seed", run) for run in runs]
-    result = exercises.exercise_three(scenario, "pf-seed", trials)
-    representative = context.representative_run(scenario)
-    arena = context.store.recording(scenario, runs[0]).arena
-    figures = exercise_three_figures(result, representative, arena, context.writer, context.palette)
-    table = result.runs
-    converged = np.isfinite(table["convergence time (s)"].astype(float))
-    localised = int(table["localised"].sum())
-    row = context.aggregate_row(scenario, "pf-seed")
-    settings = context.effective_params(scenario, "pf-seed")
-    setting_text = ", ".join(f"{key} = {value!r}" for key, value in settings.items())
-    block.paragraphs.append(
+def exercise_three_block(three: exercises.ExerciseThree, context: ReportContext) -> Block:
+    """Exercise 3 as the assignment ran it: the per-setting success table, its cost and figures 12-13."""
+    rates = three.rates()
+    settings = three.settings
+    own = three.arms[0]
+    required = exercises.runs_to_separate()
+    low, high = exercises.SEPARATED_RATES
+    paragraphs = [
         Paragraph(
-            f"The assignment's particle filter (pf-seed: {setting_text}) in the {scenario} scenario, {len(table)} runs "
-            f"from uniformly drawn starts with a uniform prior."
-        )
-    )
-    summary = (
-        f"It converged (error below {result.threshold:g} m for the rest of the run) in {int(converged.sum())} "
-        f"of {len(table)} runs and was localised at the end in {localised}"
-    )
-    if row is not None:
-        summary += (
-            f" (success rate {format_number(row['success_rate'] * 100)} %, 95 % Wilson interval "
-            f"{format_number(row['success_low'] * 100)} to {format_number(row['success_high'] * 100)} %)"
-        )
-    if converged.any():
-        summary += (
-            f"; median convergence time "
-            f"{format_number(float(np.median(table.loc[converged, 'convergence time (s)'])))} s"
-        )
-    block.paragraphs.append(Paragraph(summary + "."))
-    # The assignment's part (f): "repetitions of the experiment lead to consistent convergence".
-    if 2 * localised < len(table):
-        block.paragraphs.append(
-            Paragraph(
-                f"The assignment reports consistent convergence over repeated runs; here pf-seed localised in only "
-                f"{localised} of {len(table)}, which contradicts it.",
-                "contradiction",
+            f"The assignment's particle filter (pf-seed: the robot's true heading turns each step, as the "
+            f"assignment's filter read it from odometry; {own.label} has the course skeleton's 50 particles and "
+            f"sigma = 0.8 m) from the assignment's start, the odometry origin (0, 0, 0), with a uniform prior over "
+            f"the arena and the Braitenberg drive of Exercise 2: {settings['runs']} runs of {settings['duration']:g} s "
+            f"per setting, every setting on the same recordings (seeded, root seed {settings['root_seed']}). "
+            f"Localised: the position error within the threshold throughout the last 10 % of the run, at the "
+            f"assignment's 0.5 m and at 0.2 m."
+        ),
+        Paragraph(
+            f"{required} runs are the fewest from which 95 % Wilson intervals of a {100 * low:.0f} % and a "
+            f"{100 * high:.0f} % success rate never overlap; each setting has {settings['runs']}"
+            + (
+                " (the heading-source extras fewer: they only sketch the cost of not knowing the true heading)."
+                if settings["extra_runs"] < settings["runs"]
+                else "."
             )
-        )
-    else:
-        block.paragraphs.append(
-            Paragraph(
-                f"This agrees with the assignment's report of consistent convergence over repeated runs "
-                f"({localised} of {len(table)} localised)."
-            )
-        )
-    block.tables.append(table_from_frame("exercise3", table, formats={"run": lambda v, _: str(int(v))}))
-    block.figures += figures
-    return block
+        ),
+        Paragraph(
+            "The uniform cloud's mean starts at the arena centre, which is where the robot starts: a convergence "
+            "time of 0 means the error never left the threshold. The kidnapped setting teleports the robot to a "
+            "random valid pose half way without odometry (part (g)); 10 % motion noise is part (c)'s value, 30 % "
+            f"part (g)'s. Soft validity keeps an invalid particle with probability {settings['soft_validity']:g} "
+            "(part (h))."
+        ),
+        Paragraph(
+            f"Cost: {format_number(three.cpu_seconds)} CPU seconds in the filters' predict and update calls over "
+            f"{len(three.trials)} trials (simulation and process start-up not included; stored, so a second report "
+            "reads them without computing)."
+        ),
+    ]
+    formats = {
+        column: (lambda v, _: str(int(v)))
+        for column in rates.columns
+        if column == "runs" or (column.startswith("localised") and "rate" not in column)
+    }
+    for column in rates.columns:
+        if column.startswith(("rate", "Wilson")):
+            formats[column] = lambda v, _: f"{100 * float(v):.0f} %"
+    return Block(
+        "Exercise 3: the assignment's particle filter, as the assignment ran it",
+        paragraphs=paragraphs,
+        tables=[table_from_frame("exercise3", rates, text_columns=("arm", "estimator"), formats=formats)],
+        figures=exercise_three_figures(three, context.writer, context.palette),
+    )
