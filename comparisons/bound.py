@@ -43,12 +43,12 @@ resolve, so it is far below any estimator during convergence.
 Regularity, measured. The bound needs a likelihood differentiable in the
 pose; a beam grazing a cylinder's silhouette (or a corner) is not: its range
 jumps between the cylinder and the wall behind it, and that edge carries
-information the Jacobian does not see. Over 20 runs (seed 7) a 2000-particle
-filter's pooled position RMSE was 1.14x the bound (per-run ratio 95 % CI
-[1.02, 1.22]) on a 30 s orbit in an arena without a cylinder, but 0.91x
-([0.82, 0.97]) on the ``near-cylinder`` orbit, where a fifth of the beams hit
-the cylinder and one beam in eight changes surface each step. Read the ratio
-as a reference near 1, not as a hard floor, wherever beams sweep across
+information the Jacobian does not see. A 2000-particle filter's RMSE can
+therefore come out slightly *below* the bound on the ``near-cylinder`` orbit,
+where many beams hit the cylinder and some change surface each step, while it
+stays above it on the same orbit in an arena without a cylinder (the report's
+ratio-to-bound column shows the figure for each run). Read the ratio as a
+reference near 1, not as a hard floor, wherever beams sweep across
 silhouettes.
 
 :func:`information_recursion` is the bare recursion, fed ``F``, ``Q`` and the

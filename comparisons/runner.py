@@ -85,8 +85,8 @@ from filter_zoo.world.simulation import MAX_STEPS
 WORLD_STREAM = 0
 ESTIMATOR_STREAM = 1
 #: Most runs per scenario a sweep accepts: each run stores a recording and one trial file per estimator
-#: (68 kB and 156-199 kB for ``ekf`` and ``pf`` on the built-in 60 s ``tracking``), so 100 000 runs of
-#: one estimator already take ~23 GB.
+#: (tens to a few hundred kB each for the built-in 60 s scenarios), so 100 000 runs of one estimator
+#: already take tens of GB.
 MAX_RUNS = 100_000
 PROGRAM = "filter-zoo"
 _PR_SET_PDEATHSIG = 1

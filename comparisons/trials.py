@@ -347,7 +347,7 @@ def run_trial(
     so step costs compare algorithms rather than thread pools: with several
     workers on a small machine, scipy's OpenBLAS threads otherwise spin
     against each other and a 5x5 ``scipy.linalg.inv`` (which filterpy's EKF
-    calls every update) was measured 100x slower than single-threaded.
+    calls every update) ran orders of magnitude slower than single-threaded.
     """
     instance = estimator.build(scenario.model())
     prior = scenario.prior(recording)

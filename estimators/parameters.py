@@ -34,7 +34,7 @@ from typing import Any, Literal, Protocol
 import numpy as np
 
 #: Largest particle count any built-in particle filter accepts (about 22 MiB
-#: of poses and weights per filter; 100,000 particles already cost ~50 ms a step).
+#: of poses and weights per filter; ``filter-zoo bench`` shows what a step costs at large counts).
 MAX_PARTICLES = 1_000_000
 #: Largest ensemble the EnKF accepts (filterpy loops over members in Python).
 MAX_ENSEMBLE_SIZE = 10_000

@@ -93,7 +93,7 @@ def test_missing_trials_are_not_computed_when_reading(tmp_path):
 def test_arms_of_a_scenario_share_their_recordings(stored):
     _, result = stored
     for run in range(SMALL["runs"]):
-        origin = [result.trials[arm.name, run] for arm in result.arms if arm.scenario == "origin"]
+        origin = [result.trials[arm.name, run] for arm in result.arms if arm.scenario == "origin" and run < arm.runs]
         for trial in origin[1:]:
             assert np.array_equal(trial.true_poses, origin[0].true_poses)
         kidnapped = [result.trials[arm.name, run] for arm in result.arms if arm.scenario == "origin-kidnapped"]

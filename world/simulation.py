@@ -45,8 +45,8 @@ SENSORS = ("pybullet", "analytic")
 # the step: for a 2 cm step that is about 1e-8 m, far below any sensor noise.
 _COLLISION_FRACTION_TOLERANCE = 1e-6
 #: Most control steps one run may have (``floor(duration / dt)``): 100 000 is 2.8 h at the default
-#: 10 Hz. Files grow linearly: the built-in 60 s (600-step) ``tracking`` run stores a 68 kB recording
-#: and a 156 kB ``ekf`` trial, so 100 000 steps is ~11 MB of recording and ~26 MB per estimator.
+#: 10 Hz. Files grow linearly with the steps (a 600-step recording or trial file is tens to a few
+#: hundred kB), so 100 000 steps is tens of MB of recording and per estimator.
 #: Longer runs are refused before any work rather than failing out of memory part way through a sweep.
 MAX_STEPS = 100_000
 

@@ -193,8 +193,9 @@ def exercise_two(
         Range-noise standard deviations (m), Gaussian.
     root_seed : int
     sensor : str
-        ``"analytic"`` (default: the exact caster, which agrees with PyBullet's
-        rays to well under 2 cm, and is several times faster) or ``"pybullet"``.
+        ``"analytic"`` (default: the exact caster, whose agreement with
+        PyBullet's rays ``tests/test_world_scene.py`` bounds, and which is
+        faster; ``filter-zoo bench`` times both) or ``"pybullet"``.
     store : ExerciseStore, optional
         Where runs are read from and written to.
     compute : bool

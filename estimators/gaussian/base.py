@@ -22,8 +22,9 @@ update
     continuous over the belief (no cylinder silhouette inside it), it is not
     predicted within ``CENSORING_SIGMAS = 3`` innovation standard deviations of
     max range (beyond max range the sensor reports ``inf``, so a finite reading
-    there is a short-biased, censored one: leaving these out took the EKF's
-    Bar-Shalom score at 60 s from 89 % to 92 % of steps), and it passes a
+    there is a short-biased, censored one, which makes the filter
+    overconfident; ``tests/test_gaussian_consistency.py`` runs the Bar-Shalom
+    NEES test that measures it), and it passes a
     per-beam chi-square innovation gate: ``nu_b^2 / S_bb <= chi2.ppf(p, 1)``
     with ``p = gate_probability`` (1.0 disables the gate). A beam that flips
     between wall and cylinder breaks the linearisation; the gate throws such a

@@ -17,8 +17,8 @@ step's size), with ``H`` from the caster's exact derivatives.
 One guard beyond gating: a beam whose ray crosses a cylinder's silhouette
 within the belief (its range jumps from cylinder to wall) has no useful
 linearisation, and gating alone let such beams through often enough to make
-the filter overconfident (Bar-Shalom NEES test, M = 30 runs of 30 s: 79 % of
-steps inside the 95 % band without the guard, 94 % with it). The beam's
+the filter overconfident (by the Bar-Shalom NEES test that
+``tests/test_gaussian_consistency.py`` runs). The beam's
 surface is checked at the mean +- sqrt(3) standard deviations along each
 Cholesky direction (one extra batched cast of 7 points); a beam that hits a
 different surface anywhere there (a cylinder silhouette, or a corner, whose

@@ -83,7 +83,7 @@ def _affine_remap(
     old_factor = np.linalg.cholesky(old_cov)
     new_factor = np.linalg.cholesky(new_cov)
     # (L' L^-1)^T applied to row vectors: Y = L^-T L'^T. numpy rather than
-    # scipy.linalg: scipy 1.17's threaded small-matrix path was ~1000x slower here.
+    # scipy.linalg: scipy 1.17's threaded small-matrix path was orders of magnitude slower here.
     transform = np.linalg.solve(old_factor.T, new_factor.T)
     deviations = members - old_mean
     deviations[:, 2] = wrap_angle(deviations[:, 2])
@@ -104,12 +104,11 @@ class EnsembleKalman(GaussianEstimator):
         after each prediction (members' deviations from the mean scaled by
         ``sqrt(inflation)``, Anderson and Anderson 1999), >= 1; 1.0 is
         filterpy's plain EnKF. A finite ensemble's noisy gain makes the
-        stochastic EnKF overconfident: with 100 members the run-averaged NEES
-        (Bar-Shalom test, M = 30 runs of 60 s) sat inside its 95 % band at 73 %
-        of steps without inflation (mean NEES 3.67), 91 % with 1.015 (3.08) and
-        84 % with 1.03 (2.70, now over-cautious). Default 1.015, chosen on those
-        runs; on 30 other runs (seeds 100-129) it scored 95.5 % (mean NEES
-        2.94). Retune it with ``ensemble_size``.
+        stochastic EnKF overconfident (its NEES too large), and too much
+        inflation makes it over-cautious. Default 1.015, chosen for 100
+        members on the Bar-Shalom NEES test (30 runs of 60 s) and checked on
+        other seeds; ``tests/test_gaussian_consistency.py`` runs that test.
+        Retune it with ``ensemble_size``.
     """
 
     _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
