@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from filter_zoo.comparisons.exercises import (
+    ASSIGNMENT_THRESHOLD,
     LOOP_STEPS,
     STUCK_DISTANCE,
     STUCK_WINDOW,
@@ -199,6 +200,28 @@ def exercise_three_figures(result: ExerciseThree, writer: FigureWriter, palette:
     legend_outside(ax)
     saved.append(
         writer.save(figure, "exercise3-error", "Figure 13: localisation error of the assignment's particle filter.")
+    )
+    figure, ax = new_figure(6.4, 3.6)
+    table = result.table()
+    for arm in result.arms:
+        if not arm.name.startswith("N = "):
+            continue
+        converged = table.loc[table["arm"] == arm.name, f"convergence time {ASSIGNMENT_THRESHOLD:g} m (s)"]
+        converged = np.asarray(converged, dtype=float)
+        share = (converged[None, :] <= (trial.times - trial.times[0])[:, None]).mean(axis=1)
+        ax.step(trial.times, share * 100, where="post", label=arm.name)
+    ax.set_ylim(-2, 102)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("runs converged (%)")
+    ax.set_title(f"Convergence over {own.runs} repeated runs from (0, 0, 0)")
+    legend_outside(ax)
+    saved.append(
+        writer.save(
+            figure,
+            "exercise3-convergence",
+            f"Share of runs whose error has dropped below {ASSIGNMENT_THRESHOLD:g} m for good, by time, per particle "
+            "count (0 s: the uniform cloud's mean starts at the arena centre, where the robot is, and never left it).",
+        )
     )
     rates = result.rates()
     sweep = rates[rates["arm"].str.startswith("N = ")]

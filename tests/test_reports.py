@@ -346,7 +346,7 @@ def _without_timestamp(page: str) -> str:
 
 
 def test_report_from_dir_rerenders_from_stored_results_alone(built, tmp_path, monkeypatch):
-    import filter_zoo.comparisons.scenarios as scenarios
+    import filter_zoo.comparisons.scenario_model as scenarios
     import filter_zoo.world as world
     import filter_zoo.world.scene as scene
     import filter_zoo.world.simulation as simulation
@@ -372,5 +372,6 @@ def test_report_without_stored_exercises_says_so(built, tmp_path):
     assert main(["report", str(results), "--out", str(out)]) == 0
     parsed = _Page()
     parsed.feed((out / "index.html").read_text(encoding="utf-8"))
-    assert any("no stored runs of Exercises 1 and 2" in paragraph for paragraph in parsed.paragraphs)
-    assert not list(out.glob("exercise1-*.png")) and (out / "exercise3-trajectory.png").is_file()
+    assert any("no stored runs of the assignment's exercises" in paragraph for paragraph in parsed.paragraphs)
+    # Exercise 3 is a stored exercise too (the assignment's own set-up), not the sweep's pf-seed trials.
+    assert not list(out.glob("exercise*.png"))

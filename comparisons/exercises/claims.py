@@ -19,6 +19,10 @@ and the rule that gave it. The rules:
 * **rate** (a success rate against a level such as "most runs"): **agrees**
   when the 95 % Wilson interval lies above the level, **contradicts** when it
   lies below, **undecided** when it contains it.
+* **kidnap** (part (g)'s "still localising properly" after the robot is
+  moved): a significant drop from before the kidnap to the end of the run
+  (the paired rule on the same runs) contradicts; otherwise the rate rule at
+  50 % on the success after the kidnap (:func:`kidnap_verdict`).
 * **not testable**: the claim names no measurable quantity, or concerns the
   assignment's own code; the row says why.
 

@@ -124,6 +124,7 @@ def _exercise_one_block(one: exercises.ExerciseOne, writer: FigureWriter) -> Blo
     loop = table[table["system"] == "1 Hz loop"].set_index(["method", "dt (s)"])
     adaptive_rk4 = loop.loc[("adaptive RK4", max(exercises.LOOP_STEPS))]
     fixed_rk4 = loop.loc[("RK4", max(exercises.LOOP_STEPS))]
+    fixed_euler = loop.loc[("Euler", max(exercises.LOOP_STEPS))]
     fine_rk4 = table[(table["system"] == "continuous") & (table["method"] == "RK4")].iloc[-1]
     return Block(
         "Exercise 1: integration",
@@ -145,7 +146,16 @@ def _exercise_one_block(one: exercises.ExerciseOne, writer: FigureWriter) -> Blo
                 f"{int(fixed_rk4['derivative evaluations'])} evaluations); adaptive step doubling (tolerance "
                 f"{exercises.ADAPTIVE_TOLERANCE:g} m/s) brings it to "
                 f"{format_number(adaptive_rk4['final position error (m)'])} m with "
-                f"{int(adaptive_rk4['derivative evaluations'])} evaluations: it refines around every jump of the command."
+                f"{int(adaptive_rk4['derivative evaluations'])} evaluations: it refines around every jump of the command. "
+                f"Fixed Euler at the same step errs {format_number(fixed_euler['final position error (m)'])} m, "
+                + (
+                    "less than RK4: RK4's midpoint and end stages sample the command of later seconds and weight them "
+                    "as if the command were smooth."
+                    if fixed_euler["final position error (m)"] < fixed_rk4["final position error (m)"]
+                    else "more than RK4."
+                )
+                + " The uniform steps below 1 s in the table show what step doubling has to beat at equal accuracy "
+                "(see the claims table)."
             ),
         ],
         tables=[
