@@ -540,7 +540,7 @@ def test_injection_draws_random_poses_with_probability_one_minus_fast_over_slow(
 )
 def test_sir_weights_use_the_models_own_range_noise(noise):
     model = Model(rangefinder=Rangefinder(noise=noise))
-    estimator = ParticleFilter(model, particle_count=3, resample_threshold=0.0)
+    estimator = ParticleFilter(model, particle_count=3, resample_threshold=0.0, wide_ess=0.0)  # exact likelihood
     estimator.reset(UniformPrior(), np.random.default_rng(0))
     poses = np.array([[-1.0, -1.0, 0.3], [-1.05, -0.95, 0.35], [1.2, -1.3, 2.0]])
     _place(estimator, poses)
@@ -577,7 +577,7 @@ def test_sir_resamples_only_when_ess_below_threshold():
     assert always.counters["resamples"] == 1
     # After resampling the weights are equal and the set is drawn from the weighted particles.
     np.testing.assert_allclose(always.particles.weights, 1 / 500)
-    default = _reset("pf", particle_count=500, wide_particle_count=500)
+    default = _reset("pf", particle_count=500, wide_particle_count=500, wide_ess=0.0)
     default.update(scan)
     assert default.counters["resamples"] == 1  # a uniform prior against a sharp scan: ESS far below N/2
 
@@ -585,7 +585,7 @@ def test_sir_resamples_only_when_ess_below_threshold():
 @pytest.mark.parametrize("resampler", ["stratified", "residual", "multinomial"])
 def test_sir_accepts_every_scheme_and_a_callable(resampler):
     scan = MODEL.expected_ranges(np.array([-1.0, -1.0, 0.3]))
-    estimator = _reset("pf", particle_count=300, wide_particle_count=300, resampler=resampler)
+    estimator = _reset("pf", particle_count=300, wide_particle_count=300, wide_ess=0.0, resampler=resampler)
     estimator.update(scan)
     assert estimator.counters["resamples"] == 1
     calls = []
@@ -594,7 +594,7 @@ def test_sir_accepts_every_scheme_and_a_callable(resampler):
         calls.append(len(weights))
         return np.full(len(weights) if count is None else count, int(np.argmax(weights)))
 
-    custom = _reset("pf", particle_count=300, wide_particle_count=300, resampler=keep_heaviest)
+    custom = _reset("pf", particle_count=300, wide_particle_count=300, wide_ess=0.0, resampler=keep_heaviest)
     custom.update(scan)
     assert calls == [300]
     assert len(np.unique(custom.particles.poses, axis=0)) == 1
@@ -627,7 +627,7 @@ def test_pf_is_wide_and_tempered_from_a_uniform_prior_and_sheds_particles_once_n
     estimator.update(scan)
     info = estimator.diagnostics()
     assert info["tempered_updates"] == 1
-    # The tempered scan keeps an effective sample size of at least 0.3 N (it may then resample).
+    # The tempered scan keeps an effective sample size of at least 0.5 N (it may then resample).
     assert info["particles"] == 10000
     # A narrow set (spread 0.02 m) is neither tempered nor kept wide: it drops to 2000 at once.
     _place(estimator, truth + np.random.default_rng(1).normal(0.0, 0.01, size=(10000, 3)))
@@ -643,7 +643,7 @@ def test_pf_tempered_update_weights_are_the_likelihood_to_the_power_beta():
     estimator = _reset("pf", seed=13, particle_count=400, wide_particle_count=400, resample_threshold=0.0)
     poses = estimator.particles.poses
     log_likelihood = estimator._scan_log_likelihood(scan)
-    beta = tempering_exponent(estimator.log_weights, log_likelihood, 0.3 * 400)
+    beta = tempering_exponent(estimator.log_weights, log_likelihood, 0.5 * 400)
     assert beta < 1
     estimator.update(scan)
     np.testing.assert_array_equal(estimator.particles.poses, poses)
@@ -653,7 +653,7 @@ def test_pf_tempered_update_weights_are_the_likelihood_to_the_power_beta():
             - (beta * log_likelihood[np.isfinite(log_likelihood)]).max()
         )
     np.testing.assert_allclose(estimator.particles.weights, expected / expected.sum(), rtol=1e-9, atol=1e-300)
-    assert effective_sample_size(estimator.particles.weights) == pytest.approx(120.0, rel=1e-6)
+    assert effective_sample_size(estimator.particles.weights) == pytest.approx(200.0, rel=1e-6)
 
 
 def test_amcl_particle_count_adapts_to_the_spread():
