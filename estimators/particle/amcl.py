@@ -58,9 +58,8 @@ def kld_bound(occupied_bins: np.ndarray, kld_err: float, z: float) -> np.ndarray
         ``k``; values <= 1 give ``inf``, as in ROS amcl's ``pf_resample_limit``
         (so a cloud that has converged into a single bin is redrawn at
         ``max_particles``). Fox's formula gives 0 there; with that choice the
-        relocalisation rate after a kidnap measured lower (17 of 20 runs
-        against 20 of 20), because a collapsed cloud then keeps only
-        ``min_particles`` to inject into.
+        relocalisation rate after a kidnap was lower, because a collapsed
+        cloud then keeps only ``min_particles`` to inject into.
     kld_err : float
         Bound on the Kullback-Leibler error (epsilon).
     z : float

@@ -11,8 +11,8 @@ the particle count and cheap per particle.
   :data:`PARTICLE_BLOCK` particles (each block fully vectorised), so the
   temporaries of the unicycle step, of casting and of scoring stay in a core's
   L2 cache; unblocked, 100,000 particles stream megabyte arrays through memory
-  at every operation, and motion and scoring took 1.35 and 1.5 times as long
-  (measured interleaved with the blocked version on the benchmark's 2-core machine).
+  at every operation, which makes motion and scoring markedly slower
+  (``filter-zoo bench`` times the blocked version).
   The odometry noise is still drawn for all particles at once, so the random
   stream, and every result, is the same as unblocked.
 * Weights are ``exp(log_weights)`` with every result below the smallest normal
@@ -54,9 +54,9 @@ from filter_zoo.world.kinematics import unicycle_step
 from filter_zoo.world.rangefinder import Rangefinder
 
 #: Particles moved and scored per block (see the module docstring): 16384 x 5
-#: beams x 8 bytes = 655 kB per temporary, inside a 2 MB L2 cache; 8192 and
-#: 16384 measured fastest of 2048-32768 at 100,000 particles, and 16384 leaves
-#: 10,000 particles in one block.
+#: beams x 8 bytes = 655 kB per temporary, inside a 2 MB L2 cache; among the
+#: powers of two around it, it was the fastest at 100,000 particles, and it
+#: leaves 10,000 particles in one block.
 PARTICLE_BLOCK = 16384
 #: ``log`` of the smallest normal double: weights below ``exp`` of it are zero.
 LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
@@ -86,7 +86,7 @@ def exp_weights(log_weights: np.ndarray) -> np.ndarray:
         Equal to ``numpy.exp(log_weights)`` wherever that is at least
         ``numpy.finfo(float).tiny`` (about 2.2e-308), 0 elsewhere: skipping the
         subnormal results, which numpy's ``exp`` computes on a slow path, makes
-        it up to 30 times faster on a typical particle set.
+        it much faster on a typical particle set, where most weights underflow.
     """
     return np.exp(log_weights, out=np.zeros_like(log_weights), where=log_weights >= LOG_SMALLEST_WEIGHT)
 
@@ -301,7 +301,7 @@ class ParticleEstimator(Estimator):
 
     def _resample_by(self, indices: np.ndarray) -> None:
         """Replace the set by the particles at ``indices``, with equal weights."""
-        # take copies whole rows; fancy indexing gathers element by element (6 times slower here).
+        # take copies whole rows; fancy indexing gathers element by element (several times slower here).
         self._set_particles(np.take(self.poses, indices, axis=0))
 
     # ----------------------------------------------------------- outputs
