@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.parameters import MAX_PARTICLES, Callable, Interval, Options
 from filter_zoo.estimators.particle.base import ParticleEstimator
-from filter_zoo.estimators.particle.resampling import EffectiveSampleSizeTrigger, Resampler, get_resampler
+from filter_zoo.estimators.particle.resampling import RESAMPLERS, EffectiveSampleSizeTrigger, Resampler, get_resampler
 from filter_zoo.estimators.priors import Prior
-from filter_zoo.world.validation import require_positive, require_probability
 
 
 def require_particle_count(name: str, value: object) -> int:
@@ -151,13 +151,14 @@ class ParticleFilter(ParticleEstimator):
         self.wide_spread = wide_spread
         self.wide_ess = wide_ess
 
-    def _validate_parameters(self) -> None:
-        require_particle_count("particle_count", self.particle_count)
-        get_resampler(self.resampler)
-        require_probability("resample_threshold", self.resample_threshold)
-        require_particle_count("wide_particle_count", self.wide_particle_count)
-        require_positive("wide_spread", self.wide_spread)
-        require_probability("wide_ess", self.wide_ess)
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "particle_count": [Interval(int, 1, MAX_PARTICLES)],
+        "resampler": [Options(tuple(RESAMPLERS)), Callable()],
+        "resample_threshold": [Interval(float, 0.0, 1.0)],
+        "wide_particle_count": [Interval(int, 1, MAX_PARTICLES)],
+        "wide_spread": [Interval(float, 0.0, None, closed="neither")],
+        "wide_ess": [Interval(float, 0.0, 1.0)],
+    }
 
     def _initial_count(self) -> int:
         return self._count_for(math.inf)
