@@ -372,5 +372,6 @@ def test_report_without_stored_exercises_says_so(built, tmp_path):
     assert main(["report", str(results), "--out", str(out)]) == 0
     parsed = _Page()
     parsed.feed((out / "index.html").read_text(encoding="utf-8"))
-    assert any("no stored runs of Exercises 1 and 2" in paragraph for paragraph in parsed.paragraphs)
-    assert not list(out.glob("exercise1-*.png")) and (out / "exercise3-trajectory.png").is_file()
+    assert any("no stored runs of the assignment's exercises" in paragraph for paragraph in parsed.paragraphs)
+    # Exercise 3 is a stored exercise too (the assignment's own set-up), not the sweep's pf-seed trials.
+    assert not list(out.glob("exercise*.png"))
