@@ -14,6 +14,19 @@ density, while a Kalman filter can only use its first two moments (a Gaussian
 of the same variance, ``3 sigma^2``). Giving the filters different knowledge
 would measure the knowledge, not the filters.
 
+Two built-ins bring their own world. ``office`` is the generated office grid
+(20 m x 20 m at 5 cm) with the 360-beam, 3.5 m lidar (the estimators use 60
+beams, amcl's subsampling) and amcl's likelihood field as the estimators'
+measurement model; the truth is ``rayTestBatch`` on the grid's PyBullet
+scene. ``samurai`` runs in ``pybullet_data``'s ``samurai.urdf`` (a walled
+courtyard, about 19 m across) as the true world, with a 270-degree, 12 m
+LaserScan-style lidar (the 3.5 m preset sees nothing in the middle of it);
+the estimators' map is that scene sliced into a 10 cm grid, shipped as
+``comparisons/examples/samurai.yaml``, so their map differs from the truth
+the way a real map does. (``stadium.sdf`` has nothing at the sensor's
+height to slice, so it cannot serve.) On both the robot drives the
+assignment's Braitenberg weights, placed on the beams nearest its five angles.
+
 Adding a built-in is one more entry in the list :func:`_builtins` returns.
 """
 
@@ -22,11 +35,21 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from filter_zoo.comparisons.scenario_model import PriorSpec, Scenario, StartDistribution
+from filter_zoo.comparisons.example_maps import EXAMPLES
+from filter_zoo.comparisons.scenario_model import (
+    MeasurementSpec,
+    PriorSpec,
+    Scenario,
+    StartDistribution,
+    braitenberg_for,
+)
 from filter_zoo.world.arena import Arena
 from filter_zoo.world.controllers import Constant
+from filter_zoo.world.lidar import Lidar, lds_360
+from filter_zoo.world.maps import office_grid, read_map_server
 from filter_zoo.world.noise import GaussianRangeNoise, StudentTRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.scene_world import SceneWorld
 
 
 def _builtins() -> dict[str, Scenario]:
@@ -77,6 +100,7 @@ def _builtins() -> dict[str, Scenario]:
             prior_spec=PriorSpec("uniform"),
         ),
         _wide_belief(arena),
+        *_own_worlds(),
     ]
     return {scenario.name: scenario for scenario in scenarios}
 
@@ -101,6 +125,42 @@ def _wide_belief(arena: Arena) -> Scenario:
         start=StartDistribution("fixed", (centre[0], centre[1] + radius, math.pi)),
         prior_spec=PriorSpec("gaussian", (0.3, 0.3, 0.3)),
     )
+
+
+#: The samurai built-in's lidar: 270 degrees at 1 degree, 12 m, as a LaserScan describes it.
+SAMURAI_LIDAR = Lidar(
+    angle_min=-0.75 * math.pi,
+    angle_max=0.75 * math.pi,
+    angle_increment=math.pi / 180,
+    range_min=0.1,
+    range_max=12.0,
+    max_beams=60,
+)
+
+
+def _own_worlds() -> list[Scenario]:
+    """The office grid with the likelihood field, and the samurai scene with its sliced grid."""
+    office_lidar = lds_360()
+    office = Scenario(
+        name="office",
+        description="Office grid (map_server), 360-beam 3.5 m lidar, likelihood field; Braitenberg from a random pose",
+        arena=office_grid(),
+        lidar=office_lidar,
+        rangefinder=office_lidar.rangefinder(),
+        controller=braitenberg_for(office_lidar),
+        start=StartDistribution("uniform"),
+        measurement=MeasurementSpec("likelihood-field"),
+    )
+    samurai = Scenario(
+        name="samurai",
+        description="pybullet_data samurai.urdf as the truth, estimators on its 10 cm slice; 270-degree 12 m lidar",
+        arena=SceneWorld("samurai.urdf", read_map_server(EXAMPLES / "samurai.yaml")),
+        lidar=SAMURAI_LIDAR,
+        rangefinder=SAMURAI_LIDAR.rangefinder(),
+        controller=braitenberg_for(SAMURAI_LIDAR),
+        start=StartDistribution("uniform"),
+    )
+    return [office, samurai]
 
 
 #: The built-in scenarios by name.

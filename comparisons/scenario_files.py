@@ -11,6 +11,12 @@ speak one language:
 * top-level values: :data:`TOP_LEVEL` (the name and the world must be safe
   folder names, the duration within
   :data:`~filter_zoo.comparisons.scenario_model.MAX_DURATION`, ...);
+* your own world: ``map`` (a map_server or polygon map file, an inline
+  polygon map, the office, or a PyBullet scene sliced into the estimators'
+  grid), ``lidar`` and ``measurement``, read by
+  :mod:`~filter_zoo.comparisons.scenario_worlds` (see
+  ``comparisons/examples/office.toml``); ``arena`` may also be any map's
+  tagged table as :meth:`Scenario.to_dict` writes it;
 * tables (``arena``, ``rangefinder``, ``odometry``, ``controller``, ``start``,
   ``prior``, ``model.*``, ``kidnap``): the fields of the class each describes,
   each value's shape read from that class's type hints (``tuple[float, float]``
@@ -40,6 +46,13 @@ from filter_zoo.comparisons.scenario_model import (
     PriorSpec,
     Scenario,
     StartDistribution,
+    braitenberg_for,
+)
+from filter_zoo.comparisons.scenario_worlds import (
+    base_directory,
+    lidar_from_table,
+    map_from_table,
+    measurement_from_table,
 )
 from filter_zoo.estimators.parameters import Boolean, Constraint, Interval, Options, Text, Vector, check_value
 from filter_zoo.world.arena import Arena
@@ -79,7 +92,8 @@ TABLES: dict[str, type] = {
 _MODEL_TABLES: dict[str, type] = {"rangefinder": Rangefinder, "odometry": OdometryNoise}
 _POSE: list[Constraint] = [Vector(3, Interval(float))]
 _KIDNAP: dict[str, list[Constraint]] = {"time": [Interval(float)], "pose": _POSE}
-_ALLOWED = sorted([*TOP_LEVEL, *TABLES, "controller", "model", "kidnap"])
+_WORLD_TABLES = ("map", "lidar", "measurement")
+_ALLOWED = sorted([*TOP_LEVEL, *TABLES, "controller", "model", "kidnap", *_WORLD_TABLES])
 
 _SCALARS: dict[type, list[Constraint]] = {
     float: [Interval(float)],
@@ -169,8 +183,12 @@ def check_document(data: Any, where: str = "scenario") -> None:
         if key in data:
             check_value(where, key, data[key], constraints, ".")
     for key, cls in TABLES.items():
+        if key == "arena" and _tagged_map(data.get(key)):
+            continue  # any map's tagged table, checked by its class when built
         if key in data:
             _check_fields(data[key], cls, f"{where}.{key}")
+    if "map" in data and "arena" in data:
+        raise ValueError(f"{where}.map and {where}.arena both name the world; give one")
     if "controller" in data:
         table = _require_table(data["controller"], f"{where}.controller")
         check_value(f"{where}.controller", "type", table.get("type"), [Options(tuple(sorted(CONTROLLERS)))], ".")
@@ -178,8 +196,10 @@ def check_document(data: Any, where: str = "scenario") -> None:
     if "model" in data:
         table = _require_table(data["model"], f"{where}.model")
         for key, value in table.items():
+            if key == "map":
+                continue  # a map table, read by scenario_worlds
             if key not in _MODEL_TABLES:
-                raise ValueError(f"{where}.model.{key} is not allowed; allowed keys: {sorted(_MODEL_TABLES)}")
+                raise ValueError(f"{where}.model.{key} is not allowed; allowed keys: {sorted([*_MODEL_TABLES, 'map'])}")
             _check_fields(value, _MODEL_TABLES[key], f"{where}.model.{key}")
     if "kidnap" in data:
         table = _require_table(data["kidnap"], f"{where}.kidnap")
@@ -197,13 +217,64 @@ def _plain(table: Mapping[str, Any]) -> dict[str, Any]:
     return {key: tuple(value) if isinstance(value, list) else value for key, value in table.items()}
 
 
-def scenario_from_dict(data: Mapping[str, Any], where: str = "scenario") -> Scenario:
+def _tagged_map(table: Any) -> bool:
+    return isinstance(table, Mapping) and table.get("type") in ("polygon-map", "occupancy-grid", "scene-world")
+
+
+def _map_or_tagged(table: Any, where: str, base_dir: Path | None) -> tuple[Any, Any]:
+    """``(map, assumed map)`` of a ``[map]`` table or a map's tagged table."""
+    if isinstance(table, Mapping) and "type" in table:
+        return from_dict(dict(table), Arena, where), None
+    return map_from_table(table, where, base_dir)
+
+
+def _world_kwargs(data: Mapping[str, Any], prefix: str, base_dir: Path | None, base: Scenario | None) -> dict:
+    """The scenario fields the ``map``, ``arena``, ``lidar``, ``rangefinder`` and ``measurement`` tables give."""
+    kwargs: dict[str, Any] = {}
+    if "map" in data or _tagged_map(data.get("arena")):
+        key = "map" if "map" in data else "arena"
+        kwargs["arena"], assumed = _map_or_tagged(data[key], f"{prefix}{key}", base_dir)
+        if assumed is not None:
+            kwargs["assumed_map"] = assumed
+    elif "arena" in data:
+        kwargs["arena"] = from_dict(dict(data["arena"]), Arena, f"{prefix}arena")
+    if "map" in data.get("model", {}):
+        kwargs["assumed_map"], _ = _map_or_tagged(data["model"]["map"], f"{prefix}model.map", base_dir)
+    lidar = base.lidar if base is not None else None
+    if "lidar" in data:
+        table = {key: value for key, value in data["lidar"].items() if key != "type"}
+        lidar = kwargs["lidar"] = lidar_from_table(table, f"{prefix}lidar")
+    if "rangefinder" in data:
+        table = dict(data["rangefinder"])
+        if lidar is not None and "beam_angles" not in table:
+            unknown = sorted(set(table) - {"noise", "type"})
+            if unknown:
+                raise ValueError(f"{prefix}rangefinder.{unknown[0]} comes from the lidar; only noise may be set")
+            rangefinder = lidar.rangefinder(from_dict(table["noise"], None, f"{prefix}rangefinder.noise"))
+            kwargs["rangefinder"] = rangefinder if "noise" in table else lidar.rangefinder()
+        else:
+            kwargs["rangefinder"] = from_dict(table, Rangefinder, f"{prefix}rangefinder")
+    elif "lidar" in data:
+        kwargs["rangefinder"] = lidar.rangefinder()
+    if "lidar" in data and "controller" not in data:
+        # The assignment's drive on the new beams; a given controller is kept as written.
+        kwargs["controller"] = braitenberg_for(lidar)
+    if "measurement" in data:
+        kwargs["measurement"] = measurement_from_table(data["measurement"], f"{prefix}measurement")
+    return kwargs
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any], where: str = "scenario", base_dir: str | os.PathLike | None = None
+) -> Scenario:
     """Build a scenario from the tables of a scenario file (see :meth:`Scenario.to_dict`).
 
     ``base = "<built-in>"`` starts from a built-in and overrides only the keys given.
     The ``model.rangefinder`` and ``model.odometry`` tables (what the estimators
     assume) override the true rangefinder's and odometry's fields, so
     ``[model.rangefinder] noise = {...}`` changes the assumed noise only.
+    Relative map and scene paths start at ``base_dir`` (the scenario file's
+    folder; default the working directory).
 
     Raises
     ------
@@ -218,9 +289,9 @@ def scenario_from_dict(data: Mapping[str, Any], where: str = "scenario") -> Scen
         key: data[key] for key in ("name", "description", "sensor", "integrator", "world") if key in data
     }
     kwargs.update({key: float(data[key]) for key in ("duration", "dt") if key in data})
-    for key, field_name in (("arena", "arena"), ("rangefinder", "rangefinder"), ("odometry", "odometry_noise")):
-        if key in data:
-            kwargs[field_name] = from_dict(dict(data[key]), TABLES[key], f"{prefix}{key}")
+    if "odometry" in data:
+        kwargs["odometry_noise"] = from_dict(dict(data["odometry"]), OdometryNoise, f"{prefix}odometry")
+    kwargs.update(_world_kwargs(data, prefix, None if base_dir is None else Path(base_dir), base))
     if "controller" in data:
         params = {key: value for key, value in data["controller"].items() if key != "type"}
         kwargs["controller"] = CONTROLLERS[data["controller"]["type"]](**_plain(params))
@@ -231,6 +302,8 @@ def scenario_from_dict(data: Mapping[str, Any], where: str = "scenario") -> Scen
     # Fields the model does not give are the truth's: a model usually differs in its noise only.
     truth = Scenario("truth") if base is None else base
     for key, table in data.get("model", {}).items():
+        if key == "map":
+            continue
         field_name = "rangefinder" if key == "rangefinder" else "odometry_noise"
         true_value = kwargs.get(field_name, getattr(truth, field_name))
         merged = {**to_dict(true_value), **table}
@@ -280,7 +353,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     if set(data) == {"scenario"} and isinstance(data["scenario"], Mapping):
         data = data["scenario"]
     try:
-        return scenario_from_dict(data)
+        return scenario_from_dict(data, base_dir=base_directory(path))
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
 

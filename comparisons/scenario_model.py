@@ -15,6 +15,14 @@ the estimators are given (a consistent filter then has NEES ~ chi-square(3)
 from the first step); that draw is stored in ``recording.extra["prior_mean"]``
 so every estimator gets the same prior.
 
+The true world may be any map (:data:`~filter_zoo.world.config.MAP_TYPES`:
+the arena, a polygon map, an occupancy grid, or a PyBullet scene file with its
+sliced grid, :class:`~filter_zoo.world.scene_world.SceneWorld`), the sensor a
+``sensor_msgs/LaserScan``-style :class:`~filter_zoo.world.lidar.Lidar`, and
+the estimators may be told another map (``assumed_map``; a scene's sliced
+grid by default) and a measurement model (:class:`MeasurementSpec`: the beam
+model or amcl's likelihood field).
+
 Documented limits, checked when a scenario is made (from Python or a file):
 ``duration`` in (0, :data:`MAX_DURATION`] s, at most :data:`MAX_STEPS`
 control steps, and ``name`` / ``world`` safe as folder names
@@ -33,13 +41,17 @@ from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.parameters import Interval, Options, SafeName, check_value
 from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
 from filter_zoo.world.arena import Arena
-from filter_zoo.world.config import to_dict
+from filter_zoo.world.config import MAP_TYPES, to_dict
 from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
 from filter_zoo.world.integrators import integrator_by_name
 from filter_zoo.world.kinematics import wrap_angle
+from filter_zoo.world.lidar import Lidar
+from filter_zoo.world.likelihood import LikelihoodFieldModel
+from filter_zoo.world.maps.grid import OccupancyGrid
 from filter_zoo.world.noise import OdometryNoise
-from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.rangefinder import DEFAULT_BEAM_ANGLES, Rangefinder
 from filter_zoo.world.recording import Recording
+from filter_zoo.world.scene_world import SceneWorld
 from filter_zoo.world.simulation import MAX_STEPS, SENSORS, Kidnap
 from filter_zoo.world.simulation import simulate as simulate_world
 from filter_zoo.world.validation import require_finite, require_non_negative, require_positive
@@ -57,6 +69,11 @@ CONTROLLERS: dict[str, type] = {"braitenberg": Braitenberg, "rule-based": RuleBa
 _CONTROLLER_TAGS = {cls: tag for tag, cls in CONTROLLERS.items()}
 START_KINDS = ("fixed", "uniform", "gaussian")
 PRIOR_KINDS = ("gaussian", "uniform")
+MEASUREMENT_KINDS = ("beam", "likelihood-field")
+#: The likelihood field's parameters a scenario may set (amcl's names, :class:`LikelihoodFieldModel`'s defaults).
+LIKELIHOOD_PARAMETERS = tuple(
+    f.name for f in dataclasses.fields(LikelihoodFieldModel) if f.name not in ("grid", "lidar")
+)
 
 
 def _pose(name: str, value: Any) -> tuple[float, float, float]:
@@ -145,6 +162,76 @@ class PriorSpec:
 
 
 @dataclass(frozen=True)
+class MeasurementSpec:
+    """Which measurement model the estimators use, with its parameters.
+
+    Parameters
+    ----------
+    kind : {"beam", "likelihood-field"}
+        ``beam``: ray casting on the estimators' map with the assumed range
+        noise (the estimators' default); ``likelihood-field``: amcl's model,
+        which needs an occupancy grid and a lidar.
+    parameters : tuple of (name, value) pairs
+        For ``likelihood-field``: any of :data:`LIKELIHOOD_PARAMETERS`
+        (``z_hit``, ``z_rand``, ``z_max``, ``sigma_hit``,
+        ``laser_likelihood_max_dist``, ``interpolation``); unset ones keep
+        amcl's defaults. Values are checked by the model when the scenario is made.
+    """
+
+    kind: str = "beam"
+    parameters: tuple[tuple[str, Any], ...] = ()
+
+    _field_constraints: ClassVar[dict[str, list[Any]]] = {"kind": [Options(MEASUREMENT_KINDS)]}
+
+    def __post_init__(self) -> None:
+        check_value("measurement", "kind", self.kind, self._field_constraints["kind"], ".")
+        parameters = tuple(sorted((str(k), v) for k, v in dict(self.parameters).items()))
+        for key, _ in parameters:
+            if key not in LIKELIHOOD_PARAMETERS:
+                raise ValueError(
+                    f"measurement.{key} is not a likelihood-field parameter; allowed: {list(LIKELIHOOD_PARAMETERS)}"
+                )
+        if parameters and self.kind != "likelihood-field":
+            raise ValueError(f"measurement.{parameters[0][0]} is only for kind = 'likelihood-field', not {self.kind!r}")
+        object.__setattr__(self, "parameters", parameters)
+
+    def build(self, world_map: Any, lidar: Lidar | None) -> LikelihoodFieldModel | None:
+        """The model object (``None`` for the beam model, the estimators' default).
+
+        Raises
+        ------
+        ValueError
+            The likelihood field on a map that is not an occupancy grid or without a lidar, or a bad parameter.
+        """
+        if self.kind == "beam":
+            return None
+        if not isinstance(world_map, OccupancyGrid):
+            raise ValueError(
+                f"measurement.kind = 'likelihood-field' needs an occupancy grid as the estimators' map, "
+                f"got {type(world_map).__name__}"
+            )
+        if lidar is None:
+            raise ValueError("measurement.kind = 'likelihood-field' needs a lidar (a preset or a LaserScan table)")
+        return LikelihoodFieldModel(world_map, lidar, **dict(self.parameters))
+
+
+def braitenberg_for(lidar: Lidar) -> Braitenberg:
+    """The assignment's Braitenberg vehicle on any lidar: its five weights on the beams nearest its five angles.
+
+    Every other beam has weight 0, so on the assignment's lidar this is ``Braitenberg()`` exactly.
+    """
+    default = Braitenberg()
+    angles = lidar.angles
+    # Nearest beam to each of the assignment's directions, by angular distance on the circle.
+    gaps = np.abs(wrap_angle(angles[None, :] - np.asarray(DEFAULT_BEAM_ANGLES)[:, None]))
+    nearest = np.argmin(gaps, axis=1)
+    speed, turn = np.zeros(angles.size), np.zeros(angles.size)
+    np.add.at(speed, nearest, default.speed_weights)
+    np.add.at(turn, nearest, default.turn_weights)
+    return dataclasses.replace(default, speed_weights=tuple(speed), turn_weights=tuple(turn), max_range=lidar.range_max)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One comparison setting (see the module docstring).
 
@@ -154,9 +241,11 @@ class Scenario:
         Identifier, used in result paths and seed derivation.
     description : str
         One line for listings.
-    arena : Arena
+    arena : Arena or any map of :data:`~filter_zoo.world.config.MAP_TYPES`
+        The true world (a :class:`~filter_zoo.world.scene_world.SceneWorld`
+        for a PyBullet scene file).
     rangefinder : Rangefinder
-        The true sensor, with its true noise.
+        The true sensor, with its true noise (its beams those of ``lidar`` when one is given).
     odometry_noise : OdometryNoise
         The true odometry noise.
     controller : callable ``ranges -> (u, w)``
@@ -175,6 +264,14 @@ class Scenario:
     sensor : {"pybullet", "analytic"}
     integrator : str
         A name from :data:`filter_zoo.world.integrators.INTEGRATORS`.
+    lidar : Lidar or None
+        The scan's geometry (``range_min``, ``max_beams`` for the estimators);
+        ``None``: the rangefinder's beams as they are.
+    measurement : MeasurementSpec
+        The estimators' measurement model (default the beam model).
+    assumed_map : map or None
+        The estimators' map instead of the truth's (``None``: the true map,
+        or a scene's sliced grid).
     world : str
         Whose world streams a sweep simulates this scenario with (default: its
         own name). Two scenarios with the same truth that differ only in what
@@ -184,7 +281,7 @@ class Scenario:
 
     name: str
     description: str = ""
-    arena: Arena = field(default_factory=Arena)
+    arena: Any = field(default_factory=Arena)
     rangefinder: Rangefinder = field(default_factory=Rangefinder)
     odometry_noise: OdometryNoise = field(default_factory=OdometryNoise)
     controller: Any = field(default_factory=Braitenberg)
@@ -199,16 +296,25 @@ class Scenario:
     sensor: str = "pybullet"
     integrator: str = "rk4"
     world: str = ""
+    lidar: Lidar | None = None
+    measurement: MeasurementSpec = field(default_factory=MeasurementSpec)
+    assumed_map: Any = None
 
     def __post_init__(self) -> None:
         for key in ("name", "duration", "dt"):
             check_value("scenario", key, getattr(self, key), SCENARIO_CONSTRAINTS[key], ".")
+        for key, value in (("arena", self.arena), ("assumed_map", self.assumed_map)):
+            if not isinstance(value, MAP_TYPES) and not (key == "assumed_map" and value is None):
+                names = ", ".join(kind.__name__ for kind in MAP_TYPES)
+                raise ValueError(f"scenario.{key} must be a map ({names}), got {type(value).__name__}")
+        if isinstance(self.assumed_map, SceneWorld):
+            raise ValueError("scenario.assumed_map must be a map the estimators can cast on, not a SceneWorld")
         for key, kind in (
-            ("arena", Arena),
             ("rangefinder", Rangefinder),
             ("odometry_noise", OdometryNoise),
             ("start", StartDistribution),
             ("prior_spec", PriorSpec),
+            ("measurement", MeasurementSpec),
         ):
             if not isinstance(getattr(self, key), kind):
                 raise ValueError(f"scenario.{key} must be a {kind.__name__}, got {getattr(self, key)!r}")
@@ -235,6 +341,7 @@ class Scenario:
         if self.sensor not in SENSORS:
             raise ValueError(f"scenario.sensor must be one of {list(SENSORS)}, got {self.sensor!r}")
         integrator_by_name(self.integrator)
+        self._check_sensor()
         # Fixed poses are checked now, not when the first trial simulates (a sweep would record failed trials).
         for key, pose in (
             ("start.pose", self.start.pose if self.start.kind == "fixed" else None),
@@ -244,6 +351,35 @@ class Scenario:
                 raise ValueError(f"scenario.{key} {list(pose)} is outside the walls or inside an obstacle of the arena")
         if self.world != "":
             check_value("scenario", "world", self.world, SCENARIO_CONSTRAINTS["name"], ".")
+
+    def _check_sensor(self) -> None:
+        """The lidar, the rangefinder, the controller and the measurement model must fit together."""
+        if self.lidar is not None:
+            if not isinstance(self.lidar, Lidar):
+                raise ValueError(f"scenario.lidar must be a Lidar, got {self.lidar!r}")
+            if not np.array_equal(self.lidar.angles, self.rangefinder.angles) or (
+                self.lidar.range_max != self.rangefinder.max_range
+            ):
+                raise ValueError(
+                    "scenario.rangefinder must have the lidar's beams and range_max (build it with lidar.rangefinder())"
+                )
+        beams = self.rangefinder.beam_count
+        weights = getattr(self.controller, "speed_weights", None)
+        if weights is not None and len(weights) != beams:
+            raise ValueError(
+                f"scenario.controller has {len(weights)} weights for a {beams}-beam rangefinder "
+                "(braitenberg_for(lidar) places the assignment's weights on any lidar)"
+            )
+        if isinstance(self.controller, RuleBased) and beams != 5:
+            raise ValueError(f"scenario.controller 'rule-based' needs the assignment's five beams, got {beams}")
+        self.measurement.build(self.estimator_map, self.lidar)
+
+    @property
+    def estimator_map(self) -> Any:
+        """The map the estimators are told: ``assumed_map``, a scene's sliced grid, or the true map."""
+        if self.assumed_map is not None:
+            return self.assumed_map
+        return self.arena.grid if isinstance(self.arena, SceneWorld) else self.arena
 
     def with_duration(self, duration: float) -> Scenario:
         """The same scenario over ``duration`` seconds, a kidnap moved to the same fraction of the run."""
@@ -262,11 +398,16 @@ class Scenario:
     # ------------------------------------------------------------ what estimators know
     def model(self) -> Model:
         """The :class:`~filter_zoo.estimators.model.Model` the estimators assume (the truth unless overridden)."""
-        return Model(
-            arena=self.arena,
-            rangefinder=self.assumed_rangefinder or self.rangefinder,
-            odometry=self.assumed_odometry or self.odometry_noise,
-        )
+        kwargs: dict[str, Any] = {
+            "arena": self.estimator_map,
+            "rangefinder": self.assumed_rangefinder or self.rangefinder,
+            "odometry": self.assumed_odometry or self.odometry_noise,
+        }
+        measurement = self.measurement.build(self.estimator_map, self.lidar)
+        # Only a non-default model is passed: the beam model is the Model's own default.
+        if measurement is not None:
+            kwargs["measurement"] = measurement
+        return Model(**kwargs)
 
     def prior(self, recording: Recording) -> Prior:
         """The estimators' prior for ``recording`` (every estimator gets this same one)."""
@@ -317,7 +458,9 @@ class Scenario:
             rng=world_stream,
             sensor=self.sensor,
         )
-        extra = {"scenario": self.name}
+        extra: dict[str, Any] = {"scenario": self.name}
+        if self.lidar is not None:
+            extra["lidar"] = to_dict(self.lidar)
         if self.prior_spec.kind == "gaussian":
             offset = prior_stream.multivariate_normal(np.zeros(3), self.prior_spec.cov)
             mean = recording.poses[0] + offset
@@ -350,8 +493,15 @@ class Scenario:
             model["odometry"] = to_dict(self.assumed_odometry)
         if model:
             out["model"] = model
+        if self.assumed_map is not None:
+            model["map"] = to_dict(self.assumed_map)
+            out["model"] = model
         if self.world:
             out["world"] = self.world
+        if self.lidar is not None:
+            out["lidar"] = to_dict(self.lidar)
+        if self.measurement.kind != "beam":
+            out["measurement"] = {"model": self.measurement.kind, **dict(self.measurement.parameters)}
         if self.kidnap_time is not None:
             out["kidnap"] = {"time": self.kidnap_time}
             if self.kidnap_pose is not None:

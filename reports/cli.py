@@ -36,6 +36,7 @@ from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenar
 from filter_zoo.comparisons.trials import EstimatorConfig
 from filter_zoo.reports.log_commands import add_log_commands
 from filter_zoo.reports.sweep_plan import DEFAULT_OUT, DEFAULT_SEED, sweep_plan
+from filter_zoo.reports.world_commands import add_world_commands
 
 PROGRAM = "filter-zoo"
 #: Exit status of a user error.
@@ -417,6 +418,7 @@ def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None =
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for add in (_add_list, _add_simulate, _add_run, _add_bench, _add_exercises, _add_report, add_log_commands):
         add(subparsers)
+    add_world_commands(subparsers)
     if extend is not None:
         extend(subparsers)
     return parser

@@ -3,16 +3,33 @@
 Recordings store their arena, rangefinder and noise models as JSON, and
 scenario files describe them in TOML; both go through :func:`to_dict` and
 :func:`from_dict`, so there is one definition of what each object's fields are.
+
+Every map has a tagged form: the arena, a polygon map (its boundary,
+obstacles, walls and circles), an occupancy grid and a scene file with its
+sliced grid. A grid's cells are written as a compact text field
+(``cells_zlib``: the ``int8`` cells, row 0 at the lowest ``y``, zlib-compressed
+and base64-encoded, with their ``shape``) so a 400 x 400 map stays a few
+kilobytes of JSON; :meth:`~filter_zoo.world.recording.Recording.save` moves
+them into an ``.npz`` array instead (:func:`split_cells`).
 """
 
 from __future__ import annotations
 
+import base64
+import binascii
 import dataclasses
+import zlib
 from typing import Any
 
+import numpy as np
+
 from filter_zoo.world.arena import Arena, Cylinder
+from filter_zoo.world.lidar import Lidar
+from filter_zoo.world.maps.grid import OccupancyGrid
+from filter_zoo.world.maps.polygon import PolygonMap
 from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.scene_world import SceneWorld
 
 #: The ``type`` tag of each configuration class, as written in files.
 CONFIG_TYPES: dict[str, type] = {
@@ -23,16 +40,98 @@ CONFIG_TYPES: dict[str, type] = {
     "student-t": StudentTRangeNoise,
     "beam-mixture": BeamMixtureNoise,
     "odometry": OdometryNoise,
+    "polygon-map": PolygonMap,
+    "occupancy-grid": OccupancyGrid,
+    "scene-world": SceneWorld,
+    "lidar": Lidar,
 }
 _TAGS = {cls: tag for tag, cls in CONFIG_TYPES.items()}
+#: The map classes a recording's or a scenario's ``arena`` may be.
+MAP_TYPES = (Arena, PolygonMap, OccupancyGrid, SceneWorld)
+#: Largest grid :func:`from_dict` decodes (cells): the cap of :func:`~filter_zoo.world.scene_maps.grid_from_scene`.
+MAX_GRID_CELLS = 25_000_000
+_TUPLE_FIELDS = ("centre", "beam_angles", "order", "origin")
+
+
+def _grid_to_dict(grid: OccupancyGrid) -> dict[str, Any]:
+    cells = np.ascontiguousarray(grid.cells, dtype=np.int8)
+    return {
+        "type": "occupancy-grid",
+        "shape": list(cells.shape),
+        "cells_zlib": base64.b64encode(zlib.compress(cells.tobytes(), 9)).decode("ascii"),
+        "resolution": grid.resolution,
+        "origin": list(grid.origin),
+        "robot_radius": grid.robot_radius,
+    }
+
+
+def _grid_cells(data: dict[str, Any], where: str) -> np.ndarray:
+    """Decode ``cells_zlib`` of shape ``shape`` (or take a ``cells`` array / nested list), capped in size."""
+    if "cells" in data:
+        cells = np.asarray(data["cells"])
+        if cells.size > MAX_GRID_CELLS:
+            raise ValueError(f"{where}.cells has {cells.size} cells, more than {MAX_GRID_CELLS}")
+        return cells
+    shape = data.get("shape")
+    if (
+        not isinstance(shape, list)
+        or len(shape) != 2
+        or not all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in shape)
+    ):
+        raise ValueError(f"{where}.shape must be [rows, columns] of positive integers, got {shape!r}")
+    if shape[0] * shape[1] > MAX_GRID_CELLS:
+        raise ValueError(f"{where}.shape {shape} has more than {MAX_GRID_CELLS} cells")
+    text = data.get("cells_zlib")
+    if not isinstance(text, str):
+        raise ValueError(f"{where}.cells_zlib must be base64 text, got {type(text).__name__}")
+    try:
+        # max_length stops a small, highly compressed field from unpacking to gigabytes.
+        inflater = zlib.decompressobj()
+        raw = inflater.decompress(base64.b64decode(text, validate=True), shape[0] * shape[1] + 1)
+    except (binascii.Error, zlib.error) as error:
+        raise ValueError(f"{where}.cells_zlib is not zlib-compressed base64 ({error})") from None
+    if len(raw) != shape[0] * shape[1]:
+        raise ValueError(f"{where}.cells_zlib holds {len(raw)} cells, not {shape[0]} x {shape[1]}")
+    return np.frombuffer(raw, dtype=np.int8).reshape(shape)
+
+
+def split_cells(data: Any, arrays: dict[str, np.ndarray], key: str = "arena_cells") -> Any:
+    """Move a tagged map's grid cells into ``arrays[key]`` (for an ``.npz``); returns the dict without them.
+
+    The dict keeps ``"cells_array": key`` in their place; :func:`join_cells` reverses it.
+    """
+    if not isinstance(data, dict):
+        return data
+    if data.get("type") == "occupancy-grid":
+        arrays[key] = _grid_cells(data, key)
+        return {k: v for k, v in data.items() if k not in ("cells_zlib", "shape")} | {"cells_array": key}
+    if data.get("type") == "scene-world":
+        return {**data, "grid": split_cells(data["grid"], arrays, key)}
+    return data
+
+
+def join_cells(data: Any, arrays: Any) -> Any:
+    """Put back cells :func:`split_cells` moved into ``arrays`` (anything indexable by name)."""
+    if not isinstance(data, dict):
+        return data
+    if data.get("type") == "occupancy-grid" and "cells_array" in data:
+        key = data["cells_array"]
+        return {k: v for k, v in data.items() if k != "cells_array"} | {"cells": arrays[key]}
+    if data.get("type") == "scene-world" and isinstance(data.get("grid"), dict):
+        return {**data, "grid": join_cells(data["grid"], arrays)}
+    return data
 
 
 def to_dict(obj: Any) -> Any:
     """A JSON/TOML-friendly nested dict with a ``type`` tag for each configuration object."""
+    if isinstance(obj, OccupancyGrid):
+        return _grid_to_dict(obj)
     if type(obj) in _TAGS:
         out: dict[str, Any] = {"type": _TAGS[type(obj)]}
         for f in dataclasses.fields(obj):
-            out[f.name] = to_dict(getattr(obj, f.name))
+            # Derived fields (a polygon map's segment array) are rebuilt by the constructor.
+            if f.init:
+                out[f.name] = to_dict(getattr(obj, f.name))
         return out
     if isinstance(obj, (tuple, list)):
         return [to_dict(item) for item in obj]
@@ -49,7 +148,7 @@ def from_dict(data: Any, expected: type | None = None, where: str = "config") ->
     data : dict
         Must carry a ``type`` tag unless ``expected`` says what it is.
     expected : type, optional
-        The class the data must describe.
+        The class the data must describe (any map class accepts every map type).
     where : str
         Dotted location used in error messages (``scenario.truth.noise``).
 
@@ -70,25 +169,51 @@ def from_dict(data: Any, expected: type | None = None, where: str = "config") ->
         raise ValueError(f"{where}.type = {tag!r} is not one of {allowed}")
     if expected is not None and cls is not expected and not _compatible(cls, expected):
         raise ValueError(f"{where}.type = {tag!r} is not allowed here; expected {_TAGS.get(expected)!r}")
-    names = {f.name for f in dataclasses.fields(cls)}
+    if cls is OccupancyGrid:
+        return _grid_from_dict(data, where)
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key == "type":
             continue
         if key not in names:
             raise ValueError(f"{where}.{key} is not a field of {_TAGS[cls]}; allowed: {sorted(names)}")
-        if key == "cylinders":
-            value = tuple(from_dict(item, Cylinder, f"{where}.cylinders[{i}]") for i, item in enumerate(value))
+        if key in ("cylinders", "circles"):
+            value = tuple(from_dict(item, Cylinder, f"{where}.{key}[{i}]") for i, item in enumerate(value))
         elif key == "noise":
             value = from_dict(value, None, f"{where}.noise")
-        elif key in ("centre", "beam_angles"):
+        elif key == "grid":
+            value = from_dict(value, OccupancyGrid, f"{where}.grid")
+        elif key in _TUPLE_FIELDS and value is not None:
             value = tuple(value)
         kwargs[key] = value
     return cls(**kwargs)
+
+
+def _grid_from_dict(data: dict[str, Any], where: str) -> OccupancyGrid:
+    allowed = {"type", "shape", "cells_zlib", "cells", "resolution", "origin", "robot_radius"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ValueError(f"{where}.{unknown[0]} is not a field of occupancy-grid; allowed: {sorted(allowed)}")
+    for key in ("resolution", "origin"):
+        if key not in data:
+            raise ValueError(f"{where}.{key} is missing")
+    cells = _grid_cells(data, where)
+    origin = data["origin"]
+    return OccupancyGrid(
+        cells,
+        data["resolution"],
+        tuple(origin) if isinstance(origin, list) else origin,
+        data.get("robot_radius", 0.0525),
+    )
 
 
 _NOISE_TYPES = (GaussianRangeNoise, StudentTRangeNoise, BeamMixtureNoise)
 
 
 def _compatible(cls: type, expected: type) -> bool:
-    return expected is None or (cls in _NOISE_TYPES and expected in _NOISE_TYPES)
+    if expected is None:
+        return True
+    if cls in MAP_TYPES and expected in MAP_TYPES:
+        return True
+    return cls in _NOISE_TYPES and expected in _NOISE_TYPES

@@ -17,6 +17,13 @@ File layout (``.npz``, written by :meth:`Recording.save`): arrays ``times``
 none), and ``config`` (), a JSON string with ``arena``, ``rangefinder``,
 ``odometry_noise`` (tagged dicts from :mod:`filter_zoo.world.config`), ``seed`` and
 ``format`` (the layout version).
+
+The arena may be any map of :data:`~filter_zoo.world.config.MAP_TYPES`: the
+assignment's arena, a polygon map (its tagged dict), an occupancy grid or a
+scene file with its sliced grid. A grid's cells are stored as the ``int8``
+array ``arena_cells`` (H, W) beside the others, under the same size cap, and
+its dict names that array (``"cells_array": "arena_cells"``). Format 2 added
+maps; files of format 1 (arena only) still load.
 """
 
 from __future__ import annotations
@@ -30,12 +37,14 @@ from typing import Any
 import numpy as np
 
 from filter_zoo.world.arena import Arena
-from filter_zoo.world.config import from_dict, to_dict
+from filter_zoo.world.config import from_dict, join_cells, split_cells, to_dict
 from filter_zoo.world.files import MAX_NPZ_BYTES, NPZ_ERRORS, atomic_write, describe_error, open_npz
 from filter_zoo.world.noise import OdometryNoise
 from filter_zoo.world.rangefinder import Rangefinder
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Layouts :meth:`Recording.load` reads (1: the arena only; 2: any map).
+READABLE_FORMATS = (1, 2)
 _ARRAYS = ("times", "poses", "executed", "odometry", "ranges", "collisions")
 
 
@@ -58,7 +67,8 @@ class Recording:
     collisions : numpy.ndarray of bool, shape (K,)
         Whether the robot was stopped by an obstacle during the interval.
     arena, rangefinder, odometry_noise
-        The true world that produced the data.
+        The true world that produced the data (``arena``: any map of
+        :data:`~filter_zoo.world.config.MAP_TYPES`).
     kidnap_step : int
         Index ``k`` such that the robot was teleported between ``poses[k]``
         and ``poses[k + 1]`` (-1 for none).
@@ -134,15 +144,16 @@ class Recording:
     def save(self, path: str | os.PathLike) -> Path:
         """Write the documented ``.npz`` layout atomically (temp file, then rename)."""
         path = Path(path)
+        map_arrays: dict[str, np.ndarray] = {}
         config = {
             "format": FORMAT_VERSION,
-            "arena": to_dict(self.arena),
+            "arena": split_cells(to_dict(self.arena), map_arrays),
             "rangefinder": to_dict(self.rangefinder),
             "odometry_noise": to_dict(self.odometry_noise),
             "seed": self.seed,
             "extra": self.extra,
         }
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        arrays = {name: getattr(self, name) for name in _ARRAYS} | map_arrays
         return atomic_write(
             path,
             lambda stream: np.savez(
@@ -182,14 +193,21 @@ class Recording:
             config = json.loads(str(data["config"]))
             if not isinstance(config, dict):
                 raise ValueError(f"config must be a JSON object, got {type(config).__name__}")
-            if config.get("format") != FORMAT_VERSION:
-                raise ValueError(f"recording format {config.get('format')!r} is not {FORMAT_VERSION}")
+            if config.get("format") not in READABLE_FORMATS:
+                raise ValueError(f"recording format {config.get('format')!r} is not one of {READABLE_FORMATS}")
+            arena = config.get("arena")
+            if config["format"] == 1 or not isinstance(arena, dict):
+                arena = from_dict(arena, Arena, "recording.arena")
+            else:
+                if "cells_array" in arena and arena["cells_array"] != "arena_cells":
+                    raise ValueError(f"arena.cells_array must name 'arena_cells', got {arena['cells_array']!r}")
+                arena = from_dict(join_cells(arena, data), Arena, "recording.arena")
             kidnap = data["kidnap_step"]
             if kidnap.shape != () or kidnap.dtype.kind not in "iu":
                 raise ValueError(f"kidnap_step must be one integer, got {kidnap!r}")
             return cls(
                 **{name: data[name] for name in _ARRAYS},
-                arena=from_dict(config["arena"], Arena, "recording.arena"),
+                arena=arena,
                 rangefinder=from_dict(config["rangefinder"], Rangefinder, "recording.rangefinder"),
                 odometry_noise=from_dict(config["odometry_noise"], OdometryNoise, "recording.odometry_noise"),
                 kidnap_step=int(kidnap),

@@ -205,8 +205,9 @@ def simulate(
         Default ``Arena()``: 4 m square, one cylinder. Any
         :class:`~filter_zoo.world.maps.protocol.Map` (a polygon map, an
         occupancy grid) runs too, its PyBullet scene from
-        :class:`~filter_zoo.world.scene_maps.MapScene`; such a recording is not
-        saveable yet (its file format stores an arena).
+        :class:`~filter_zoo.world.scene_maps.MapScene`; a
+        :class:`~filter_zoo.world.scene_world.SceneWorld` casts against its
+        own scene file.
     rangefinder : Rangefinder
         Beams, max range and the true range noise. Default ``Rangefinder()``.
     odometry_noise : OdometryNoise
@@ -264,6 +265,9 @@ def simulate(
 
         if isinstance(arena, Arena):
             scene = Scene(arena, rangefinder)
+        elif hasattr(arena, "open_scene"):
+            # A scene file as the true world (SceneWorld): its own rays, not those of its sliced grid.
+            scene = arena.open_scene()
         else:
             from filter_zoo.world.scene_maps import MapScene
 
