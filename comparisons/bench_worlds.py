@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from filter_zoo.comparisons.bench import median_seconds
+from filter_zoo.comparisons.bench.harness import median_seconds
 from filter_zoo.world.lidar import lds_360
 from filter_zoo.world.likelihood import LikelihoodFieldModel
 from filter_zoo.world.maps import office_grid

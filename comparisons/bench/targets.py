@@ -24,6 +24,16 @@ def first_row(column: str) -> Reader:
     return lambda case: float(case["rows"][0][column])
 
 
+def row_named(prefix: str, column: str) -> Reader:
+    """Read ``column`` of the case's row whose ``what`` starts with ``prefix``."""
+
+    def read(case: Mapping[str, Any]) -> float:
+        (row,) = (row for row in case["rows"] if str(row["what"]).startswith(prefix))
+        return float(row[column])
+
+    return read
+
+
 @dataclass(frozen=True)
 class Target:
     """One target: ``wall(case) <relation> bound`` (and the same on CPU time with ``cpu``)."""
@@ -88,6 +98,32 @@ TARGETS: tuple[Target, ...] = (
         for name, key in (
             ("{kind} ray-cast / linear model, same estimator", "{kind}_ray_cast_over_linear_model"),
             ("{kind} ray-cast model / bare filterpy linear", "{kind}_ray_cast_over_bare_filterpy"),
+        )
+    ),
+    # The grid casters on the office grid (400 x 400 at 5 cm, 3.5 m, particle-filter pattern, one thread).
+    *(
+        target
+        for caster, label in (
+            ("OccupancyGrid.cast", "exact grid caster"),
+            ("GridLookupTable.cast", "grid lookup table"),
+        )
+        for target in (
+            Target(
+                f"{label} rays/s, office grid (one thread)",
+                "grid_maps",
+                row_named(caster, "rays_per_s"),
+                row_named(caster, "rays_per_cpu_s"),
+                ">=",
+                25e6,
+            ),
+            Target(
+                f"{label} speed-up vs rayTestBatch, same grid",
+                "grid_maps",
+                row_named(caster, "speedup_vs_rayTestBatch"),
+                row_named(caster, "speedup_vs_rayTestBatch_cpu"),
+                ">=",
+                50.0,
+            ),
         )
     ),
 )
