@@ -90,8 +90,10 @@ def _grid_cells(data: dict[str, Any], where: str) -> np.ndarray:
         raw = inflater.decompress(base64.b64decode(text, validate=True), shape[0] * shape[1] + 1)
     except (binascii.Error, zlib.error) as error:
         raise ValueError(f"{where}.cells_zlib is not zlib-compressed base64 ({error})") from None
-    if len(raw) != shape[0] * shape[1]:
-        raise ValueError(f"{where}.cells_zlib holds {len(raw)} cells, not {shape[0]} x {shape[1]}")
+    expected = shape[0] * shape[1]
+    if len(raw) != expected or inflater.unconsumed_tail:
+        held = f"more than {expected}" if len(raw) > expected or inflater.unconsumed_tail else str(len(raw))
+        raise ValueError(f"{where}.cells_zlib holds {held} cells, not {shape[0]} x {shape[1]}")
     return np.frombuffer(raw, dtype=np.int8).reshape(shape)
 
 
