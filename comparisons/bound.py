@@ -137,7 +137,18 @@ def measurement_information(arena: Arena, rangefinder: Rangefinder, poses: np.nd
     """``sum_b i_b h_b^T h_b`` at each pose: shape (N, 3, 3) for ``poses`` (N, 3).
 
     Beams with nothing within max range have a zero Jacobian row and add nothing.
+
+    Raises
+    ------
+    ValueError
+        For a map without exact range derivatives (an occupancy grid, a scene
+        file): the bound is left undefined there rather than approximated.
     """
+    if not hasattr(arena, "cast_jacobian"):
+        raise ValueError(
+            f"the Cramer-Rao bound needs exact range derivatives (the arena or a polygon map), "
+            f"which a {type(arena).__name__} does not give"
+        )
     _, jacobian, _ = arena.cast_jacobian(np.atleast_2d(poses), rangefinder.angles, rangefinder.max_range)
     return range_fisher_information(rangefinder.noise) * np.einsum("nbi,nbj->nij", jacobian, jacobian)
 

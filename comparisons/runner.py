@@ -522,7 +522,7 @@ def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[st
     Those are the runs with a stored trial (a sweep re-run with fewer
     ``runs`` keeps dividing by the bound of all the trials it tabulates).
     A bound that cannot be computed in floating point (overflow, a singular
-    information matrix) is removed rather than kept stale; the summary then
+    information matrix) or is not defined on the map (an occupancy grid) is removed rather than kept stale; the summary then
     shows NaN ratios for that scenario.
 
     Returns
@@ -542,7 +542,7 @@ def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[st
                 bound = scenario_bound(recordings, [scenario.prior(r) for r in recordings])
             if not np.isfinite(bound.covariance).all():
                 raise FloatingPointError("non-finite covariance")
-        except (FloatingPointError, OverflowError, np.linalg.LinAlgError) as error:
+        except (FloatingPointError, OverflowError, np.linalg.LinAlgError, ValueError) as error:
             store.remove_bound(scenario.name)
             problems.append(f"no Cramer-Rao bound for scenario {scenario.name!r} ({error}); its ratios are NaN")
             continue

@@ -156,12 +156,25 @@ def file_data_uri(path: str | Path, mime: str) -> str:
 
 
 def draw_arena(ax: plt.Axes, arena: Arena) -> None:
-    """Walls and cylinders of ``arena`` on ``ax`` with equal aspect and metre axes."""
+    """The map on ``ax`` with equal aspect and metre axes.
+
+    The arena: walls and cylinders; a polygon map: its edges and circles; an
+    occupancy grid (or a scene file's sliced grid): its non-free cells.
+    """
     x_min, x_max, y_min, y_max = arena.bounds
-    ax.add_patch(
-        mpatches.Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, fill=False, edgecolor="black", linewidth=2)
-    )
-    for cylinder in arena.cylinders:
+    grid = getattr(arena, "grid", arena)
+    if hasattr(grid, "cells"):
+        # Occupied black, unknown grey, free left blank, row 0 at the bottom as in the map.
+        shade = np.where(grid.cells == 0, np.nan, np.where(grid.cells > 0, 1.0, 0.35))
+        ax.imshow(shade, origin="lower", extent=grid.bounds, cmap="Greys", vmin=0, vmax=1, zorder=0)
+    elif hasattr(arena, "segments"):
+        for x1, y1, x2, y2 in arena.segments:
+            ax.plot([x1, x2], [y1, y2], color="black", linewidth=1.5)
+    else:
+        ax.add_patch(
+            mpatches.Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, fill=False, edgecolor="black", linewidth=2)
+        )
+    for cylinder in getattr(arena, "cylinders", getattr(arena, "circles", ())):
         ax.add_patch(mpatches.Circle((cylinder.x, cylinder.y), cylinder.radius, color="#bbbbbb", zorder=1))
     margin = 0.1 * (x_max - x_min)
     ax.set_xlim(x_min - margin, x_max + margin)
