@@ -120,7 +120,8 @@ def test_both_casters_agree_on_walls_and_surfaces(quick_run: tuple[int, str, dic
 
 def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict]) -> None:
     targets = quick_run[2]["targets"]
-    assert len(targets) == 11
+    # 11 for the arena's casters and the filters, 4 for the grid casters (rays/s and speed-up, two casters).
+    assert len(targets) == 15
     for target in targets:
         assert set(target) == {"target", "measured", "bound", "met", "measured_cpu", "met_cpu"}
         assert isinstance(target["met"], bool) and isinstance(target["met_cpu"], bool)

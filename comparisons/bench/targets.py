@@ -25,10 +25,10 @@ def first_row(column: str) -> Reader:
 
 
 def row_named(prefix: str, column: str) -> Reader:
-    """Read ``column`` of the case's row whose ``what`` starts with ``prefix``."""
+    """Read ``column`` of the case's row whose ``caster`` label starts with ``prefix``."""
 
     def read(case: Mapping[str, Any]) -> float:
-        (row,) = (row for row in case["rows"] if str(row["what"]).startswith(prefix))
+        (row,) = (row for row in case["rows"] if str(row["caster"]).startswith(prefix))
         return float(row[column])
 
     return read
