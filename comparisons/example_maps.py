@@ -4,7 +4,7 @@
   (:func:`~filter_zoo.world.maps.office.office_grid`) in ROS map_server format,
   the map a user's own map_server map replaces in ``office.toml``;
 * ``samurai.yaml`` + ``samurai.png``: ``pybullet_data``'s ``samurai.urdf``
-  sliced at the sensor's height (:data:`SAMURAI_SLICE`), the estimators' map
+  sliced at the sensor's height (:data:`SAMURAI_BOUNDS` and the other ``SAMURAI_*`` constants), the estimators' map
   of the ``samurai`` built-in (what ``filter-zoo map-from-scene`` makes).
 
 Images are PNG (map_server reads PNG as it reads PGM), a few kilobytes
@@ -22,26 +22,21 @@ from filter_zoo.world.maps import OccupancyGrid, office_grid, write_map_server
 
 #: Where the shipped example files live.
 EXAMPLES = Path(__file__).resolve().parent / "examples"
-#: How the samurai built-in's grid is sliced from its scene: the walled courtyard and what surrounds it.
-SAMURAI_SLICE = {
-    "scene": "samurai.urdf",
-    "resolution": 0.1,
-    "bounds": (-15.0, 15.0, -14.0, 14.0),
-    "free_seed": (0.0, 0.0),
-}
+#: How the samurai built-in's grid is sliced from its scene (the walled courtyard and what surrounds it):
+#: scene, cell side (m), bounds (x_min, x_max, y_min, y_max) and the free point whose space is kept.
+SAMURAI_SCENE = "samurai.urdf"
+SAMURAI_RESOLUTION = 0.1
+SAMURAI_BOUNDS = (-15.0, 15.0, -14.0, 14.0)
+SAMURAI_FREE_SEED = (0.0, 0.0)
 
 
 def samurai_grid(robot_radius: float = 0.0525) -> OccupancyGrid:
-    """``samurai.urdf`` sliced by ``rayTestBatch`` as :data:`SAMURAI_SLICE` says (about a second)."""
+    """``samurai.urdf`` sliced by ``rayTestBatch`` as the ``SAMURAI_*`` constants say (about a second)."""
     from filter_zoo.world.scene_maps import FileScene, grid_from_scene
 
-    with FileScene(SAMURAI_SLICE["scene"], robot_radius=robot_radius) as scene:
+    with FileScene(SAMURAI_SCENE, robot_radius=robot_radius) as scene:
         return grid_from_scene(
-            scene,
-            SAMURAI_SLICE["resolution"],
-            bounds=SAMURAI_SLICE["bounds"],
-            free_seed=SAMURAI_SLICE["free_seed"],
-            robot_radius=robot_radius,
+            scene, SAMURAI_RESOLUTION, bounds=SAMURAI_BOUNDS, free_seed=SAMURAI_FREE_SEED, robot_radius=robot_radius
         )
 
 

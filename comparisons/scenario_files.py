@@ -254,9 +254,9 @@ def _world_kwargs(data: Mapping[str, Any], prefix: str, base_dir: Path | None, b
             kwargs["rangefinder"] = rangefinder if "noise" in table else lidar.rangefinder()
         else:
             kwargs["rangefinder"] = from_dict(table, Rangefinder, f"{prefix}rangefinder")
-    elif "lidar" in data:
+    elif lidar is not None and "lidar" in data:
         kwargs["rangefinder"] = lidar.rangefinder()
-    if "lidar" in data and "controller" not in data:
+    if lidar is not None and "lidar" in data and "controller" not in data:
         # The assignment's drive on the new beams; a given controller is kept as written.
         kwargs["controller"] = braitenberg_for(lidar)
     if "measurement" in data:

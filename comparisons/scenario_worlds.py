@@ -139,8 +139,8 @@ def _scene_world(
     if "resolution" not in table:
         raise ValueError(f"{where}.resolution is missing: the cell side (m) of the scene's slice")
     resolution = _positive(where, "resolution", table["resolution"])
-    bounds = _finite_numbers(where, "bounds", table["bounds"], 4) if "bounds" in table else None
-    seed = _finite_numbers(where, "free_seed", table["free_seed"], 2) if "free_seed" in table else None
+    bounds: Any = _finite_numbers(where, "bounds", table["bounds"], 4) if "bounds" in table else None
+    seed: Any = _finite_numbers(where, "free_seed", table["free_seed"], 2) if "free_seed" in table else None
     radius = _DEFAULT_RADIUS if robot_radius is None else robot_radius
     local = _resolve(base_dir, name, f"{where}.scene")
     scene_path = str(local) if local.is_file() else name
