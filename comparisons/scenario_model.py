@@ -41,6 +41,7 @@ from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.parameters import Interval, Options, SafeName, check_value
 from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
 from filter_zoo.world.arena import Arena
+from filter_zoo.world.beam_model import BeamModel
 from filter_zoo.world.config import MAP_TYPES, to_dict
 from filter_zoo.world.controllers import Braitenberg, Constant, RuleBased
 from filter_zoo.world.integrators import integrator_by_name
@@ -169,7 +170,8 @@ class MeasurementSpec:
     ----------
     kind : {"beam", "likelihood-field"}
         ``beam``: ray casting on the estimators' map with the assumed range
-        noise (the estimators' default); ``likelihood-field``: amcl's model,
+        noise (the estimators' default; with a lidar whose ``max_beams`` keeps
+        fewer beams, on those beams only); ``likelihood-field``: amcl's model,
         which needs an occupancy grid and a lidar.
     parameters : tuple of (name, value) pairs
         For ``likelihood-field``: any of :data:`LIKELIHOOD_PARAMETERS`
@@ -195,8 +197,12 @@ class MeasurementSpec:
             raise ValueError(f"measurement.{parameters[0][0]} is only for kind = 'likelihood-field', not {self.kind!r}")
         object.__setattr__(self, "parameters", parameters)
 
-    def build(self, world_map: Any, lidar: Lidar | None) -> LikelihoodFieldModel | None:
-        """The model object (``None`` for the beam model, the estimators' default).
+    def build(self, world_map: Any, lidar: Lidar | None, noise: Any = None) -> BeamModel | LikelihoodFieldModel | None:
+        """The model object, or ``None`` for the estimators' default (the beam model on every beam).
+
+        The beam model is built only when a lidar keeps fewer beams for the
+        estimators than it scans (amcl's ``max_beams``): then it scores those
+        beams with the assumed range ``noise``.
 
         Raises
         ------
@@ -204,7 +210,9 @@ class MeasurementSpec:
             The likelihood field on a map that is not an occupancy grid or without a lidar, or a bad parameter.
         """
         if self.kind == "beam":
-            return None
+            if lidar is None or lidar.estimator_indices().size == lidar.beam_count:
+                return None
+            return BeamModel(world_map, lidar, noise)
         if not isinstance(world_map, OccupancyGrid):
             raise ValueError(
                 f"measurement.kind = 'likelihood-field' needs an occupancy grid as the estimators' map, "
@@ -372,7 +380,7 @@ class Scenario:
             )
         if isinstance(self.controller, RuleBased) and beams != 5:
             raise ValueError(f"scenario.controller 'rule-based' needs the assignment's five beams, got {beams}")
-        self.measurement.build(self.estimator_map, self.lidar)
+        self.measurement.build(self.estimator_map, self.lidar, self.rangefinder.noise)
 
     @property
     def estimator_map(self) -> Any:
@@ -403,8 +411,8 @@ class Scenario:
             "rangefinder": self.assumed_rangefinder or self.rangefinder,
             "odometry": self.assumed_odometry or self.odometry_noise,
         }
-        measurement = self.measurement.build(self.estimator_map, self.lidar)
-        # Only a non-default model is passed: the beam model is the Model's own default.
+        measurement = self.measurement.build(self.estimator_map, self.lidar, kwargs["rangefinder"].noise)
+        # Only a non-default model is passed: the beam model on every beam is the Model's own default.
         if measurement is not None:
             kwargs["measurement"] = measurement
         return Model(**kwargs)

@@ -106,6 +106,13 @@ def test_office_model_carries_the_likelihood_field():
     np.testing.assert_array_equal(model.measurement.grid.cells, office_grid().cells)
 
 
+@MODELS_PENDING
+def test_samurai_model_scores_the_lidars_max_beams():
+    model = SCENARIOS["samurai"].model()
+    # 271 beams, max_beams 60: amcl's step (271 - 1) // 59 = 4 keeps beams 0, 4, ..., 268.
+    np.testing.assert_array_equal(model.measurement.beams, np.arange(0, 271, 4))
+
+
 def test_likelihood_field_needs_a_grid_and_a_lidar():
     with pytest.raises(ValueError, match="needs an occupancy grid"):
         Scenario("x", measurement=MeasurementSpec("likelihood-field"))
