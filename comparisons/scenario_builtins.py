@@ -37,12 +37,11 @@ import math
 
 from filter_zoo.comparisons.example_maps import EXAMPLES
 from filter_zoo.comparisons.scenario_model import (
-    MeasurementSpec,
     PriorSpec,
     Scenario,
     StartDistribution,
-    braitenberg_for,
 )
+from filter_zoo.comparisons.scenario_sensors import MeasurementSpec, braitenberg_for
 from filter_zoo.world.arena import Arena
 from filter_zoo.world.controllers import Constant
 from filter_zoo.world.lidar import Lidar, lds_360

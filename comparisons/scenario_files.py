@@ -46,8 +46,8 @@ from filter_zoo.comparisons.scenario_model import (
     PriorSpec,
     Scenario,
     StartDistribution,
-    braitenberg_for,
 )
+from filter_zoo.comparisons.scenario_sensors import braitenberg_for
 from filter_zoo.comparisons.scenario_worlds import (
     base_directory,
     lidar_from_table,

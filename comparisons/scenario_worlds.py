@@ -36,7 +36,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from filter_zoo.comparisons.scenario_model import LIKELIHOOD_PARAMETERS, MEASUREMENT_KINDS, MeasurementSpec
+from filter_zoo.comparisons.scenario_sensors import LIKELIHOOD_PARAMETERS, MEASUREMENT_KINDS, MeasurementSpec
 from filter_zoo.world.lidar import LIDAR_PRESETS, Lidar
 from filter_zoo.world.maps import PolygonMap, office_grid, read_map_server
 from filter_zoo.world.scene_world import SceneWorld

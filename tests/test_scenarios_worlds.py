@@ -12,7 +12,8 @@ import yaml
 
 from filter_zoo.comparisons.example_maps import EXAMPLES, samurai_grid, write_example_maps
 from filter_zoo.comparisons.scenario_files import load_scenario, scenario_from_dict
-from filter_zoo.comparisons.scenario_model import MeasurementSpec, Scenario, braitenberg_for
+from filter_zoo.comparisons.scenario_model import Scenario
+from filter_zoo.comparisons.scenario_sensors import MeasurementSpec, braitenberg_for
 from filter_zoo.comparisons.scenarios import SCENARIOS, list_scenarios
 from filter_zoo.reports.cli import main
 from filter_zoo.world.controllers import Braitenberg
