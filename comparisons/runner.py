@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import hashlib
 import json
 import math
@@ -73,6 +74,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from filter_zoo import estimators
 from filter_zoo.comparisons.bound import scenario_bound
 from filter_zoo.comparisons.environment import package_versions
 from filter_zoo.comparisons.scenarios import Scenario
@@ -135,7 +137,7 @@ def trial_task(
 ) -> TrialResult:
     """Run one trial; an exception becomes a ``status="failed"`` result with its traceback."""
     seed = estimator_seed(root_seed, scenario.name, run, estimator.label)
-    info = {"spawn_key": list(seed.spawn_key), "root_seed": root_seed}
+    info = {"spawn_key": list(seed.spawn_key), "root_seed": root_seed, "tags": estimator_tags(estimator.name)}
     try:
         return run_trial(scenario, estimator, recording, seed, run, info)
     except Exception as error:  # noqa: BLE001 - a failing estimator must not stop the sweep
@@ -143,6 +145,17 @@ def trial_task(
 
 
 # ---------------------------------------------------------------- configuration
+def estimator_tags(name: str) -> dict[str, Any]:
+    """The tags of estimator ``name`` as a plain dict, stored so a report can group results without importing it.
+
+    ``{}`` when the class cannot be loaded here (its trials then fail with their own message).
+    """
+    try:
+        return dataclasses.asdict(estimators.get_tags(name))
+    except (ImportError, ValueError):
+        return {}
+
+
 def _merged_config(
     store: ResultsStore,
     scenarios: Sequence[Scenario],
@@ -168,12 +181,13 @@ def _merged_config(
         stored_scenarios[scenario.name] = tables
     stored_estimators = dict(existing.get("estimators", {}))
     for estimator in estimators:
-        entry = _plain(estimator.to_dict())
+        entry = _plain({**estimator.to_dict(), "tags": estimator_tags(estimator.name)})
         stored = stored_estimators.get(estimator.label)
         if stored is not None and stored.get("spec", stored) != entry["spec"]:
             raise ValueError(f"estimator label {estimator.label!r} in {str(store.path)!r} had other parameters")
         # The first spelling stays on record; another spelling of the same spec is the same estimator.
-        stored_estimators.setdefault(estimator.label, entry)
+        # Fields an older record lacks (its tags) are filled in.
+        stored_estimators[estimator.label] = {**entry, **(stored or {})}
     return {
         "format": 1,
         "root_seed": root_seed,

@@ -32,7 +32,7 @@ that are not portable in file names (``/ \\ : * ? " < > |``) replaced by
 
 ``sweep.json`` holds ``root_seed``, ``runs``, ``scenarios`` (name -> the
 scenario's tables, :meth:`~filter_zoo.comparisons.scenarios.Scenario.to_dict`),
-``estimators`` (label -> ``{"name", "params", "label", "spec"}``, ``spec``
+``estimators`` (label -> ``{"name", "params", "label", "spec", "tags"}``, ``spec``
 being :attr:`~filter_zoo.comparisons.trials.EstimatorConfig.spec`, the canonical spelling), ``spawn_keys``
 (how each stream's ``numpy.random.SeedSequence`` spawn key is formed),
 ``command`` (the command line) and ``versions`` (Python and package versions).
@@ -44,13 +44,14 @@ A trial file's arrays are those of :class:`~filter_zoo.comparisons.trials.TrialR
 diagnostic); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
 ``status`` (``"ok"`` or ``"failed"``), ``error`` (the traceback of a failed
 trial), ``kidnap_step``, ``info`` (estimator name, parameters, canonical
-``spec``, ``class`` as ``module:QualName``, spawn keys; enough to label
+``spec``, ``class`` as ``module:QualName``, ``tags`` (the estimator's tags as a dict), spawn keys; enough to label
 results without importing the estimator) and
 ``metrics`` (:class:`~filter_zoo.comparisons.metrics.TrialMetrics`).
 
 The summary is CSV rather than Parquet: every tool reads it, and it needs no
 pyarrow. Its columns: ``scenario``, ``estimator`` (the label),
-``estimator_name``, ``estimator_spec`` (the canonical spec), ``run``, ``status``, ``error`` (last line of the
+``estimator_name``, ``estimator_spec`` (the canonical spec), ``estimator_family`` (the ``family`` tag stored
+at sweep time: ``particle``, ``gaussian`` or ``other``), ``run``, ``status``, ``error`` (last line of the
 traceback), every :class:`~filter_zoo.comparisons.metrics.TrialMetrics` field,
 ``bound_position_rms``, ``rmse_to_bound`` (position RMSE over the
 scenario's bound, over the steps ``ratio_basis`` names: ``"whole run"``, or
@@ -96,6 +97,7 @@ from filter_zoo.comparisons.bound import Bound
 from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
 from filter_zoo.comparisons.metrics import bound_ratio_terms, diagnostic_shares, ratio_basis
 from filter_zoo.comparisons.trials import TrialResult
+from filter_zoo.estimators.tags import FAMILIES as ESTIMATOR_FAMILIES
 from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
 from filter_zoo.world.recording import Recording
 
@@ -475,7 +477,9 @@ class ResultsStore:
         """One row per stored trial, built from the trial files (columns in the module docstring)."""
         rows = []
         bounds: dict[str, Bound | None] = {}
-        scenario_tables = self.config().get("scenarios", {})
+        config = self.config()
+        scenario_tables = config.get("scenarios", {})
+        estimator_records = config.get("estimators", {})
         for _, meta in self._readable_trials():
             scenario = meta["scenario"]
             if scenario not in bounds:
@@ -485,6 +489,7 @@ class ResultsStore:
                 "estimator": meta["label"],
                 "estimator_name": meta["info"].get("estimator", meta["label"]),
                 "estimator_spec": meta["info"].get("spec", meta["label"]),
+                "estimator_family": _stored_family(meta["info"], estimator_records.get(meta["label"], {})),
                 "run": int(meta["run"]),
                 "status": meta["status"],
                 "error": meta["error"].strip().splitlines()[-1] if meta["error"].strip() else "",
@@ -529,6 +534,14 @@ class ResultsStore:
         table["bound_position_rms"] = table["scenario"].map(bounds)
         table["ratio_basis"] = table["scenario"].map(summary.groupby("scenario")["ratio_basis"].first())
         return table
+
+
+def _stored_family(info: dict[str, Any], record: dict[str, Any]) -> str:
+    """The estimator family stored with a trial (its ``info["tags"]``, else ``sweep.json``'s), or ``"other"``."""
+    for tags in (info.get("tags"), record.get("tags")):
+        if isinstance(tags, dict) and tags.get("family") in ESTIMATOR_FAMILIES:
+            return str(tags["family"])
+    return "other"
 
 
 def _config_problem(config: Any) -> str:
