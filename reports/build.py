@@ -7,12 +7,15 @@ self-contained file (figures embedded as base64, inline CSS, no scripts, no
 network), plus every figure as a PNG, the animated GIF and the per-trial table
 ``trials.csv`` beside it. The sections are those of
 :data:`filter_zoo.reports.sections.SECTIONS`, in that order, then the
-reproducibility footer. Nothing is simulated: rebuilding from the same
+reproducibility footer. Nothing is simulated, and no estimator named in the
+results is imported (labels and families come from the stored results; see
+:mod:`filter_zoo.reports.catalogue`): rebuilding from the same
 directory gives the same page (but for the time it was generated).
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -33,6 +36,7 @@ def build_report(
     *,
     command: Sequence[str] | str | None = None,
     progress: bool | None = None,
+    allow_plugins: bool = False,
 ) -> Path:
     """Write ``OUT/index.html`` (and PNGs, GIF, ``trials.csv``) from a results directory.
 
@@ -46,6 +50,9 @@ def build_report(
         The command line to print in the footer (default: ``sys.argv``).
     progress : bool or None
         Show a progress bar on stderr (``None``: only on a terminal).
+    allow_plugins : bool
+        Allow importing plug-in estimators named in the results (only the animation re-runs one);
+        by default nothing named in the results directory is imported.
 
     Returns
     -------
@@ -58,7 +65,9 @@ def build_report(
 
     out = Path(out)
     writer = FigureWriter(out)
-    context = ReportContext.open(results, out, writer)
+    context = ReportContext.open(results, out, writer, allow_plugins=allow_plugins)
+    for line in context.skipped:
+        print(f"filter-zoo: warning: {line}", file=sys.stderr)
     files = [context.export_trials_csv().name]
     sections = []
     with tqdm(

@@ -10,11 +10,13 @@ commas (``--estimators pf:particle_count=2000,ekf``; a comma followed by
 ``key=value`` continues the previous estimator's parameters). Results are
 filed under labels such as ``pf[particle_count=2000]``.
 
-``filter-zoo report`` runs the default comparison sweep (sized to finish in
-about three minutes on a 2-core machine) and the assignment's exercises into
-``filter-zoo-report/results`` and writes ``filter-zoo-report/index.html``;
-``filter-zoo report DIR`` builds the report from an existing results directory
-without running or simulating anything.
+``filter-zoo report`` runs the default comparison sweep (a first batch, then
+runs added only where a part (i) claim is undecided, within a budget of trials
+and wall clock: :mod:`filter_zoo.reports.adaptive`) and the assignment's
+exercises into ``filter-zoo-report/results`` and writes
+``filter-zoo-report/index.html``; ``filter-zoo report DIR`` builds the report
+from an existing results directory without running, simulating or importing
+anything named in it (``--allow-plugins`` permits importing plug-ins).
 
 Errors (unknown names, bad parameters, unwritable directories, bad scenario
 files) print one line on stderr and exit with status 2; no traceback.
@@ -34,6 +36,7 @@ from typing import Any, NoReturn
 from filter_zoo import estimators
 from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenarios
 from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.reports.adaptive import BUDGET_SECONDS, budget_help
 from filter_zoo.reports.sweep_plan import DEFAULT_OUT, DEFAULT_SEED, sweep_plan
 
 PROGRAM = "filter-zoo"
@@ -268,31 +271,67 @@ def handle_report(args: argparse.Namespace) -> int:
         results = Path(args.directory)
         if not results.is_dir():
             raise CommandError(f"results directory {str(results)!r} does not exist")
-        if any(getattr(args, name) is not None for name in ("runs", "scenarios", "estimators")):
-            raise CommandError("--runs, --scenarios and --estimators choose a new sweep; they cannot be used with DIR")
+        chosen = [name for name in ("runs", "scenarios", "estimators", "budget_trials", "budget_seconds")]
+        if any(getattr(args, name) is not None for name in chosen):
+            raise CommandError(
+                "--runs, --scenarios, --estimators and the budget choose a new sweep; they cannot be used with DIR"
+            )
     else:
         results = _run_report_sweep(args, out)
-    index = build_report(results, out, command=_command(args))
+    index = build_report(results, out, command=_command(args), allow_plugins=args.allow_plugins)
     print(f"report written to {index}")
     return 0
 
 
 def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
-    """Run what ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``)."""
-    from filter_zoo.comparisons.exercises import exercise_settings, run_exercises
+    """Run what ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``).
 
+    Without ``--runs`` (and without ``--quick``) the run counts are chosen sequentially
+    (:mod:`filter_zoo.reports.adaptive`); ``--runs N`` forces N runs everywhere.
+    """
+    from filter_zoo.comparisons.exercises import exercise_settings, run_exercises
+    from filter_zoo.comparisons.runner import make_executor
+    from filter_zoo.comparisons.sequential import Budget
+    from filter_zoo.reports import adaptive
+
+    sequential = args.runs is None and not args.quick
+    if not sequential and (args.budget_trials is not None or args.budget_seconds is not None):
+        raise CommandError(
+            "--budget-trials and --budget-seconds size the sequential run; they cannot be used with --runs or --quick"
+        )
     plan = sweep_plan(args.scenarios, args.estimators, args.runs, args.quick)
     results = out / ("results-quick" if args.quick else "results")
     passes = [(chosen_scenarios(names, plan.duration), split_estimators(text)) for names, text in plan.passes]
-    run_passes(passes, plan.runs, args.seed, results, workers=args.workers, command=_command(args), announce=True)
+    if not sequential:
+        run_passes(passes, plan.runs, args.seed, results, workers=args.workers, command=_command(args), announce=True)
+    else:
+        budget = Budget(
+            args.budget_trials if args.budget_trials is not None else adaptive.BUDGET_TRIALS,
+            args.budget_seconds if args.budget_seconds is not None else adaptive.BUDGET_SECONDS,
+        )
+        executor, close = make_executor(args.workers)
+        try:
+            record = adaptive.run_report_sweep(
+                passes,
+                args.seed,
+                results,
+                budget=budget,
+                run_first_batch=lambda runs: run_passes(
+                    passes, runs, args.seed, results, workers=args.workers, command=_command(args), announce=True
+                ),
+                executor=executor,
+                command=_command(args),
+            )
+        finally:
+            close()
+        print(
+            f"{PROGRAM}: sequential runs: {len(record.looks)} look(s), stopped: {record.stopped}",
+            file=sys.stderr,
+            flush=True,
+        )
     print(f"{PROGRAM}: running the assignment's exercises into {results}", file=sys.stderr, flush=True)
     run_exercises(results, exercise_settings(quick=args.quick))
-    trials = sum(len(scenarios) * len(configs) * plan.runs for scenarios, configs in passes)
-    print(
-        f"{PROGRAM}: all {trials} trials of the sweep are in {results}; building the report in {out}",
-        file=sys.stderr,
-        flush=True,
-    )
+    print(f"{PROGRAM}: the sweep is in {results}; building the report in {out}", file=sys.stderr, flush=True)
     return results
 
 
@@ -326,8 +365,11 @@ _TEXTS = {
     "report": (
         "run the default comparison (or read DIR) and write an HTML report",
         "Without DIR: run the default sweep (see --scenarios, --estimators, --runs) and the assignment's "
-        "exercises into OUT/results, then write OUT/index.html. With DIR: build the report from that results "
-        "directory without running or simulating anything.",
+        "exercises into OUT/results, then write OUT/index.html. Run counts: a first batch of every scenario and "
+        "estimator, then runs added only for the scenarios and estimators of undecided part (i) claims "
+        "(Bonferroni over a fixed maximum of looks keeps the error rate), within --budget-trials and "
+        "--budget-seconds; --runs N forces N runs. With DIR: build the report from that results directory without "
+        "running, simulating or importing anything named in it.",
     ),
 }
 
@@ -397,7 +439,26 @@ def _add_report(subparsers: argparse._SubParsersAction) -> None:
     )
     report.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
     report.add_argument(
-        "--runs", type=positive_int, help="Monte Carlo runs per scenario (default: sized to ~3 minutes)"
+        "--runs",
+        type=positive_int,
+        help="force N Monte Carlo runs per scenario and estimator (default: chosen sequentially, see the budget)",
+    )
+    report.add_argument(
+        "--budget-trials",
+        type=positive_int,
+        help=f"most trials the sequential looks may add ({budget_help()})",
+    )
+    report.add_argument(
+        "--budget-seconds",
+        type=duration,
+        help=f"wall-clock limit (s) of the sequential sweep (default {BUDGET_SECONDS:g}); a look that would end "
+        "past it is shrunk or not started",
+    )
+    report.add_argument(
+        "--allow-plugins",
+        action="store_true",
+        help="with DIR: allow importing plug-in estimators (module:Class) named in the results, to re-run one "
+        "for the animation (default: nothing named in DIR is imported)",
     )
     report.add_argument("--scenarios", help="comma-separated scenario names (default: the report's standard set)")
     report.add_argument("--estimators", help="comma-separated estimator specs, e.g. 'pf:particle_count=500,ekf'")

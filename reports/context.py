@@ -25,10 +25,12 @@ class ReportContext:
     writer : reports.figures.FigureWriter
     """
 
-    def __init__(self, store: Any, out: Path, writer: Any) -> None:
+    def __init__(self, store: Any, out: Path, writer: Any, *, allow_plugins: bool = False) -> None:
+        from filter_zoo.reports.catalogue import catalogue
         from filter_zoo.reports.figures import Palette
 
         self.store = store
+        self.allow_plugins = bool(allow_plugins)
         self.out = Path(out)
         self.writer = writer
         self.config = store.config()
@@ -48,7 +50,16 @@ class ReportContext:
             name for name in stored_scenarios if name not in configured_scenarios
         ]
         self.palette = Palette(self.labels)
+        #: What each estimator is (family tag, parameters), from the stored results: nothing is imported.
+        self.stored = catalogue(self.config, self.summary)
         self.notes: list[str] = []
+        #: Unreadable files the store skipped (one line each), shown on the page and printed on stderr.
+        self.skipped = list(store.skipped_files())
+        if self.skipped:
+            self.notes.append(
+                f"{len(self.skipped)} damaged file(s) were skipped and are missing from every table: "
+                + "; ".join(self.skipped)
+            )
         failed = self.summary[self.summary["status"] != "ok"]
         if len(failed):
             self.notes.append(
@@ -60,14 +71,18 @@ class ReportContext:
         self._trials: dict[tuple[str, str, int], Any] = {}
 
     @classmethod
-    def open(cls, results: str | Path, out: str | Path, writer: Any) -> ReportContext:
-        """Load the store at ``results`` (``ValueError`` if it is not a results directory)."""
+    def open(cls, results: str | Path, out: str | Path, writer: Any, *, allow_plugins: bool = False) -> ReportContext:
+        """Load the store at ``results`` (``ValueError`` if it is not a results directory).
+
+        ``allow_plugins`` lets figures that re-run an estimator (the animation) import a plug-in
+        (``module:Class``) named in the results; without it nothing named there is imported.
+        """
         from filter_zoo.comparisons.store import ResultsStore
 
         path = Path(results)
         if not (path / "trials").is_dir():
             raise ValueError(f"{str(path)!r} is not a results directory (no trials/ folder)")
-        return cls(ResultsStore(path), Path(out), writer)
+        return cls(ResultsStore(path), Path(out), writer, allow_plugins=allow_plugins)
 
     # ------------------------------------------------------------ data access
     def trial(self, scenario: str, label: str, run: int) -> Any:
@@ -115,19 +130,15 @@ class ReportContext:
         return None if rows.empty else rows.iloc[0]
 
     def is_particle(self, label: str) -> bool:
-        """Whether ``label`` is a particle filter: a built-in particle family, or it reported a particle count."""
-        from filter_zoo.reports.part_i import PARTICLE_FAMILIES
-
-        if self.names.get(label, label) in PARTICLE_FAMILIES or label.split("[")[0] in PARTICLE_FAMILIES:
-            return True
-        rows = self.summary[self.summary["estimator"] == label]
-        return "particles_mean" in rows and bool(rows["particles_mean"].notna().any())
+        """Whether ``label`` is a particle filter, by its stored ``family`` tag."""
+        entry = self.stored.get(label)
+        return entry is not None and entry.family == "particle"
 
     def particle_count(self, label: str) -> int | None:
         """The particle count of a particle filter label (its parameter, else the mean count it reported)."""
         if not self.is_particle(label):
             return None
-        params = self.params.get(label, {})
+        params = self.stored[label].params
         for key in ("particle_count", "particles", "max_particles"):
             if key in params:
                 return int(params[key])
@@ -137,20 +148,25 @@ class ReportContext:
         return None
 
     def effective_params(self, scenario: str, label: str) -> dict[str, Any]:
-        """Every parameter of ``label`` as it ran (defaults included), from a freshly built estimator.
-
-        Falls back to the parameters stored in ``sweep.json`` when the estimator cannot be built here.
-        """
-        try:
-            return self.rebuild_estimator(scenario, label).get_params()
-        except (ImportError, KeyError, ValueError):
-            return dict(self.params.get(label, {}))
+        """Every parameter of ``label`` as it ran (defaults included), from its stored canonical spec."""
+        entry = self.stored.get(label)
+        return dict(entry.params) if entry is not None else dict(self.params.get(label, {}))
 
     def rebuild_estimator(self, scenario: str, label: str) -> Any:
+        """A fresh estimator of ``label`` for ``scenario``, to re-run a stored trial.
+
+        Raises
+        ------
+        ValueError
+            The estimator is a plug-in (``module:Class``) and plug-ins are not allowed: importing a
+            module named in a results directory would run its code.
+        """
         from filter_zoo.comparisons.scenarios import scenario_from_dict
         from filter_zoo.comparisons.trials import EstimatorConfig
 
         entry = self.config["estimators"][label]
+        if ":" in entry["name"] and not self.allow_plugins:
+            raise ValueError(f"{label!r} is a plug-in ({entry['name']}); pass --allow-plugins to import it")
         config = EstimatorConfig(entry["name"], entry.get("params", {}), entry.get("label", label))
         return config.build(scenario_from_dict(self.config["scenarios"][scenario]).model())
 
@@ -186,6 +202,19 @@ class ReportContext:
             if name not in chosen or label == name:
                 chosen[name] = label
         return list(chosen.values())
+
+    @functools.cached_property
+    def findings(self) -> list[Any]:
+        """The part (i) findings (:func:`filter_zoo.reports.part_i.findings`), judged once for every section.
+
+        After the report's sequential run, the claims it fixed are judged at its per-look level.
+        """
+        from filter_zoo.reports import part_i
+        from filter_zoo.reports.adaptive import level_scale, load_record
+
+        record = load_record(self.store.path)
+        planned = record.planned if record is not None and record.planned else None
+        return part_i.findings(self.summary, self.stored, planned=planned, level_scale=level_scale(record))
 
     @functools.cached_property
     def exercises(self) -> Any:

@@ -44,6 +44,7 @@ def table_from_frame(
     formats: Mapping[str, Callable[[Any, pd.Series], str]] | None = None,
     best: Mapping[str, str] | None = None,
     text_columns: Sequence[str] = (),
+    details: Mapping[str, Callable[[Any, pd.Series], str]] | None = None,
 ) -> Table:
     """A :class:`Table` from a DataFrame.
 
@@ -63,8 +64,12 @@ def table_from_frame(
         column (ignoring NaN) are highlighted.
     text_columns : sequence of str
         Left-aligned, non-numeric columns.
+    details : mapping
+        Text column -> ``function(value, record)`` giving what its cells show in a
+        collapsible ``<details>`` element ("" for none).
     """
     formats = dict(formats or {})
+    details = dict(details or {})
     best = dict(best or {})
     winners: dict[str, float] = {}
     for column, direction in best.items():
@@ -81,7 +86,8 @@ def table_from_frame(
         for column in frame.columns:
             raw = record[column]
             if column in text_columns:
-                cells.append(Cell(str(raw), None, "text", str(column)))
+                more = details[column](raw, record) if column in details else ""
+                cells.append(Cell(str(raw), None, "text", str(column), more))
                 continue
             numeric = _as_float(raw)
             css = "best" if column in winners and numeric is not None and numeric == winners[column] else ""
@@ -104,6 +110,11 @@ def parameters_text(name: str, params: Mapping[str, Any]) -> str:
     """``name(key=value, ...)`` of an estimator's parameters (the model left out)."""
     inner = ", ".join(f"{key}={value!r}" for key, value in params.items() if key != "model")
     return f"{name}({inner})"
+
+
+def non_default_text(params: Mapping[str, Any]) -> str:
+    """``key=value, ...`` of the parameters that differ from the defaults, or ``"defaults"``."""
+    return ", ".join(f"{key}={value!r}" for key, value in params.items()) or "defaults"
 
 
 def slug(text: str) -> str:

@@ -25,12 +25,14 @@ class Paragraph:
 
 @dataclass
 class Cell:
-    """A table cell: displayed ``text``, unrounded ``value`` (numbers only), CSS class, column key."""
+    """A table cell: displayed ``text``, unrounded ``value`` (numbers only), CSS class, column key, details."""
 
     text: str
     value: float | None = None
     css: str = ""
     column: str = ""
+    #: Shown in a collapsible ``<details>`` element after the text ("" for none).
+    details: str = ""
 
 
 @dataclass

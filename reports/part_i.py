@@ -1,22 +1,43 @@
-"""Section 6: the assignment's part (i) claims, checked against this run's numbers.
+"""The assignment's part (i) claims, each decided by a paired test on this run's trials.
 
 The reference assignment (Exercise 3 part (i)) argues, without measuring, that
 
 1. a Kalman filter is cheaper than a particle filter (matrix algebra instead
-   of many particles);
-2. truncating the Gaussian to the valid region and renormalising avoids the
-   particle filter's collapse problems near obstacles;
-3. a particle filter can exploit a known non-Gaussian sensor noise that a
+   of many particles): judged **at equal accuracy** on the particle filter's
+   cost-accuracy frontier (:func:`filter_zoo.comparisons.frontier.cost_at_equal_accuracy`);
+2. (as an improvement on the particle filter) a Kalman filter tracks at
+   least as accurately;
+3. truncating the Gaussian to the valid region and renormalising avoids the
+   particle filter's collapse problems near obstacles: judged where
+   truncation acts (the ``wide-belief`` scenario first), with the share of
+   steps it acted on quoted for every scenario it ran in;
+4. a particle filter can exploit a known non-Gaussian sensor noise that a
    Kalman filter cannot;
-4. (implicitly, by the Gaussian assumption on the prior) a Kalman filter
-   cannot represent "no idea where I am", so a uniform prior hurts it.
+5. (by the Gaussian prior) a Kalman filter cannot represent "no idea where I
+   am", so a uniform prior hurts it.
 
-:func:`findings` turns the aggregate table of a sweep into sentences about
-each claim. Every number in a sentence is a value of the aggregate table
-(recorded in :attr:`Finding.quotes` so tests can check it), and each finding
-says whether the numbers agree with the claim, contradict it, or cannot
-decide it (95 % confidence intervals overlap, or the sweep lacks the
-estimators or scenarios needed).
+Every claim is a :class:`~filter_zoo.comparisons.verdicts.Claim` about two
+estimators on the same recordings, judged by
+:func:`~filter_zoo.comparisons.verdicts.judge` (Wilcoxon signed-rank for
+continuous metrics, exact McNemar for success flags, BCa bootstrap
+intervals, Holm's correction across the claims). Nothing is decided by
+whether two intervals overlap. A claim the runs cannot decide says the
+smallest difference they could have detected; a claim the sweep cannot test
+says what is missing.
+
+Estimator families come from the stored ``family`` tags
+(:mod:`filter_zoo.reports.catalogue`), never from names.
+
+The cost claim's paired test. On a monotone frontier the particle filter's
+cost at the Kalman filter's accuracy lies between the costs of the two swept
+particle counts that bracket that accuracy. If the frontier says the
+particle filter costs more, the test compares the Kalman filter's step CPU
+with the *less* accurate bracket (cheaper than equal accuracy): a particle
+filter that costs significantly more even there costs more at equal
+accuracy. If the frontier says it costs less, the test uses the *more*
+accurate bracket. Either way a significant result is a valid conclusion
+about equal accuracy; a significant result the other way says nothing and
+leaves the claim undecided.
 """
 
 from __future__ import annotations
@@ -24,371 +45,429 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
+import numpy as np
 import pandas as pd
 
-from filter_zoo.reports.figures import family
+from filter_zoo.comparisons.frontier import EqualAccuracy, cost_at_equal_accuracy
+from filter_zoo.comparisons.verdicts import Claim, Verdict, judge
+from filter_zoo.reports.catalogue import StoredEstimator
 
 #: Cost column the cost claim is judged on: CPU time (``process_time``) of a predict plus an update,
-#: which other processes on a busy machine do not inflate as they do wall time (both are quoted).
+#: which other processes on a busy machine do not inflate as wall time is.
 COST = "step_cpu_mean"
-#: Aggregate column quoted as "times the bound": pooled RMSE over the whole-run bound.
-RATIO = "pooled_rmse_to_bound"
-#: Estimator families treated as Gaussian (Kalman-type) filters.
-KALMAN_FAMILIES = ("ekf", "ukf", "ckf", "enkf")
-#: Estimator families treated as particle filters.
-PARTICLE_FAMILIES = ("pf", "pf-seed", "amcl")
+#: Family-wise error rate across one report's claims.
+ALPHA = 0.05
+#: Topics, in page order.
+TOPICS = ("cost", "accuracy", "truncation", "non-gaussian", "uniform-prior")
+#: Where each claim is judged, first match wins (then any scenario with what it needs).
+PREFERRED = {
+    "cost": ("tracking",),
+    "accuracy": ("tracking",),
+    "truncation": ("wide-belief", "near-cylinder", "tracking"),
+    "non-gaussian": ("heavy-tailed",),
+    "uniform-prior": ("global",),
+}
+#: How a claim's verdict reads for the assignment: "same", or for the cost claim's two bracket tests
+#: the verdict the assignment gets when the test agrees (a disagreement is not informative).
+READINGS = ("same", "agrees-only", "contradicts-only")
 
 
 @dataclass(frozen=True)
-class Quote:
-    """One number a sentence quotes: ``aggregate[scenario, estimator][column] * scale``.
-
-    Attributes
-    ----------
-    scenario, estimator, column : str
-        Where in the aggregate table the value comes from.
-    value : float
-        The unscaled aggregate value.
-    scale : float
-        Display factor (1000 for seconds shown as milliseconds, 100 for percent).
-    """
-
-    scenario: str
-    estimator: str
-    column: str
-    value: float
-    scale: float = 1.0
-
-    @property
-    def text(self) -> str:
-        """The value as printed in the sentence."""
-        return number(self.value * self.scale)
-
-
-@dataclass
-class Finding:
-    """One generated statement about a part (i) claim.
+class PlannedClaim:
+    """A part (i) claim as a paired claim, before it is judged.
 
     Attributes
     ----------
     topic : str
-        ``"cost"``, ``"accuracy"``, ``"truncation"``, ``"non-gaussian"`` or ``"uniform-prior"``.
-    text : str
-        The sentence(s), every number taken from :attr:`quotes`.
-    verdict : str
-        ``"agrees"``, ``"contradicts"``, ``"undecided"`` (intervals overlap),
-        ``"measured"`` (a clear difference where the assignment makes no claim)
-        or ``"missing"`` (the sweep lacks what the claim needs).
-    quotes : list of Quote
+        One of :data:`TOPICS`.
+    claim : Claim
+    reading : str
+        One of :data:`READINGS` (see :func:`assignment_verdict`).
     """
 
     topic: str
+    claim: Claim
+    reading: str = "same"
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-friendly form (stored with a sequential run)."""
+        claim = self.claim
+        return {
+            "topic": self.topic,
+            "reading": self.reading,
+            "claim": {
+                "name": claim.name,
+                "scenario": claim.scenario,
+                "baseline": claim.baseline,
+                "other": claim.other,
+                "metric": claim.metric,
+                "direction": claim.direction,
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object]) -> PlannedClaim:
+        """Inverse of :meth:`to_dict`."""
+        claim = dict(data["claim"])  # type: ignore[call-overload]
+        return cls(str(data["topic"]), Claim(**claim), str(data.get("reading", "same")))
+
+
+@dataclass
+class Finding:
+    """The page's statement about one part (i) claim.
+
+    Attributes
+    ----------
+    topic : str
+    scenario : str
+        Where it was judged ("" if nowhere).
+    text : str
+        The sentence(s).
+    verdict : {"agrees", "contradicts", "undecided", "missing"}
+        For the assignment's claim; ``missing``: the sweep lacks what it needs.
+    judged : Verdict or None
+        The paired test's verdict.
+    effect : str
+        The effect with its interval, as shown.
+    """
+
+    topic: str
+    scenario: str
     text: str
     verdict: str
-    quotes: list[Quote] = field(default_factory=list)
+    judged: Verdict | None = None
+    effect: str = ""
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def p_text(self) -> str:
+        """``p = ... (Holm ...)`` of the paired test, or ``""``."""
+        if self.judged is None or not math.isfinite(self.judged.result.p_value):
+            return ""
+        result = self.judged.result
+        return f"{result.test} p = {number(result.p_value)}, Holm-adjusted {number(self.judged.p_adjusted)}"
 
 
 def number(value: float) -> str:
-    """Three significant figures, as every part (i) sentence prints numbers."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "n/a"
-    if math.isinf(value):
-        return "inf"
+    """Three significant figures (``n/a`` for NaN)."""
+    if value is None or not math.isfinite(value):
+        return "n/a" if value is None or math.isnan(value) else ("inf" if value > 0 else "-inf")
     return f"{value:.3g}"
 
 
-class _Table:
-    """Look-ups into the aggregate table that remember what they quoted."""
+def assignment_verdict(reading: str, word: str) -> str:
+    """The assignment's verdict from a paired claim's verdict ``word`` (see :data:`READINGS`)."""
+    if reading == "same" or word == "undecided":
+        return word
+    if word == "agrees":
+        return "agrees" if reading == "agrees-only" else "contradicts"
+    return "undecided"
 
-    def __init__(self, aggregate: pd.DataFrame) -> None:
-        self.frame = aggregate
-        self.quotes: list[Quote] = []
 
-    def labels(self, scenario: str, families: Sequence[str]) -> list[str]:
-        rows = self.frame[self.frame["scenario"] == scenario]
-        return [label for label in rows["estimator"] if family(label) in families]
+# ---------------------------------------------------------------- reading the trial table
+class _Trials:
+    """Means over the finished runs of the trial table, and estimators by family."""
 
-    def value(self, scenario: str, label: str, column: str) -> float:
-        rows = self.frame[(self.frame["scenario"] == scenario) & (self.frame["estimator"] == label)]
-        if rows.empty or column not in rows:
+    def __init__(self, summary: pd.DataFrame, stored: Mapping[str, StoredEstimator]) -> None:
+        self.summary = summary
+        self.ok = summary[summary["status"] == "ok"] if len(summary) else summary
+        self.stored = stored
+        self.scenarios = list(dict.fromkeys(summary["scenario"])) if len(summary) else []
+
+    def labels(self, scenario: str, family: str, *, truncating: bool | None = None) -> list[str]:
+        present = dict.fromkeys(self.ok.loc[self.ok["scenario"] == scenario, "estimator"])
+        chosen = [label for label in present if label in self.stored and self.stored[label].family == family]
+        if truncating is not None:
+            chosen = [label for label in chosen if self.stored[label].truncates == truncating]
+        return chosen
+
+    def mean(self, scenario: str, label: str, column: str) -> float:
+        rows = self.ok[(self.ok["scenario"] == scenario) & (self.ok["estimator"] == label)]
+        if column == "success":
+            return float((~rows["lost"].astype(bool)).mean()) if len(rows) else math.nan
+        if column not in rows:
             return math.nan
-        return float(rows.iloc[0][column])
-
-    def quote(self, scenario: str, label: str, column: str, scale: float = 1.0) -> str:
-        quoted = Quote(scenario, label, column, self.value(scenario, label, column), scale)
-        self.quotes.append(quoted)
-        return quoted.text
-
-    def interval(self, scenario: str, label: str, column: str, scale: float = 1.0) -> str:
-        """``"value (95 % CI low-high)"`` with each bound quoted."""
-        text = self.quote(scenario, label, column, scale)
-        low, high = self.value(scenario, label, f"{column}_low"), self.value(scenario, label, f"{column}_high")
-        if math.isnan(low) or math.isnan(high):
-            return text
-        return (
-            f"{text} (95 % CI {self.quote(scenario, label, column + '_low', scale)} to "
-            f"{self.quote(scenario, label, column + '_high', scale)})"
-        )
+        values = rows[column].astype(float)
+        values = values[np.isfinite(values)]
+        return float(values.mean()) if len(values) else math.nan
 
     def best(self, scenario: str, labels: Sequence[str], column: str, largest: bool = False) -> str | None:
-        values = {label: self.value(scenario, label, column) for label in labels}
+        values = {label: self.mean(scenario, label, column) for label in labels}
         finite = {label: value for label, value in values.items() if math.isfinite(value)}
         if not finite:
             return None
-        return (max if largest else min)(finite, key=finite.get)
+        return (max if largest else min)(finite, key=finite.__getitem__)
 
-    def separated(self, scenario: str, first: str, second: str, column: str) -> bool:
-        """Whether the 95 % intervals of ``column`` for two labels do not overlap."""
-        a_low, a_high = self.value(scenario, first, f"{column}_low"), self.value(scenario, first, f"{column}_high")
-        b_low, b_high = self.value(scenario, second, f"{column}_low"), self.value(scenario, second, f"{column}_high")
-        if any(math.isnan(v) for v in (a_low, a_high, b_low, b_high)):
-            return False
-        return a_high < b_low or b_high < a_low
+    def where(self, topic: str, usable) -> str | None:
+        for name in (*PREFERRED[topic], *self.scenarios):
+            if name in self.scenarios and usable(name):
+                return name
+        return None
 
 
-def _pick(scenarios: Sequence[str], preferred: Sequence[str]) -> str | None:
-    for name in preferred:
-        if name in scenarios:
-            return name
-    return None
+# ---------------------------------------------------------------- planning the claims
+def frontier(trials: _Trials, scenario: str) -> list[EqualAccuracy]:
+    """The particle filter's cost at each default Gaussian filter's accuracy in ``scenario`` ([] if it cannot)."""
+    counts = particle_counts(trials, scenario)
+    kalman = trials.labels(scenario, "gaussian", truncating=True)
+    if len(set(counts.values())) < 2 or not kalman:
+        return []
+    try:
+        return cost_at_equal_accuracy(trials.summary, scenario, kalman, counts, cost=COST, seed=0)
+    except ValueError:
+        return []
 
 
-def _truncated(params: Mapping[str, Any] | None) -> bool:
-    return bool((params or {}).get("truncate", True))
+def particle_counts(trials: _Trials, scenario: str) -> dict[str, int]:
+    """``{label: particle count}`` of the particle-family estimator swept over the most particle counts."""
+    rows = trials.ok[trials.ok["scenario"] == scenario]
+    if "particles_mean" not in rows:
+        return {}
+    by_name: dict[str, dict[str, int]] = {}
+    for label in trials.labels(scenario, "particle"):
+        values = rows.loc[rows["estimator"] == label, "particles_mean"].astype(float).dropna()
+        if len(values):
+            by_name.setdefault(trials.stored[label].name, {})[label] = int(round(float(values.median())))
+    if not by_name:
+        return {}
+    return max(by_name.values(), key=lambda counts: len(set(counts.values())))
 
 
-def findings(aggregate: pd.DataFrame, params: Mapping[str, Mapping[str, Any]] | None = None) -> list[Finding]:
-    """Statements about each part (i) claim from an aggregate table.
+def _cost_claim(trials: _Trials) -> PlannedClaim | str:
+    scenario = trials.where("cost", lambda s: bool(frontier(trials, s)))
+    if scenario is None:
+        return (
+            "The sweep has no scenario with a default Gaussian filter and a particle filter at two or more "
+            "particle counts, so the cost at equal accuracy cannot be read off."
+        )
+    outcomes = frontier(trials, scenario)
+    costs = {outcome.kalman: outcome.kalman_cost for outcome in outcomes}
+    chosen = next(outcome for outcome in outcomes if outcome.kalman == min(costs, key=costs.__getitem__))
+    counts = particle_counts(trials, scenario)
+    ordered = sorted(counts, key=counts.__getitem__)
+    if chosen.status == "unreached":
+        rival, direction, reading = ordered[-1], "greater", "agrees-only"
+    elif chosen.status == "below-range":
+        rival, direction, reading = ordered[0], "less", "contradicts-only"
+    elif chosen.cost_ratio >= 1:
+        rival, direction, reading = chosen.bracket[0], "greater", "agrees-only"
+    else:
+        rival, direction, reading = chosen.bracket[-1], "less", "contradicts-only"
+    return PlannedClaim("cost", Claim("cost", scenario, chosen.kalman, rival, COST, direction), reading)
+
+
+def _accuracy_claim(trials: _Trials) -> PlannedClaim | str:
+    def usable(s: str) -> bool:
+        return bool(trials.labels(s, "gaussian", truncating=True) and trials.labels(s, "particle"))
+
+    scenario = trials.where("accuracy", usable)
+    if scenario is None:
+        return "The sweep has no scenario with both a Gaussian and a particle filter, so accuracy is not compared."
+    best_k = trials.best(scenario, trials.labels(scenario, "gaussian", truncating=True), "position_rmse")
+    best_p = trials.best(scenario, trials.labels(scenario, "particle"), "position_rmse")
+    if best_k is None or best_p is None:
+        return f"No finite RMSE in {scenario}."
+    return PlannedClaim("accuracy", Claim("accuracy", scenario, best_p, best_k, "position_rmse", "less"))
+
+
+def truncation_pairs(trials: _Trials, scenario: str) -> list[tuple[str, str]]:
+    """``(truncating, not truncating)`` label pairs of one Gaussian filter in ``scenario``."""
+    on = trials.labels(scenario, "gaussian", truncating=True)
+    off = trials.labels(scenario, "gaussian", truncating=False)
+    return [(a, b) for a in on for b in off if trials.stored[a].name == trials.stored[b].name]
+
+
+def _truncation_claim(trials: _Trials) -> PlannedClaim | str:
+    scenario = trials.where("truncation", lambda s: bool(truncation_pairs(trials, s)))
+    if scenario is None:
+        return (
+            "The sweep has no Gaussian filter both with and without truncation (e.g. ekf and "
+            "ekf:truncate=False), so the truncation claim cannot be checked."
+        )
+    on, off = truncation_pairs(trials, scenario)[0]
+    return PlannedClaim("truncation", Claim("truncation", scenario, off, on, "position_rmse", "less"))
+
+
+def _versus_claim(trials: _Trials, topic: str, metric: str) -> PlannedClaim | str:
+    def usable(s: str) -> bool:
+        return bool(trials.labels(s, "gaussian") and trials.labels(s, "particle"))
+
+    scenario = trials.where(topic, usable)
+    if scenario is None or scenario not in PREFERRED[topic]:
+        wanted = " or ".join(PREFERRED[topic])
+        return f"The sweep has no {wanted} scenario with both a Gaussian and a particle filter, so it is not checked."
+    largest = metric == "success"
+    best_k = trials.best(scenario, trials.labels(scenario, "gaussian"), metric, largest)
+    best_p = trials.best(scenario, trials.labels(scenario, "particle"), metric, largest)
+    if best_k is None or best_p is None:
+        return f"No finite {metric} in {scenario}."
+    direction = "greater" if largest else "less"
+    return PlannedClaim(topic, Claim(topic, scenario, best_k, best_p, metric, direction))
+
+
+def plan(summary: pd.DataFrame, stored: Mapping[str, StoredEstimator]) -> tuple[list[PlannedClaim], dict[str, str]]:
+    """The part (i) claims this trial table can test, and for the others why not (``{topic: reason}``)."""
+    trials = _Trials(summary, stored)
+    made = {
+        "cost": _cost_claim(trials),
+        "accuracy": _accuracy_claim(trials),
+        "truncation": _truncation_claim(trials),
+        "non-gaussian": _versus_claim(trials, "non-gaussian", "position_rmse"),
+        "uniform-prior": _versus_claim(trials, "uniform-prior", "success"),
+    }
+    planned = [value for value in made.values() if isinstance(value, PlannedClaim)]
+    missing = {topic: value for topic, value in made.items() if isinstance(value, str)}
+    return planned, missing
+
+
+# ---------------------------------------------------------------- judging and wording
+def effect_text(verdict: Verdict) -> str:
+    """The paired effect with its interval, on a readable scale (ratio, points or difference)."""
+    result = verdict.result
+    confidence = f"{result.confidence * 100:.3g} % BCa"
+    if result.scale == "log_ratio":
+        return (
+            f"ratio {number(math.exp(result.effect))} [{number(math.exp(result.low))}, "
+            f"{number(math.exp(result.high))}] ({confidence})"
+        )
+    if result.scale == "rate_difference":
+        return (
+            f"{number(result.effect * 100)} points [{number(result.low * 100)}, {number(result.high * 100)}] "
+            f"({confidence})"
+        )
+    return f"difference {number(result.effect)} [{number(result.low)}, {number(result.high)}] ({confidence})"
+
+
+def detectable_text(verdict: Verdict) -> str:
+    """The smallest effect the runs could have detected (80 % power), readable."""
+    value = verdict.detectable
+    if not math.isfinite(value):
+        return f"with {verdict.result.n} paired runs no effect could be detected"
+    if verdict.result.scale == "log_ratio":
+        return f"the {verdict.result.n} paired runs could have detected a ratio below {number(math.exp(-value))} or above {number(math.exp(value))}"
+    if verdict.result.scale == "rate_difference":
+        return f"the {verdict.result.n} paired runs could have detected a difference of {number(value * 100)} points"
+    return f"the {verdict.result.n} paired runs could have detected a difference of {number(value)}"
+
+
+_STATEMENTS = {
+    "cost": "a Kalman filter is cheaper than a particle filter at equal accuracy",
+    "accuracy": "a Kalman filter tracks at least as accurately as a particle filter",
+    "truncation": "truncating the Gaussian to the free space helps near obstacles",
+    "non-gaussian": "a particle filter exploits a known non-Gaussian noise that a Kalman filter cannot",
+    "uniform-prior": "a uniform prior hurts a Kalman filter (it cannot represent it)",
+}
+
+
+def statement(topic: str) -> str:
+    """The assignment's claim of ``topic``, in words."""
+    return _STATEMENTS[topic]
+
+
+def findings(
+    summary: pd.DataFrame,
+    stored: Mapping[str, StoredEstimator],
+    *,
+    planned: Sequence[PlannedClaim] | None = None,
+    alpha: float = ALPHA,
+    level_scale: float = 1.0,
+    seed: int = 0,
+) -> list[Finding]:
+    """One finding per part (i) topic (in :data:`TOPICS` order), each from its paired test.
 
     Parameters
     ----------
-    aggregate : pandas.DataFrame
-        :meth:`filter_zoo.comparisons.store.ResultsStore.aggregate` output (columns
-        ``scenario``, ``estimator``, ``position_rmse`` with ``_low``/``_high``,
-        ``success_rate`` with ``success_low``/``success_high``, ``step_cost_mean``...).
-    params : mapping, optional
-        Estimator label -> its parameters (to tell ``ekf`` from ``ekf[truncate=False]``).
-
-    Returns
-    -------
-    list of Finding
-        In the order cost, accuracy, truncation, non-Gaussian noise, uniform prior.
+    summary : pandas.DataFrame
+        The trial table (:meth:`~filter_zoo.comparisons.store.ResultsStore.summary`).
+    stored : mapping of str to StoredEstimator
+        :func:`~filter_zoo.reports.catalogue.catalogue` of the same results.
+    planned : sequence of PlannedClaim, optional
+        The claims to judge (those a sequential run chose); default :func:`plan`.
+    alpha : float
+        Family-wise error rate across the claims.
+    level_scale : float
+        Share of ``alpha`` for this look (``1 / max_looks`` after a sequential run).
+    seed : int
+        Seed of the bootstrap intervals.
     """
-    params = dict(params or {})
-    scenarios = list(dict.fromkeys(aggregate["scenario"]))
-    out = [_cost_and_accuracy(aggregate, scenarios, params)]
-    out = [finding for pair in out for finding in pair]
-    out.append(_truncation(aggregate, scenarios, params))
-    out.append(_non_gaussian(aggregate, scenarios, params))
-    out.append(_uniform_prior(aggregate, scenarios, params))
+    fresh, missing = plan(summary, stored)
+    planned = list(fresh if planned is None else planned)
+    known = set(summary["estimator"])
+    usable = [p for p in planned if {p.claim.baseline, p.claim.other} <= known]
+    verdicts = (
+        judge(summary, [p.claim for p in usable], alpha=alpha, level_scale=level_scale, seed=seed) if usable else []
+    )
+    judged = {p.topic: (p, v) for p, v in zip(usable, verdicts)}
+    trials = _Trials(summary, stored)
+    out = []
+    for topic in TOPICS:
+        if topic not in judged:
+            reason = missing.get(topic, "The claim's estimators did not run.")
+            out.append(Finding(topic, "", reason, "missing"))
+            continue
+        planned_claim, verdict = judged[topic]
+        out.append(_finding(trials, planned_claim, verdict))
     return out
 
 
-def _default_kalman(table: _Table, scenario: str, params: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    """Kalman filters as configured by default (truncation on), for the cost and accuracy claims."""
-    return [label for label in table.labels(scenario, KALMAN_FAMILIES) if _truncated(params.get(label))]
-
-
-def _cost_and_accuracy(aggregate, scenarios, params) -> list[Finding]:
-    table = _Table(aggregate)
-    scenario = _pick(scenarios, ("tracking", *scenarios))
-    kalman = _default_kalman(table, scenario, params) if scenario else []
-    particle = table.labels(scenario, PARTICLE_FAMILIES) if scenario else []
-    if not kalman or not particle:
-        missing = Finding(
-            "cost",
-            "The sweep has no scenario with both a Kalman and a particle filter, so the cost claim cannot be checked.",
-            "missing",
-        )
-        return [
-            missing,
-            Finding("accuracy", "Accuracy of Kalman vs particle filters: not measured in this sweep.", "missing"),
-        ]
-    cheap_k = table.best(scenario, kalman, COST)
-    cheap_p = table.best(scenario, particle, COST)
-    cost_k = table.value(scenario, cheap_k, COST)
-    dear_p = table.best(scenario, particle, COST, largest=True)
-    # A fair price comparison is at equal accuracy: the cheapest particle filter whose RMSE is
-    # within the cheapest Kalman filter's upper confidence limit.
-    limit = table.value(scenario, cheap_k, "position_rmse_high")
-    if not math.isfinite(limit):
-        limit = table.value(scenario, cheap_k, "position_rmse")
-    comparable = [label for label in particle if table.value(scenario, label, "position_rmse") <= limit]
-    rival = table.best(scenario, comparable, COST) if comparable else None
-    text = (
-        f"Cost ({scenario}): the cheapest Kalman filter, {cheap_k}, takes "
-        f"{table.interval(scenario, cheap_k, COST, 1000)} ms of CPU per step "
-        f"({table.quote(scenario, cheap_k, 'step_cost_mean', 1000)} ms wall) and has position RMSE "
-        f"{table.quote(scenario, cheap_k, 'position_rmse')} m; the cheapest particle filter, {cheap_p}, takes "
-        f"{table.interval(scenario, cheap_p, COST, 1000)} ms of CPU "
-        f"({table.quote(scenario, cheap_p, 'step_cost_mean', 1000)} ms wall) with RMSE "
-        f"{table.quote(scenario, cheap_p, 'position_rmse')} m"
+def _finding(trials: _Trials, planned: PlannedClaim, verdict: Verdict) -> Finding:
+    claim, result = planned.claim, verdict.result
+    word = assignment_verdict(planned.reading, verdict.verdict)
+    scenario = claim.scenario
+    unit = {"position_rmse": "m", COST: "ms CPU per step", "success": "% localised"}[claim.metric]
+    scale = {"position_rmse": 1.0, COST: 1000.0, "success": 100.0}[claim.metric]
+    a = trials.mean(scenario, claim.baseline, claim.metric) * scale
+    b = trials.mean(scenario, claim.other, claim.metric) * scale
+    measured = (
+        f"{claim.baseline} {number(a)} {unit} vs {claim.other} {number(b)} {unit} on {result.n} paired runs; "
+        f"paired effect of {claim.other} against {claim.baseline}: {effect_text(verdict)}, "
+        f"{result.test} p = {number(result.p_value)} (Holm-adjusted {number(verdict.p_adjusted)}, "
+        f"level {number(verdict.alpha)})."
     )
-    if rival == cheap_p:
-        text += f" (within the upper confidence limit of {cheap_k}'s RMSE)"
-    if dear_p != cheap_p:
-        text += f"; the dearest, {dear_p}, takes {table.quote(scenario, dear_p, COST, 1000)} ms of CPU"
-    if rival is not None and rival != cheap_p:
-        text += (
-            f"; the cheapest particle filter as accurate as {cheap_k}, {rival}, takes "
-            f"{table.quote(scenario, rival, COST, 1000)} ms of CPU"
+    notes: list[str] = []
+    if planned.topic == "cost":
+        outcomes = frontier(trials, scenario)
+        notes = [f"{outcome.sentence()}." for outcome in outcomes]
+        notes.append(
+            "Costs are CPU time per predict + update of this implementation on this machine; the paired test "
+            f"compares {claim.baseline} with the bracketing particle count {claim.other} (see the method below)."
         )
-    elif rival is None:
-        text += f"; no particle filter reached {cheap_k}'s accuracy"
-        rival = cheap_p
-    if cost_k < table.value(scenario, rival, COST):
-        verdict = "agrees"
-        text += ". At comparable accuracy the Kalman filter is cheaper, as the assignment expects."
-    else:
-        verdict = "contradicts"
-        text += (
-            ". At comparable accuracy a particle filter is at least as cheap: this contradicts the "
-            "assignment's expectation."
+    if planned.topic == "truncation":
+        notes.append(truncation_shares(trials))
+    tail = {
+        "agrees": "The runs agree with the assignment.",
+        "contradicts": "The runs contradict the assignment.",
+        "undecided": f"Undecided: {detectable_text(verdict)}.",
+    }[word]
+    if word == "undecided" and verdict.verdict != "undecided":
+        tail = (
+            "Undecided: the test is significant in the direction that says nothing about equal accuracy "
+            f"({verdict.verdict} with its own claim)."
         )
-    cost = Finding("cost", text, verdict, table.quotes)
+    claim_text = statement(planned.topic)
+    text = f"{claim_text[0].upper()}{claim_text[1:]} ({scenario}): {measured} {' '.join(notes)} {tail}"
+    effect = effect_text(verdict)
+    if planned.topic == "cost":
+        chosen = [outcome for outcome in frontier(trials, scenario) if outcome.kalman == claim.baseline]
+        paired = f"paired step CPU of {claim.other} against {claim.baseline}: {effect}"
+        effect = f"{chosen[0].sentence()}; {paired}" if chosen else paired
+    return Finding(planned.topic, scenario, " ".join(text.split()), word, verdict, effect, notes)
 
-    table = _Table(aggregate)
-    best_k = table.best(scenario, kalman, "position_rmse")
-    best_p = table.best(scenario, particle, "position_rmse")
-    text = (
-        f"Accuracy ({scenario}): the most accurate Kalman filter, {best_k}, has position RMSE "
-        f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
-        f"times the Cramer-Rao bound); the most accurate particle filter, {best_p}, "
-        f"{table.interval(scenario, best_p, 'position_rmse')} m ({table.quote(scenario, best_p, RATIO)} "
-        f"times the bound)."
+
+def truncation_shares(trials: _Trials) -> str:
+    """Per scenario with a truncating Gaussian filter: the share of steps truncation moved its estimate."""
+    parts = []
+    for scenario in trials.scenarios:
+        labels = trials.labels(scenario, "gaussian", truncating=True)
+        shares = [trials.mean(scenario, label, "truncation_share") for label in labels]
+        finite = [share for share in shares if math.isfinite(share)]
+        if finite:
+            parts.append(f"{scenario} {number(float(np.mean(finite)) * 100)} %")
+    if not parts:
+        return "No trial recorded how often truncation acted."
+    return (
+        "Truncation moved the estimate on this share of steps (mean over runs and truncating filters): "
+        + ", ".join(parts)
+        + "."
     )
-    if table.separated(scenario, best_k, best_p, "position_rmse"):
-        winner = (
-            best_k
-            if table.value(scenario, best_k, "position_rmse") < table.value(scenario, best_p, "position_rmse")
-            else best_p
-        )
-        text += f" The intervals do not overlap: {winner} is more accurate here."
-    else:
-        text += " The intervals overlap: neither is clearly more accurate at this number of runs."
-    verdict = "measured" if table.separated(scenario, best_k, best_p, "position_rmse") else "undecided"
-    return [cost, Finding("accuracy", text, verdict, table.quotes)]
-
-
-def _truncation(aggregate, scenarios, params) -> Finding:
-    table = _Table(aggregate)
-    pairs = []
-    for scenario in _ordered(scenarios, ("near-cylinder", "global", "kidnapped", "tracking")):
-        labels = table.labels(scenario, KALMAN_FAMILIES)
-        for on in labels:
-            if not _truncated(params.get(on)):
-                continue
-            for off in labels:
-                if family(off) == family(on) and not _truncated(params.get(off)):
-                    pairs.append((scenario, on, off))
-    if not pairs:
-        return Finding(
-            "truncation",
-            "The sweep has no Kalman filter both with and without truncation "
-            "(e.g. ekf and ekf:truncate=False), so the truncation claim cannot be checked.",
-            "missing",
-        )
-    sentences, verdicts = [], []
-    for scenario, on, off in pairs[:3]:
-        better_rmse = table.value(scenario, on, "position_rmse") < table.value(scenario, off, "position_rmse")
-        sentence = (
-            f"Truncation ({scenario}): {on} has position RMSE {table.interval(scenario, on, 'position_rmse')} m "
-            f"and success rate {table.quote(scenario, on, 'success_rate', 100)} %; without truncation, {off} has "
-            f"{table.interval(scenario, off, 'position_rmse')} m and "
-            f"{table.quote(scenario, off, 'success_rate', 100)} %."
-        )
-        if table.separated(scenario, on, off, "position_rmse"):
-            verdicts.append("agrees" if better_rmse else "contradicts")
-            sentence += (
-                " Truncation clearly helps here."
-                if better_rmse
-                else " Truncation clearly hurts here, contradicting the assignment's expectation."
-            )
-        else:
-            verdicts.append("undecided")
-            sentence += " The intervals overlap: truncation makes no measurable difference here."
-        sentences.append(sentence)
-    verdict = "contradicts" if "contradicts" in verdicts else "agrees" if "agrees" in verdicts else "undecided"
-    return Finding("truncation", " ".join(sentences), verdict, table.quotes)
-
-
-def _ordered(scenarios: Sequence[str], preferred: Sequence[str]) -> list[str]:
-    return [name for name in preferred if name in scenarios] + [name for name in scenarios if name not in preferred]
-
-
-def _non_gaussian(aggregate, scenarios, params) -> Finding:
-    table = _Table(aggregate)
-    scenario = _pick(scenarios, ("heavy-tailed",))
-    if scenario is None:
-        return Finding(
-            "non-gaussian",
-            "The sweep has no heavy-tailed scenario, so the non-Gaussian claim cannot be checked.",
-            "missing",
-        )
-    kalman = table.labels(scenario, KALMAN_FAMILIES)
-    particle = table.labels(scenario, PARTICLE_FAMILIES)
-    if not kalman or not particle:
-        return Finding("non-gaussian", f"The {scenario} scenario lacks a Kalman or a particle filter.", "missing")
-    best_k = table.best(scenario, kalman, "position_rmse")
-    best_p = table.best(scenario, particle, "position_rmse")
-    text = (
-        f"Non-Gaussian noise ({scenario} scenario, range noise as described in section 1): the best particle filter, "
-        f"{best_p}, has position RMSE {table.interval(scenario, best_p, 'position_rmse')} m "
-        f"({table.quote(scenario, best_p, RATIO)} times the bound); the best Kalman filter, {best_k}, "
-        f"{table.interval(scenario, best_k, 'position_rmse')} m ({table.quote(scenario, best_k, RATIO)} "
-        f"times the bound)."
-    )
-    p_better = table.value(scenario, best_p, "position_rmse") < table.value(scenario, best_k, "position_rmse")
-    if table.separated(scenario, best_p, best_k, "position_rmse"):
-        verdict = "agrees" if p_better else "contradicts"
-        text += (
-            " The particle filter exploits the noise shape, as the assignment expects."
-            if p_better
-            else " The Kalman filter is more accurate despite the noise shape: this contradicts the assignment's "
-            "expectation."
-        )
-    else:
-        verdict = "undecided"
-        text += " The intervals overlap: no measurable advantage from knowing the noise shape at this number of runs."
-    return Finding("non-gaussian", text, verdict, table.quotes)
-
-
-def _uniform_prior(aggregate, scenarios, params) -> Finding:
-    table = _Table(aggregate)
-    scenario = _pick(scenarios, ("global", "offset-arena"))
-    if scenario is None:
-        return Finding(
-            "uniform-prior",
-            "The sweep has no global-localisation scenario, so the uniform-prior claim cannot be checked.",
-            "missing",
-        )
-    kalman = table.labels(scenario, KALMAN_FAMILIES)
-    particle = table.labels(scenario, PARTICLE_FAMILIES)
-    if not kalman or not particle:
-        return Finding("uniform-prior", f"The {scenario} scenario lacks a Kalman or a particle filter.", "missing")
-    best_k = table.best(scenario, kalman, "success_rate", largest=True)
-    best_p = table.best(scenario, particle, "success_rate", largest=True)
-    text = (
-        f"Uniform prior ({scenario}): the best Kalman filter, {best_k}, localises in "
-        f"{table.quote(scenario, best_k, 'success_rate', 100)} % of runs (95 % CI "
-        f"{table.quote(scenario, best_k, 'success_low', 100)} to {table.quote(scenario, best_k, 'success_high', 100)} %); "
-        f"the best particle filter, {best_p}, in {table.quote(scenario, best_p, 'success_rate', 100)} % "
-        f"({table.quote(scenario, best_p, 'success_low', 100)} to {table.quote(scenario, best_p, 'success_high', 100)} %)."
-    )
-    k_low, k_high = table.value(scenario, best_k, "success_low"), table.value(scenario, best_k, "success_high")
-    p_low, p_high = table.value(scenario, best_p, "success_low"), table.value(scenario, best_p, "success_high")
-    if k_high < p_low:
-        verdict, tail = "agrees", " The uniform prior hurts the Kalman filters, as expected."
-    elif p_high < k_low:
-        verdict, tail = (
-            "contradicts",
-            (
-                " The Kalman filter localises more often: this contradicts the expectation "
-                "that a uniform prior hurts it."
-            ),
-        )
-    else:
-        verdict, tail = "undecided", " The intervals overlap: no measurable difference at this number of runs."
-    return Finding("uniform-prior", text + tail, verdict, table.quotes)

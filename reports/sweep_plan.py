@@ -17,14 +17,15 @@ DEFAULT_OUT = "filter-zoo-report"
 #: Root seed of the default sweep.
 DEFAULT_SEED = 2026
 #: Scenarios of the default sweep: every part (i) question needs one of them.
-DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder")
+DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder", "wide-belief")
 #: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question).
 DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf", "ckf", "enkf")
 #: Extra particle counts run on :data:`FRONTIER_SCENARIO` only, for the cost-accuracy frontier
-#: (``pf``'s default of 2000 particles is in the main pass).
-FRONTIER_COUNTS = (50, 200, 500, 10000)
+#: (``pf``'s default of 2000 particles is in the main pass). With 2000 they bracket the Kalman filters'
+#: accuracy on ``tracking`` (the crossings lie between 500 and 2000).
+FRONTIER_COUNTS = (200, 500, 1000)
 FRONTIER_SCENARIO = "tracking"
-#: Runs per scenario of the default sweep, sized so ``filter-zoo report`` takes under 3 minutes on 2 cores.
+#: Runs per scenario with ``--runs`` unset in a plan (the report's sequential run starts from its own first batch).
 DEFAULT_RUNS = 5
 #: The smoke-sized ``--quick`` sweep: 10 s scenarios, 2 runs.
 QUICK_SCENARIOS = ("tracking", "global", "heavy-tailed")

@@ -28,6 +28,7 @@ from filter_zoo.reports.sections import (
     part_i,
     summary,
     trajectories,
+    verdicts,
 )
 from filter_zoo.reports.sections.common import per_scenario
 
@@ -57,7 +58,7 @@ class SectionSpec:
 #: Every section, in page order.
 SECTIONS: tuple[SectionSpec, ...] = tuple(
     SectionSpec.of(module)
-    for module in (summary, accuracy_cost, error_over_time, trajectories, consistency, part_i, experiments)
+    for module in (verdicts, summary, accuracy_cost, error_over_time, trajectories, consistency, part_i, experiments)
 )
 #: Section anchors and titles, in page order (the reproducibility footer follows them).
 SECTION_TITLES = {spec.id: spec.title for spec in SECTIONS}

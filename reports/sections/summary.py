@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from filter_zoo.reports.context import ReportContext
-from filter_zoo.reports.formatting import format_number, parameters_text, table_from_frame
+from filter_zoo.reports.formatting import format_number, non_default_text, parameters_text, table_from_frame
 from filter_zoo.reports.page import Block, Paragraph
 
 ID = "summary"
@@ -43,9 +43,10 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
     """The summary table of one scenario (``None`` when no estimator has an aggregate row there)."""
     records = []
     for label, row in context.aggregate_rows(scenario):
+        stored = context.stored.get(label)
         record = {
             "estimator": label,
-            "parameters": parameters_text(context.names.get(label, label), context.effective_params(scenario, label)),
+            "parameters": non_default_text(stored.non_default if stored is not None else {}),
         }
         for title, (column, _, _) in SUMMARY_COLUMNS.items():
             record[title] = row.get(column, math.nan)
@@ -54,6 +55,12 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
         return None
     frame = pd.DataFrame([record for record, _ in records])
     rows_by_label = {record["estimator"]: row for record, row in records}
+
+    def full_parameters(_: Any, record: pd.Series) -> str:
+        label = record["estimator"]
+        stored = context.stored.get(label)
+        name = stored.name if stored is not None else label
+        return parameters_text(name, context.effective_params(scenario, label))
 
     def formatter(column: str, scale: float) -> Callable[[Any, pd.Series], str]:
         def show(value: Any, record: pd.Series) -> str:
@@ -67,9 +74,10 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
                 if np.isfinite(low) and np.isfinite(high):
                     text += f" [{format_number(low * scale)}, {format_number(high * scale)}]"
             if column == "convergence_time":
-                rate = rows_by_label[record["estimator"]].get("converged_rate", math.nan)
-                if np.isfinite(rate) and rate < 1:
-                    text += f" ({format_number(rate * 100)} % converged)"
+                row = rows_by_label[record["estimator"]]
+                converged, runs = row.get("converged_runs", math.nan), row.get("runs", math.nan) - row.get("failed", 0)
+                if np.isfinite(converged) and np.isfinite(runs):
+                    text += f" ({int(converged)} of {int(runs)} converged)"
             return text
 
         return show
@@ -83,6 +91,7 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
         formats=formats,
         best=best,
         text_columns=("estimator", "parameters"),
+        details={"parameters": full_parameters},
     )
     description = context.config.get("scenarios", {}).get(scenario, {}).get("description", "")
     bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
@@ -96,11 +105,13 @@ def scenario_block(context: ReportContext, scenario: str) -> Block | None:
 
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
-    "Means over runs with 95 % Student-t intervals in brackets; pooled RMSE = root mean square position "
-    "error over every step of every run, the quantity the bound limits; ratio to bound = pooled RMSE / "
-    "whole-run posterior Cramer-Rao bound (about 1 is as good as possible); success = localised (error "
-    "below the threshold over the last 10 % of the run) with a Wilson interval; convergence time averages "
-    "the runs that converged. Step cost is wall time of one predict plus one update; step CPU is its "
-    "process CPU time, which other programs on a busy machine do not inflate. Best values per column are "
-    "highlighted."
+    "Means over runs with 95 % BCa bootstrap intervals in brackets (they cannot leave a positive quantity's "
+    "domain); pooled RMSE = root mean square position error over every step of every run, the quantity the "
+    "bound limits; ratio to bound = pooled RMSE / posterior Cramer-Rao bound over the same steps (about 1 is "
+    "as good as possible; where the prior is uniform or the robot is kidnapped the bound, which is local, is "
+    "compared over the converged part of each run only); success = localised (error below the threshold over "
+    "the last 10 % of the run) with a Wilson interval; convergence time is the median over the runs that "
+    "converged, with their count. Step cost is wall time of one predict plus one update; step CPU is its "
+    "process CPU time, which other programs on a busy machine do not inflate. Parameters: only those that "
+    "differ from the defaults (all of them under the fold). Best values per column are highlighted."
 )

@@ -72,16 +72,14 @@ def _animation_block(context: ReportContext) -> Block | None:
     if scenario is None:
         return None
     labels = context.trajectory_labels(scenario)
-    particle = next(
-        (
-            label
-            for label in labels
-            if context.is_particle(label) and label.startswith("pf") and not label.startswith("pf-seed")
-        ),
-        None,
-    ) or next((label for label in labels if context.is_particle(label)), None)
-    if particle is None:
+    # The particle filter (by its family tag) that localised most often: the clearest cloud to watch collapse.
+    particles = [label for label in labels if context.is_particle(label)]
+    if not particles:
         return None
+    success = {label: context.aggregate_row(scenario, label) for label in particles}
+    particle = max(
+        particles, key=lambda label: -1.0 if success[label] is None else float(success[label]["success_rate"])
+    )
     run = context.representative_run(scenario)
     try:
         estimator, prior, recording, rng = _rebuild(context, scenario, particle, run)
