@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.reports import cli
 from filter_zoo.comparisons.scenarios import (
     MAX_DURATION,
     MAX_FILE_BYTES,
@@ -25,6 +24,7 @@ from filter_zoo.comparisons.scenarios import (
 )
 from filter_zoo.comparisons.trials import EstimatorConfig, run_trial
 from filter_zoo.estimators.priors import GaussianPrior, UniformPrior
+from filter_zoo.reports import cli
 from filter_zoo.world.arena import Arena, Cylinder
 from filter_zoo.world.controllers import RuleBased
 from filter_zoo.world.noise import GaussianRangeNoise, OdometryNoise, StudentTRangeNoise

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from filter_zoo import estimators
-from filter_zoo.reports import cli
 from filter_zoo.estimators import Estimator, EstimatorTags, get_tags
 from filter_zoo.estimators.parameters import (
     MAX_ENSEMBLE_SIZE,
@@ -19,6 +18,7 @@ from filter_zoo.estimators.parameters import (
     check_value,
 )
 from filter_zoo.estimators.priors import UniformPrior
+from filter_zoo.reports import cli
 
 BUILT_INS = ("pf-seed", "pf", "amcl", "ekf", "ukf", "ckf", "enkf")
 

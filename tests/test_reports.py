@@ -196,79 +196,46 @@ def test_animation_is_a_multi_frame_gif(built):
     assert f"data:image/gif;base64,{base64.b64encode(data).decode()}" in built["page"]
 
 
-_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e[+-]?\d+)?")
+def test_verdict_block_opens_the_page_and_quotes_every_part_i_finding(built):
+    from filter_zoo.reports.catalogue import catalogue
+    from filter_zoo.reports.sections.verdicts import claim_line
 
-
-def test_part_i_sentences_quote_the_aggregates(built):
+    page, paragraphs = built["page"], built["parsed"].paragraphs
+    assert page.index('id="verdicts"') < page.index('id="summary"')
     store = built["store"]
-    aggregate = store.aggregate()
-    params = {label: entry["params"] for label, entry in store.config()["estimators"].items()}
-    findings = part_i.findings(aggregate, params)
-    assert [f.topic for f in findings] == ["cost", "accuracy", "truncation", "non-gaussian", "uniform-prior"]
-    paragraphs = built["parsed"].paragraphs
+    summary = store.summary()
+    findings = part_i.findings(summary, catalogue(store.config(), summary))
+    assert [f.topic for f in findings] == list(part_i.TOPICS)
     for finding in findings:
-        assert finding.verdict in ("agrees", "contradicts", "undecided", "measured", "missing")
+        assert finding.verdict in ("agrees", "contradicts", "undecided", "missing")
+        assert any(claim_line(finding) in paragraph for paragraph in paragraphs), claim_line(finding)
         assert any(finding.text in paragraph for paragraph in paragraphs), finding.text
-        for quote in finding.quotes:
-            row = aggregate[(aggregate["scenario"] == quote.scenario) & (aggregate["estimator"] == quote.estimator)]
-            assert _same(quote.value, float(row.iloc[0][quote.column]))
-            assert quote.text in finding.text
-        # Parse the numbers back: every number in the sentence is one of the quoted values
-        # (after removing estimator labels, scenario names and the fixed "95 %" and section wording).
-        text = finding.text
-        for label in sorted(aggregate["estimator"].unique(), key=len, reverse=True):
-            text = text.replace(label, "")
-        text = text.replace("95 %", "").replace("heavy-tailed", "").replace("section 1", "")
-        quoted = {quote.text for quote in finding.quotes}
-        for number in _NUMBER.findall(text):
-            assert number in quoted, (number, finding.text)
+        if finding.judged is not None:
+            # The numbers on the page are the paired test's.
+            assert part_i.number(finding.judged.result.p_value) in finding.text
+            assert f"{finding.judged.result.n} paired runs" in finding.text
+    # The estimator to trust, per scenario.
+    trust_rows = [cell for cell in built["parsed"].cells if cell["table"] == "verdict-trust"]
+    assert {cell["row"] for cell in trust_rows} == set(SCENARIOS)
 
 
-def test_part_i_verdicts_follow_the_numbers(built):
-    aggregate = built["store"].aggregate()
-    findings = {f.topic: f for f in part_i.findings(aggregate, {"ekf[truncate=False]": {"truncate": False}})}
-    tracking = aggregate[aggregate["scenario"] == "tracking"].set_index("estimator")
-    kalman = tracking.loc["ekf"]  # the only default-configured Kalman filter in this sweep
-    particles = tracking.loc[["pf-seed", "pf[particle_count=100]", "pf[particle_count=300]"]]
-    # The claim is judged at comparable accuracy: particle filters within ekf's RMSE upper limit.
-    comparable = particles[particles["position_rmse"] <= kalman["position_rmse_high"]]
-    rival_cost = (comparable if len(comparable) else particles)["step_cpu_mean"].min()
-    assert findings["cost"].verdict == ("agrees" if kalman["step_cpu_mean"] < rival_cost else "contradicts")
-    assert findings["truncation"].verdict != "missing"
-    # Without the untruncated variant the truncation claim is reported as not checkable.
-    trimmed = aggregate[aggregate["estimator"] != "ekf[truncate=False]"]
-    assert {f.topic: f for f in part_i.findings(trimmed, {})}["truncation"].verdict == "missing"
+def test_the_sweep_stores_each_estimators_tags(built):
+    from filter_zoo.estimators import get_tags
+
+    store = built["store"]
+    for entry in store.config()["estimators"].values():
+        assert entry["tags"]["family"] == get_tags(entry["name"]).family
+    summary = store.summary()
+    for label, family in summary.groupby("estimator")["estimator_family"].first().items():
+        assert family == get_tags(label.split("[")[0]).family
 
 
-def _synthetic(kalman_cost: float, particle_cost: float) -> pd.DataFrame:
-    rows = []
-    for label, cost in (("ekf", kalman_cost), ("pf", particle_cost)):
-        rows.append(
-            {
-                "scenario": "tracking",
-                "estimator": label,
-                "step_cost_mean": cost,
-                "step_cpu_mean": cost,
-                "step_cpu_mean_low": cost,
-                "step_cpu_mean_high": cost,
-                "position_rmse": 0.01,
-                "position_rmse_low": 0.009,
-                "position_rmse_high": 0.011,
-                "pooled_rmse_to_bound": 1.2,
-                "success_rate": 1.0,
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def test_cost_verdict_on_synthetic_numbers():
-    # A Kalman filter slower than an equally accurate particle filter contradicts the assignment ...
-    slower = part_i.findings(_synthetic(0.004, 0.001))[0]
-    assert slower.verdict == "contradicts" and "contradicts the assignment" in slower.text
-    assert "4" in slower.text and "1" in slower.text
-    # ... and a faster one agrees with it.
-    faster = part_i.findings(_synthetic(0.001, 0.004))[0]
-    assert faster.verdict == "agrees" and "as the assignment expects" in faster.text
+def test_parameter_column_shows_non_defaults_and_folds_the_rest(built):
+    cells = [c for c in built["parsed"].cells if c["table"] == "summary-tracking" and c["column"] == "parameters"]
+    by_row = {cell["row"]: cell["text"] for cell in cells}
+    assert by_row["ekf"].startswith("defaults")
+    assert by_row["ekf[truncate=False]"].startswith("truncate=False")
+    assert "<details><summary>all parameters</summary>ekf(gate_probability=" in built["page"]
 
 
 def test_trials_csv_is_the_store_summary(built):
@@ -346,7 +313,7 @@ def _without_timestamp(page: str) -> str:
 
 
 def test_report_from_dir_rerenders_from_stored_results_alone(built, tmp_path, monkeypatch):
-    import filter_zoo.comparisons.scenarios as scenarios
+    import filter_zoo.comparisons.scenario_model as scenarios
     import filter_zoo.world as world
     import filter_zoo.world.scene as scene
     import filter_zoo.world.simulation as simulation

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -24,11 +25,18 @@ def _chromium() -> str | None:
 
 
 CHROMIUM = _chromium()
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None,
-    reason="headless Chromium is not installed (looked for /usr/bin/chromium and on PATH); "
-    "the report's HTML is still checked by tests/test_reports.py",
-)
+#: In CI (``CI=true``, as ``.ci/run`` sets it after installing Chromium) a missing browser is a failure, not a skip.
+IN_CI = os.environ.get("CI", "").lower() == "true"
+
+
+@pytest.fixture(autouse=True)
+def _browser_present() -> None:
+    if CHROMIUM is not None:
+        return
+    message = "headless Chromium is not installed (looked for /usr/bin/chromium and on PATH)"
+    if IN_CI:
+        pytest.fail(f"{message}; .ci/run installs it from the distribution's packages")
+    pytest.skip(f"{message}; the report's HTML is still checked by tests/test_reports.py")
 
 
 def _page(tmp_path: Path) -> Path:
