@@ -171,6 +171,7 @@ def run_sequential(
     alpha: float = 0.05,
     seed: int = 0,
     clock: Callable[[], float] = time.monotonic,
+    seconds_per_trial: float = 0.0,
 ) -> SequentialResult:
     """Decide ``claims`` with as few runs as they need (see the module docstring).
 
@@ -195,6 +196,10 @@ def run_sequential(
         Seed of the bootstrap intervals.
     clock : callable
         Seconds, monotonic (replaceable in tests).
+    seconds_per_trial : float
+        Wall seconds per trial expected before any look has run (e.g. measured on an
+        earlier batch), so the wall-clock budget also bounds the first look; later
+        looks use the rate they observed.
 
     Raises
     ------
@@ -215,6 +220,8 @@ def run_sequential(
         raise ValueError(f"max_looks must be an integer >= 1, got {max_looks!r}")
     if not 0 < alpha < 1:
         raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
+    if not (math.isfinite(seconds_per_trial) and seconds_per_trial >= 0):
+        raise ValueError(f"seconds_per_trial must be finite and >= 0, got {seconds_per_trial!r}")
 
     start = clock()
     done: dict[tuple[str, str], int] = {}  # (scenario, label) -> runs requested so far
@@ -241,7 +248,7 @@ def run_sequential(
         )
         smallest = MIN_VALUES_FOR_INTERVAL if index == 0 else runs + 1
         elapsed = clock() - start
-        rate = elapsed / trials_used if trials_used else 0.0
+        rate = elapsed / trials_used if trials_used else float(seconds_per_trial)
 
         def fits(size: int) -> bool:
             return trials_used + cost(size) <= budget.max_trials and elapsed + rate * cost(size) <= budget.max_seconds

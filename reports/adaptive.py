@@ -172,9 +172,11 @@ def run_report_sweep(
         Shared by the looks (one worker pool for the whole sweep).
     """
     start = clock()
+    before = len(ResultsStore(results).summary()) if Path(results).is_dir() else 0
     run_first_batch(first_runs)
     store = ResultsStore(results)
     summary = store.summary()
+    batch_seconds, batch_trials = clock() - start, len(summary) - before
     planned, _ = plan(summary, catalogue(store.config(), summary))
     record = Record(alpha, max_looks, first_runs, growth, budget.max_trials, budget.max_seconds, planned)
     if not planned:
@@ -200,6 +202,8 @@ def run_report_sweep(
         alpha=alpha,
         seed=0,
         clock=clock,
+        # The first batch's pace, so the wall-clock budget bounds the first look too.
+        seconds_per_trial=batch_seconds / batch_trials if batch_trials > 0 else 0.0,
     )
     record.looks = [
         {

@@ -21,9 +21,10 @@ DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cy
 #: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question).
 DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf", "ckf", "enkf")
 #: Extra particle counts run on :data:`FRONTIER_SCENARIO` only, for the cost-accuracy frontier
-#: (``pf``'s default of 2000 particles is in the main pass). With 2000 they bracket the Kalman filters'
-#: accuracy on ``tracking`` (the crossings lie between 500 and 2000).
-FRONTIER_COUNTS = (200, 500, 1000)
+#: (``pf``'s default of 2000 particles is in the main pass). 200-2000 were measured to bracket the Kalman
+#: filters' accuracy on ``tracking``; 50 extends the frontier below, where a faster particle filter may
+#: already match them.
+FRONTIER_COUNTS = (50, 200, 500, 1000)
 FRONTIER_SCENARIO = "tracking"
 #: Runs per scenario with ``--runs`` unset in a plan (the report's sequential run starts from its own first batch).
 DEFAULT_RUNS = 5

@@ -9,7 +9,10 @@ estimator is compared with it by a paired test on the same recordings
 Wilcoxon signed-rank for RMSE), with Holm's correction across the
 scenario's comparisons. Those not significantly worse at ``alpha`` are tied
 with the best, and the cheapest of the tied (mean CPU per step) is the one
-to trust: as good as the best, as far as these runs can tell, for less.
+to trust: as good as the best, as far as these runs can tell, for less. A
+comparison with too few pairs for the exact test to reach Holm's strictest
+level (:func:`~filter_zoo.comparisons.sequential.decisive_runs`) is no
+evidence of a tie, so with that few runs the best is the one to trust.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from filter_zoo.comparisons.paired import compare, holm
+from filter_zoo.comparisons.paired import compare, holm, paired_values
+from filter_zoo.comparisons.sequential import decisive_runs
 
 #: Cost the tie is broken on (CPU time per predict + update).
 COST = "step_cpu_mean"
@@ -41,6 +45,8 @@ class Trusted:
         Estimators not significantly worse than ``best`` (``best`` included).
     p_values : dict of str to float
         Holm-adjusted p-value of each other estimator against ``best``.
+    decisive : int
+        Pairs a comparison needs before "not significant" counts as a tie.
     """
 
     scenario: str
@@ -49,6 +55,8 @@ class Trusted:
     best: str
     tied: tuple[str, ...]
     p_values: dict[str, float] = field(default_factory=dict)
+    #: Pairs a comparison needs before "not significant" counts as a tie.
+    decisive: int = 0
 
 
 def primary_metric(ratio_basis: str) -> str:
@@ -81,9 +89,13 @@ def trusted(summary: pd.DataFrame, scenario: str, ratio_basis: str, *, alpha: fl
         worse = result.effect < 0 if metric == "success" else result.effect > 0
         raw.append(result.p_value if worse else 1.0)
     adjusted = dict(zip(others, holm(raw))) if others else {}
-    tied = (best, *(label for label in others if not adjusted[label] < alpha))
+    # A tie needs a test that could have told them apart: with fewer pairs than the exact tests need to
+    # reach Holm's strictest level, "not significant" is no evidence of a tie, and the best stays.
+    pairs = {label: len(paired_values(summary, scenario, best, label, metric)[0]) for label in others}
+    needed = decisive_runs(alpha / max(len(others), 1))
+    tied = (best, *(label for label in others if not adjusted[label] < alpha and pairs[label] >= needed))
     costs = rows.groupby("estimator")[COST].mean() if COST in rows else pd.Series(dtype=float)
     finite = {label: float(costs.get(label, math.nan)) for label in tied}
     finite = {label: value for label, value in finite.items() if math.isfinite(value)}
     label = min(finite, key=finite.__getitem__) if finite else best
-    return Trusted(scenario, label, metric, best, tuple(tied), {k: float(v) for k, v in adjusted.items()})
+    return Trusted(scenario, label, metric, best, tuple(tied), {k: float(v) for k, v in adjusted.items()}, needed)

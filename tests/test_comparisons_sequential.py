@@ -95,6 +95,22 @@ def test_the_wall_clock_limit_is_respected_after_the_first_batch() -> None:
     assert result.stopped == "time" and clock[0] <= 80.0 and len(result.looks) >= 2
 
 
+@pytest.mark.parametrize("limit, runs", [(60.0, 10), (40.0, 8)])
+def test_a_known_pace_makes_the_wall_clock_limit_bound_the_first_look_too(limit, runs) -> None:
+    # At 1 s per trial the first look of 10 runs x 5 labels (50 s) fits 60 s; under 40 s it is shrunk to 8 runs.
+    clock = [0.0]
+    result = run_sequential(
+        CLAIMS,
+        FakeRunner(clock=clock),
+        first_runs=10,
+        max_looks=1,
+        budget=Budget(max_trials=10_000, max_seconds=limit),
+        clock=lambda: clock[0],
+        seconds_per_trial=1.0,
+    )
+    assert result.looks[0].requested["s1"][0] == runs and clock[0] <= limit
+
+
 def test_bonferroni_over_looks_keeps_the_error_rate_where_naive_looks_inflate_it() -> None:
     # 2,000 null sequences looked at after 10, 20, 40 and 80 runs.
     rng = np.random.default_rng(17)

@@ -201,3 +201,16 @@ def test_catalogue_reads_families_from_the_trial_table():
 )
 def test_assignment_verdict_reads_one_sided_bracket_tests(reading, word, expected):
     assert part_i.assignment_verdict(reading, word) == expected
+
+
+def test_with_too_few_runs_for_a_tie_the_best_is_trusted():
+    rng = np.random.default_rng(2)
+    rows = []
+    rows += _rows("tracking", "pf", rng, rmse=0.010, cost=2e-3)
+    rows += _rows("tracking", "pf[particle_count=1000]", rng, rmse=0.0101, cost=1e-3)
+    table = pd.DataFrame(rows)
+    # 4 pairs: the smallest exact p-value, 2/16, cannot reach alpha, so "not significant" is no tie.
+    few = table[table["run"] < 4]
+    choice = trusted(few, "tracking", "whole run")
+    assert choice.label == choice.best and choice.tied == (choice.best,)
+    assert trusted(table, "tracking", "whole run").label == "pf[particle_count=1000]"

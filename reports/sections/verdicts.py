@@ -59,7 +59,9 @@ def trust_table(context: ReportContext) -> Table:
         ratio = float(row.get("pooled_rmse_to_bound", math.nan)) if row is not None else math.nan
         runs = int(row.get("runs", 0)) if row is not None else 0
         reason = "best" if choice.label == choice.best else f"cheapest tied with {choice.best}"
-        tied = ", ".join(label for label in choice.tied if label != choice.label) or "none"
+        tied = ", ".join(label for label in choice.tied if label != choice.label) or (
+            "none" if len(choice.tied) > 1 or runs >= choice.decisive else f"untested: {runs} runs are too few"
+        )
         metric = "success rate" if choice.metric == "success" else "position RMSE"
         cells = [
             Cell(scenario, None, "text", "scenario"),
