@@ -256,7 +256,7 @@ def run_sequential(
         while size >= smallest and not fits(size):
             size -= 1
         if size < smallest:
-            if index == 0:
+            if index == 0 and trials_used + cost(smallest) > budget.max_trials:
                 raise ValueError(
                     f"budget.max_trials {budget.max_trials} cannot hold a first batch of {MIN_VALUES_FOR_INTERVAL} "
                     f"runs ({cost(MIN_VALUES_FOR_INTERVAL)} trials)"

@@ -28,7 +28,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import pandas as pd
 
@@ -104,7 +104,11 @@ def load_record(results: str | Path) -> Record | None:
 def save_record(results: str | Path, record: Record) -> Path:
     """Write ``record`` into ``results`` atomically."""
     data = record.to_json().encode("utf-8")
-    return atomic_write(Path(results) / RECORD_FILE, lambda stream: stream.write(data))
+
+    def write(stream: IO[bytes]) -> None:
+        stream.write(data)
+
+    return atomic_write(Path(results) / RECORD_FILE, write)
 
 
 def procedure_text(record: Record | None, summary: pd.DataFrame) -> str:

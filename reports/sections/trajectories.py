@@ -76,10 +76,12 @@ def _animation_block(context: ReportContext) -> Block | None:
     particles = [label for label in labels if context.is_particle(label)]
     if not particles:
         return None
-    success = {label: context.aggregate_row(scenario, label) for label in particles}
-    particle = max(
-        particles, key=lambda label: -1.0 if success[label] is None else float(success[label]["success_rate"])
-    )
+
+    def success(label: str) -> float:
+        row = context.aggregate_row(scenario, label)
+        return -1.0 if row is None else float(row["success_rate"])
+
+    particle = max(particles, key=success)
     run = context.representative_run(scenario)
     try:
         estimator, prior, recording, rng = _rebuild(context, scenario, particle, run)
