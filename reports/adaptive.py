@@ -120,11 +120,15 @@ def procedure_text(record: Record | None, summary: pd.DataFrame) -> str:
             f"Run counts were fixed in advance ({', '.join(map(str, counts)) or 'none'} runs per scenario and "
             f"estimator); each claim is tested once at alpha {ALPHA:g}, Holm across the claims."
         )
-    looks = "; ".join(
-        f"look {look['index'] + 1}: {look['new_trials']} new trials ("
-        + ", ".join(f"{scenario} to {runs} runs" for scenario, (runs, _) in sorted(look["requested"].items()))
-        + ")"
-        for look in record.looks
+    looks = (
+        "No look ran"
+        if not record.looks
+        else "; ".join(
+            f"look {look['index'] + 1}: {look['new_trials']} new trials ("
+            + ", ".join(f"{scenario} to {runs} runs" for scenario, (runs, _) in sorted(look["requested"].items()))
+            + ")"
+            for look in record.looks
+        )
     )
     reason = {
         "decided": "every claim was decided",

@@ -50,6 +50,7 @@ import numpy as np
 import pandas as pd
 
 from filter_zoo.comparisons.frontier import EqualAccuracy, cost_at_equal_accuracy
+from filter_zoo.comparisons.sequential import decisive_runs
 from filter_zoo.comparisons.verdicts import Claim, Verdict, judge
 from filter_zoo.reports.catalogue import StoredEstimator
 
@@ -139,6 +140,8 @@ class Finding:
     judged: Verdict | None = None
     effect: str = ""
     notes: list[str] = field(default_factory=list)
+    #: For an undecided claim, the smallest difference the runs could have detected, in words.
+    detectable: str = ""
 
     @property
     def p_text(self) -> str:
@@ -339,9 +342,20 @@ def effect_text(verdict: Verdict) -> str:
     return f"difference {number(result.effect)} [{number(result.low)}, {number(result.high)}] ({confidence})"
 
 
-def detectable_text(verdict: Verdict) -> str:
-    """The smallest effect the runs could have detected (80 % power), readable."""
+def detectable_text(verdict: Verdict, claims: int = 1) -> str:
+    """The smallest effect the runs could have detected (80 % power), readable.
+
+    ``claims`` is the number of claims judged together: Holm's first step tests at
+    ``alpha / claims``, and with fewer pairs than :func:`~filter_zoo.comparisons.sequential.decisive_runs`
+    at that level no difference, however large, could have been detected.
+    """
     value = verdict.detectable
+    needed = decisive_runs(verdict.alpha / max(claims, 1))
+    if verdict.result.n < needed:
+        return (
+            f"with {verdict.result.n} paired runs no difference could have been detected at level "
+            f"{number(verdict.alpha)} (the exact test needs at least {needed})"
+        )
     if not math.isfinite(value):
         return f"with {verdict.result.n} paired runs no effect could be detected"
     if verdict.result.scale == "log_ratio":
@@ -407,11 +421,11 @@ def findings(
             out.append(Finding(topic, "", reason, "missing"))
             continue
         planned_claim, verdict = judged[topic]
-        out.append(_finding(trials, planned_claim, verdict))
+        out.append(_finding(trials, planned_claim, verdict, len(usable)))
     return out
 
 
-def _finding(trials: _Trials, planned: PlannedClaim, verdict: Verdict) -> Finding:
+def _finding(trials: _Trials, planned: PlannedClaim, verdict: Verdict, claims: int) -> Finding:
     claim, result = planned.claim, verdict.result
     word = assignment_verdict(planned.reading, verdict.verdict)
     scenario = claim.scenario
@@ -438,7 +452,7 @@ def _finding(trials: _Trials, planned: PlannedClaim, verdict: Verdict) -> Findin
     tail = {
         "agrees": "The runs agree with the assignment.",
         "contradicts": "The runs contradict the assignment.",
-        "undecided": f"Undecided: {detectable_text(verdict)}.",
+        "undecided": f"Undecided: {detectable_text(verdict, claims)}.",
     }[word]
     if word == "undecided" and verdict.verdict != "undecided":
         tail = (
@@ -452,7 +466,8 @@ def _finding(trials: _Trials, planned: PlannedClaim, verdict: Verdict) -> Findin
         chosen = [outcome for outcome in frontier(trials, scenario) if outcome.kalman == claim.baseline]
         paired = f"paired step CPU of {claim.other} against {claim.baseline}: {effect}"
         effect = f"{chosen[0].sentence()}; {paired}" if chosen else paired
-    return Finding(planned.topic, scenario, " ".join(text.split()), word, verdict, effect, notes)
+    detectable = detectable_text(verdict, claims) if word == "undecided" else ""
+    return Finding(planned.topic, scenario, " ".join(text.split()), word, verdict, effect, notes, detectable)
 
 
 def truncation_shares(trials: _Trials) -> str:

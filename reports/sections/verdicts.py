@@ -87,9 +87,7 @@ def claim_line(finding: Finding) -> str:
     if finding.p_text:
         parts.append(finding.p_text)
     if finding.verdict == "undecided" and judged is not None:
-        from filter_zoo.reports.part_i import detectable_text
-
-        parts.append(detectable_text(judged))
+        parts.append(finding.detectable)
     return "; ".join(part for part in parts if part) + "."
 
 
