@@ -271,7 +271,7 @@ def handle_report(args: argparse.Namespace) -> int:
         results = Path(args.directory)
         if not results.is_dir():
             raise CommandError(f"results directory {str(results)!r} does not exist")
-        chosen = [name for name in ("runs", "scenarios", "estimators", "budget_trials", "budget_seconds")]
+        chosen = ("runs", "scenarios", "estimators", "budget_trials", "budget_seconds")
         if any(getattr(args, name) is not None for name in chosen):
             raise CommandError(
                 "--runs, --scenarios, --estimators and the budget choose a new sweep; they cannot be used with DIR"
@@ -304,6 +304,8 @@ def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
     passes = [(chosen_scenarios(names, plan.duration), split_estimators(text)) for names, text in plan.passes]
     if not sequential:
         run_passes(passes, plan.runs, args.seed, results, workers=args.workers, command=_command(args), announce=True)
+        # Fixed counts: an earlier sequential record no longer describes how these runs were chosen.
+        (results / adaptive.RECORD_FILE).unlink(missing_ok=True)
     else:
         budget = Budget(
             args.budget_trials if args.budget_trials is not None else adaptive.BUDGET_TRIALS,

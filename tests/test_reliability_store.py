@@ -181,7 +181,8 @@ def test_one_estimator_under_two_spellings_is_one_estimator(tmp_path: Path) -> N
     assert sorted(summary["estimator"]) == ["ekf", PF]
     assert sorted(summary["estimator_spec"]) == sorted({c.spec for c in configs})
     entry = store.config()["estimators"][PF]
-    # The first spelling given is the one on record.
+    # The first spelling given is the one on record (with the estimator's tags, for reports).
+    assert entry.pop("tags")["family"] == "particle"
     assert entry == {"name": "pf", "params": configs[2].params, "label": PF, "spec": configs[2].spec}
     info = store.trial("tracking", PF, 0).info
     assert info["spec"] == configs[2].spec and info["class"].endswith(":ParticleFilter")
