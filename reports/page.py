@@ -25,7 +25,7 @@ class Paragraph:
 
 @dataclass
 class Cell:
-    """A table cell: displayed ``text``, unrounded ``value`` (numbers only), CSS class, column key."""
+    """A table cell: displayed ``text``, unrounded ``value`` (numbers only), CSS class, column key, details."""
 
     text: str
     value: float | None = None
@@ -33,6 +33,8 @@ class Cell:
     column: str = ""
     #: Anchor id elsewhere on the page the cell's text links to ("" for none).
     link: str = ""
+    #: Shown in a collapsible ``<details>`` element after the text ("" for none).
+    details: str = ""
 
 
 @dataclass

@@ -72,16 +72,16 @@ def _animation_block(context: ReportContext) -> Block | None:
     if scenario is None:
         return None
     labels = context.trajectory_labels(scenario)
-    particle = next(
-        (
-            label
-            for label in labels
-            if context.is_particle(label) and label.startswith("pf") and not label.startswith("pf-seed")
-        ),
-        None,
-    ) or next((label for label in labels if context.is_particle(label)), None)
-    if particle is None:
+    # The particle filter (by its family tag) that localised most often: the clearest cloud to watch collapse.
+    particles = [label for label in labels if context.is_particle(label)]
+    if not particles:
         return None
+
+    def success(label: str) -> float:
+        row = context.aggregate_row(scenario, label)
+        return -1.0 if row is None else float(row["success_rate"])
+
+    particle = max(particles, key=success)
     run = context.representative_run(scenario)
     try:
         estimator, prior, recording, rng = _rebuild(context, scenario, particle, run)
