@@ -91,6 +91,11 @@ class ReportContext:
             self._trials[key] = self.store.trial(scenario, label, int(run))
         return self._trials[key]
 
+    def has_truth(self, scenario: str) -> bool:
+        """Whether ``scenario``'s trials were scored against ground truth (a log without it has "lost" NA)."""
+        rows = self.summary[(self.summary["scenario"] == scenario) & (self.summary["status"] == "ok")]
+        return bool(len(rows)) and bool(rows["lost"].notna().any())
+
     def ok_runs(self, scenario: str, label: str) -> list[int]:
         rows = self.summary[
             (self.summary["scenario"] == scenario)

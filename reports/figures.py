@@ -314,8 +314,9 @@ def error_over_time_figure(
     title: str,
     kidnap_time: float | None = None,
     quantiles: tuple[float, float] = (0.25, 0.75),
+    ylabel: str = "position error (m)",
 ) -> plt.Figure:
-    """Median and inter-quantile band of the position error over time, per estimator.
+    """Median and inter-quantile band of the position error (or another distance) over time, per curve.
 
     Parameters
     ----------
@@ -338,7 +339,7 @@ def error_over_time_figure(
         ax.axvline(kidnap_time, color="#999999", linestyle=":", label="kidnap")
     ax.set_yscale("log")
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("position error (m)")
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{title}: median and {int(quantiles[0] * 100)}-{int(quantiles[1] * 100)} % band")
     ax.grid(True, which="both", alpha=0.3)
     legend_outside(ax)

@@ -29,6 +29,7 @@ from filter_zoo.reports.sections import (
     summary,
     trajectories,
     verdicts,
+    without_truth,
 )
 from filter_zoo.reports.sections.common import per_scenario
 
@@ -50,7 +51,12 @@ class SectionSpec:
             module.ID,
             module.TITLE,
             functools.partial(
-                per_scenario, section_id=module.ID, title=module.TITLE, intro=module.INTRO, block=module.scenario_block
+                per_scenario,
+                section_id=module.ID,
+                title=module.TITLE,
+                intro=module.INTRO,
+                block=module.scenario_block,
+                needs_truth=getattr(module, "NEEDS_TRUTH", False),
             ),
         )
 
@@ -58,7 +64,17 @@ class SectionSpec:
 #: Every section, in page order.
 SECTIONS: tuple[SectionSpec, ...] = tuple(
     SectionSpec.of(module)
-    for module in (verdicts, summary, accuracy_cost, error_over_time, trajectories, consistency, part_i, experiments)
+    for module in (
+        verdicts,
+        summary,
+        accuracy_cost,
+        error_over_time,
+        trajectories,
+        consistency,
+        without_truth,
+        part_i,
+        experiments,
+    )
 )
 #: Section anchors and titles, in page order (the reproducibility footer follows them).
 SECTION_TITLES = {spec.id: spec.title for spec in SECTIONS}

@@ -14,10 +14,23 @@ def per_scenario(
     title: str,
     intro: str,
     block: Callable[[ReportContext, str], Block | None],
+    needs_truth: bool = False,
 ) -> Section:
-    """A section opened by ``intro`` with ``block(context, scenario)`` for each scenario (``None``: left out)."""
-    blocks = [made for made in (block(context, scenario) for scenario in context.scenarios) if made is not None]
-    return Section(section_id, title, [Paragraph(intro)], blocks)
+    """A section opened by ``intro`` with ``block(context, scenario)`` for each scenario (``None``: left out).
+
+    A section that ``needs_truth`` leaves out the scenarios recorded without ground truth (logs), and says so.
+    """
+    scenarios = context.scenarios
+    paragraphs = [Paragraph(intro)]
+    if needs_truth:
+        blind = [scenario for scenario in scenarios if not context.has_truth(scenario)]
+        scenarios = [scenario for scenario in scenarios if scenario not in blind]
+        if blind:
+            paragraphs.append(
+                Paragraph(f"Left out for want of ground truth: {', '.join(blind)} (see 'Without ground truth').")
+            )
+    blocks = [made for made in (block(context, scenario) for scenario in scenarios) if made is not None]
+    return Section(section_id, title, paragraphs, blocks)
 
 
 def figure_block(context: ReportContext, figure: object, name: str, caption: str, *paragraphs: Paragraph) -> Block:

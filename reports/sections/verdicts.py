@@ -50,6 +50,8 @@ def trust_table(context: ReportContext) -> Table:
     columns = ["scenario", "trust", "primary metric", "accuracy", "step CPU (ms)", "ratio to bound", "tied with best"]
     rows = []
     for scenario in context.scenarios:
+        if not context.has_truth(scenario):
+            continue  # no error to rank by: see the section 'Without ground truth'
         basis = str(context.aggregate.loc[context.aggregate["scenario"] == scenario, "ratio_basis"].iloc[0])
         choice = trusted(context.summary, scenario, basis)
         if choice is None:
