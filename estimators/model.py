@@ -1,10 +1,23 @@
-"""What an estimator may know about the world: the map, its sensor and its motion noise."""
+"""What an estimator may know about the world: the map, its sensor, its motion, and the models built on them."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
 
+import numpy as np
+
+from filter_zoo.estimators.models import (
+    MeasurementModel,
+    MotionModel,
+    UnicycleMotionModel,
+    require_measurement_model,
+    require_motion_model,
+)
 from filter_zoo.world.arena import Arena
+from filter_zoo.world.beam_model import BeamModel
+from filter_zoo.world.maps.protocol import require_map
 from filter_zoo.world.noise import OdometryNoise
 from filter_zoo.world.rangefinder import Rangefinder
 
@@ -17,25 +30,85 @@ class Model:
     data (a Gaussian sensor assumed while the truth is heavy-tailed, say); that
     mismatch is one of the things comparisons study.
 
+    Every built-in estimator reads the world only through
+    :attr:`motion_model` and :attr:`measurement_model` (the interfaces of
+    :mod:`filter_zoo.estimators.models`) and the map (``arena``: free space,
+    the prior's support, truncation constraints).
+
     Parameters
     ----------
-    arena : Arena
-        The map.
+    arena : Map
+        The estimators' map: the assignment's :class:`~filter_zoo.world.arena.Arena`
+        (default), a :class:`~filter_zoo.world.maps.polygon.PolygonMap`, an
+        :class:`~filter_zoo.world.maps.grid.OccupancyGrid`, or any object with
+        the :class:`~filter_zoo.world.maps.protocol.Map` members.
     rangefinder : Rangefinder
-        Beam angles, max range and the *assumed* range noise.
+        The full scan the estimators receive (beam angles, max range) and, for
+        the default measurement model, the *assumed* range noise.
     odometry : OdometryNoise
-        The *assumed* noise on reported odometry.
+        The *assumed* noise on reported odometry, for the default motion model.
+    measurement : MeasurementModel or None
+        ``None``: :class:`~filter_zoo.world.beam_model.BeamModel` on
+        ``(arena, rangefinder)`` with the rangefinder's noise. Otherwise any
+        object with the measurement members, e.g. a
+        :class:`~filter_zoo.world.likelihood.LikelihoodFieldModel`; it scores
+        scans of ``rangefinder.beam_count`` readings.
+    motion : MotionModel or None
+        ``None``: :class:`~filter_zoo.estimators.models.UnicycleMotionModel`
+        with ``odometry``. Otherwise any object with the motion members, e.g.
+        :class:`~filter_zoo.estimators.models.OdometryMotionModel`.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, for a member of the wrong kind or a measurement
+        model whose beams do not index the rangefinder's scan.
     """
 
-    arena: Arena = field(default_factory=Arena)
+    arena: Any = field(default_factory=Arena)
     rangefinder: Rangefinder = field(default_factory=Rangefinder)
     odometry: OdometryNoise = field(default_factory=OdometryNoise)
+    measurement: MeasurementModel | None = None
+    motion: MotionModel | None = None
 
     def __post_init__(self) -> None:
-        for name, kind in (("arena", Arena), ("rangefinder", Rangefinder), ("odometry", OdometryNoise)):
+        require_map("model.arena", self.arena)
+        for name, kind in (("rangefinder", Rangefinder), ("odometry", OdometryNoise)):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"model.{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
+        if self.measurement is not None:
+            require_measurement_model("model.measurement", self.measurement)
+            beams = np.asarray(self.measurement.beams)
+            if beams.size == 0 or beams.min() < 0 or beams.max() >= self.rangefinder.beam_count:
+                raise ValueError(
+                    f"model.measurement scores beams {beams.tolist()[:8]}..., which do not index the "
+                    f"rangefinder's {self.rangefinder.beam_count} beams"
+                )
+        if self.motion is not None:
+            require_motion_model("model.motion", self.motion)
 
-    def expected_ranges(self, poses):
-        """Noise-free readings from ``poses`` (N, 3) -> (N, B), by the arena's analytic caster."""
-        return self.rangefinder.expected(self.arena, poses)
+    @cached_property
+    def measurement_model(self) -> MeasurementModel:
+        """The effective measurement model (``measurement``, or the beam model on arena and rangefinder)."""
+        if self.measurement is not None:
+            return self.measurement
+        return BeamModel(self.arena, self.rangefinder, self.rangefinder.noise)
+
+    @cached_property
+    def motion_model(self) -> MotionModel:
+        """The effective motion model (``motion``, or the unicycle with ``odometry``)."""
+        if self.motion is not None:
+            return self.motion
+        return UnicycleMotionModel(self.odometry)
+
+    def expected_ranges(self, poses: np.ndarray) -> np.ndarray:
+        """Noise-free readings of the scored beams from ``poses`` (N, 3) -> (N, B'), by the measurement model.
+
+        (3,) -> (B,) for one pose, as before. Needs a measurement model with ``expected``.
+        """
+        expected = getattr(self.measurement_model, "expected", None)
+        if expected is None:
+            raise ValueError(f"model.measurement {type(self.measurement_model).__name__} gives no expected readings")
+        poses = np.asarray(poses, dtype=float)
+        ranges = expected(poses)
+        return ranges[0] if poses.ndim == 1 else ranges

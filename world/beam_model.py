@@ -16,12 +16,14 @@ Expected readings are the map's exact ranges along the beams the lidar's
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from filter_zoo.world.lidar import Lidar
 from filter_zoo.world.maps.protocol import DifferentiableMap, Map, require_map
 from filter_zoo.world.noise import GaussianRangeNoise, RangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,46 +34,61 @@ class BeamModel:
     ----------
     world_map : Map
         The estimators' map (arena, polygon map or occupancy grid).
-    lidar : Lidar
+    lidar : Lidar or Rangefinder
+        The scan's geometry; a :class:`~filter_zoo.world.rangefinder.Rangefinder`
+        (any fan of beams, the assignment's five by default) uses all its beams
+        and its ``max_range``.
     noise : RangeNoise
         Default Gaussian with 5 cm standard deviation.
     """
 
     world_map: Map
-    lidar: Lidar
+    lidar: Lidar | Rangefinder
     noise: RangeNoise = GaussianRangeNoise(0.05)
 
     def __post_init__(self) -> None:
         require_map("beam_model.world_map", self.world_map)
-        if not isinstance(self.lidar, Lidar):
-            raise ValueError(f"beam_model.lidar must be a Lidar, got {self.lidar!r}")
+        if not isinstance(self.lidar, (Lidar, Rangefinder)):
+            raise ValueError(f"beam_model.lidar must be a Lidar or a Rangefinder, got {self.lidar!r}")
         if not isinstance(self.noise, RangeNoise):
             raise ValueError(f"beam_model.noise must provide sample() and logpdf(), got {self.noise!r}")
 
-    @property
+    @cached_property
     def beams(self) -> np.ndarray:
         """Indices of the beams the model uses (amcl's ``max_beams`` subsampling), shape (B',)."""
+        if isinstance(self.lidar, Rangefinder):
+            return np.arange(self.lidar.beam_count)
         return self.lidar.estimator_indices()
 
-    @property
+    @cached_property
     def beam_angles(self) -> np.ndarray:
         """Their angles, shape (B',)."""
         return self.lidar.angles[self.beams]
 
+    @property
+    def range_max(self) -> float:
+        """Readings beyond this are ``inf`` (m)."""
+        return float(self.lidar.max_range if isinstance(self.lidar, Rangefinder) else self.lidar.range_max)
+
+    @cached_property
+    def _scorer(self) -> Rangefinder:
+        """The rangefinder rule (clip at max range, independent beams) over the scored beams, with ``noise``."""
+        return Rangefinder(tuple(self.beam_angles.tolist()), self.range_max, self.noise)
+
     def expected(self, poses: np.ndarray) -> np.ndarray:
         """Noise-free readings (N, B') from poses (N, 3); ``inf`` for no return."""
-        return self.world_map.cast(np.atleast_2d(poses), self.beam_angles, self.lidar.range_max)
+        return self.world_map.cast(np.atleast_2d(poses), self.beam_angles, self.range_max)
 
     def finite_difference_steps(self) -> np.ndarray:
         """Steps ``(s_x, s_y, s_theta)`` of the central differences on maps without analytic derivatives."""
         resolution = getattr(self.world_map, "resolution", 0.01)
-        return np.array([resolution / 2, resolution / 2, resolution / (2 * self.lidar.range_max)])
+        return np.array([resolution / 2, resolution / 2, resolution / (2 * self.range_max)])
 
     def jacobian(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Expected readings (N, B') and ``d reading / d (x, y, theta)`` (N, B', 3); zero for no return."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         if isinstance(self.world_map, DifferentiableMap):
-            ranges, derivatives, _ = self.world_map.cast_jacobian(poses, self.beam_angles, self.lidar.range_max)
+            ranges, derivatives, _ = self.world_map.cast_jacobian(poses, self.beam_angles, self.range_max)
             return ranges, derivatives
         ranges = self.expected(poses)
         steps = self.finite_difference_steps()
@@ -94,4 +111,4 @@ class BeamModel:
                 f"readings must have {self.lidar.beam_count} beams (the lidar's), got shape {readings.shape}"
             )
         # The rangefinder's rule (clip both sides at max range, independent beams) serves here unchanged.
-        return self.lidar.rangefinder(self.noise).logpdf(readings[..., self.beams], self.expected(poses))
+        return self._scorer.logpdf(readings[..., self.beams], self.expected(poses))

@@ -8,7 +8,8 @@ Cost (measured by ``filter-zoo bench``): three things keep a step linear in
 the particle count and cheap per particle.
 
 * Motion and the scan likelihood are computed in blocks of
-  :data:`PARTICLE_BLOCK` particles (each block fully vectorised), so the
+  :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` particles (each block
+  fully vectorised; the unicycle motion model blocks its own step), so the
   temporaries of the unicycle step, of casting and of scoring stay in a core's
   L2 cache; unblocked, 100,000 particles stream megabyte arrays through memory
   at every operation, and motion and scoring took 1.35 and 1.5 times as long
@@ -41,36 +42,21 @@ even those are all impossible it falls back to uniform weights. Either way
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import numpy as np
 
 from filter_zoo.estimators.interface import Estimate, Estimator, Particles
+from filter_zoo.estimators.models import PARTICLE_BLOCK, MeasurementModel, particle_blocks
 from filter_zoo.estimators.particle.resampling import effective_sample_size
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import weighted_pose_moments
 from filter_zoo.estimators.tags import EstimatorTags
-from filter_zoo.world.kinematics import unicycle_step
-from filter_zoo.world.rangefinder import Rangefinder
 
-#: Particles moved and scored per block (see the module docstring): 16384 x 5
-#: beams x 8 bytes = 655 kB per temporary, inside a 2 MB L2 cache; 8192 and
-#: 16384 measured fastest of 2048-32768 at 100,000 particles, and 16384 leaves
-#: 10,000 particles in one block.
-PARTICLE_BLOCK = 16384
 #: ``log`` of the smallest normal double: weights below ``exp`` of it are zero.
 LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
 #: Largest |x| or |y| (m) a predicted particle may reach: squared residuals of
 #: such positions (<= (2e150)^2 = 4e300) and their weighted sums stay finite.
 POSITION_LIMIT = 1e150
-
-
-def particle_blocks(count: int) -> Iterator[slice]:
-    """Consecutive slices of at most :data:`PARTICLE_BLOCK` particles covering ``range(count)``.
-
-    A loop over blocks, each processed fully vectorised, not over particles.
-    """
-    return (slice(start, start + PARTICLE_BLOCK) for start in range(0, count, PARTICLE_BLOCK))
 
 
 def exp_weights(log_weights: np.ndarray) -> np.ndarray:
@@ -118,8 +104,11 @@ class ParticleEstimator(Estimator):
 
     Subclasses implement :meth:`_initial_count`, ``_predict`` and ``_update``
     (usually ``self._weigh(ranges)`` followed by their resampling rule), and
-    may override :meth:`_likelihood_rangefinder` to score scans with a sensor
-    model other than the one the model assumes.
+    may override :meth:`_likelihood_model` to score scans with a measurement
+    model other than the model's own. Motion comes from
+    ``model.motion_model.sample``, scan likelihoods from
+    ``model.measurement_model.log_likelihood``, the map prior from
+    ``model.arena.is_valid``.
 
     Attributes (after ``reset``)
     ----------------------------
@@ -138,9 +127,9 @@ class ParticleEstimator(Estimator):
         """Particle family: stochastic, holds a weighted set, localises from a uniform prior."""
         return EstimatorTags(family="particle", stochastic=True, handles_uniform_prior=True, holds_particles=True)
 
-    def _likelihood_rangefinder(self) -> Rangefinder:
-        """The sensor model scans are scored with (default: the model's own)."""
-        return self.model.rangefinder
+    def _likelihood_model(self) -> MeasurementModel:
+        """The measurement model scans are scored with (default: the model's own)."""
+        return self.model.measurement_model
 
     # ----------------------------------------------------------- state
     @property
@@ -155,7 +144,7 @@ class ParticleEstimator(Estimator):
 
     def _reset(self, prior: Prior) -> None:
         self._prior = prior
-        self._scorer = self._likelihood_rangefinder()
+        self._scorer = self._likelihood_model()
         self._set_particles(self._draw_prior(self._initial_count()))
 
     def _draw_prior(self, count: int) -> np.ndarray:
@@ -216,19 +205,12 @@ class ParticleEstimator(Estimator):
             return bool(np.isfinite(poses).all() and np.abs(poses[:, :2]).max() < POSITION_LIMIT)
 
     def _sample_motion(self, u: float, w: float, dt: float) -> None:
-        """Move every particle along its own heading with its own noisy copy of the odometry.
+        """Move every particle by its own draw of the model's motion model (the sample motion model).
 
-        Draws ``(u_i, w_i)`` from the model's assumed odometry noise, then
-        takes the exact unicycle arc: the standard sample motion model.
+        By default each particle draws ``(u_i, w_i)`` from the assumed
+        odometry noise and follows the exact unicycle arc.
         """
-        noisy_u, noisy_w = self.model.odometry.sample(u, w, self.rng, size=self.particle_total)
-        if self.particle_total <= PARTICLE_BLOCK:
-            self.poses = unicycle_step(self.poses, noisy_u, noisy_w, dt)
-            return
-        moved = np.empty_like(self.poses)
-        for block in particle_blocks(self.particle_total):
-            moved[block] = unicycle_step(self.poses[block], noisy_u[block], noisy_w[block], dt)
-        self.poses = moved
+        self.poses = self.model.motion_model.sample(self.poses, u, w, dt, self.rng)
 
     # ----------------------------------------------------------- weighting
     def _scan_log_likelihood(self, ranges: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
@@ -247,7 +229,7 @@ class ParticleEstimator(Estimator):
 
     def _block_log_likelihood(self, ranges: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """:meth:`_scan_log_likelihood` of one block of poses (M, 3) -> (M,)."""
-        return self._scorer.logpdf(ranges, self.model.expected_ranges(poses)) + self._map_log_prior(poses)
+        return self._scorer.log_likelihood(poses, ranges) + self._map_log_prior(poses)
 
     def _map_log_prior(self, poses: np.ndarray) -> np.ndarray:
         """``log p(pose | map)`` up to a constant, shape (N,): 0 on the valid region, ``-inf`` off it."""

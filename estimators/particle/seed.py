@@ -77,20 +77,18 @@ are in the README, not here (they go stale).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, ClassVar
 
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.models import MeasurementModel, with_gaussian_spread
 from filter_zoo.estimators.parameters import MAX_PARTICLES, Interval, Options
 from filter_zoo.estimators.particle.base import ParticleEstimator
 from filter_zoo.estimators.particle.resampling import multinomial
 from filter_zoo.estimators.priors import GaussianPrior, Prior
-from filter_zoo.world.kinematics import unicycle_step, wrap_angle
-from filter_zoo.world.noise import GaussianRangeNoise
-from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.kinematics import wrap_angle
 
 HEADING_SOURCES = ("truth", "odometry", "particle")
 
@@ -247,8 +245,14 @@ class SeedParticleFilter(ParticleEstimator):
     def _initial_count(self) -> int:
         return int(self.particle_count)
 
-    def _likelihood_rangefinder(self) -> Rangefinder:
-        return dataclasses.replace(self.model.rangefinder, noise=GaussianRangeNoise(float(self.sigma)))
+    def _likelihood_model(self) -> MeasurementModel:
+        # The model's measurement model with the assignment's Gaussian width; a user's
+        # model without a Gaussian spread to set is used as it is (counted).
+        substituted = with_gaussian_spread(self.model.measurement_model, float(self.sigma))
+        if substituted is None:
+            self.counters["sigma_not_applied"] = 1
+            return self.model.measurement_model
+        return substituted
 
     def _reset(self, prior: Prior) -> None:
         super()._reset(prior)
@@ -314,7 +318,7 @@ class SeedParticleFilter(ParticleEstimator):
         noise[:, :2] *= position_std
         noise[:, 2] *= heading_std
         if self.heading_source == "particle":
-            poses = unicycle_step(self.poses, u, w, dt) + noise
+            poses = self.model.motion_model.propagate(self.poses, u, w, dt) + noise
         else:
             heading = self._step_heading()
             poses = straight_step(self.poses, heading, u, w, dt) + noise
