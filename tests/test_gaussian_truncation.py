@@ -16,6 +16,8 @@ from filter_zoo.estimators.gaussian.truncation import (
     wall_constraints,
 )
 from filter_zoo.world.arena import Arena, Cylinder
+from filter_zoo.world.maps.office import office_grid
+from filter_zoo.world.maps.polygon import PolygonMap
 
 
 # ----------------------------------------------------------------- one dimension
@@ -159,27 +161,54 @@ def test_wall_constraints_include_the_robot_radius() -> None:
     assert (normals @ corner_outside > bounds).sum() == 2
 
 
-def test_the_inactive_shortcut_gives_what_the_constraint_sweep_gives() -> None:
-    """``truncate_to_arena`` skips the sweep when no constraint is active; the sweep must agree.
+SQUARE_WITH_WALL = PolygonMap(
+    boundary=((-2.0, -2.0), (2.0, -2.0), (2.0, 2.0), (-2.0, 2.0)),
+    obstacles=(((0.5, 0.5), (1.0, 0.5), (1.0, 1.0)),),
+    walls=(((-1.0, -1.0), (-1.0, 1.0)),),
+    circles=(Cylinder(0.3, -0.9, 0.2),),
+)
+
+
+@pytest.mark.parametrize("world_map", [Arena(), SQUARE_WITH_WALL], ids=["arena", "polygon"])
+def test_the_inactive_shortcut_gives_what_the_constraint_sweep_gives(world_map) -> None:
+    """``truncate_to_map`` skips the sweep when no constraint is active; the sweep must agree.
 
     Beliefs are drawn near walls and the cylinder at spreads around the
     10-sigma inactivity distance and the 3-sigma cylinder reach, so both
     sides of every decision are exercised.
     """
-    arena = Arena()
+    constraints = truncation.map_constraints(world_map)
     rng = np.random.default_rng(7)
     shortcut = 0
     for _ in range(3_000):
         mean = np.r_[rng.uniform(-2.0, 2.0, 2), rng.uniform(-np.pi, np.pi)]
         factor = rng.normal(size=(3, 3)) * 10 ** rng.uniform(-3.0, -0.5)
         cov = factor @ factor.T
-        swept_mean, swept_cov, swept_applied, outside = truncation._sweep(arena, mean, cov, only_violated=False)
-        if truncation._all_inactive(arena, mean, cov):
+        swept_mean, swept_cov, swept_applied, outside = truncation._sweep(constraints, mean, cov, only_violated=False)
+        if truncation._all_inactive(constraints, mean, cov):
             shortcut += 1
             assert swept_applied == 0 and outside == 0
             assert swept_mean is mean and swept_cov is cov
     # Both branches must have been taken for the comparison to mean anything.
     assert 300 < shortcut < 2_700
+
+
+def test_polygon_truncation_keeps_the_mean_off_a_wall_segment() -> None:
+    """A belief straddling the free-standing wall x = -1 is cut on the mean's side, robot radius kept."""
+    constraints = truncation.map_constraints(SQUARE_WITH_WALL)
+    mean, cov = np.array([-0.98, 0.0, 0.0]), np.diag([0.05**2, 0.05**2, 0.01])
+    new_mean, new_cov, applied = truncation.truncate_to_map(constraints, mean, cov)
+    assert applied >= 1
+    assert new_mean[0] > -1.0 + SQUARE_WITH_WALL.robot_radius
+    assert new_cov[0, 0] < cov[0, 0]
+    # Far from every segment and circle nothing changes, bit for bit.
+    centre, spread = np.array([0.0, 0.0, 0.0]), np.diag([0.01**2, 0.01**2, 0.01])
+    same_mean, same_cov, none = truncation.truncate_to_map(constraints, centre, spread)
+    assert none == 0 and same_mean is centre and same_cov is spread
+
+
+def test_grids_have_no_truncation_constraints() -> None:
+    assert truncation.map_constraints(office_grid()) is None
 
 
 def test_cylinder_constraint_matches_its_vector_definition() -> None:

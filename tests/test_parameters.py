@@ -75,7 +75,7 @@ def test_validate_refuses_up_front_naming_estimator_parameter_and_value(spec, pa
 
 
 def test_reset_refuses_a_huge_particle_count_before_allocating_and_keeps_the_old_state():
-    estimator = estimators.make("pf", estimators.Model(), particle_count=200)
+    estimator = estimators.make("pf", estimators.Model(), particle_count=200, wide_particle_count=200)
     estimator.reset(UniformPrior(), np.random.default_rng(1))
     before = estimator.estimate()
     estimator.particle_count = 1_000_000_000

@@ -59,6 +59,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import stats
 
+from filter_zoo.estimators.gaussian.field import FieldMeasurement
 from filter_zoo.estimators.gaussian.linalg import ABSOLUTE_JITTER, RELATIVE_JITTER, repair_covariance
 from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
@@ -69,9 +70,10 @@ from filter_zoo.estimators.gaussian.measurement import (
     usable_beams,
 )
 from filter_zoo.estimators.gaussian.poses import process_noise
-from filter_zoo.estimators.gaussian.truncation import truncate_to_arena
+from filter_zoo.estimators.gaussian.truncation import map_constraints, truncate_to_map
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.models import FieldMeasurementModel
 from filter_zoo.estimators.parameters import Boolean, Interval
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import nearest_positive_definite, symmetrise
@@ -108,7 +110,9 @@ SAFETY_PARAMETERS_DOC = """    gate_probability : float
         Per-beam chi-square(1) innovation gate probability in (0, 1]; 1.0 accepts
         every usable beam. Default 0.99.
     truncate : bool
-        Truncate the belief to the arena's free space after each update. Default True.
+        Truncate the belief to the map's free space after each update (the arena
+        and polygon maps; on an occupancy grid truncation is unavailable and
+        ``diagnostics()["truncation_unavailable"]`` is 1). Default True.
     truncate_after_predict : bool
         Also truncate after each prediction. Default False.
 """
@@ -160,13 +164,30 @@ class GaussianEstimator(Estimator):
 
     # ----------------------------------------------------------- measurement model
     def make_measurement(self) -> MeasurementModel:
-        """The measurement model built at each reset: the analytic ray caster.
+        """The measurement the filter linearises, built at each reset from ``model.measurement_model``.
 
-        Override in a subclass to run the filter with another model with the
+        A beam model (``expected`` and ``jacobian``, e.g. the default ray
+        caster) becomes a :class:`~filter_zoo.estimators.gaussian.measurement.RangeMeasurement`;
+        a likelihood field (``distances`` and ``sigma_hit``) its residual form,
+        :class:`~filter_zoo.estimators.gaussian.field.FieldMeasurement`.
+        Override in a subclass to run the filter with another object with the
         same members (:class:`~filter_zoo.estimators.gaussian.measurement.MeasurementModel`),
         e.g. a linear one in tests.
+
+        Raises
+        ------
+        ValueError
+            If the measurement model offers neither form.
         """
-        return RangeMeasurement(self.model)
+        source = self.model.measurement_model
+        if callable(getattr(source, "expected", None)) and callable(getattr(source, "jacobian", None)):
+            return RangeMeasurement(self.model)
+        if isinstance(source, FieldMeasurementModel):
+            return FieldMeasurement(source)
+        raise ValueError(
+            f"model.measurement {type(source).__name__} gives a Gaussian filter neither expected readings and "
+            "their jacobian nor end-point distances and sigma_hit"
+        )
 
     @property
     def gate_threshold(self) -> float:
@@ -182,6 +203,9 @@ class GaussianEstimator(Estimator):
         self.counters.update({name: 0 for name in _COUNTERS})
         self.measurement = self.make_measurement()
         self._max_range = float(getattr(self.measurement, "max_range", np.inf))
+        self._constraints = map_constraints(self.model.arena)
+        # On a map without half-plane constraints (an occupancy grid) truncation is off, and said so.
+        self.counters["truncation_unavailable"] = int(self._constraints is None)
         mean, cov = prior.moments(self.model.arena)
         mean = np.array(mean, dtype=float)
         mean[2] = wrap_angle(mean[2])
@@ -201,6 +225,10 @@ class GaussianEstimator(Estimator):
     def _update(self, ranges: np.ndarray) -> None:
         snapshot = self._snapshot()
         self.counters["updates"] += 1
+        # The observed components: the scored beams' readings (or, for a likelihood field, zeros).
+        targets = getattr(self.measurement, "targets", None)
+        if targets is not None:
+            ranges = targets(ranges)
 
         def step() -> dict[str, int]:
             # Runs under _guarded's errstate: comparisons with inf or NaN only give
@@ -276,8 +304,8 @@ class GaussianEstimator(Estimator):
             mean[2] = wrap_angle(mean[2])
         cov, repaired = repair_covariance(cov)
         self.counters["recoveries"] += int(repaired)
-        if truncate:
-            mean, cov, applied = truncate_to_arena(self.model.arena, mean, cov)
+        if truncate and self._constraints is not None:
+            mean, cov, applied = truncate_to_map(self._constraints, mean, cov)
             self.counters["truncations"] += int(applied > 0)
             self.counters["truncated_constraints"] += applied
         try:

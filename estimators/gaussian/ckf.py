@@ -31,6 +31,7 @@ from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety
 from filter_zoo.estimators.gaussian.filterpy_tools import with_globals
 from filter_zoo.estimators.gaussian.measurement import BatchCache
 from filter_zoo.estimators.gaussian.poses import propagate_poses
+from filter_zoo.estimators.models import MotionModel
 
 
 class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
@@ -54,8 +55,8 @@ class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
         self.P_prior = self.P.copy()
 
 
-def _propagate_points(points: np.ndarray, dt: float, u: float, w: float) -> np.ndarray:
-    return propagate_poses(points, u, w, dt)
+def _propagate_points(points: np.ndarray, dt: float, u: float, w: float, motion: MotionModel) -> np.ndarray:
+    return propagate_poses(points, u, w, dt, motion)
 
 
 @shares_safety_parameters
@@ -88,7 +89,7 @@ class CubatureKalman(GaussianEstimator):
 
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.Q = Q
-        self.filter.predict(dt=dt, fx_args=(u, w))
+        self.filter.predict(dt=dt, fx_args=(u, w, self.model.motion_model))
 
     def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self._batched_measurement(self.cache, self.filter.sigmas_f, ckf_transform)

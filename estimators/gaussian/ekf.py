@@ -34,19 +34,21 @@ from filterpy.kalman import ExtendedKalmanFilter
 from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
 from filter_zoo.estimators.gaussian.linalg import cholesky_factor
 from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
-from filter_zoo.world.kinematics import unicycle_step
+from filter_zoo.estimators.models import MotionModel, UnicycleMotionModel
 
 
 class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):
-    """filterpy's EKF with the nonlinear unicycle prediction ``x = f(x, u)``.
+    """filterpy's EKF with the nonlinear prediction ``x = f(x, u)`` of a motion model.
 
-    ``predict(u=(speed, turn_rate, dt))`` moves the mean along the exact arc;
-    set ``F`` and ``Q`` for the step first.
+    ``predict(u=(speed, turn_rate, dt))`` moves the mean by ``motion.propagate``
+    (default the exact unicycle arc); set ``F`` and ``Q`` for the step first.
     """
+
+    motion: MotionModel = UnicycleMotionModel()
 
     def predict_x(self, u: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> None:
         speed, turn_rate, dt = u
-        self.x = unicycle_step(self.x, speed, turn_rate, dt)
+        self.x = self.motion.propagate(self.x, speed, turn_rate, dt)
 
 
 @shares_safety_parameters
@@ -62,6 +64,7 @@ class ExtendedKalman(GaussianEstimator):
 
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=len(self.measurement.variance))
+        self.filter.motion = self.model.motion_model
         self._set_state(mean, cov)
         self._linearisation: tuple[np.ndarray, np.ndarray] | None = None
 

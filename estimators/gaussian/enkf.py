@@ -202,7 +202,7 @@ class EnsembleKalman(GaussianEstimator):
     # ----------------------------------------------------------- steps
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.Q = Q
-        self.motion.batch_function = lambda poses: propagate_poses(poses, u, w, dt)
+        self.motion.batch_function = lambda poses: propagate_poses(poses, u, w, dt, self.model.motion_model)
         self.motion.prime(self.filter.sigmas)
         self.filter.dt = dt
         self.filter.predict()

@@ -3,10 +3,12 @@
 A Gaussian filter sees the rangefinder through three questions:
 
 * what each beam should read from a state (one state for the EKF, all sigma
-  points or ensemble members at once for the others), by the arena's exact
-  analytic caster;
-* how each reading changes with the state (the EKF's ``H``), from the caster's
-  exact derivatives (:meth:`filter_zoo.world.arena.Arena.cast_jacobian`);
+  points or ensemble members at once for the others), by the model's
+  measurement model (``model.measurement_model.expected``: on the arena its
+  exact analytic caster);
+* how each reading changes with the state (the EKF's ``H``), from the
+  measurement model's ``jacobian`` (on the arena and polygon maps the
+  caster's exact derivatives, :meth:`filter_zoo.world.arena.Arena.cast_jacobian`);
 * which beams carry information this step: a beam whose expected or measured
   reading is beyond max range (``inf``) says only "nothing within range", which
   is not a Gaussian observation of anything, so it is left out of the update
@@ -32,6 +34,8 @@ from typing import Protocol
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.maps.protocol import DifferentiableMap
 
 
 class MeasurementModel(Protocol):
@@ -74,7 +78,7 @@ def noise_variance(model: Model) -> float:
     ValueError
         If the noise model has no usable ``variance``.
     """
-    noise = model.rangefinder.noise
+    noise = getattr(model.measurement_model, "noise", model.rangefinder.noise)
     variance = getattr(noise, "variance", None)
     if variance is not None and math.isinf(variance) and hasattr(noise, "sigma"):
         variance = float(noise.sigma) ** 2
@@ -86,19 +90,33 @@ def noise_variance(model: Model) -> float:
 
 
 class RangeMeasurement:
-    """The rangefinder through the arena's analytic caster.
+    """The model's beam measurement model (``expected`` and ``jacobian``) for the Gaussian filters.
+
+    The observation is the scored beams' readings, ``z = readings[beams]``
+    (:meth:`targets`). Continuity across a belief is read from the surfaces
+    the map's caster reports (the arena's and polygon maps'); a map without
+    surface ids (an occupancy grid, a user's model without a ``world_map``)
+    counts every beam as continuous.
 
     Parameters
     ----------
     model : Model
-        Arena, beam angles, max range and assumed noise.
+        Its ``measurement_model`` (expected readings, Jacobian, ``range_max``,
+        assumed ``noise``).
     """
 
     def __init__(self, model: Model) -> None:
-        self.arena = model.arena
-        self.angles = model.rangefinder.angles
-        self.max_range = float(model.rangefinder.max_range)
-        self._variance = np.full(model.rangefinder.beam_count, noise_variance(model))
+        self.source = model.measurement_model
+        self.arena = getattr(self.source, "world_map", None)
+        self.beams = np.asarray(self.source.beams)
+        self.angles = np.asarray(self.source.beam_angles)
+        self.max_range = float(self.source.range_max)
+        self._variance = np.full(len(self.beams), noise_variance(model))
+        self._all_beams = np.array_equal(self.beams, np.arange(model.rangefinder.beam_count))
+
+    def targets(self, readings: np.ndarray) -> np.ndarray:
+        """The observed components (B',) of a full scan (B,): the scored beams' readings."""
+        return readings if self._all_beams else readings[self.beams]
 
     @property
     def variance(self) -> np.ndarray:
@@ -107,7 +125,7 @@ class RangeMeasurement:
 
     def expected(self, states: np.ndarray) -> np.ndarray:
         """Expected ranges, shape (N, B), for states (N, 3); ``inf`` beyond max range."""
-        return self.arena.cast(np.atleast_2d(states), self.angles, self.max_range)
+        return self.source.expected(np.atleast_2d(states))
 
     def expected_and_continuity(
         self, states: np.ndarray, corners_continuous: bool = True
@@ -122,9 +140,16 @@ class RangeMeasurement:
         by default (a statistical linearisation copes with a kink), flagged too
         when ``corners_continuous`` is False (one tangent at the mean does not).
         """
-        ranges, surface = self.arena.cast(np.atleast_2d(states), self.angles, self.max_range, return_surface=True)
+        states = np.atleast_2d(states)
+        if isinstance(self.arena, Arena):
+            ranges, surface = self.arena.cast(states, self.angles, self.max_range, return_surface=True)
+        elif isinstance(self.arena, DifferentiableMap):
+            ranges, _, surface = self.arena.cast_jacobian(states, self.angles, self.max_range)
+        else:
+            return self.expected(states), np.ones(len(self.beams), dtype=bool)
         same = (surface == surface[0]).all(axis=0)
-        if not corners_continuous:
+        # Only the arena numbers its surfaces so that a corner (wall to wall, ids < 4) is known to be continuous.
+        if not corners_continuous or not isinstance(self.arena, Arena):
             return ranges, same
         return ranges, same | ~(surface >= 4).any(axis=0)
 
@@ -133,7 +158,7 @@ class RangeMeasurement:
 
         ``H`` rows are zero for beams with no surface within max range.
         """
-        ranges, jacobian, _ = self.arena.cast_jacobian(np.atleast_2d(state), self.angles, self.max_range)
+        ranges, jacobian = self.source.jacobian(np.atleast_2d(state))
         return ranges[0], jacobian[0]
 
 

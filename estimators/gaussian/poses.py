@@ -9,8 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.models import MotionModel, UnicycleMotionModel
 from filter_zoo.estimators.statistics import symmetrise
-from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step, wrap_angle
+from filter_zoo.world.kinematics import wrap_angle
+
+_UNICYCLE = UnicycleMotionModel()
 
 
 def pose_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -54,10 +57,10 @@ def pose_mean(points: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return mean
 
 
-def propagate_poses(poses: np.ndarray, u: float, w: float, dt: float) -> np.ndarray:
-    """The exact unicycle step for many poses, keeping each heading continuous.
+def propagate_poses(poses: np.ndarray, u: float, w: float, dt: float, motion: MotionModel | None = None) -> np.ndarray:
+    """The motion model's noise-free step for many poses, keeping each heading continuous.
 
-    :func:`filter_zoo.world.kinematics.unicycle_step` wraps headings; an ensemble or point
+    ``motion`` defaults to the unicycle. A motion model wraps headings; an ensemble or point
     set that straddles +-pi would then look spread over the whole circle to a
     plain average. Here each output heading is its input heading plus the
     (wrapped) turn, so arithmetic means and differences stay meaningful.
@@ -65,18 +68,20 @@ def propagate_poses(poses: np.ndarray, u: float, w: float, dt: float) -> np.ndar
     Parameters
     ----------
     poses : numpy.ndarray, shape (N, 3)
+    motion : MotionModel, optional
 
     Returns
     -------
     numpy.ndarray, shape (N, 3)
     """
-    moved = unicycle_step(poses, u, w, dt)
+    moved = (_UNICYCLE if motion is None else motion).propagate(poses, u, w, dt)
     moved[:, 2] = poses[:, 2] + wrap_angle(moved[:, 2] - poses[:, 2])
     return moved
 
 
 def process_noise(model: Model, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Motion Jacobian ``F`` (3, 3) and process noise ``Q = G M G^T`` (3, 3) at ``mean``."""
-    F, G = unicycle_jacobians(mean, u, w, dt)
-    M = model.odometry.covariance(u, w)
+    """Motion Jacobian ``F`` (3, 3) and process noise ``Q = G M G^T`` (3, 3) at ``mean``, from ``model.motion_model``."""
+    motion = model.motion_model
+    F, G = motion.jacobians(mean, u, w, dt)
+    M = motion.input_covariance(u, w, dt)
     return F, symmetrise(G @ M @ G.T)

@@ -22,7 +22,10 @@ The constraints act on position only, but because the whitening is of the
 full 3x3 state, the heading is corrected through its correlation with
 position (``L c`` has a heading component whenever ``P`` correlates them).
 
-Constraints from an :class:`~filter_zoo.world.arena.Arena` (robot radius included):
+Constraints (:class:`MapConstraints`, from :func:`map_constraints`) from an
+:class:`~filter_zoo.world.arena.Arena` (robot radius included), and in the
+same way from a :class:`~filter_zoo.world.maps.polygon.PolygonMap` (its
+circles as cylinders, its wall segments as capsules of the robot's radius):
 
 * the four walls, ``x <= x_max - r``, ``x >= x_min + r``, ``y <= y_max - r``,
   ``y >= y_min + r``;
@@ -48,11 +51,13 @@ and the variance along the normal shrinks like ``1 / d^2``; nothing becomes NaN.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import special
 
 from filter_zoo.world.arena import Arena
+from filter_zoo.world.maps.polygon import PolygonMap
 
 #: A constraint whose boundary is further than this many standard deviations
 #: beyond the mean (on the valid side) cuts off less than 1e-23 of the mass
@@ -216,83 +221,163 @@ def cylinder_constraint(
     return normal, bound
 
 
+@dataclass(frozen=True, eq=False)
+class MapConstraints:
+    """The free space of a map as truncation constraints on position (robot radius included).
+
+    Parameters
+    ----------
+    normals : numpy.ndarray, shape (K, 2)
+        Fixed half-planes ``normal . (x, y) <= bound`` (the arena's walls).
+    bounds : numpy.ndarray, shape (K,)
+    centres : numpy.ndarray, shape (C, 2)
+        Discs to stay out of (cylinders, circles) ...
+    clearances : numpy.ndarray, shape (C,)
+        ... of these radii (disc radius plus robot radius).
+    segments : numpy.ndarray, shape (S, 4)
+        Wall segments ``x1, y1, x2, y2`` to stay ``robot_radius`` away from: each
+        is the disc of that radius about the segment point nearest the current
+        mean (a capsule, linearised like a cylinder on the mean's side).
+    robot_radius : float
+    """
+
+    normals: np.ndarray
+    bounds: np.ndarray
+    centres: np.ndarray
+    clearances: np.ndarray
+    segments: np.ndarray
+    robot_radius: float
+
+    def half_planes(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
+        """The fixed half-planes lifted to a ``dim``-state, normals (K, dim) and bounds (K,)."""
+        normals = np.zeros((len(self.normals), dim))
+        normals[:, :2] = self.normals
+        return normals, self.bounds
+
+    def nearest_segment_points(self, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per segment, the point nearest the mean's position (S, 2) and its distance (S,)."""
+        start, edge = self.segments[:, :2], self.segments[:, 2:] - self.segments[:, :2]
+        length_squared = np.einsum("ij,ij->i", edge, edge)
+        along = np.einsum("ij,ij->i", np.asarray(mean[:2], dtype=float) - start, edge)
+        fraction = np.clip(np.divide(along, length_squared, out=np.zeros_like(along), where=length_squared > 0), 0, 1)
+        points = start + fraction[:, None] * edge
+        return points, np.hypot(*(points - mean[:2]).T)
+
+
+def map_constraints(world_map: object) -> MapConstraints | None:
+    """The truncation constraints of the arena or a polygon map; ``None`` for any other map.
+
+    An occupancy grid's free space is a union of cells with no half-plane
+    description worth linearising, so the Gaussian filters do not truncate on
+    grids (they say so in their diagnostics, ``truncation_unavailable``).
+    """
+    if isinstance(world_map, Arena):
+        normals, bounds = wall_constraints(world_map, 2)
+        centres = np.array([[c.x, c.y] for c in world_map.cylinders], dtype=float).reshape(-1, 2)
+        clearances = np.array([c.radius + world_map.robot_radius for c in world_map.cylinders], dtype=float)
+        return MapConstraints(normals, bounds, centres, clearances, np.zeros((0, 4)), world_map.robot_radius)
+    if isinstance(world_map, PolygonMap):
+        circles = world_map.circles
+        centres = np.array([[c.x, c.y] for c in circles], dtype=float).reshape(-1, 2)
+        clearances = np.array([c.radius + world_map.robot_radius for c in circles], dtype=float)
+        return MapConstraints(
+            np.zeros((0, 2)), np.zeros(0), centres, clearances, world_map.segments, float(world_map.robot_radius)
+        )
+    return None
+
+
+def _disc_constraints(constraints: MapConstraints, mean: np.ndarray, cov: np.ndarray):
+    """The discs that may matter for ``N(mean, cov)``: fixed ones, then the nearby segments' capsules."""
+    yield from zip(constraints.centres, constraints.clearances.tolist())
+    if len(constraints.segments):
+        points, gaps = constraints.nearest_segment_points(mean)
+        # The belief's spread along any direction is at most sqrt(trace) of its position block.
+        reach = constraints.robot_radius + CYLINDER_SIGMA_REACH * math.sqrt(max(float(cov[0, 0] + cov[1, 1]), 0.0))
+        for index in np.flatnonzero(gaps < reach):
+            yield points[index], constraints.robot_radius
+
+
 def _sweep(
-    arena: Arena, mean: np.ndarray, cov: np.ndarray, only_violated: bool
+    constraints: MapConstraints, mean: np.ndarray, cov: np.ndarray, only_violated: bool
 ) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """One pass over the walls then the cylinders (each tangent taken at the mean so far).
+    """One pass over the walls then the discs (each tangent taken at the mean so far).
 
     Returns the new moments, how many constraints changed them, and how many
     the returned mean still violates.
     """
     applied = 0
-    normals, bounds = wall_constraints(arena, len(mean))
+    normals, bounds = constraints.half_planes(len(mean))
     for normal, bound in zip(normals, bounds):
         if only_violated and normal @ mean <= bound:
             continue
         mean, cov, changed = truncate_half_plane(mean, cov, normal, float(bound))
         applied += changed
-    for cylinder in arena.cylinders:
-        constraint = cylinder_constraint(
-            np.array([cylinder.x, cylinder.y]), cylinder.radius + arena.robot_radius, mean, cov
-        )
+    for centre, clearance in list(_disc_constraints(constraints, mean, cov)):
+        constraint = cylinder_constraint(centre, clearance, mean, cov)
         if constraint is None or (only_violated and constraint[0] @ mean <= constraint[1]):
             continue
         mean, cov, changed = truncate_half_plane(mean, cov, *constraint)
         applied += changed
-    return mean, cov, applied, _violations(arena, mean)
+    return mean, cov, applied, _violations(constraints, mean)
 
 
-def _violations(arena: Arena, mean: np.ndarray) -> int:
-    normals, bounds = wall_constraints(arena, len(mean))
+def _violations(constraints: MapConstraints, mean: np.ndarray) -> int:
+    normals, bounds = constraints.half_planes(len(mean))
     outside = int(np.count_nonzero(normals @ mean > bounds))
-    for cylinder in arena.cylinders:
-        clearance = cylinder.radius + arena.robot_radius
-        outside += (mean[0] - cylinder.x) ** 2 + (mean[1] - cylinder.y) ** 2 < clearance**2
+    for centre, clearance in zip(constraints.centres.tolist(), constraints.clearances.tolist()):
+        outside += (mean[0] - centre[0]) ** 2 + (mean[1] - centre[1]) ** 2 < clearance**2
+    if len(constraints.segments):
+        outside += int(np.count_nonzero(constraints.nearest_segment_points(mean)[1] < constraints.robot_radius))
     return outside
 
 
-def _all_inactive(arena: Arena, mean: np.ndarray, cov: np.ndarray) -> bool:
+def _all_inactive(constraints: MapConstraints, mean: np.ndarray, cov: np.ndarray) -> bool:
     """Whether no constraint of the first sweep would touch ``N(mean, cov)`` (the usual case).
 
     Every wall is then :func:`_inactive` (so the mean is strictly inside it) and
-    no cylinder is within reach (:func:`cylinder_constraint` gives ``None``, so
-    the mean is outside its disc): the first sweep of :func:`truncate_to_arena`
+    no disc is within reach (:func:`cylinder_constraint` gives ``None``, so
+    the mean is outside it): the first sweep of :func:`truncate_to_map`
     would return the belief unchanged and find no violation. Checking this
     first gives the same result without the sweep's per-constraint algebra.
     The wall normals are unit axis vectors, so ``a . m`` and ``a^T P a`` below
     are exactly the values :func:`truncate_half_plane` computes.
     """
-    normals, bounds = wall_constraints(arena, len(mean))
+    normals, bounds = constraints.half_planes(len(mean))
     gaps = bounds - normals @ mean
     spreads_squared = np.einsum("ij,jk,ik->i", normals, cov, normals)
     if not all(_inactive(gap, spread) for gap, spread in zip(gaps.tolist(), spreads_squared.tolist())):
         return False
     return all(
-        cylinder_constraint(np.array([cylinder.x, cylinder.y]), cylinder.radius + arena.robot_radius, mean, cov) is None
-        for cylinder in arena.cylinders
+        cylinder_constraint(centre, clearance, mean, cov) is None
+        for centre, clearance in _disc_constraints(constraints, mean, cov)
     )
 
 
-def truncate_to_arena(
-    arena: Arena, mean: np.ndarray, cov: np.ndarray, max_sweeps: int = MAX_SWEEPS
+def truncate_to_map(
+    constraints: MapConstraints, mean: np.ndarray, cov: np.ndarray, max_sweeps: int = MAX_SWEEPS
 ) -> tuple[np.ndarray, np.ndarray, int]:
-    """Truncate a pose Gaussian to the arena's free space, one constraint at a time.
+    """Truncate a pose Gaussian to a map's free space, one constraint at a time.
 
-    The first sweep applies the walls (east, west, north, south), then each
-    cylinder's tangent half-plane, recomputed at the mean the constraints
-    before it left. Sequential truncation re-approximates the belief as a
-    Gaussian after each constraint, so a later constraint can push the mean
-    back across an earlier one (a strongly correlated belief in a corner);
-    further sweeps (at most 3 were needed for 10,000 random beliefs) re-apply only
-    the constraints the mean still violates, each
+    The first sweep applies the fixed half-planes (the arena's walls: east,
+    west, north, south), then each disc's tangent half-plane (cylinders,
+    circles, then the capsules of nearby segments), recomputed at the mean
+    the constraints before it left. Sequential truncation re-approximates the
+    belief as a Gaussian after each constraint, so a later constraint can push
+    the mean back across an earlier one (a strongly correlated belief in a
+    corner); further sweeps (at most 3 were needed for 10,000 random beliefs
+    in the arena) re-apply only the constraints the mean still violates, each
     of which moves the mean strictly inside. If the mean is still outside after
     ``max_sweeps`` sweeps (never seen in 10,000 random beliefs), it is projected
-    onto the violated wall half-planes along ``P a`` (Simon and Simon's estimate
+    onto the violated fixed half-planes along ``P a`` (Simon and Simon's estimate
     projection), covariance kept.
+
+    A segment's capsule is linearised on the side of the mean, so a mean that
+    has already crossed a free-standing wall segment is kept on that side.
 
     Parameters
     ----------
-    arena : Arena
+    constraints : MapConstraints
+        From :func:`map_constraints`.
     mean : numpy.ndarray, shape (3,)
     cov : numpy.ndarray, shape (3, 3)
     max_sweeps : int
@@ -306,15 +391,15 @@ def truncate_to_arena(
     applied : int
         How many constraint applications changed the belief.
     """
-    if _all_inactive(arena, mean, cov):
+    if _all_inactive(constraints, mean, cov):
         return mean, cov, 0
     applied = 0
     for sweep in range(max_sweeps):
-        mean, cov, changed, outside = _sweep(arena, mean, cov, only_violated=sweep > 0)
+        mean, cov, changed, outside = _sweep(constraints, mean, cov, only_violated=sweep > 0)
         applied += changed
         if not outside:
             return mean, cov, applied
-    normals, bounds = wall_constraints(arena, len(mean))
+    normals, bounds = constraints.half_planes(len(mean))
     for normal, bound in zip(normals, bounds):
         excess = float(normal @ mean - bound)
         if excess > 0:
@@ -323,3 +408,12 @@ def truncate_to_arena(
             mean = mean - excess * (gain / along if along > 0 else normal / float(normal @ normal))
             applied += 1
     return mean, cov, applied
+
+
+def truncate_to_arena(
+    arena: Arena, mean: np.ndarray, cov: np.ndarray, max_sweeps: int = MAX_SWEEPS
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`truncate_to_map` with the arena's walls and cylinders (see there)."""
+    constraints = map_constraints(arena)
+    assert constraints is not None
+    return truncate_to_map(constraints, mean, cov, max_sweeps)

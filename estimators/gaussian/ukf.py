@@ -198,7 +198,7 @@ class UnscentedKalman(GaussianEstimator):
             dim_z=len(self.measurement.variance),
             dt=1.0,
             hx=self.cache,
-            fx=unicycle_transition,
+            fx=self._transition,
             points=self.points,
             x_mean_fn=pose_mean,
             residual_x=pose_residual,
@@ -207,6 +207,10 @@ class UnscentedKalman(GaussianEstimator):
         )
         self._drawn_from: tuple[np.ndarray, np.ndarray] | None = None
         self._set_state(mean, cov)
+
+    def _transition(self, state: np.ndarray, dt: float, u: float = 0.0, w: float = 0.0) -> np.ndarray:
+        """filterpy's ``fx``: the motion model's noise-free step for all sigma points (N, 3)."""
+        return self.model.motion_model.propagate(state, u, w, dt)
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.filter.x, self.filter.P
