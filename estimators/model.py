@@ -102,13 +102,9 @@ class Model:
         return UnicycleMotionModel(self.odometry)
 
     def expected_ranges(self, poses: np.ndarray) -> np.ndarray:
-        """Noise-free readings of the scored beams from ``poses`` (N, 3) -> (N, B'), by the measurement model.
+        """Noise-free full scans on the map from ``poses``: (N, 3) -> (N, B), (3,) -> (B,).
 
-        (3,) -> (B,) for one pose, as before. Needs a measurement model with ``expected``.
+        The map's own caster along every beam of ``rangefinder`` (what a
+        noise-free sensor would read), whatever the measurement model scores.
         """
-        expected = getattr(self.measurement_model, "expected", None)
-        if expected is None:
-            raise ValueError(f"model.measurement {type(self.measurement_model).__name__} gives no expected readings")
-        poses = np.asarray(poses, dtype=float)
-        ranges = expected(poses)
-        return ranges[0] if poses.ndim == 1 else ranges
+        return self.rangefinder.expected(self.arena, poses)

@@ -140,7 +140,10 @@ def grazing_beams(model: Model, recording: Recording) -> np.ndarray:
     """
     probes = np.vstack([np.zeros(3), GRAZING_PROBE * np.eye(3), -GRAZING_PROBE * np.eye(3)])
     poses = recording.poses[:, None, :] + probes[None]
-    expected = model.expected_ranges(poses.reshape(-1, 3)).reshape(len(recording.poses), len(probes), -1)
+    # The map's own caster over the full scan (the recording's beams), whatever the measurement model.
+    flat = poses.reshape(-1, 3)
+    expected = model.arena.cast(flat, model.rangefinder.angles, model.rangefinder.max_range)
+    expected = expected.reshape(len(recording.poses), len(probes), -1)
     finite = np.isfinite(expected)
     flips = finite.any(axis=1) & ~finite.all(axis=1)
     bounded = np.where(finite, expected, 0.0)

@@ -22,6 +22,7 @@ from filter_zoo.estimators.checks.recordings import (
     tight_prior,
 )
 from filter_zoo.estimators.interface import Estimator
+from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.registry import get_tags, load, make
 from filter_zoo.estimators.tags import EstimatorTags
@@ -64,20 +65,31 @@ def label_of(estimator: Any) -> str:
     return getattr(estimator, "__name__", type(estimator).__name__)
 
 
-def subject_of(estimator: Any) -> Subject:
+def _with_model(instance: Estimator, model: Model | None) -> Estimator:
+    """``instance`` itself, or a fresh one of the same class and parameters on ``model``."""
+    return instance if model is None else type(instance)(model, **instance.get_params())
+
+
+def subject_of(estimator: Any, model: Model | None = None) -> Subject:
+    """What the checks run on; ``model`` (optional) replaces the estimator's own model in every build."""
     label = label_of(estimator)
+    if model is not None and not isinstance(model, Model):
+        raise ConformanceError(f"[{label}] model must be a filter_zoo.estimators.Model, got {model!r}")
+    chosen = kit_model() if model is None else model
     if isinstance(estimator, str):
         cls = load(estimator)  # fail now, with the registry's message, if the name is unknown or broken
-        return Subject(label, lambda: make(estimator, kit_model()), cls=cls)
+        return Subject(label, lambda: make(estimator, chosen), cls=cls)
     if isinstance(estimator, type):
         if not issubclass(estimator, Estimator):
             raise ConformanceError(
                 f"[{label}] is not a subclass of filter_zoo.estimators.Estimator. "
                 "How to fix: subclass filter_zoo.estimators.Estimator and implement _reset, _predict, _update and _estimate."
             )
-        return Subject(label, lambda: estimator(kit_model()), cls=estimator)
+        return Subject(label, lambda: estimator(chosen), cls=estimator)
     if isinstance(estimator, Estimator):
-        return Subject(label, estimator.clone, original=estimator, cls=type(estimator))
+        if model is None:
+            return Subject(label, estimator.clone, original=estimator, cls=type(estimator))
+        return Subject(label, lambda: _with_model(estimator, model), original=estimator, cls=type(estimator))
     if callable(estimator):
 
         def build() -> Estimator:
@@ -88,7 +100,7 @@ def subject_of(estimator: Any) -> Subject:
                     "How to fix: give a name, an Estimator subclass, an instance, or a zero-argument "
                     "callable returning a fresh instance."
                 )
-            return built
+            return _with_model(built, model)
 
         return Subject(label, build)
     raise ConformanceError(
@@ -157,8 +169,8 @@ def conformance_check(function: Callable[[Subject, str, bool], None]) -> Callabl
     name = function.__name__
 
     @functools.wraps(function)
-    def check(estimator: Any, *, quick: bool = True) -> None:
-        subject = subject_of(estimator)
+    def check(estimator: Any, *, quick: bool = True, model: Model | None = None) -> None:
+        subject = subject_of(estimator, model)
         try:
             function(subject, name, quick)
         except (ConformanceError, CheckSkipped):

@@ -1,4 +1,4 @@
-"""The kit's test recordings, simulated once per process in the estimator's own arena and beam geometry.
+"""The kit's test recordings, simulated once per process on the estimator's own map and beam geometry.
 
 * the small recording, :func:`small_recording`: a Braitenberg run of
   :data:`SMALL_DURATION` s with default odometry noise and 5 cm range noise;
@@ -21,7 +21,7 @@ import numpy as np
 from filter_zoo.estimators.interface import Estimator
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.priors import GaussianPrior, Prior
-from filter_zoo.world.arena import Arena
+from filter_zoo.world.maps.protocol import Map
 from filter_zoo.world.noise import GaussianRangeNoise, OdometryNoise
 from filter_zoo.world.rangefinder import DEFAULT_BEAM_ANGLES, Rangefinder
 from filter_zoo.world.recording import Recording
@@ -63,7 +63,13 @@ def _lateral_offsets(poses: np.ndarray, offset: float) -> np.ndarray:
     return shifted
 
 
-def _candidate_poses(arena: Arena, headings: int) -> np.ndarray:
+def _reach(arena: Map) -> float:
+    """A ray length that crosses the whole map: twice its larger side (4 half-sizes on the arena)."""
+    x_min, x_max, y_min, y_max = arena.bounds
+    return 2 * max(x_max - x_min, y_max - y_min)
+
+
+def _candidate_poses(arena: Map, headings: int) -> np.ndarray:
     x_min, x_max, y_min, y_max = arena.bounds
     fractions = np.linspace(0.1, 0.9, 9)
     xs, ys, thetas = np.meshgrid(
@@ -76,14 +82,14 @@ def _candidate_poses(arena: Arena, headings: int) -> np.ndarray:
     return candidates[arena.is_valid(candidates)]
 
 
-def straight_start(arena: Arena, distance: float) -> np.ndarray:
+def straight_start(arena: Map, distance: float) -> np.ndarray:
     """A valid pose from which the robot disc can drive ``distance`` m straight ahead, well clear.
 
     Deterministic: the grid candidate with the most free space ahead that is
     also farthest from side obstacles.
     """
     candidates = _candidate_poses(arena, headings=8)
-    reach = 4 * arena.half_size
+    reach = _reach(arena)
     lanes = [0.0, arena.robot_radius + 0.1, -(arena.robot_radius + 0.1)]
     ahead = np.min([arena.cast(_lateral_offsets(candidates, lane), np.zeros(1), reach)[:, 0] for lane in lanes], axis=0)
     sides = arena.cast(candidates, np.array([-math.pi / 2, math.pi / 2]), reach).min(axis=1)
@@ -94,17 +100,17 @@ def straight_start(arena: Arena, distance: float) -> np.ndarray:
     return candidates[int(np.argmax(score))]
 
 
-def open_pose(arena: Arena) -> np.ndarray:
+def open_pose(arena: Map) -> np.ndarray:
     """A valid pose with the most clearance in every direction (for turn-in-place checks), heading 0."""
     candidates = _candidate_poses(arena, headings=1)
-    clearance = arena.cast(candidates, np.linspace(-math.pi, math.pi, 16, endpoint=False), 4 * arena.half_size)
+    clearance = arena.cast(candidates, np.linspace(-math.pi, math.pi, 16, endpoint=False), _reach(arena))
     best = candidates[int(np.argmax(clearance.min(axis=1)))].copy()
     best[2] = 0.0
     return best
 
 
 @functools.lru_cache(maxsize=16)
-def _scenario(kind: str, arena: Arena, beam_angles: tuple[float, ...], max_range: float) -> Recording:
+def _scenario(kind: str, arena: Map, beam_angles: tuple[float, ...], max_range: float) -> Recording:
     # Imported here so that importing the kit (and the pytest plugin) stays light.
     from filter_zoo.world.controllers import Braitenberg, Constant
     from filter_zoo.world.simulation import simulate
@@ -143,13 +149,17 @@ def _scenario(kind: str, arena: Arena, beam_angles: tuple[float, ...], max_range
     )
 
 
-def _model_key(model: Model | None) -> tuple[Arena, tuple[float, ...], float]:
+def _model_key(model: Model | None) -> tuple[Map, tuple[float, ...], float]:
     model = kit_model() if model is None else model
     return model.arena, model.rangefinder.beam_angles, model.rangefinder.max_range
 
 
 def small_recording(model: Model | None = None) -> Recording:
-    """The kit's small Braitenberg recording in ``model``'s arena and beam geometry (default model if None).
+    """The kit's small recording on ``model``'s map and full scan (default model if None).
+
+    A Braitenberg run with the assignment's five beams; with any other fan
+    of beams (Braitenberg's weights assume those five) a gentle circle,
+    ``Constant(0.1, 0.25)``.
 
     Analytic sensor, default odometry noise, 5 cm Gaussian range noise,
     :data:`SMALL_DURATION` s at ``dt = 0.1``; cached per process.

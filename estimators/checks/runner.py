@@ -11,6 +11,7 @@ from typing import Any, Literal
 from filter_zoo.estimators.checks import accuracy, construction, estimates, inputs, lifecycle, randomness
 from filter_zoo.estimators.checks.framework import CheckSkipped, ConformanceError, label_of
 from filter_zoo.estimators.interface import Estimator
+from filter_zoo.estimators.model import Model
 
 _CHECKS: tuple[Callable[..., None], ...] = (
     construction.check_class_attributes,
@@ -106,11 +107,13 @@ class ConformanceReport:
         return "\n".join(lines)
 
 
-def _run_one(check: Callable[..., None], estimator: Any, quick: bool, reason: str | None) -> CheckResult:
+def _run_one(
+    check: Callable[..., None], estimator: Any, quick: bool, reason: str | None, model: Model | None = None
+) -> CheckResult:
     started = time.perf_counter()
     outcome: Outcome
     try:
-        check(estimator, quick=quick)
+        check(estimator, quick=quick, model=model)
     except CheckSkipped as skipped:
         outcome, message = "skipped", str(skipped)
     except ConformanceError as error:
@@ -129,8 +132,9 @@ def check_estimator(
     quick: bool = True,
     raise_on_failure: bool = True,
     expected_failures: Mapping[str, str] | None = None,
+    model: Model | None = None,
 ) -> ConformanceReport:
-    """Run every check in :func:`all_checks` on ``estimator``.
+    """Run every check in :func:`all_checks` on ``estimator``, optionally on a given ``model``.
 
     All checks run, even after a failure, so one call shows everything that
     needs fixing.
@@ -147,13 +151,20 @@ def check_estimator(
     expected_failures : mapping of check name to reason, optional
         Checks known to fail for this estimator: their failure is reported
         as ``xfailed``; passing is an ``xpassed`` failure (remove the entry).
+    model : Model, optional
+        Check the estimator on this model instead of its own (a name or class
+        is otherwise built on the default model; an instance or factory keeps
+        its own): every estimator the checks build gets it, and the kit's
+        recordings are simulated on its map (``model.arena``) with its full
+        scan (``model.rangefinder``), e.g. an occupancy grid, a 360-beam lidar
+        and a likelihood field.
 
     Returns
     -------
     ConformanceReport
     """
     expected = _expected_failures(expected_failures)
-    results = tuple(_run_one(check, estimator, quick, expected.get(check.__name__)) for check in _CHECKS)
+    results = tuple(_run_one(check, estimator, quick, expected.get(check.__name__), model) for check in _CHECKS)
     report = ConformanceReport(label_of(estimator), results)
     if raise_on_failure and not report.passed:
         raise ConformanceError(str(report))
@@ -161,7 +172,11 @@ def check_estimator(
 
 
 def parametrize_with_checks(
-    estimators: Iterable[Any] | Any, *, quick: bool = True, expected_failures: Mapping[str, str] | None = None
+    estimators: Iterable[Any] | Any,
+    *,
+    quick: bool = True,
+    expected_failures: Mapping[str, str] | None = None,
+    model: Model | None = None,
 ) -> Any:
     """A ``pytest.mark.parametrize`` decorator over every (estimator, check) pair.
 
@@ -184,6 +199,8 @@ def parametrize_with_checks(
     expected_failures : mapping of check name to reason, optional
         Those cases are marked ``xfail(strict=True)`` with the reason, for
         every estimator given: a failure is expected, a pass is reported.
+    model : Model, optional
+        Run every case on this model (see :func:`check_estimator`).
     """
     import pytest  # only needed when parametrising, so the package does not depend on pytest
 
@@ -198,7 +215,10 @@ def parametrize_with_checks(
             marks = [pytest.mark.xfail(reason=reason, raises=ConformanceError, strict=True)] if reason else []
             cases.append(
                 pytest.param(
-                    estimator, functools.partial(check, quick=quick), id=f"{label}-{check.__name__}", marks=marks
+                    estimator,
+                    functools.partial(check, quick=quick, model=model),
+                    id=f"{label}-{check.__name__}",
+                    marks=marks,
                 )
             )
     return pytest.mark.parametrize(("estimator", "check"), cases)
