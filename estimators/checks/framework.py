@@ -89,7 +89,8 @@ def subject_of(estimator: Any, model: Model | None = None) -> Subject:
     if isinstance(estimator, Estimator):
         if model is None:
             return Subject(label, estimator.clone, original=estimator, cls=type(estimator))
-        return Subject(label, lambda: _with_model(estimator, model), original=estimator, cls=type(estimator))
+        # The instance is on another model: the checks build (and compare) fresh ones on ``model``.
+        return Subject(label, lambda: _with_model(estimator, model), cls=type(estimator))
     if callable(estimator):
 
         def build() -> Estimator:
