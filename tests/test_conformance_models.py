@@ -1,4 +1,4 @@
-"""The conformance kit on a user's world: the office grid, the 360-beam lidar and the likelihood field.
+"""The conformance kit on users' worlds: the office grid with the 360-beam lidar and the likelihood field, and a polygon map.
 
 Every built-in estimator passes every check there. The whole set runs in
 about 2 minutes (the particle filters, with up to 10,000 particles on 60
@@ -21,9 +21,11 @@ from filter_zoo.estimators.checks import (
 )
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.models import OdometryMotionModel
+from filter_zoo.world.arena import Cylinder
 from filter_zoo.world.lidar import lds_360
 from filter_zoo.world.likelihood import LikelihoodFieldModel
 from filter_zoo.world.maps.office import office_grid
+from filter_zoo.world.maps.polygon import PolygonMap
 from filter_zoo.world.noise import GaussianRangeNoise
 
 
@@ -51,6 +53,27 @@ def test_built_in_estimators_conform_on_the_office_grid(estimator, check):
 @pytest.mark.slow
 @parametrize_with_checks(list(SLOW_ON_THE_OFFICE), model=OFFICE)
 def test_the_other_built_in_estimators_conform_on_the_office_grid(estimator, check):
+    check(estimator)
+
+
+POLYGON = Model(
+    arena=PolygonMap(
+        boundary=((-2.0, -2.0), (2.0, -2.0), (2.0, 2.0), (-2.0, 2.0)),
+        obstacles=(((0.5, 0.5), (1.0, 0.5), (1.0, 1.0)),),
+        walls=(((-1.0, -1.0), (-1.0, 1.0)),),
+        circles=(Cylinder(0.3, -0.9, 0.2),),
+    )
+)
+
+
+@parametrize_with_checks(["ekf"], model=POLYGON)
+def test_the_ekf_conforms_on_a_polygon_map_with_truncation(estimator, check):
+    check(estimator)
+
+
+@pytest.mark.slow
+@parametrize_with_checks(sorted(set(registry.available()) - {"ekf"}), model=POLYGON)
+def test_the_other_built_in_estimators_conform_on_a_polygon_map(estimator, check):
     check(estimator)
 
 

@@ -267,6 +267,8 @@ def office_model() -> Model:
 
 def test_the_likelihood_field_residual_form_has_the_distance_fields_gradient() -> None:
     model = office_model()
+    assert isinstance(model.measurement_model, FieldMeasurementModel)
+    assert not isinstance(model.measurement_model, RangeMeasurementModel)
     field = FieldMeasurement(model.measurement_model)
     assert field.source.interpolation == "bilinear" and model.measurement_model.interpolation == "nearest"
     np.testing.assert_allclose(field.variance, 0.2**2)

@@ -10,13 +10,19 @@ reset
     variance ``pi^2/3``). From that start a Gaussian filter usually fails at
     global localisation; that is the point of comparing it, and nothing crashes.
 predict
-    Process noise ``Q = G M G^T``: the model's *assumed* odometry covariance
-    ``M = model.odometry.covariance(u, w)`` mapped through the Jacobian ``G`` of
-    the exact unicycle arc with respect to ``(u, w)``, at the current mean
-    (:func:`filter_zoo.world.kinematics.unicycle_jacobians`).
+    Process noise ``Q = G M G^T`` from ``model.motion_model``: its input-noise
+    covariance ``M = input_covariance(u, w, dt)`` mapped through its Jacobian
+    ``G`` at the current mean (by default the *assumed* odometry covariance
+    ``model.odometry.covariance(u, w)`` through the exact unicycle arc's
+    Jacobian with respect to ``(u, w)``); the mean moves by its noise-free
+    ``propagate``.
 update
-    Measurement noise ``R = sigma^2 I`` from the model's assumed range noise
-    (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`). Each beam is
+    The measurement comes from ``model.measurement_model``
+    (:meth:`GaussianEstimator.make_measurement`: a beam model's expected
+    readings and Jacobian, or the likelihood field's residual form), with
+    ``R = sigma^2 I`` from its assumed range noise
+    (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`) or
+    ``sigma_hit``. Each beam is
     used only if its expected and measured readings are finite
     (:func:`~filter_zoo.estimators.gaussian.measurement.usable_beams`), its range is
     continuous over the belief (no cylinder silhouette inside it), it is not
@@ -35,8 +41,10 @@ after every step
     linear-algebra error or produces a non-finite number is undone and counted
     (``recoveries`` and ``failed_steps``): a comparison never dies in the middle
     and ``estimate()`` never returns NaN. Then, if enabled, the belief is
-    truncated to the arena's free space
-    (:func:`~filter_zoo.estimators.gaussian.truncation.truncate_to_arena`): after each update
+    truncated to the map's free space (the arena or a polygon map:
+    :func:`~filter_zoo.estimators.gaussian.truncation.truncate_to_map`; on an
+    occupancy grid there are no half-plane constraints, truncation is off and
+    the counter ``truncation_unavailable`` is 1): after each update
     when ``truncate`` (default on), after each prediction too when
     ``truncate_after_predict``.
 
