@@ -110,7 +110,7 @@ def open_pose(arena: Map) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=16)
-def _scenario(kind: str, arena: Map, beam_angles: tuple[float, ...], max_range: float) -> Recording:
+def _scenario(kind: str, arena: Any, beam_angles: tuple[float, ...], max_range: float) -> Recording:
     # Imported here so that importing the kit (and the pytest plugin) stays light.
     from filter_zoo.world.controllers import Braitenberg, Constant
     from filter_zoo.world.simulation import simulate
@@ -149,7 +149,7 @@ def _scenario(kind: str, arena: Map, beam_angles: tuple[float, ...], max_range: 
     )
 
 
-def _model_key(model: Model | None) -> tuple[Map, tuple[float, ...], float]:
+def _model_key(model: Model | None) -> tuple[Any, tuple[float, ...], float]:
     model = kit_model() if model is None else model
     return model.arena, model.rangefinder.beam_angles, model.rangefinder.max_range
 

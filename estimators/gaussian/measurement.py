@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -106,7 +106,8 @@ class RangeMeasurement:
     """
 
     def __init__(self, model: Model) -> None:
-        self.source = model.measurement_model
+        # Any object with the beam-form members (make_measurement checked it has expected and jacobian).
+        self.source: Any = model.measurement_model
         self.arena = getattr(self.source, "world_map", None)
         self.beams = np.asarray(self.source.beams)
         self.angles = np.asarray(self.source.beam_angles)
