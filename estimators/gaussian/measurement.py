@@ -107,11 +107,12 @@ class RangeMeasurement:
 
     def __init__(self, model: Model) -> None:
         # Any object with the beam-form members (make_measurement checked it has expected and jacobian).
-        self.source: Any = model.measurement_model
-        self.arena = getattr(self.source, "world_map", None)
-        self.beams = np.asarray(self.source.beams)
-        self.angles = np.asarray(self.source.beam_angles)
-        self.max_range = float(self.source.range_max)
+        source: Any = model.measurement_model
+        self.source = source
+        self.arena = getattr(source, "world_map", None)
+        self.beams = np.asarray(source.beams)
+        self.angles = np.asarray(source.beam_angles)
+        self.max_range = float(source.range_max)
         self._variance = np.full(len(self.beams), noise_variance(model))
         self._all_beams = np.array_equal(self.beams, np.arange(model.rangefinder.beam_count))
 
