@@ -19,10 +19,17 @@ cap ``laser_likelihood_max_dist`` is censored like a range near max range
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
 from filter_zoo.estimators.models import FieldMeasurementModel
+
+
+@functools.lru_cache(maxsize=8)
+def bilinear_copy(field: FieldMeasurementModel) -> FieldMeasurementModel:
+    """``field`` read bilinearly (one copy per field, so its distance transform is computed once, not per reset)."""
+    return dataclasses.replace(field, interpolation="bilinear")  # type: ignore[type-var]
 
 
 class FieldMeasurement:
@@ -37,7 +44,7 @@ class FieldMeasurement:
 
     def __init__(self, field: FieldMeasurementModel) -> None:
         if getattr(field, "interpolation", "bilinear") != "bilinear" and dataclasses.is_dataclass(field):
-            field = dataclasses.replace(field, interpolation="bilinear")
+            field = bilinear_copy(field)
         self.source = field
         self.beams = np.asarray(field.beams)
         self.max_range = float(getattr(field, "laser_likelihood_max_dist", np.inf))
