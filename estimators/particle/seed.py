@@ -176,8 +176,12 @@ class SeedParticleFilter(ParticleEstimator):
     Parameters
     ----------
     model : Model
-        Its arena and beam geometry are used; its range noise is not (the
-        likelihood is Gaussian with ``sigma``), its odometry floors are.
+        Its map and measurement model are used with the Gaussian width
+        ``sigma`` put in (the beam model's range noise, or a likelihood
+        field's ``sigma_hit``; a user's model with neither is used as it is
+        and ``diagnostics()["sigma_not_applied"]`` is 1); the ``"particle"``
+        heading source moves by the motion model's noise-free ``propagate``;
+        its odometry floors are used.
     particle_count : int
         Number of particles; default 50, the course skeleton's ``num_particles``.
     motion_noise : float
