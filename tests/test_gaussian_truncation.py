@@ -207,6 +207,19 @@ def test_polygon_truncation_keeps_the_mean_off_a_wall_segment() -> None:
     assert none == 0 and same_mean is centre and same_cov is spread
 
 
+@pytest.mark.parametrize(
+    ("position", "side"),
+    [((2.1, 0.3), "inside the boundary"), ((0.85, 0.6), "out of the triangle")],
+)
+def test_polygon_truncation_brings_a_mean_back_across_a_boundary_or_obstacle_edge(position, side) -> None:
+    """A mean outside the boundary (x = 2) or inside the obstacle triangle ends on the free side."""
+    constraints = truncation.map_constraints(SQUARE_WITH_WALL)
+    mean, cov = np.array([*position, 0.0]), np.diag([0.1**2, 0.1**2, 0.01])
+    new_mean, _, applied = truncation.truncate_to_map(constraints, mean, cov)
+    assert applied >= 1
+    assert SQUARE_WITH_WALL.is_valid(new_mean[None])[0], side
+
+
 def test_grids_have_no_truncation_constraints() -> None:
     assert truncation.map_constraints(office_grid()) is None
 

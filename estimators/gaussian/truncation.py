@@ -238,6 +238,12 @@ class MapConstraints:
         Wall segments ``x1, y1, x2, y2`` to stay ``robot_radius`` away from: each
         is the disc of that radius about the segment point nearest the current
         mean (a capsule, linearised like a cylinder on the mean's side).
+    free_normals : numpy.ndarray, shape (S, 2)
+        Unit normal towards the free side of each segment that has one (edges
+        of the boundary and of obstacles), zero for free-standing walls. A
+        mean on the wrong side of its nearest such edge (outside the boundary,
+        inside an obstacle) is truncated by the half-plane ``robot_radius``
+        inside the free side instead of the capsule.
     robot_radius : float
     """
 
@@ -246,6 +252,7 @@ class MapConstraints:
     centres: np.ndarray
     clearances: np.ndarray
     segments: np.ndarray
+    free_normals: np.ndarray
     robot_radius: float
 
     def half_planes(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -275,26 +282,72 @@ def map_constraints(world_map: object) -> MapConstraints | None:
         normals, bounds = wall_constraints(world_map, 2)
         centres = np.array([[c.x, c.y] for c in world_map.cylinders], dtype=float).reshape(-1, 2)
         clearances = np.array([c.radius + world_map.robot_radius for c in world_map.cylinders], dtype=float)
-        return MapConstraints(normals, bounds, centres, clearances, np.zeros((0, 4)), world_map.robot_radius)
+        return MapConstraints(
+            normals, bounds, centres, clearances, np.zeros((0, 4)), np.zeros((0, 2)), world_map.robot_radius
+        )
     if isinstance(world_map, PolygonMap):
         circles = world_map.circles
         centres = np.array([[c.x, c.y] for c in circles], dtype=float).reshape(-1, 2)
         clearances = np.array([c.radius + world_map.robot_radius for c in circles], dtype=float)
+        free_normals = np.vstack(
+            [
+                _free_side_normals(world_map.boundary, free_inside=True),
+                *(_free_side_normals(obstacle, free_inside=False) for obstacle in world_map.obstacles),
+                np.zeros((len(world_map.walls), 2)),
+            ]
+        )
         return MapConstraints(
-            np.zeros((0, 2)), np.zeros(0), centres, clearances, world_map.segments, float(world_map.robot_radius)
+            np.zeros((0, 2)),
+            np.zeros(0),
+            centres,
+            clearances,
+            world_map.segments,
+            free_normals,
+            float(world_map.robot_radius),
         )
     return None
 
 
+def _free_side_normals(vertices: object, free_inside: bool) -> np.ndarray:
+    """Unit normals (V, 2) of a closed polygon's edges (in the order of its vertices), towards the free side."""
+    points = np.asarray(vertices, dtype=float)
+    edges = np.roll(points, -1, axis=0) - points
+    twice_area = float(np.sum(points[:, 0] * np.roll(points[:, 1], -1) - np.roll(points[:, 0], -1) * points[:, 1]))
+    left = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.hypot(edges[:, 0], edges[:, 1])[:, None]
+    # Left of each edge is the inside of an anticlockwise polygon (positive area).
+    return left if (twice_area > 0) == free_inside else -left
+
+
+def _constraint_of(
+    centre: np.ndarray, clearance: float, free_normal: np.ndarray | None, mean: np.ndarray, cov: np.ndarray
+) -> tuple[np.ndarray, float] | None:
+    """A disc's tangent half-plane, or for a one-sided edge the mean has crossed, the free side's half-plane."""
+    if free_normal is not None and free_normal @ (mean[:2] - centre) < 0:
+        normal = np.zeros(len(mean))
+        normal[:2] = -free_normal
+        return normal, -float(free_normal @ centre + clearance)
+    return cylinder_constraint(centre, clearance, mean, cov)
+
+
 def _disc_constraints(constraints: MapConstraints, mean: np.ndarray, cov: np.ndarray):
-    """The discs that may matter for ``N(mean, cov)``: fixed ones, then the nearby segments' capsules."""
-    yield from zip(constraints.centres, constraints.clearances.tolist())
+    """The discs that may matter for ``N(mean, cov)``, as ``(centre, clearance, free normal or None)``.
+
+    The fixed discs, then the capsules of the segments within reach and the
+    nearest one-sided edge (so a mean deep inside an obstacle is still pushed out).
+    """
+    for centre, clearance in zip(constraints.centres, constraints.clearances.tolist()):
+        yield centre, clearance, None
     if len(constraints.segments):
         points, gaps = constraints.nearest_segment_points(mean)
         # The belief's spread along any direction is at most sqrt(trace) of its position block.
         reach = constraints.robot_radius + CYLINDER_SIGMA_REACH * math.sqrt(max(float(cov[0, 0] + cov[1, 1]), 0.0))
-        for index in np.flatnonzero(gaps < reach):
-            yield points[index], constraints.robot_radius
+        near = gaps < reach
+        one_sided = np.any(constraints.free_normals != 0, axis=1)
+        if one_sided.any():
+            near[np.flatnonzero(one_sided)[np.argmin(gaps[one_sided])]] = True
+        for index in np.flatnonzero(near):
+            normal = constraints.free_normals[index]
+            yield points[index], constraints.robot_radius, (normal if one_sided[index] else None)
 
 
 def _sweep(
@@ -312,8 +365,8 @@ def _sweep(
             continue
         mean, cov, changed = truncate_half_plane(mean, cov, normal, float(bound))
         applied += changed
-    for centre, clearance in list(_disc_constraints(constraints, mean, cov)):
-        constraint = cylinder_constraint(centre, clearance, mean, cov)
+    for centre, clearance, free_normal in list(_disc_constraints(constraints, mean, cov)):
+        constraint = _constraint_of(centre, clearance, free_normal, mean, cov)
         if constraint is None or (only_violated and constraint[0] @ mean <= constraint[1]):
             continue
         mean, cov, changed = truncate_half_plane(mean, cov, *constraint)
@@ -327,7 +380,14 @@ def _violations(constraints: MapConstraints, mean: np.ndarray) -> int:
     for centre, clearance in zip(constraints.centres.tolist(), constraints.clearances.tolist()):
         outside += (mean[0] - centre[0]) ** 2 + (mean[1] - centre[1]) ** 2 < clearance**2
     if len(constraints.segments):
-        outside += int(np.count_nonzero(constraints.nearest_segment_points(mean)[1] < constraints.robot_radius))
+        points, gaps = constraints.nearest_segment_points(mean)
+        outside += int(np.count_nonzero(gaps < constraints.robot_radius))
+        # Across a one-sided edge (beyond the robot's radius from it): on the wrong side of the nearest one.
+        one_sided = np.flatnonzero(np.any(constraints.free_normals != 0, axis=1))
+        if one_sided.size:
+            nearest = one_sided[np.argmin(gaps[one_sided])]
+            crossed = constraints.free_normals[nearest] @ (mean[:2] - points[nearest]) < 0
+            outside += int(crossed and gaps[nearest] >= constraints.robot_radius)
     return outside
 
 
@@ -348,8 +408,8 @@ def _all_inactive(constraints: MapConstraints, mean: np.ndarray, cov: np.ndarray
     if not all(_inactive(gap, spread) for gap, spread in zip(gaps.tolist(), spreads_squared.tolist())):
         return False
     return all(
-        cylinder_constraint(centre, clearance, mean, cov) is None
-        for centre, clearance in _disc_constraints(constraints, mean, cov)
+        _constraint_of(centre, clearance, free_normal, mean, cov) is None
+        for centre, clearance, free_normal in _disc_constraints(constraints, mean, cov)
     )
 
 
@@ -371,8 +431,10 @@ def truncate_to_map(
     onto the violated fixed half-planes along ``P a`` (Simon and Simon's estimate
     projection), covariance kept.
 
-    A segment's capsule is linearised on the side of the mean, so a mean that
-    has already crossed a free-standing wall segment is kept on that side.
+    A free-standing wall segment's capsule is linearised on the side of the
+    mean, so a mean that has already crossed such a wall is kept on that
+    side; a mean across an edge of the boundary or of an obstacle is brought
+    back to the free side.
 
     Parameters
     ----------
