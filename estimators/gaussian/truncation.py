@@ -57,7 +57,7 @@ import numpy as np
 from scipy import special
 
 from filter_zoo.world.arena import Arena
-from filter_zoo.world.maps.polygon import PolygonMap
+from filter_zoo.world.maps.polygon import PolygonMap, _inside
 
 #: A constraint whose boundary is further than this many standard deviations
 #: beyond the mean (on the valid side) cuts off less than 1e-23 of the mass
@@ -241,9 +241,12 @@ class MapConstraints:
     free_normals : numpy.ndarray, shape (S, 2)
         Unit normal towards the free side of each segment that has one (edges
         of the boundary and of obstacles), zero for free-standing walls. A
-        mean on the wrong side of its nearest such edge (outside the boundary,
-        inside an obstacle) is truncated by the half-plane ``robot_radius``
-        inside the free side instead of the capsule.
+        mean on the wrong side of such a polygon (outside the boundary, inside
+        an obstacle: :meth:`crossed`) is truncated by the half-plane
+        ``robot_radius`` inside the free side of that polygon's nearest edge
+        instead of by capsules.
+    polygons : tuple of (vertices (V, 2), free_inside, first segment index)
+        The closed polygons those edges belong to.
     robot_radius : float
     """
 
@@ -253,6 +256,7 @@ class MapConstraints:
     clearances: np.ndarray
     segments: np.ndarray
     free_normals: np.ndarray
+    polygons: tuple
     robot_radius: float
 
     def half_planes(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -260,6 +264,15 @@ class MapConstraints:
         normals = np.zeros((len(self.normals), dim))
         normals[:, :2] = self.normals
         return normals, self.bounds
+
+    def crossed(self, mean: np.ndarray) -> np.ndarray:
+        """Which segments (S,) belong to a polygon whose wrong side the mean's position is on."""
+        crossed = np.zeros(len(self.segments), dtype=bool)
+        point = np.asarray(mean[:2], dtype=float)[None]
+        for vertices, free_inside, first in self.polygons:
+            if bool(_inside(point, vertices)[0]) != free_inside:
+                crossed[first : first + len(vertices)] = True
+        return crossed
 
     def nearest_segment_points(self, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per segment, the point nearest the mean's position (S, 2) and its distance (S,)."""
@@ -283,12 +296,16 @@ def map_constraints(world_map: object) -> MapConstraints | None:
         centres = np.array([[c.x, c.y] for c in world_map.cylinders], dtype=float).reshape(-1, 2)
         clearances = np.array([c.radius + world_map.robot_radius for c in world_map.cylinders], dtype=float)
         return MapConstraints(
-            normals, bounds, centres, clearances, np.zeros((0, 4)), np.zeros((0, 2)), world_map.robot_radius
+            normals, bounds, centres, clearances, np.zeros((0, 4)), np.zeros((0, 2)), (), world_map.robot_radius
         )
     if isinstance(world_map, PolygonMap):
         circles = world_map.circles
         centres = np.array([[c.x, c.y] for c in circles], dtype=float).reshape(-1, 2)
         clearances = np.array([c.radius + world_map.robot_radius for c in circles], dtype=float)
+        polygons, first = [], 0
+        for vertices, free_inside in ((world_map.boundary, True), *((o, False) for o in world_map.obstacles)):
+            polygons.append((np.asarray(vertices, dtype=float), free_inside, first))
+            first += len(vertices)
         free_normals = np.vstack(
             [
                 _free_side_normals(world_map.boundary, free_inside=True),
@@ -303,6 +320,7 @@ def map_constraints(world_map: object) -> MapConstraints | None:
             clearances,
             world_map.segments,
             free_normals,
+            tuple(polygons),
             float(world_map.robot_radius),
         )
     return None
@@ -321,8 +339,8 @@ def _free_side_normals(vertices: object, free_inside: bool) -> np.ndarray:
 def _constraint_of(
     centre: np.ndarray, clearance: float, free_normal: np.ndarray | None, mean: np.ndarray, cov: np.ndarray
 ) -> tuple[np.ndarray, float] | None:
-    """A disc's tangent half-plane, or for a one-sided edge the mean has crossed, the free side's half-plane."""
-    if free_normal is not None and free_normal @ (mean[:2] - centre) < 0:
+    """A disc's tangent half-plane, or for the edge of a polygon the mean has crossed, its free side's half-plane."""
+    if free_normal is not None:
         normal = np.zeros(len(mean))
         normal[:2] = -free_normal
         return normal, -float(free_normal @ centre + clearance)
@@ -341,13 +359,13 @@ def _disc_constraints(constraints: MapConstraints, mean: np.ndarray, cov: np.nda
         points, gaps = constraints.nearest_segment_points(mean)
         # The belief's spread along any direction is at most sqrt(trace) of its position block.
         reach = constraints.robot_radius + CYLINDER_SIGMA_REACH * math.sqrt(max(float(cov[0, 0] + cov[1, 1]), 0.0))
-        near = gaps < reach
-        one_sided = np.any(constraints.free_normals != 0, axis=1)
-        if one_sided.any():
-            near[np.flatnonzero(one_sided)[np.argmin(gaps[one_sided])]] = True
-        for index in np.flatnonzero(near):
-            normal = constraints.free_normals[index]
-            yield points[index], constraints.robot_radius, (normal if one_sided[index] else None)
+        crossed = constraints.crossed(mean)
+        # Capsules for the uncrossed segments within reach; the nearest edge of a crossed polygon as a half-plane.
+        for index in np.flatnonzero((gaps < reach) & ~crossed):
+            yield points[index], constraints.robot_radius, None
+        if crossed.any():
+            nearest = np.flatnonzero(crossed)[np.argmin(gaps[crossed])]
+            yield points[nearest], constraints.robot_radius, constraints.free_normals[nearest]
 
 
 def _sweep(
@@ -382,12 +400,9 @@ def _violations(constraints: MapConstraints, mean: np.ndarray) -> int:
     if len(constraints.segments):
         points, gaps = constraints.nearest_segment_points(mean)
         outside += int(np.count_nonzero(gaps < constraints.robot_radius))
-        # Across a one-sided edge (beyond the robot's radius from it): on the wrong side of the nearest one.
-        one_sided = np.flatnonzero(np.any(constraints.free_normals != 0, axis=1))
-        if one_sided.size:
-            nearest = one_sided[np.argmin(gaps[one_sided])]
-            crossed = constraints.free_normals[nearest] @ (mean[:2] - points[nearest]) < 0
-            outside += int(crossed and gaps[nearest] >= constraints.robot_radius)
+        # Outside the boundary or inside an obstacle, even beyond the robot's radius from every edge.
+        crossed = constraints.crossed(mean)
+        outside += int(crossed.any() and gaps[crossed].min() >= constraints.robot_radius)
     return outside
 
 
