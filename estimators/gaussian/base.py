@@ -10,13 +10,19 @@ reset
     variance ``pi^2/3``). From that start a Gaussian filter usually fails at
     global localisation; that is the point of comparing it, and nothing crashes.
 predict
-    Process noise ``Q = G M G^T``: the model's *assumed* odometry covariance
-    ``M = model.odometry.covariance(u, w)`` mapped through the Jacobian ``G`` of
-    the exact unicycle arc with respect to ``(u, w)``, at the current mean
-    (:func:`filter_zoo.world.kinematics.unicycle_jacobians`).
+    Process noise ``Q = G M G^T`` from ``model.motion_model``: its input-noise
+    covariance ``M = input_covariance(u, w, dt)`` mapped through its Jacobian
+    ``G`` at the current mean (by default the *assumed* odometry covariance
+    ``model.odometry.covariance(u, w)`` through the exact unicycle arc's
+    Jacobian with respect to ``(u, w)``); the mean moves by its noise-free
+    ``propagate``.
 update
-    Measurement noise ``R = sigma^2 I`` from the model's assumed range noise
-    (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`). Each beam is
+    The measurement comes from ``model.measurement_model``
+    (:meth:`GaussianEstimator.make_measurement`: a beam model's expected
+    readings and Jacobian, or the likelihood field's residual form), with
+    ``R = sigma^2 I`` from its assumed range noise
+    (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`) or
+    ``sigma_hit``. Each beam is
     used only if its expected and measured readings are finite
     (:func:`~filter_zoo.estimators.gaussian.measurement.usable_beams`), its range is
     continuous over the belief (no cylinder silhouette inside it), it is not
@@ -36,8 +42,10 @@ after every step
     linear-algebra error or produces a non-finite number is undone and counted
     (``recoveries`` and ``failed_steps``): a comparison never dies in the middle
     and ``estimate()`` never returns NaN. Then, if enabled, the belief is
-    truncated to the arena's free space
-    (:func:`~filter_zoo.estimators.gaussian.truncation.truncate_to_arena`): after each update
+    truncated to the map's free space (the arena or a polygon map:
+    :func:`~filter_zoo.estimators.gaussian.truncation.truncate_to_map`; on an
+    occupancy grid there are no half-plane constraints, truncation is off and
+    the counter ``truncation_unavailable`` is 1): after each update
     when ``truncate`` (default on), after each prediction too when
     ``truncate_after_predict``.
 
@@ -60,6 +68,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import stats
 
+from filter_zoo.estimators.gaussian.field import FieldMeasurement
 from filter_zoo.estimators.gaussian.linalg import ABSOLUTE_JITTER, RELATIVE_JITTER, repair_covariance
 from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
@@ -70,9 +79,10 @@ from filter_zoo.estimators.gaussian.measurement import (
     usable_beams,
 )
 from filter_zoo.estimators.gaussian.poses import process_noise
-from filter_zoo.estimators.gaussian.truncation import truncate_to_arena
+from filter_zoo.estimators.gaussian.truncation import map_constraints, truncate_to_map
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.models import FieldMeasurementModel
 from filter_zoo.estimators.parameters import Boolean, Interval
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import nearest_positive_definite, symmetrise
@@ -109,7 +119,9 @@ SAFETY_PARAMETERS_DOC = """    gate_probability : float
         Per-beam chi-square(1) innovation gate probability in (0, 1]; 1.0 accepts
         every usable beam. Default 0.99.
     truncate : bool
-        Truncate the belief to the arena's free space after each update. Default True.
+        Truncate the belief to the map's free space after each update (the arena
+        and polygon maps; on an occupancy grid truncation is unavailable and
+        ``diagnostics()["truncation_unavailable"]`` is 1). Default True.
     truncate_after_predict : bool
         Also truncate after each prediction. Default False.
 """
@@ -161,13 +173,30 @@ class GaussianEstimator(Estimator):
 
     # ----------------------------------------------------------- measurement model
     def make_measurement(self) -> MeasurementModel:
-        """The measurement model built at each reset: the analytic ray caster.
+        """The measurement the filter linearises, built at each reset from ``model.measurement_model``.
 
-        Override in a subclass to run the filter with another model with the
+        A beam model (``expected`` and ``jacobian``, e.g. the default ray
+        caster) becomes a :class:`~filter_zoo.estimators.gaussian.measurement.RangeMeasurement`;
+        a likelihood field (``distances`` and ``sigma_hit``) its residual form,
+        :class:`~filter_zoo.estimators.gaussian.field.FieldMeasurement`.
+        Override in a subclass to run the filter with another object with the
         same members (:class:`~filter_zoo.estimators.gaussian.measurement.MeasurementModel`),
         e.g. a linear one in tests.
+
+        Raises
+        ------
+        ValueError
+            If the measurement model offers neither form.
         """
-        return RangeMeasurement(self.model)
+        source = self.model.measurement_model
+        if callable(getattr(source, "expected", None)) and callable(getattr(source, "jacobian", None)):
+            return RangeMeasurement(self.model)
+        if isinstance(source, FieldMeasurementModel):
+            return FieldMeasurement(source)
+        raise ValueError(
+            f"model.measurement {type(source).__name__} gives a Gaussian filter neither expected readings and "
+            "their jacobian nor end-point distances and sigma_hit"
+        )
 
     @property
     def gate_threshold(self) -> float:
@@ -183,6 +212,9 @@ class GaussianEstimator(Estimator):
         self.counters.update({name: 0 for name in _COUNTERS})
         self.measurement = self.make_measurement()
         self._max_range = float(getattr(self.measurement, "max_range", np.inf))
+        self._constraints = map_constraints(self.model.arena)
+        # On a map without half-plane constraints (an occupancy grid) truncation is off, and said so.
+        self.counters["truncation_unavailable"] = int(self._constraints is None)
         mean, cov = prior.moments(self.model.arena)
         mean = np.array(mean, dtype=float)
         mean[2] = wrap_angle(mean[2])
@@ -202,6 +234,10 @@ class GaussianEstimator(Estimator):
     def _update(self, ranges: np.ndarray) -> None:
         snapshot = self._snapshot()
         self.counters["updates"] += 1
+        # The observed components: the scored beams' readings (or, for a likelihood field, zeros).
+        targets = getattr(self.measurement, "targets", None)
+        if targets is not None:
+            ranges = targets(ranges)
 
         def step() -> dict[str, int]:
             # Runs under _guarded's errstate: comparisons with inf or NaN only give
@@ -277,8 +313,8 @@ class GaussianEstimator(Estimator):
             mean[2] = wrap_angle(mean[2])
         cov, repaired = repair_covariance(cov)
         self.counters["recoveries"] += int(repaired)
-        if truncate:
-            mean, cov, applied = truncate_to_arena(self.model.arena, mean, cov)
+        if truncate and self._constraints is not None:
+            mean, cov, applied = truncate_to_map(self._constraints, mean, cov)
             self.counters["truncations"] += int(applied > 0)
             self.counters["truncated_constraints"] += applied
         try:
