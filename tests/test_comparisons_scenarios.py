@@ -33,24 +33,11 @@ from filter_zoo.world.rangefinder import Rangefinder
 EXAMPLE = Path(__file__).resolve().parent.parent / "comparisons" / "examples" / "tracking-rule-based.toml"
 
 
-#: Built-ins on their own maps: the estimators take their measurement model and map once the models branch lands.
+#: Built-ins on their own maps (grids and scene worlds compare by identity).
 _OWN_WORLDS = {"office", "samurai"}
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            name,
-            marks=pytest.mark.xfail(
-                strict=False, reason="estimators take measurement models once the models branch lands"
-            )
-            if name in _OWN_WORLDS
-            else (),
-        )
-        for name in sorted(SCENARIOS)
-    ],
-)
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_every_builtin_runs_for_every_registered_estimator(name: str) -> None:
     # Short but on the scenario's own sensor (PyBullet for the built-ins).
     scenario = SCENARIOS[name].with_duration(2.0)

@@ -23,9 +23,6 @@ from filter_zoo.world.maps import OccupancyGrid, office_grid, read_map_server
 from filter_zoo.world.scene_world import SceneWorld
 
 OFFICE_TOML = EXAMPLES / "office.toml"
-MODELS_PENDING = pytest.mark.xfail(
-    strict=False, reason="estimators take measurement models once the models branch lands"
-)
 
 
 def _scenario_file(tmp_path: Path, body: str, name: str = "s.toml") -> Path:
@@ -100,14 +97,12 @@ def test_scenario_model_passes_no_measurement_for_the_beam_model():
     assert getattr(model, "measurement", None) is None
 
 
-@MODELS_PENDING
 def test_office_model_carries_the_likelihood_field():
     model = SCENARIOS["office"].model()
     assert isinstance(model.measurement, LikelihoodFieldModel)
     np.testing.assert_array_equal(model.measurement.grid.cells, office_grid().cells)
 
 
-@MODELS_PENDING
 def test_samurai_model_scores_the_lidars_max_beams():
     model = SCENARIOS["samurai"].model()
     # 271 beams, max_beams 60: amcl's step (271 - 1) // 59 = 4 keeps beams 0, 4, ..., 268.
@@ -280,7 +275,6 @@ def test_list_shows_the_new_builtins(capsys):
     assert "office " in listing and "samurai " in listing
 
 
-@MODELS_PENDING
 def test_run_on_a_users_map_server_map(tmp_path, capsys):
     scenario = tmp_path / "office.toml"
     scenario.write_text(OFFICE_TOML.read_text())
