@@ -152,7 +152,7 @@ class TrialMetrics:
     final_error: float
     mean_nees: float
     convergence_time: float
-    lost: bool
+    lost: bool | None
     step_cost_mean: float
     step_cost_p95: float
     step_cpu_mean: float

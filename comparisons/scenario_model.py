@@ -76,7 +76,8 @@ def _pose(name: str, value: Any) -> tuple[float, float, float]:
     if np.shape(value) != (3,):
         raise ValueError(f"{name} must be (x, y, theta), got {value!r}")
     require_finite(name, value)
-    return tuple(float(v) for v in value)
+    x, y, theta = (float(v) for v in value)
+    return x, y, theta
 
 
 @dataclass(frozen=True)

@@ -159,7 +159,8 @@ def required_runs(claimed: float, shortfall: float, alpha: float = 0.05, power: 
         hits = np.flatnonzero(powers >= power)
         if hits.size:
             i = int(hits[0])
-            size = float(stats.binom.cdf(counts[i], runs[i], claimed))
-            return RunRequirement(int(runs[i]), int(counts[i]), float(powers[i]), size)
+            runs_array, counts_array = np.asarray(runs), np.asarray(counts)
+            size = float(stats.binom.cdf(counts_array[i], runs_array[i], claimed))
+            return RunRequirement(int(runs_array[i]), int(counts_array[i]), float(powers[i]), size)
         start = int(runs[-1]) + 1
     raise ValueError(f"no run count up to {MAX_RUNS} gives power {power} against {alternative} at alpha {alpha}")

@@ -161,6 +161,6 @@ def write_animation(
 
     animation = FuncAnimation(figure, draw, frames=len(steps), blit=False)
     path.parent.mkdir(parents=True, exist_ok=True)
-    animation.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    animation.save(path, writer=PillowWriter(fps=round(fps)), dpi=dpi)
     plt.close(figure)
     return path

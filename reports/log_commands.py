@@ -27,7 +27,7 @@ def _laser_offset(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"must be three numbers x,y,yaw, got {text!r}") from None
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"must be three numbers x,y,yaw, got {text!r}")
-    return values  # type: ignore[return-value]
+    return values[0], values[1], values[2]
 
 
 def add_log_commands(subparsers: argparse._SubParsersAction) -> None:

@@ -18,7 +18,7 @@ def _umask() -> int:
     return current
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
+def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> Path:
     """Call ``write(stream)`` on a temporary file beside ``path``, then move it into place.
 
     A reader, or a process killed half way, sees either the old file or the

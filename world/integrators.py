@@ -29,6 +29,11 @@ Derivative = Callable[[float, np.ndarray], np.ndarray]
 class Integrator(Protocol):
     """What every integrator provides."""
 
+    @property
+    def order(self) -> int:
+        """Global order of accuracy."""
+        ...
+
     def step(self, f: Derivative, t: float, state: np.ndarray, dt: float) -> tuple[np.ndarray, int]: ...
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -61,7 +62,7 @@ class Rangefinder:
 
     def expected(self, arena: Arena, poses: np.ndarray) -> np.ndarray:
         """Noise-free readings from ``poses`` (shape (N, 3) -> (N, B); (3,) -> (B,))."""
-        return arena.cast(poses, self.angles, self.max_range)
+        return cast(np.ndarray, arena.cast(poses, self.angles, self.max_range))
 
     def measure(self, true_ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noisy readings: noise applied, negatives clipped to 0, beyond ``max_range`` -> ``inf``."""

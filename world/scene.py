@@ -319,5 +319,5 @@ class Scene(BulletWorld):
         return ranges, lookup[bodies].reshape(shape)
 
     def __repr__(self) -> str:
-        state = "closed" if self.closed else f"client {self._client._client}"
+        state = "closed" if self.closed or self._client is None else f"client {self._client._client}"
         return f"Scene({self.arena!r}, {state})"

@@ -292,7 +292,7 @@ def simulate(
             executed[k] = u, w
             poses[k + 1], collisions[k] = _advance(arena, integrator, poses[k], times[k], u, w, dt)
             odometry[k] = odometry_noise.sample(u, w, generator)
-            if k == kidnap_step:
+            if k == kidnap_step and kidnap is not None:
                 target = arena.sample_valid(1, generator)[0] if kidnap.pose is None else np.array(kidnap.pose)
                 target[2] = wrap_angle(target[2])
                 poses[k + 1] = target

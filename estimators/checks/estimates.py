@@ -111,7 +111,8 @@ def check_estimate_shapes_and_types(subject: Subject, name: str, quick: bool) ->
     estimator.update(recording.ranges[0])
     require_estimate_object(subject.label, name, estimator.estimate(), "after the first update")
     for k in range(steps):
-        estimator.predict(*map(float, recording.odometry[k]), DT)
+        u, w = map(float, recording.odometry[k])
+        estimator.predict(u, w, DT)
         require_estimate_object(subject.label, name, estimator.estimate(), f"after predict {k}")
         estimator.update(recording.ranges[k + 1])
         require_estimate_object(subject.label, name, estimator.estimate(), f"after update {k + 1}")
@@ -173,7 +174,8 @@ def check_estimate_not_aliased(subject: Subject, name: str, quick: bool) -> None
     returned = estimator.estimate()
     snapshot = (returned.mean.copy(), returned.cov.copy())
     for k in range(5):
-        estimator.predict(*map(float, recording.odometry[k]), DT)
+        u, w = map(float, recording.odometry[k])
+        estimator.predict(u, w, DT)
         estimator.update(recording.ranges[k + 1])
         if not (np.array_equal(returned.mean, snapshot[0]) and np.array_equal(returned.cov, snapshot[1])):
             raise fail(

@@ -40,7 +40,8 @@ def check_inputs_not_mutated(subject: Subject, name: str, quick: bool) -> None:
     outputs = []
     for k in range(steps + 1):
         if k:
-            estimator.predict(*map(float, recording.odometry[k - 1]), DT)
+            u, w = map(float, recording.odometry[k - 1])
+            estimator.predict(u, w, DT)
         readings = np.array(recording.ranges[k], dtype=float)  # writable, unlike the recording's
         if k % 3 == 0:
             readings[0] = np.inf
@@ -65,7 +66,8 @@ def check_inputs_not_mutated(subject: Subject, name: str, quick: bool) -> None:
     twin.reset(prior, np.random.default_rng(RUN_SEED))
     for k in range(steps + 1):
         if k:
-            twin.predict(*map(float, recording.odometry[k - 1]), DT)
+            u, w = map(float, recording.odometry[k - 1])
+            twin.predict(u, w, DT)
         readings = np.array(recording.ranges[k], dtype=float)
         if k % 3 == 0:
             readings[0] = np.inf
@@ -170,7 +172,8 @@ def check_bad_input_rejected(subject: Subject, name: str, quick: bool) -> None:
     for instance in (estimator, twin):
         instance.reset(prior, np.random.default_rng(RUN_SEED))
         instance.update(recording.ranges[0])
-        instance.predict(*map(float, recording.odometry[0]), DT)
+        u, w = map(float, recording.odometry[0])
+        instance.predict(u, w, DT)
     for description, argument, call in _bad_calls(estimator.model.rangefinder.beam_count, prior):
         try:
             call(estimator)
@@ -200,7 +203,8 @@ def check_bad_input_rejected(subject: Subject, name: str, quick: bool) -> None:
     for k in range(1, 6):
         for instance in (estimator, twin):
             instance.update(recording.ranges[k])
-            instance.predict(*map(float, recording.odometry[k]), DT)
+            u, w = map(float, recording.odometry[k])
+            instance.predict(u, w, DT)
         mine, theirs = estimator.estimate(), twin.estimate()
         if not (np.array_equal(mine.mean, theirs.mean) and np.array_equal(mine.cov, theirs.cov)):
             raise fail(

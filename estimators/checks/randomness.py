@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+from typing import Any
 
 import numpy as np
 
@@ -67,12 +68,12 @@ def check_seed_dependence(subject: Subject, name: str, quick: bool) -> None:
 def check_no_global_random_state(subject: Subject, name: str, quick: bool) -> None:
     """Building, resetting, running and cloning leave ``np.random``'s and ``random``'s global state untouched."""
     small_recording(subject.build().model)  # simulate the scenario outside the watched window
-    numpy_state = np.random.get_state()
+    numpy_state: Any = np.random.get_state()
     python_state = random.getstate()
     estimator = subject.build()
     small_run(estimator, quick=True)
     small_run(estimator.clone(), quick=True, prior=UniformPrior())
-    after = np.random.get_state()
+    after: Any = np.random.get_state()
     numpy_same = (
         numpy_state[0] == after[0] and np.array_equal(numpy_state[1], after[1]) and numpy_state[2:] == after[2:]
     )
