@@ -87,7 +87,7 @@ def table_from_frame(
             raw = record[column]
             if column in text_columns:
                 more = details[column](raw, record) if column in details else ""
-                cells.append(Cell(str(raw), None, "text", str(column), more))
+                cells.append(Cell(str(raw), None, "text", str(column), details=more))
                 continue
             numeric = _as_float(raw)
             css = "best" if column in winners and numeric is not None and numeric == winners[column] else ""

@@ -31,10 +31,10 @@ class Cell:
     value: float | None = None
     css: str = ""
     column: str = ""
-    #: Anchor id elsewhere on the page the cell's text links to ("" for none).
-    link: str = ""
     #: Shown in a collapsible ``<details>`` element after the text ("" for none).
     details: str = ""
+    #: Anchor id elsewhere on the page the cell's text links to ("" for none).
+    link: str = ""
 
 
 @dataclass
