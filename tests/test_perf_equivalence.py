@@ -1,0 +1,106 @@
+"""The Gaussian filters give the same numbers as before their safety layer was compiled.
+
+``tests/data/gaussian_reference.npz`` holds every step's mean and covariance,
+and the final counters, of the EKF, UKF, CKF and EnKF on a few closed-loop
+recordings from three kinds of start belief (tight, wide and the uniform prior
+of global localisation: the wide ones exercise gating, the continuity probes,
+censoring and truncation). It was written by :func:`reference_runs` on the
+code before the speed-up (``python tests/test_perf_equivalence.py --write``);
+the test checks the current code against it to 1e-12, so a faster
+implementation must be the same algorithm, beam for beam.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from filter_zoo.estimators.gaussian.ckf import CubatureKalman
+from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
+from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
+from filter_zoo.estimators.gaussian.ukf import UnscentedKalman
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, UniformPrior
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.simulation import simulate
+
+REFERENCE = Path(__file__).parent / "data" / "gaussian_reference.npz"
+FILTERS = {"ekf": ExtendedKalman, "ukf": UnscentedKalman, "ckf": CubatureKalman, "enkf": EnsembleKalman}
+#: Recording seeds (each also draws its start pose) and the length of each run (s).
+SEEDS = (11, 12)
+SECONDS = 20.0
+#: Start beliefs: standard deviations (m, m, rad) about the true start, or None for the uniform prior.
+SPREADS = {"tight": (0.1, 0.1, 0.1), "wide": (0.6, 0.6, 0.8), "uniform": None}
+TOLERANCE = 1e-12
+
+
+def reference_runs() -> dict[str, np.ndarray]:
+    """Every filter on every recording and start: ``{key: (K + 1, 12) means and covariances}`` and counters."""
+    arena = Arena()
+    model = Model(arena=arena)
+    out: dict[str, np.ndarray] = {}
+    for seed in SEEDS:
+        start = arena.sample_valid(1, np.random.default_rng(seed))[0]
+        recording = simulate(duration=SECONDS, seed=seed, sensor="analytic", start=tuple(start))
+        for spread_name, spread in SPREADS.items():
+            prior = (
+                UniformPrior()
+                if spread is None
+                else GaussianPrior(recording.poses[0], np.diag(np.square(spread)))
+            )
+            for name, estimator_class in FILTERS.items():
+                for after_predict in (False, True):
+                    estimator = estimator_class(model, truncate_after_predict=after_predict)
+                    estimator.reset(prior, np.random.default_rng(seed + 100))
+                    estimator.update(recording.ranges[0])
+                    states = [_flat(estimator)]
+                    for k in range(recording.steps):
+                        estimator.predict(*recording.odometry[k], recording.dt)
+                        estimator.update(recording.ranges[k + 1])
+                        states.append(_flat(estimator))
+                    key = f"{name}-{seed}-{spread_name}-{int(after_predict)}"
+                    out[key] = np.array(states)
+                    counters = estimator.diagnostics()
+                    out[f"{key}-counters"] = np.array([float(counters[c]) for c in sorted(counters)])
+    return out
+
+
+def _flat(estimator: object) -> np.ndarray:
+    estimate = estimator.estimate()  # type: ignore[attr-defined]
+    return np.concatenate((estimate.mean, estimate.cov.ravel()))
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, np.ndarray]:
+    return reference_runs()
+
+
+@pytest.mark.parametrize("name", FILTERS)
+def test_filters_reproduce_the_reference_to_1e_12(name: str, runs: dict[str, np.ndarray]) -> None:
+    reference = np.load(REFERENCE)
+    keys = [key for key in reference.files if key.startswith(f"{name}-")]
+    assert len(keys) == 2 * len(SEEDS) * len(SPREADS) * 2
+    for key in keys:
+        np.testing.assert_allclose(runs[key], reference[key], rtol=0, atol=TOLERANCE, err_msg=key)
+
+
+def test_the_reference_exercises_every_safety_rule() -> None:
+    """The recordings reach gating, the continuity probes, censoring and truncation (else the pin is weak)."""
+    reference = np.load(REFERENCE)
+    # Counters exist from reset on; their sorted names give the order reference_runs stored them in.
+    estimator = ExtendedKalman(Model(arena=Arena()))
+    estimator.reset(UniformPrior(), np.random.default_rng(0))
+    order = sorted(estimator.diagnostics())
+    totals = sum(reference[key] for key in reference.files if key.endswith("-counters"))
+    counted = dict(zip(order, totals, strict=True))
+    for counter in ("gating_rejections", "beams_discontinuous", "beams_near_max_range", "truncations"):
+        assert counted[counter] > 0, counter
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        raise SystemExit("usage: python tests/test_perf_equivalence.py --write")
+    np.savez_compressed(REFERENCE, **reference_runs())
