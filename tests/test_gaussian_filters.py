@@ -301,9 +301,9 @@ def test_indefinite_covariance_is_repaired_and_counted(cls, recording) -> None:
 class MisshapenMeasurement(RangeMeasurement):
     """A broken measurement model: its Jacobian has the wrong shape, so filterpy's update raises."""
 
-    def expected_and_jacobian(self, state):
-        ranges, H = super().expected_and_jacobian(state)
-        return ranges, H[:, :2]
+    def expected_jacobian_and_surfaces(self, probes):
+        ranges, H, surface = super().expected_jacobian_and_surfaces(probes)
+        return ranges, H[:, :2], surface
 
 
 def test_a_step_that_raises_is_undone_and_counted(recording) -> None:

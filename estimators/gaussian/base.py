@@ -18,7 +18,7 @@ update
     Measurement noise ``R = sigma^2 I`` from the model's assumed range noise
     (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`). Each beam is
     used only if its expected and measured readings are finite
-    (:func:`~filter_zoo.estimators.gaussian.measurement.usable_beams`), its range is
+    (:func:`~filter_zoo.estimators.gaussian.safety.select_beams` applies these rules), its range is
     continuous over the belief (no cylinder silhouette inside it), it is not
     predicted within ``CENSORING_SIGMAS = 3`` innovation standard deviations of
     max range (beyond max range the sensor reports ``inf``, so a finite reading
@@ -65,11 +65,15 @@ from filter_zoo.estimators.gaussian.measurement import (
     MeasurementModel,
     RangeMeasurement,
     expected_and_continuity,
-    range_residual,
-    usable_beams,
 )
 from filter_zoo.estimators.gaussian.poses import process_noise
-from filter_zoo.estimators.gaussian.truncation import truncate_to_arena
+from filter_zoo.estimators.gaussian.safety import COUNT_NAMES, check_belief, select_beams
+from filter_zoo.estimators.gaussian.truncation import (
+    CYLINDER_SIGMA_REACH,
+    INACTIVE_DISTANCE,
+    truncate_to_arena,
+    wall_constraints,
+)
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.parameters import Boolean, Interval
@@ -182,6 +186,11 @@ class GaussianEstimator(Estimator):
         self.counters.update({name: 0 for name in _COUNTERS})
         self.measurement = self.make_measurement()
         self._max_range = float(getattr(self.measurement, "max_range", np.inf))
+        arena = self.model.arena
+        self._wall_bounds = wall_constraints(arena)[1]
+        self._cylinders = np.array(
+            [[c.x, c.y, c.radius + arena.robot_radius] for c in arena.cylinders], dtype=float
+        ).reshape(-1, 3)
         mean, cov = prior.moments(self.model.arena)
         mean = np.array(mean, dtype=float)
         mean[2] = wrap_angle(mean[2])
@@ -204,29 +213,26 @@ class GaussianEstimator(Estimator):
 
         def step() -> dict[str, int]:
             # Runs under _guarded's errstate: comparisons with inf or NaN only give
-            # False, and every such beam is masked out by ``usable`` anyway.
+            # False, and every such beam is left out by select_beams anyway.
             predicted, variance, discontinuous = self._predicted_measurement()
-            usable = usable_beams(predicted, ranges) & ~discontinuous
-            # Near max range the sensor censors: a finite reading there is biased short.
-            censored = usable & (predicted + CENSORING_SIGMAS * np.sqrt(variance) > self._max_range)
-            usable &= ~censored
-            # Per-beam chi-square(1) gate on the innovation nu_b = z_b - h_b(x): nu_b^2 <= gate S_bb.
-            innovation = range_residual(ranges, predicted)
-            passed = usable & (innovation**2 <= self.gate_threshold * variance)
-            used = int(np.count_nonzero(passed))
-            if used:
-                self._correct(ranges, passed)
-            kept, near_max_range, straddling = (
-                int(np.count_nonzero(mask)) for mask in (usable, censored, discontinuous)
+            readings = np.asarray(ranges, dtype=float)
+            passed = np.empty(len(readings), dtype=bool)
+            # Usable beams (finite, continuous), minus those near max range (the sensor
+            # censors there: a finite reading is biased short), minus those failing the
+            # per-beam chi-square(1) gate nu_b^2 <= gate S_bb on nu_b = z_b - h_b(x).
+            counts = select_beams(
+                np.asarray(predicted, dtype=float),
+                np.asarray(variance, dtype=float),
+                np.asarray(discontinuous, dtype=bool),
+                readings,
+                self._max_range,
+                CENSORING_SIGMAS,
+                self.gate_threshold,
+                passed,
             )
-            # The three reasons to leave a beam out are disjoint; the rest were unusable.
-            return {
-                "beams_unusable": len(ranges) - kept - near_max_range - straddling,
-                "beams_near_max_range": near_max_range,
-                "beams_discontinuous": straddling,
-                "gating_rejections": kept - used,
-                "beams_used": used,
-            }
+            if counts[-1]:
+                self._correct(ranges, passed)
+            return dict(zip(COUNT_NAMES, counts, strict=True))
 
         counts = self._guarded(step, snapshot)
         if counts is not None:
@@ -266,17 +272,23 @@ class GaussianEstimator(Estimator):
     def _finish_step(self, snapshot: Any, truncate: bool) -> None:
         """Wrap, check, repair and (optionally) truncate the belief after a step."""
         mean, cov = self._state()
-        if not (np.isfinite(mean).all() and np.isfinite(cov).all()):
+        finite, symmetric, factorisable, inactive = self._check_belief(mean, cov)
+        if not finite:
             self._restore(snapshot)
             self.counters["recoveries"] += 1
             self.counters["failed_steps"] += 1
             mean, cov = self._state()
+            finite, symmetric, factorisable, inactive = self._check_belief(mean, cov)
         mean = np.array(mean, dtype=float)
         if not -np.pi < mean[2] <= np.pi:
             mean[2] = wrap_angle(mean[2])
-        cov, repaired = repair_covariance(cov)
-        self.counters["recoveries"] += int(repaired)
-        if truncate:
+        cov = symmetric
+        if not factorisable:
+            cov, repaired = repair_covariance(cov)
+            self.counters["recoveries"] += int(repaired)
+        # The compiled check answers "would truncation change nothing?" for the
+        # usual belief far from every constraint; otherwise the full truncation runs.
+        if truncate and not (factorisable and inactive):
             mean, cov, applied = truncate_to_arena(self.model.arena, mean, cov)
             self.counters["truncations"] += int(applied > 0)
             self.counters["truncated_constraints"] += applied
@@ -285,6 +297,17 @@ class GaussianEstimator(Estimator):
         except _STEP_FAILURES:
             self._restore(snapshot)
             self.counters["failed_steps"] += 1
+
+    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, bool, bool]:
+        """:func:`~filter_zoo.estimators.gaussian.safety.check_belief` against this arena."""
+        return check_belief(
+            np.ascontiguousarray(mean, dtype=float),
+            np.ascontiguousarray(cov, dtype=float),
+            self._wall_bounds,
+            self._cylinders,
+            INACTIVE_DISTANCE,
+            CYLINDER_SIGMA_REACH,
+        )
 
     def _factorisable(self, cov: np.ndarray) -> np.ndarray:
         """``cov``, or its positive definite repair (counted in ``recoveries``) if Cholesky fails.

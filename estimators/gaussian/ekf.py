@@ -32,9 +32,12 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
-from filter_zoo.estimators.gaussian.linalg import cholesky_factor
-from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
+from filter_zoo.estimators.gaussian.measurement import linearise
+from filter_zoo.estimators.gaussian.safety import linearised_moments, probe_points
 from filter_zoo.world.kinematics import unicycle_step
+
+#: The continuity probes' distance from the mean, in standard deviations along each Cholesky direction.
+_PROBE_SCALE = float(np.sqrt(3.0))
 
 
 class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):
@@ -78,17 +81,17 @@ class ExtendedKalman(GaussianEstimator):
         self.filter.predict(u=(u, w, dt))
 
     def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        expected, H = self.measurement.expected_and_jacobian(self.filter.x)
-        self._linearisation = (expected, H)
-        # S_bb = H_b P H_b^T + R_b, the innovation variance of each beam alone.
-        variance = np.einsum("bi,ij,bj->b", H, self.filter.P, H) + self.measurement.variance
         # The linearisation is only trusted where the range is continuous over the
         # belief: probe it at the mean +- sqrt(3) standard deviations along each
         # Cholesky direction (the points an unscented transform would use).
-        factor = cholesky_factor(self.filter.P) * np.sqrt(3.0)
-        probes = self.filter.x + np.concatenate((np.zeros((1, 3)), factor.T, -factor.T))
-        _, continuous = expected_and_continuity(self.measurement, probes, corners_continuous=False)
-        return expected, variance, ~continuous & np.isfinite(expected)
+        probes, factorised = probe_points(self.filter.x, self.filter.P, _PROBE_SCALE)
+        if not factorised:
+            raise np.linalg.LinAlgError("the covariance is not positive definite")
+        expected, H, surface = linearise(self.measurement, probes)
+        self._linearisation = (expected, H)
+        # S_bb = H_b P H_b^T + R_b, the innovation variance of each beam alone.
+        variance, discontinuous = linearised_moments(expected, H, self.filter.P, self.measurement.variance, surface)
+        return expected, variance, discontinuous
 
     def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
         expected, H = self._linearisation

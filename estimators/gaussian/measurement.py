@@ -61,6 +61,27 @@ def expected_and_continuity(
     return measurement.expected(states), np.ones(len(measurement.variance), dtype=bool)
 
 
+def linearise(measurement: MeasurementModel, probes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The EKF's linearisation at ``probes[0]`` (the mean) and which surface each beam sees at every probe.
+
+    ``measurement.expected_jacobian_and_surfaces(probes)`` if it has one (one
+    ray cast for all probes), else ``measurement.expected_and_jacobian`` at the
+    mean with every probe seeing the same surface (a model without
+    discontinuities).
+
+    Returns
+    -------
+    expected : numpy.ndarray, shape (B,)
+    H : numpy.ndarray, shape (B, 3)
+    surface : numpy.ndarray of int, shape (M, B)
+    """
+    both = getattr(measurement, "expected_jacobian_and_surfaces", None)
+    if both is not None:
+        return both(probes)
+    expected, H = measurement.expected_and_jacobian(probes[0])
+    return expected, H, np.zeros((1, len(measurement.variance)), dtype=np.int64)
+
+
 def noise_variance(model: Model) -> float:
     """The range variance a Gaussian filter assumes for the model's rangefinder noise (m^2).
 
@@ -127,6 +148,16 @@ class RangeMeasurement:
         if not corners_continuous:
             return ranges, same
         return ranges, same | ~(surface >= 4).any(axis=0)
+
+    def expected_jacobian_and_surfaces(self, probes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Expected ranges (B,) and ``H`` (B, 3) at ``probes[0]``, and the surface hit at every probe (M, B).
+
+        One cast of all ``probes`` (M, 3) gives the EKF's linearisation at the
+        mean and the surfaces it checks continuity with (see
+        :meth:`filter_zoo.world.arena.Arena.cast` for the surface numbers).
+        """
+        ranges, jacobian, surface = self.arena.cast_jacobian(probes, self.angles, self.max_range)
+        return ranges[0], jacobian[0], surface
 
     def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Expected ranges (B,) and exact ``H = d range / d (x, y, theta)`` (B, 3) at one state.

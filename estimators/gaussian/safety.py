@@ -1,0 +1,234 @@
+"""The Gaussian filters' per-step safety rules, compiled: beam selection, linearisation checks, belief checks.
+
+Each rule is a handful of comparisons on 5 beams or a 3x3 matrix; written as
+numpy calls they cost more interpreter time than filterpy's algebra. Here each
+group is one numba call (compiled once, cached on disk):
+
+* :func:`select_beams`: usable, censored near max range and chi-square-gated
+  beams, and the counts of each reason to leave a beam out;
+* :func:`linearised_moments`: the EKF's per-beam innovation variance
+  ``H_b P H_b^T + R_b`` and which beams hit another surface at some probe;
+* :func:`probe_points`: the EKF's probes, the mean and +-sqrt(3) standard
+  deviations along each Cholesky direction;
+* :func:`check_belief`: after every step, whether the belief is finite, its
+  symmetrised covariance, whether that factorises, and whether no arena
+  constraint can touch it (so truncation would leave it unchanged).
+
+The rules themselves are documented where they are applied, in
+:mod:`filter_zoo.estimators.gaussian.base` and
+:mod:`filter_zoo.estimators.gaussian.ekf`; the ray casting stays outside
+(one call per filter family, through the measurement model). The same
+arithmetic as the numpy formulation, in the same order, so results agree with
+it to rounding (``tests/test_perf_equivalence.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: Index of each count in :func:`select_beams`' result.
+COUNT_NAMES = ("beams_unusable", "beams_near_max_range", "beams_discontinuous", "gating_rejections", "beams_used")
+
+
+@numba.njit(cache=True, nogil=True)
+def select_beams(
+    predicted: np.ndarray,
+    variance: np.ndarray,
+    discontinuous: np.ndarray,
+    readings: np.ndarray,
+    max_range: float,
+    censoring_sigmas: float,
+    gate: float,
+    passed: np.ndarray,
+) -> tuple[int, int, int, int, int]:
+    """Fill ``passed`` (B,) with the beams an update uses; return the counts in :data:`COUNT_NAMES` order.
+
+    A beam is usable if its reading and prediction are finite and it is not
+    ``discontinuous``; a usable beam is censored if ``predicted + k sqrt(S_bb)``
+    exceeds max range; the rest pass if ``(z_b - h_b)^2 <= gate S_bb``. The
+    three reasons are disjoint; the rest of the beams were unusable.
+
+    Parameters
+    ----------
+    predicted, variance : float arrays, shape (B,)
+        Predicted reading and innovation variance ``S_bb`` per beam.
+    discontinuous : bool array, shape (B,)
+    readings : float array, shape (B,)
+    max_range, censoring_sigmas, gate : float
+    passed : bool array, shape (B,), output
+    """
+    kept = near_max_range = straddling = used = 0
+    for b in range(readings.shape[0]):
+        passed[b] = False
+        straddling += discontinuous[b]
+        if not (math.isfinite(readings[b]) and math.isfinite(predicted[b])) or discontinuous[b]:
+            continue
+        if predicted[b] + censoring_sigmas * math.sqrt(variance[b]) > max_range:
+            near_max_range += 1
+            continue
+        kept += 1
+        innovation = readings[b] - predicted[b]
+        if innovation * innovation <= gate * variance[b]:
+            passed[b] = True
+            used += 1
+    unusable = readings.shape[0] - kept - near_max_range - straddling
+    return unusable, near_max_range, straddling, kept - used, used
+
+
+@numba.njit(cache=True, nogil=True)
+def linearised_moments(
+    expected: np.ndarray, H: np.ndarray, P: np.ndarray, noise: np.ndarray, surface: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-beam innovation variance ``H_b P H_b^T + R_b`` (B,) and beams seeing another surface at a probe (B,).
+
+    Parameters
+    ----------
+    expected : float array, shape (B,)
+        Expected ranges at the mean (``inf`` beyond max range: never discontinuous).
+    H : float array, shape (B, n)
+    P : float array, shape (n, n)
+    noise : float array, shape (B,)
+    surface : int array, shape (M, B)
+        Surface each beam hits at each probe, the mean first.
+    """
+    beams, n = H.shape
+    variance = np.empty(beams)
+    discontinuous = np.zeros(beams, dtype=np.bool_)
+    for b in range(beams):
+        total = 0.0
+        for i in range(n):
+            row = 0.0
+            for j in range(n):
+                row += P[i, j] * H[b, j]
+            total += H[b, i] * row
+        variance[b] = total + noise[b]
+        if math.isfinite(expected[b]):
+            for m in range(1, surface.shape[0]):
+                if surface[m, b] != surface[0, b]:
+                    discontinuous[b] = True
+                    break
+    return variance, discontinuous
+
+
+@numba.njit(cache=True, nogil=True)
+def lower_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Lower ``L`` with ``L L^T = A`` (only the lower triangle is read) and whether ``A`` factorised.
+
+    The textbook column-by-column factorisation LAPACK's unblocked ``potf2``
+    performs; it fails on a pivot that is not positive or not finite, as
+    LAPACK does.
+    """
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        pivot = A[j, j]
+        for k in range(j):
+            pivot -= L[j, k] * L[j, k]
+        if not pivot > 0.0 or not math.isfinite(pivot):
+            return L, False
+        L[j, j] = math.sqrt(pivot)
+        for i in range(j + 1, n):
+            value = A[i, j]
+            for k in range(j):
+                value -= L[i, k] * L[j, k]
+            L[i, j] = value / L[j, j]
+    return L, True
+
+
+@numba.njit(cache=True, nogil=True)
+def probe_points(mean: np.ndarray, P: np.ndarray, scale: float) -> tuple[np.ndarray, bool]:
+    """``mean``, then ``mean + scale L_k`` and ``mean - scale L_k`` for each column ``L_k`` of ``P``'s Cholesky factor.
+
+    Returns the (2n + 1, n) points and whether ``P`` factorised (if not, the points are not filled).
+    """
+    n = mean.shape[0]
+    points = np.empty((2 * n + 1, n))
+    L, ok = lower_cholesky(P)
+    if not ok:
+        return points, False
+    for i in range(n):
+        points[0, i] = mean[i] + 0.0
+        for k in range(n):
+            points[1 + k, i] = mean[i] + L[i, k] * scale
+            points[1 + n + k, i] = mean[i] + -(L[i, k] * scale)
+    return points, True
+
+
+@numba.njit(cache=True, nogil=True)
+def check_belief(
+    mean: np.ndarray,
+    cov: np.ndarray,
+    wall_bounds: np.ndarray,
+    cylinders: np.ndarray,
+    inactive_distance: float,
+    cylinder_reach: float,
+) -> tuple[bool, np.ndarray, bool, bool]:
+    """What the end of every step needs to know about ``N(mean, cov)``.
+
+    Parameters
+    ----------
+    mean : float array, shape (n,), n >= 2 (position first)
+    cov : float array, shape (n, n)
+    wall_bounds : float array, shape (4,)
+        Bounds of the east, west, north and south half-planes ``x <= b0``,
+        ``-x <= b1``, ``y <= b2``, ``-y <= b3`` (robot radius included).
+    cylinders : float array, shape (C, 3)
+        ``x, y, clearance`` (radius plus robot radius) per cylinder.
+    inactive_distance, cylinder_reach : float
+        Standard deviations beyond which a wall, and within which a cylinder,
+        counts (see :mod:`filter_zoo.estimators.gaussian.truncation`).
+
+    Returns
+    -------
+    finite : bool
+        Every entry of ``mean`` and ``cov`` is finite (if not, nothing else is computed).
+    symmetric : float array, shape (n, n)
+        ``(cov + cov^T) / 2``.
+    factorisable : bool
+        Whether ``symmetric`` has a Cholesky factor.
+    inactive : bool
+        Whether no wall or cylinder constraint would change the belief (the
+        mean strictly inside, every boundary far in standard deviations);
+        ``False`` also when unsure (the mean exactly on a cylinder's centre).
+    """
+    n = mean.shape[0]
+    symmetric = np.empty((n, n))
+    for i in range(n):
+        if not math.isfinite(mean[i]):
+            return False, symmetric, False, False
+        for j in range(n):
+            if not math.isfinite(cov[i, j]):
+                return False, symmetric, False, False
+    for i in range(n):
+        for j in range(n):
+            symmetric[i, j] = 0.5 * (cov[i, j] + cov[j, i])
+    _, factorisable = lower_cholesky(symmetric)
+    inactive = True
+    for wall in range(4):
+        axis = wall // 2
+        position = mean[axis] if wall % 2 == 0 else -mean[axis]
+        gap = wall_bounds[wall] - position
+        spread_squared = symmetric[axis, axis]
+        if spread_squared <= 0.0:
+            inactive = inactive and gap >= 0.0
+        else:
+            inactive = inactive and gap / math.sqrt(spread_squared) > inactive_distance
+    for c in range(cylinders.shape[0]):
+        offset_x, offset_y = mean[0] - cylinders[c, 0], mean[1] - cylinders[c, 1]
+        gap = math.hypot(offset_x, offset_y)
+        if not gap > 0.0:
+            return True, symmetric, factorisable, False
+        outward_x, outward_y = offset_x / gap, offset_y / gap
+        spread_squared = (
+            outward_x * outward_x * symmetric[0, 0]
+            + 2.0 * outward_x * outward_y * symmetric[0, 1]
+            + outward_y * outward_y * symmetric[1, 1]
+        )
+        spread = math.sqrt(max(spread_squared, 0.0))
+        clearance = cylinders[c, 2]
+        if gap < clearance or gap - cylinder_reach * spread < clearance:
+            inactive = False
+    return True, symmetric, factorisable, inactive
