@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import abc
 import inspect
+import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -201,6 +202,10 @@ class Estimator(abc.ABC):
         """Propagate the belief with reported odometry: speed ``u`` (m/s), turn rate ``w`` (rad/s), over ``dt`` (s)."""
         self._require_reset()
         for name, value in (("u", u), ("w", w), ("dt", dt)):
+            # Fast path for the usual finite float (numpy's float64 included): a step
+            # of a Kalman filter costs less than the general checks below.
+            if isinstance(value, float) and math.isfinite(value):
+                continue
             if not np.isscalar(value) and np.shape(value) != ():
                 raise ValueError(f"{name} must be a scalar, got {value!r}")
             if np.asarray(value).dtype.kind not in "iuf":
@@ -214,18 +219,33 @@ class Estimator(abc.ABC):
     def update(self, ranges: np.ndarray) -> None:
         """Correct the belief with one reading per beam (``inf`` = no return within max range)."""
         self._require_reset()
+        beams = self.model.rangefinder.beam_count
+        # Fast path for the usual scan: a float64 array of the right shape, no NaN, none negative.
+        if (
+            isinstance(ranges, np.ndarray)
+            and ranges.dtype == np.float64
+            and ranges.shape == (beams,)
+            and (ranges >= 0).all()
+        ):
+            readings = ranges.copy()
+        else:
+            readings = self._checked_readings(ranges, beams)
+        readings.setflags(write=False)
+        self._update(readings)
+
+    @staticmethod
+    def _checked_readings(ranges: Any, beams: int) -> np.ndarray:
+        """``ranges`` as a float array (B,), or a ``ValueError`` naming what is wrong with it."""
         if np.asarray(ranges).dtype.kind not in "iuf":
             raise ValueError(f"ranges must be real numbers, got {ranges!r}")
         readings = np.array(ranges, dtype=float)
-        beams = self.model.rangefinder.beam_count
         if readings.shape != (beams,):
             raise ValueError(f"ranges must have shape ({beams},), one reading per beam, got {readings.shape}")
         if np.isnan(readings).any():
             raise ValueError(f"ranges must not contain NaN, got {readings.tolist()}")
         if (readings < 0).any():
             raise ValueError(f"ranges must be >= 0, got {readings.tolist()}")
-        readings.setflags(write=False)
-        self._update(readings)
+        return readings
 
     def estimate(self) -> Estimate:
         """The current pose estimate."""

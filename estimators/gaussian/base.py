@@ -211,7 +211,7 @@ class GaussianEstimator(Estimator):
         snapshot = self._snapshot()
         self.counters["updates"] += 1
 
-        def step() -> dict[str, int]:
+        def step() -> tuple[int, ...]:
             # Runs under _guarded's errstate: comparisons with inf or NaN only give
             # False, and every such beam is left out by select_beams anyway.
             predicted, variance, discontinuous = self._predicted_measurement()
@@ -232,11 +232,12 @@ class GaussianEstimator(Estimator):
             )
             if counts[-1]:
                 self._correct(ranges, passed)
-            return dict(zip(COUNT_NAMES, counts, strict=True))
+            return counts
 
         counts = self._guarded(step, snapshot)
         if counts is not None:
-            self.counters.update(counts)
+            for name, count in zip(COUNT_NAMES, counts, strict=True):
+                self.counters[name] += count
         self._finish_step(snapshot, self.truncate)
 
     def _estimate(self) -> Estimate:
