@@ -224,10 +224,26 @@ def scenario_bound(recordings: Sequence[Recording], priors: Sequence[Prior]) -> 
     steps = {recording.steps for recording in recordings}
     if len(steps) != 1:
         raise ValueError(f"recordings must all have the same number of steps, got {sorted(steps)}")
-    covariance = np.zeros((recordings[0].steps + 1, 3, 3))
-    for recording, prior in zip(recordings, priors):
-        covariance += np.linalg.inv(trajectory_information(recording, prior))
-    return Bound(times=np.array(recordings[0].times), covariance=covariance / len(recordings), runs=len(recordings))
+    return average_bound(
+        recordings[0].times, [inverse_information(recording, prior) for recording, prior in zip(recordings, priors)]
+    )
+
+
+def inverse_information(recording: Recording, prior: Prior) -> np.ndarray:
+    """One recording's share of the bound: ``J_k^-1`` (K+1, 3, 3) along its true trajectory.
+
+    A sweep computes it where the recording is simulated, in parallel, and
+    :func:`average_bound` combines the shares.
+    """
+    return np.linalg.inv(trajectory_information(recording, prior))
+
+
+def average_bound(times: np.ndarray, inverses: Sequence[np.ndarray]) -> Bound:
+    """The :class:`Bound` averaging the recordings' ``J_k^-1`` (each (K+1, 3, 3)), summed in the order given."""
+    covariance = np.zeros(np.shape(inverses[0]))
+    for inverse in inverses:
+        covariance += inverse
+    return Bound(times=np.array(times), covariance=covariance / len(inverses), runs=len(inverses))
 
 
 def ratio_to_bound(rmse: float, bound: Bound) -> float:

@@ -64,12 +64,15 @@ import math
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from scipy import stats
 
 from filter_zoo.world.kinematics import wrap_angle
+
+if TYPE_CHECKING:  # pandas is needed by aggregate only: trial workers do not import it
+    import pandas as pd
 
 #: Default convergence / lost threshold on the position error (m).
 DEFAULT_THRESHOLD = 0.2
@@ -438,4 +441,6 @@ def aggregate(
                 ok[metric].astype(float), confidence
             )
         rows.append(row)
+    import pandas as pd
+
     return pd.DataFrame(rows)

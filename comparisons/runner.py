@@ -53,16 +53,12 @@ stored trials.
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import hashlib
 import json
 import math
 import os
 import signal
 import sys
 import threading
-import time
-import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -73,40 +69,50 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from filter_zoo.comparisons.bound import scenario_bound
+from filter_zoo.comparisons.bound import average_bound, inverse_information
 from filter_zoo.comparisons.environment import package_versions
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore, dumps
-from filter_zoo.comparisons.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
+from filter_zoo.comparisons.trials import EstimatorConfig, failed_trial
+from filter_zoo.comparisons.workers import (
+    BOUND_ERRORS,
+    ESTIMATOR_STREAM,
+    WORLD_STREAM,
+    die_with_parent,
+    estimator_seed,
+    simulate_task,
+    stable_key,
+    trial_task,
+    worker_start_up,
+    world_seed,
+)
 from filter_zoo.world.kinematics import unicycle_jacobians
 from filter_zoo.world.recording import Recording
 from filter_zoo.world.simulation import MAX_STEPS
 
-WORLD_STREAM = 0
-ESTIMATOR_STREAM = 1
 #: Most runs per scenario a sweep accepts: each run stores a recording and one trial file per estimator
 #: (68 kB and 156-199 kB for ``ekf`` and ``pf`` on the built-in 60 s ``tracking``), so 100 000 runs of
 #: one estimator already take ~23 GB.
 MAX_RUNS = 100_000
 PROGRAM = "filter-zoo"
-_PR_SET_PDEATHSIG = 1
-
-
-def stable_key(name: str) -> int:
-    """A 32-bit spawn-key word from a name: the first four bytes of its SHA-256, big-endian."""
-    return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:4], "big")
-
-
-def world_seed(root_seed: int, scenario: str, run: int) -> np.random.SeedSequence:
-    """The stream that simulates run ``run`` of ``scenario``."""
-    return np.random.SeedSequence(root_seed, spawn_key=(WORLD_STREAM, stable_key(scenario), int(run)))
-
-
-def estimator_seed(root_seed: int, scenario: str, run: int, label: str) -> np.random.SeedSequence:
-    """The stream of estimator ``label`` on run ``run`` of ``scenario``."""
-    return np.random.SeedSequence(
-        root_seed, spawn_key=(ESTIMATOR_STREAM, stable_key(scenario), int(run), stable_key(label))
-    )
+#: Re-exported from :mod:`filter_zoo.comparisons.workers`, where the workers' functions live.
+__all__ = [
+    "ESTIMATOR_STREAM",
+    "MAX_RUNS",
+    "WORLD_STREAM",
+    "SerialExecutor",
+    "check_scenario",
+    "die_with_parent",
+    "estimator_seed",
+    "make_executor",
+    "run_sweep",
+    "simulate_task",
+    "stable_key",
+    "trial_task",
+    "update_bounds",
+    "world_seed",
+    "worker_start_up",
+]
 
 
 class SerialExecutor(Executor):
@@ -119,27 +125,6 @@ class SerialExecutor(Executor):
         except BaseException as error:  # noqa: BLE001 - handed to the caller through the future
             future.set_exception(error)
         return future
-
-
-# ---------------------------------------------------------------- work done on workers
-def simulate_task(scenario: Scenario, run: int, root_seed: int) -> tuple[str, Recording | str]:
-    """Simulate one run: ``("ok", recording)`` or ``("failed", traceback)``."""
-    try:
-        return "ok", scenario.simulate(world_seed(root_seed, scenario.world_name, run))
-    except Exception:  # noqa: BLE001 - recorded as a failure of every trial of this run
-        return "failed", traceback.format_exc()
-
-
-def trial_task(
-    scenario: Scenario, estimator: EstimatorConfig, recording: Recording, run: int, root_seed: int
-) -> TrialResult:
-    """Run one trial; an exception becomes a ``status="failed"`` result with its traceback."""
-    seed = estimator_seed(root_seed, scenario.name, run, estimator.label)
-    info = {"spawn_key": list(seed.spawn_key), "root_seed": root_seed}
-    try:
-        return run_trial(scenario, estimator, recording, seed, run, info)
-    except Exception as error:  # noqa: BLE001 - a failing estimator must not stop the sweep
-        return failed_trial(scenario.name, estimator.label, run, error, {"estimator": estimator.name, **info})
 
 
 # ---------------------------------------------------------------- configuration
@@ -225,35 +210,6 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> t
         workers, mp_context=get_context("spawn"), initializer=die_with_parent, initargs=(os.getpid(),)
     )
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
-
-
-def die_with_parent(parent_pid: int, poll_seconds: float = 0.5) -> None:
-    """Worker initializer: make this process exit as soon as ``parent_pid`` dies, however it dies.
-
-    On Linux the kernel sends ``SIGKILL`` on the parent's death
-    (``prctl(PR_SET_PDEATHSIG)``). Everywhere, a daemon thread also watches
-    the parent pid and exits the process once the worker has been re-parented
-    (which a dead parent implies), so a killed sweep never leaves workers
-    computing, and holding memory, for nobody.
-    """
-    if sys.platform.startswith("linux"):
-        # The death signal follows the *thread* that started this worker. The pool starts its workers
-        # from the thread calling submit (the sweep's main thread, alive as long as the sweep), and the
-        # watcher below covers any other case.
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass  # the watcher thread below still ends the worker
-    if os.getppid() != parent_pid:
-        os._exit(1)  # the parent died before the signal was armed
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(poll_seconds)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 @contextlib.contextmanager
@@ -465,6 +421,8 @@ def _run_locked(
     if executor is None:
         executor, close = make_executor(workers, scheduler)
     futures: dict[Future, tuple[str, str, int]] = {}
+    # Each new recording's share of its scenario's bound, computed by the worker that simulated it.
+    shares: dict[tuple[str, int], tuple[np.ndarray, np.ndarray | None]] = {}
     try:
         with tqdm(total=total, desc="trials", unit="trial", disable=None if progress is None else not progress) as bar:
 
@@ -483,9 +441,10 @@ def _run_locked(
                 for future in finished:
                     kind, name, run = futures.pop(future)
                     if kind == "simulate":
-                        status, value = future.result()
+                        status, value, *share = future.result()
                         if status == "ok":
                             store.save_recording(name, run, value)
+                            shares[(name, run)] = (value.times, share[0])
                             # Every estimator gets the stored bytes, not the in-memory copy.
                             submit_trials(name, run, store.recording(name, run))
                         else:
@@ -511,17 +470,24 @@ def _run_locked(
     finally:
         close()
 
-    for line in update_bounds(store, scenarios):
+    for line in update_bounds(store, scenarios, shares):
         print(f"{PROGRAM}: warning: {line}", file=sys.stderr)
     store.write_summary()
 
 
-def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[str]:
+def update_bounds(
+    store: ResultsStore,
+    scenarios: Iterable[Scenario],
+    shares: dict[tuple[str, int], tuple[np.ndarray, np.ndarray | None]] | None = None,
+) -> list[str]:
     """Recompute each scenario's bound over exactly the recordings its stored trials used.
 
     Those are the runs with a stored trial (a sweep re-run with fewer
     ``runs`` keeps dividing by the bound of all the trials it tabulates).
-    A bound that cannot be computed in floating point (overflow, a singular
+    ``shares`` holds, per ``(scenario, run)``, the recording's times and its
+    ``J_k^-1`` as its worker computed them (``None`` if that failed); the
+    other runs' shares are computed here from their stored recordings. A
+    bound that cannot be computed in floating point (overflow, a singular
     information matrix) is removed rather than kept stale; the summary then
     shows NaN ratios for that scenario.
 
@@ -530,19 +496,30 @@ def update_bounds(store: ResultsStore, scenarios: Iterable[Scenario]) -> list[st
     list of str
         One line per scenario whose bound could not be computed.
     """
+    shares = {} if shares is None else shares
     problems = []
     finished = store.finished()
     for scenario in scenarios:
         used = sorted({run for name, _, run in finished if name == scenario.name})
-        recordings = [store.recording(scenario.name, run) for run in used if store.has_recording(scenario.name, run)]
-        if not recordings:
+        runs = [run for run in used if (scenario.name, run) in shares or store.has_recording(scenario.name, run)]
+        if not runs:
             continue
         try:
             with np.errstate(over="raise", invalid="raise", divide="raise"):
-                bound = scenario_bound(recordings, [scenario.prior(r) for r in recordings])
+                times, inverses = None, []
+                for run in runs:
+                    run_times, inverse = shares.get((scenario.name, run), (None, None))
+                    if inverse is None:
+                        # Not simulated in this sweep, or its worker's computation failed: redo it
+                        # here, where a failure is reported.
+                        recording = store.recording(scenario.name, run)
+                        run_times, inverse = recording.times, inverse_information(recording, scenario.prior(recording))
+                    times = run_times if times is None else times
+                    inverses.append(inverse)
+                bound = average_bound(times, inverses)
             if not np.isfinite(bound.covariance).all():
                 raise FloatingPointError("non-finite covariance")
-        except (FloatingPointError, OverflowError, np.linalg.LinAlgError) as error:
+        except BOUND_ERRORS as error:
             store.remove_bound(scenario.name)
             problems.append(f"no Cramer-Rao bound for scenario {scenario.name!r} ({error}); its ratios are NaN")
             continue

@@ -20,8 +20,14 @@
    in the same estimator (what the measurement model costs) and ray-cast
    estimator over bare filterpy (what the model and the shared machinery cost
    together).
-5. ``simulator``: closed-loop :func:`filter_zoo.world.simulation.simulate` steps per second
+5. ``gaussian_split``: each Gaussian filter's step (EKF, UKF, CKF, EnKF, ray-cast
+   model) split into filterpy's algebra, the process noise, the measurement
+   model and the safety layer (:mod:`.gaussian_split`).
+6. ``simulator``: closed-loop :func:`filter_zoo.world.simulation.simulate` steps per second
    with each sensor back end (scene construction included).
+7. ``sweep_scaling``: the sweeps of :data:`.sweeps.SWEEPS` with 1 and 2 workers:
+   wall and CPU time, speed-up, trials per minute, and the serial run's
+   per-trial breakdown (:mod:`.sweeps`).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from filter_zoo.comparisons.bench.gaussian_split import PARTS, split_steps
 from filter_zoo.comparisons.bench.harness import (
     SEED,
     BenchInputs,
@@ -45,7 +52,10 @@ from filter_zoo.comparisons.bench.linear import (
     linear_recording,
     with_linear_model,
 )
+from filter_zoo.comparisons.bench.sweeps import SWEEPS, run_timed, serial_breakdown, worker_start_up
+from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
+from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
 from filter_zoo.estimators.gaussian.ukf import UnscentedKalman
 from filter_zoo.estimators.particle.resampling import RESAMPLERS
 from filter_zoo.estimators.particle.sir import ParticleFilter
@@ -229,7 +239,34 @@ def gaussian_filters(inputs: BenchInputs) -> dict[str, Any]:
     }
 
 
-# --------------------------------------------------------------------- 5. simulator
+# --------------------------------------------------------------------- 5. Gaussian split
+@bench_case("gaussian_split")
+def gaussian_split(inputs: BenchInputs) -> dict[str, Any]:
+    """Mean step of each Gaussian filter by part: filterpy, process noise, measurement model, safety layer."""
+    steps = int(inputs.sizes["gaussian_steps"])
+    rows = []
+    summary: dict[str, float] = {}
+    for kind, estimator_class in (
+        ("ekf", ExtendedKalman),
+        ("ukf", UnscentedKalman),
+        ("ckf", CubatureKalman),
+        ("enkf", EnsembleKalman),
+    ):
+        parts = split_steps(estimator_class(inputs.model), inputs, steps)
+        step = parts["step"]
+        row: dict[str, Any] = {"filter": kind, **clock_columns(step, 1e6, "step_us", "step_cpu_us")}
+        for part in PARTS:
+            row[f"{part}_cpu_us"] = 1e6 * parts[part].cpu
+        rows.append({**row, "safety_share_cpu": parts["safety"].cpu / step.cpu})
+        summary[f"{kind}_safety_share_cpu"] = parts["safety"].cpu / step.cpu
+    return {
+        "title": "5. Gaussian filters: mean step split into filterpy, process noise, measurement model, safety layer",
+        "rows": rows,
+        "summary": summary,
+    }
+
+
+# --------------------------------------------------------------------- 6. simulator
 @bench_case("simulator")
 def simulator(inputs: BenchInputs) -> dict[str, Any]:
     """Closed-loop steps per second of :func:`simulate` with each sensor."""
@@ -248,6 +285,46 @@ def simulator(inputs: BenchInputs) -> dict[str, Any]:
     summary = {**per_wall_s, **per_cpu_s}
     return {
         "title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)",
+        "rows": rows,
+        "summary": summary,
+    }
+
+
+# --------------------------------------------------------------------- 7. sweep scaling
+@bench_case("sweep_scaling")
+def sweep_scaling(inputs: BenchInputs) -> dict[str, Any]:
+    """Each sweep of :data:`SWEEPS` with 1 and 2 workers, and the serial run's per-trial CPU breakdown."""
+    quick = inputs.sizes["repeats"] < 15
+    rows = []
+    summary: dict[str, float] = {}
+    for label in SWEEPS:
+        key = label.split(" ", 1)[0]
+        trials, serial, parts = serial_breakdown(label, quick)
+        _, parallel = run_timed(label, 2, quick)
+        for workers, timing in ((1, serial), (2, parallel)):
+            rows.append(
+                {
+                    "sweep": label,
+                    "workers": workers,
+                    "trials": trials,
+                    "wall_s": timing.wall,
+                    "cpu_s": timing.cpu,
+                    "trials_per_min": 60 * trials / timing.wall,
+                    "speedup": serial.wall / timing.wall,
+                }
+            )
+        summary[f"speedup_{key}"] = serial.wall / parallel.wall
+        # What two idle cores could give at most: the 2-worker run's CPU work split evenly, no waiting.
+        summary[f"speedup_{key}_cpu"] = 2 * serial.cpu / parallel.cpu
+        summary[f"trials_per_min_{key}"] = 60 * trials / parallel.wall
+        summary[f"trials_per_min_{key}_cpu"] = 60 * trials / (parallel.cpu / 2)
+        for part, seconds in parts.items():
+            summary[f"{key}_{part}_cpu_ms_per_trial"] = 1e3 * seconds / trials
+        accounted = sum(parts.values())
+        summary[f"{key}_other_cpu_ms_per_trial"] = max(0.0, 1e3 * (serial.cpu - accounted) / trials)
+    summary.update(worker_start_up(2))
+    return {
+        "title": "7. Sweep scaling: 1 and 2 workers (CPU includes the workers); per-trial CPU breakdown of the serial run",
         "rows": rows,
         "summary": summary,
     }

@@ -77,18 +77,37 @@ TARGETS: tuple[Target, ...] = (
         summary("step_10k_ms"),
         summary("step_10k_cpu_ms"),
         "<=",
-        2.0,
+        1.5,
     ),
     _same_on_both_clocks("pf step growth 10k -> 100k", "particle_filter", "growth_100k_over_10k", "<=", 11.0),
     _same_on_both_clocks("systematic vs rng.choice at 10k", "resampling", "systematic_speedup_10000", ">=", 3.0),
     _same_on_both_clocks("systematic vs rng.choice at 1M", "resampling", "systematic_speedup_1000000", ">=", 8.0),
     *(
-        _same_on_both_clocks(name.format(kind=kind), "gaussian_filters", key.format(kind=kind), "<=", 1.5)
-        for kind in ("ekf", "ukf")
-        for name, key in (
-            ("{kind} ray-cast / linear model, same estimator", "{kind}_ray_cast_over_linear_model"),
-            ("{kind} ray-cast model / bare filterpy linear", "{kind}_ray_cast_over_bare_filterpy"),
+        _same_on_both_clocks(
+            f"{kind} ray-cast / linear model, same estimator",
+            "gaussian_filters",
+            f"{kind}_ray_cast_over_linear_model",
+            "<=",
+            1.5,
         )
+        for kind in ("ekf", "ukf")
+    ),
+    *(
+        _same_on_both_clocks(
+            f"{kind} ray-cast model / bare filterpy linear",
+            "gaussian_filters",
+            f"{kind}_ray_cast_over_bare_filterpy",
+            "<=",
+            bound,
+        )
+        for kind, bound in (("ekf", 1.5), ("ukf", 1.2))
+    ),
+    # The CPU figure of a speed-up is what two idle cores could give at most (see the sweep case).
+    _same_on_both_clocks("72-trial sweep, 2 workers / 1 worker", "sweep_scaling", "speedup_72", ">=", 1.8),
+    _same_on_both_clocks("16-trial sweep, 2 workers / 1 worker", "sweep_scaling", "speedup_16", ">=", 1.5),
+    # Twice the 156 trials/min the 72-trial sweep ran at on 2 workers (27.7 s) before this round.
+    _same_on_both_clocks(
+        "72-trial sweep trials per minute, 2 workers", "sweep_scaling", "trials_per_min_72", ">=", 312.0
     ),
 )
 

@@ -201,7 +201,7 @@ class GaussianEstimator(Estimator):
 
         def step() -> None:
             mean, _ = self._state()
-            F, Q = process_noise(self.model, mean, u, w, dt)
+            F, Q = self._process_noise(mean, u, w, dt)
             self._propagate(u, w, dt, F, Q)
 
         self._guarded(step, snapshot)
@@ -239,6 +239,10 @@ class GaussianEstimator(Estimator):
             for name, count in zip(COUNT_NAMES, counts, strict=True):
                 self.counters[name] += count
         self._finish_step(snapshot, self.truncate)
+
+    def _process_noise(self, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Motion Jacobian ``F`` and ``Q = G M G^T`` at ``mean`` (:func:`~filter_zoo.estimators.gaussian.poses.process_noise`)."""
+        return process_noise(self.model, mean, u, w, dt)
 
     def _estimate(self) -> Estimate:
         mean, cov = self._state()
