@@ -18,7 +18,15 @@ from filter_zoo.comparisons import bench
 from filter_zoo.reports.cli import main
 
 #: Rows each section must have, and the columns of its rows.
-EXPECTED_ROWS = {"ray_casting": 2, "particle_filter": 3, "resampling": 10, "gaussian_filters": 6, "simulator": 2}
+EXPECTED_ROWS = {
+    "ray_casting": 2,
+    "particle_filter": 3,
+    "resampling": 10,
+    "gaussian_filters": 6,
+    "gaussian_split": 4,
+    "simulator": 2,
+    "sweep_scaling": 4,
+}
 EXPECTED_COLUMNS = {
     "ray_casting": {"caster", "rays", "median_ms", "cpu_ms", "rays_per_s", "speedup_vs_rayTestBatch"},
     "particle_filter": {
@@ -39,9 +47,20 @@ EXPECTED_COLUMNS = {
         "ratio_to_bare_filterpy",
         "ratio_to_linear_model",
     },
+    "gaussian_split": {
+        "filter",
+        "step_us",
+        "step_cpu_us",
+        "filterpy_cpu_us",
+        "process_noise_cpu_us",
+        "measurement_cpu_us",
+        "safety_cpu_us",
+        "safety_share_cpu",
+    },
     "simulator": {"sensor", "steps", "median_ms", "cpu_ms", "steps_per_s"},
+    "sweep_scaling": {"sweep", "workers", "trials", "wall_s", "cpu_s", "trials_per_min", "speedup"},
 }
-LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor"}
+LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor", "sweep"}
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +123,21 @@ def test_rows_are_labelled_as_documented(quick_run: tuple[int, str, dict]) -> No
     assert [row["ratio_to_bare_filterpy"] for row in sections["gaussian_filters"]["rows"]][2::3] == [1.0, 1.0]
     assert [row["ratio_to_linear_model"] for row in sections["gaussian_filters"]["rows"]][1::3] == [1.0, 1.0]
     assert [row["sensor"] for row in sections["simulator"]["rows"]] == ["pybullet", "analytic"]
+    assert [row["filter"] for row in sections["gaussian_split"]["rows"]] == ["ekf", "ukf", "ckf", "enkf"]
+    sweeps = [(row["sweep"], row["workers"]) for row in sections["sweep_scaling"]["rows"]]
+    assert sweeps == [(label, workers) for label in bench.SWEEPS for workers in (1, 2)]
+    assert [row["speedup"] for row in sections["sweep_scaling"]["rows"]][::2] == [1.0, 1.0]
+
+
+def test_the_sweep_breakdown_covers_every_part(quick_run: tuple[int, str, dict]) -> None:
+    rows = quick_run[2]["sections"]["sweep_scaling"]["rows"]
+    # --quick runs each sweep with one run: scenarios x estimators trials.
+    assert [row["trials"] for row in rows] == [6, 6, 4, 4]
+    summary = quick_run[2]["sections"]["sweep_scaling"]["summary"]
+    for key in ("72", "16"):
+        for part in ("simulate", "trial", "store_writes", "store_reads", "bounds", "summary", "other"):
+            assert f"{key}_{part}_cpu_ms_per_trial" in summary
+    assert summary["worker_cpu_before_task_s"] > 0
 
 
 def test_the_forced_resampling_really_resampled_every_step(quick_run: tuple[int, str, dict]) -> None:
@@ -120,7 +154,7 @@ def test_both_casters_agree_on_walls_and_surfaces(quick_run: tuple[int, str, dic
 
 def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict]) -> None:
     targets = quick_run[2]["targets"]
-    assert len(targets) == 11
+    assert len(targets) == 14
     for target in targets:
         assert set(target) == {"target", "measured", "bound", "met", "measured_cpu", "met_cpu"}
         assert isinstance(target["met"], bool) and isinstance(target["met_cpu"], bool)

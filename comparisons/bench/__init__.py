@@ -33,6 +33,7 @@ from filter_zoo.comparisons.bench import cases as _cases  # noqa: F401 - registe
 from filter_zoo.comparisons.bench.cases import PARTICLE_COUNTS, RESAMPLING_COUNTS
 from filter_zoo.comparisons.bench.harness import CASES, BenchInputs, bench_sizes, tracking_recording
 from filter_zoo.comparisons.bench.linear import LINEAR_OFFSET, LinearMeasurement, linear_matrix
+from filter_zoo.comparisons.bench.sweeps import SWEEPS
 from filter_zoo.comparisons.bench.targets import judge_targets
 from filter_zoo.comparisons.environment import machine_info
 from filter_zoo.estimators.model import Model
@@ -44,6 +45,7 @@ __all__ = [
     "PARTICLE_COUNTS",
     "RESAMPLING_COUNTS",
     "SECTIONS",
+    "SWEEPS",
     "LinearMeasurement",
     "format_results",
     "linear_matrix",
