@@ -100,3 +100,31 @@ if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         raise SystemExit("usage: python tests/test_perf_equivalence.py --write")
     np.savez_compressed(REFERENCE, **reference_runs())
+
+
+# ----------------------------------------------------------------- compiled particle kernels
+def test_move_particles_is_unicycle_step_bit_for_bit() -> None:
+    from filter_zoo.estimators.particle.base import POSITION_LIMIT, move_particles
+    from filter_zoo.world.kinematics import unicycle_step
+
+    rng = np.random.default_rng(5)
+    poses = rng.normal(size=(2_000, 3)) * [1.0, 1.0, 3.0]
+    u, w = rng.normal(size=2_000), 3 * rng.normal(size=2_000)
+    w[:20] = 0.0  # the removable singularity of sinc
+    moved, finite = move_particles(poses, u, w, 0.1, POSITION_LIMIT)
+    np.testing.assert_array_equal(moved, unicycle_step(poses, u, w, 0.1))
+    assert finite
+    u[7] = 1e308  # an absurd step: overflows to inf, flagged
+    assert not move_particles(poses, u, w, 0.1, POSITION_LIMIT)[1]
+
+
+def test_position_spread_matches_the_weighted_moments() -> None:
+    from filter_zoo.estimators.particle.sir import position_spread
+    from filter_zoo.estimators.statistics import weighted_pose_moments
+
+    rng = np.random.default_rng(6)
+    poses = rng.normal(size=(3_000, 3))
+    weights = rng.random(3_000)
+    weights /= weights.sum()
+    _, cov = weighted_pose_moments(poses, weights)
+    assert position_spread(poses, weights) == pytest.approx(np.sqrt(cov[0, 0] + cov[1, 1]), rel=1e-12)

@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
+import numba
 import numpy as np
 
 from filter_zoo.estimators.interface import Estimate, Estimator, Particles
@@ -50,7 +51,6 @@ from filter_zoo.estimators.particle.resampling import effective_sample_size
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import weighted_pose_moments
 from filter_zoo.estimators.tags import EstimatorTags
-from filter_zoo.world.kinematics import unicycle_step
 from filter_zoo.world.rangefinder import Rangefinder
 
 #: Particles moved and scored per block (see the module docstring): 16384 x 5
@@ -71,6 +71,33 @@ def particle_blocks(count: int) -> Iterator[slice]:
     A loop over blocks, each processed fully vectorised, not over particles.
     """
     return (slice(start, start + PARTICLE_BLOCK) for start in range(0, count, PARTICLE_BLOCK))
+
+
+@numba.njit(cache=True, nogil=True)
+def move_particles(poses: np.ndarray, u: np.ndarray, w: np.ndarray, dt: float, limit: float) -> tuple[np.ndarray, bool]:
+    """:func:`~filter_zoo.world.kinematics.unicycle_step` of poses (N, 3) with speeds and turn rates (N,), compiled.
+
+    The same arithmetic in the same order (the chord ``u dt sinc(w dt / 2)``
+    along ``theta + w dt / 2``, numpy's ``sinc`` and the heading wrapped to
+    (-pi, pi] as ``pi - mod(pi - a, 2 pi)``) in one pass without
+    temporaries; a new array, ``poses`` is not written. Also returns whether
+    every moved pose is finite with ``|x|, |y| < limit`` (what a predict
+    must check before keeping the step).
+    """
+    moved = np.empty_like(poses)
+    ok = True
+    for i in range(poses.shape[0]):
+        half_turn = w[i] * dt / 2
+        # numpy's sinc(x) = sin(pi x) / (pi x), at x = half_turn / pi.
+        x = half_turn / np.pi
+        y = np.pi * (x if x != 0.0 else 1.0e-20)
+        chord = u[i] * dt * (math.sin(y) / y)
+        direction = poses[i, 2] + half_turn
+        moved[i, 0] = poses[i, 0] + chord * math.cos(direction)
+        moved[i, 1] = poses[i, 1] + chord * math.sin(direction)
+        moved[i, 2] = np.pi - np.mod(np.pi - (poses[i, 2] + 2 * half_turn), 2 * np.pi)
+        ok = ok and abs(moved[i, 0]) < limit and abs(moved[i, 1]) < limit and math.isfinite(moved[i, 2])
+    return moved, ok
 
 
 def exp_weights(log_weights: np.ndarray) -> np.ndarray:
@@ -211,6 +238,9 @@ class ParticleEstimator(Estimator):
         self.poses = state[0]
 
     def _motion_is_finite(self) -> bool:
+        checked, self._motion_checked = getattr(self, "_motion_checked", None), None
+        if checked is not None:
+            return checked  # move_particles checked the poses as it wrote them
         poses = self.poses
         with np.errstate(invalid="ignore"):
             return bool(np.isfinite(poses).all() and np.abs(poses[:, :2]).max() < POSITION_LIMIT)
@@ -219,16 +249,14 @@ class ParticleEstimator(Estimator):
         """Move every particle along its own heading with its own noisy copy of the odometry.
 
         Draws ``(u_i, w_i)`` from the model's assumed odometry noise, then
-        takes the exact unicycle arc: the standard sample motion model.
+        takes the exact unicycle arc (:func:`move_particles`, the compiled
+        form of :func:`~filter_zoo.world.kinematics.unicycle_step`): the
+        standard sample motion model.
         """
         noisy_u, noisy_w = self.model.odometry.sample(u, w, self.rng, size=self.particle_total)
-        if self.particle_total <= PARTICLE_BLOCK:
-            self.poses = unicycle_step(self.poses, noisy_u, noisy_w, dt)
-            return
-        moved = np.empty_like(self.poses)
-        for block in particle_blocks(self.particle_total):
-            moved[block] = unicycle_step(self.poses[block], noisy_u[block], noisy_w[block], dt)
-        self.poses = moved
+        self.poses, self._motion_checked = move_particles(
+            self.poses, np.asarray(noisy_u, dtype=float), np.asarray(noisy_w, dtype=float), float(dt), POSITION_LIMIT
+        )
 
     # ----------------------------------------------------------- weighting
     def _scan_log_likelihood(self, ranges: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:

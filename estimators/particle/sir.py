@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 
 from filter_zoo.estimators.model import Model
@@ -26,17 +27,23 @@ def require_particle_count(name: str, value: object) -> int:
     return int(value)
 
 
+@numba.njit(cache=True, nogil=True)
 def position_spread(poses: np.ndarray, weights: np.ndarray) -> float:
     """``sqrt(var x + var y)`` (m) of weighted poses (N, 3) with normalised weights (N,).
 
     The position block of :func:`~filter_zoo.estimators.statistics.weighted_pose_moments`
-    without the circular heading moments, which cost five times as much; einsum
-    rather than ``@``, which numpy hands to multi-threaded BLAS.
+    without the circular heading moments; compiled, two passes over the
+    particles and no temporaries (it runs up to twice per update).
     """
-    positions = poses[:, :2]
-    mean = np.einsum("i,ij->j", weights, positions)
-    residual = positions - mean
-    return math.sqrt(max(float(np.einsum("i,ij,ij->", weights, residual, residual)), 0.0))
+    mean_x = mean_y = 0.0
+    for i in range(poses.shape[0]):
+        mean_x += weights[i] * poses[i, 0]
+        mean_y += weights[i] * poses[i, 1]
+    spread = 0.0
+    for i in range(poses.shape[0]):
+        dx, dy = poses[i, 0] - mean_x, poses[i, 1] - mean_y
+        spread += weights[i] * (dx * dx + dy * dy)
+    return math.sqrt(max(spread, 0.0))
 
 
 def tempering_exponent(log_weights: np.ndarray, log_likelihood: np.ndarray, target_ess: float) -> float:
