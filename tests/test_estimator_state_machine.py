@@ -134,21 +134,7 @@ def test_estimator_interface_state_machine(name: str) -> None:
     machine.TestCase().runTest()
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            n,
-            marks=pytest.mark.xfail(
-                n in ("pf", "pf-seed", "amcl"),
-                reason="particle filters: a finite but absurd odometry step makes particles non-finite "
-                "(fixed separately; remove this mark with that fix)",
-                strict=True,
-            ),
-        )
-        for n in NAMES
-    ],
-)
+@pytest.mark.parametrize("name", NAMES)
 def test_an_absurd_predict_never_makes_the_estimate_nan(name: str) -> None:
     estimator = estimators.make(name, MODEL, **PARAMS.get(name, {}))
     estimator.reset(UniformPrior(), np.random.default_rng(0))
