@@ -47,7 +47,14 @@ scenario name, is refused (``ValueError``) rather than mixing results.
 Estimators are keyed by their canonical spec (defaults filled in, parameters
 sorted), so ``ekf`` and ``ekf:truncate=True`` are one estimator. The bound of
 each scenario is recomputed over exactly the recordings of the runs with
-stored trials.
+stored trials: the worker that simulates a recording also computes its share
+of the bound (``J_k^-1``), so the end of a sweep only sums shares (and
+computes those of recordings simulated by an earlier sweep).
+
+The workers run the functions of :mod:`filter_zoo.comparisons.workers`
+(simulation, trial, seeds, the parent-death initializer), a module that does
+not import the store, pandas or the progress bar, so a spawned worker starts
+with only what a trial needs.
 """
 
 from __future__ import annotations
@@ -506,17 +513,18 @@ def update_bounds(
             continue
         try:
             with np.errstate(over="raise", invalid="raise", divide="raise"):
-                times, inverses = None, []
+                times: np.ndarray | None = None
+                inverses: list[np.ndarray] = []
                 for run in runs:
-                    run_times, inverse = shares.get((scenario.name, run), (None, None))
-                    if inverse is None:
+                    run_times, share = shares.get((scenario.name, run), (None, None))
+                    if run_times is None or share is None:
                         # Not simulated in this sweep, or its worker's computation failed: redo it
                         # here, where a failure is reported.
                         recording = store.recording(scenario.name, run)
-                        run_times, inverse = recording.times, inverse_information(recording, scenario.prior(recording))
+                        run_times, share = recording.times, inverse_information(recording, scenario.prior(recording))
                     times = run_times if times is None else times
-                    inverses.append(inverse)
-                bound = average_bound(times, inverses)
+                    inverses.append(share)
+                bound = average_bound(np.asarray(times), inverses)
             if not np.isfinite(bound.covariance).all():
                 raise FloatingPointError("non-finite covariance")
         except BOUND_ERRORS as error:

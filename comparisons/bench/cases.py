@@ -284,7 +284,7 @@ def simulator(inputs: BenchInputs) -> dict[str, Any]:
         rows.append({**row, "steps_per_s": steps / timing.wall})
     summary = {**per_wall_s, **per_cpu_s}
     return {
-        "title": "5. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)",
+        "title": "6. Closed-loop simulator (simulate, RK4, Braitenberg, scene set-up included)",
         "rows": rows,
         "summary": summary,
     }

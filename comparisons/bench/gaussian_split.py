@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 
 from filter_zoo.comparisons.bench.harness import SEED, BenchInputs, Timing, elapsed, median, now
-from filter_zoo.estimators.gaussian.base import GaussianEstimator
 
 #: The parts, in printed order (the last is what the others leave).
 PARTS = ("filterpy", "process_noise", "measurement", "safety")
@@ -56,8 +55,11 @@ class _Stopwatch:
         return timed
 
 
-def split_steps(estimator: GaussianEstimator, inputs: BenchInputs, steps: int, warmup: int = 2) -> dict[str, Timing]:
+def split_steps(estimator: Any, inputs: BenchInputs, steps: int, warmup: int = 2) -> dict[str, Timing]:
     """Median time per step (predict + update) of each of :data:`PARTS` and of the whole step.
+
+    ``estimator`` is a :class:`~filter_zoo.estimators.gaussian.base.GaussianEstimator`
+    (its ``filter`` and ``measurement`` exist from reset on).
 
     ``safety`` is, step by step, the step's time minus the other parts'; each
     part's median is taken over the steps, so the parts add up to the step
@@ -68,7 +70,7 @@ def split_steps(estimator: GaussianEstimator, inputs: BenchInputs, steps: int, w
     watches = {part: _Stopwatch() for part in PARTS[:-1]}
     estimator.filter.predict = watches["filterpy"].wrap(estimator.filter.predict)
     estimator.filter.update = watches["filterpy"].wrap(estimator.filter.update)
-    estimator._process_noise = watches["process_noise"].wrap(estimator._process_noise)  # type: ignore[method-assign]
+    estimator._process_noise = watches["process_noise"].wrap(estimator._process_noise)
     for name in _MEASUREMENT_CALLS:
         if hasattr(estimator.measurement, name):
             setattr(estimator.measurement, name, watches["measurement"].wrap(getattr(estimator.measurement, name)))
@@ -79,7 +81,8 @@ def split_steps(estimator: GaussianEstimator, inputs: BenchInputs, steps: int, w
             watch.wall = watch.cpu = 0.0
         k = index % recording.steps
         start = now()
-        estimator.predict(*recording.odometry[k], recording.dt)
+        u, w = recording.odometry[k]
+        estimator.predict(u, w, recording.dt)
         estimator.update(recording.ranges[k + 1])
         step = elapsed(start, now())
         if index < warmup:

@@ -238,7 +238,8 @@ class ParticleEstimator(Estimator):
         self.poses = state[0]
 
     def _motion_is_finite(self) -> bool:
-        checked, self._motion_checked = getattr(self, "_motion_checked", None), None
+        checked: bool | None = getattr(self, "_motion_checked", None)
+        self._motion_checked: bool | None = None
         if checked is not None:
             return checked  # move_particles checked the poses as it wrote them
         poses = self.poses
