@@ -22,9 +22,9 @@ from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
     RangeMeasurement,
     noise_variance,
-    usable_beams,
 )
 from filter_zoo.estimators.gaussian.poses import pose_mean, pose_residual, process_noise
+from filter_zoo.estimators.gaussian.safety import COUNT_NAMES, select_beams
 from filter_zoo.estimators.gaussian.ukf import (
     PoseSigmaPoints,
     UnicycleUnscentedKalmanFilter,
@@ -90,10 +90,33 @@ def test_jacobian_matches_central_finite_differences() -> None:
     assert checked > 2500
 
 
-def test_usable_beams_leave_out_inf_on_either_side() -> None:
-    expected = np.array([[1.0, np.inf, 2.0, 3.0], [1.1, 2.0, 2.1, np.inf]])
+def test_beam_selection_leaves_out_inf_on_either_side() -> None:
+    # Expected inf at some point (so inf in the prediction), or a reading of inf: no Gaussian observation.
+    predicted = np.array([1.0, np.inf, 2.0, np.inf])
     readings = np.array([1.0, 2.0, np.inf, 3.0])
-    np.testing.assert_array_equal(usable_beams(expected, readings), [True, False, False, False])
+    passed = np.empty(4, dtype=bool)
+    counts = select_beams(predicted, np.full(4, 0.01), np.zeros(4, dtype=bool), readings, 10.0, 3.0, np.inf, passed)
+    np.testing.assert_array_equal(passed, [True, False, False, False])
+    assert dict(zip(COUNT_NAMES, counts, strict=True))["beams_unusable"] == 3
+
+
+def test_beam_selection_counts_each_reason_once() -> None:
+    # Beam 0 passes; 1 straddles a silhouette; 2 is predicted within 3 sigma of max range (4 m);
+    # 3 fails the gate (innovation 0.5 m, sqrt(gate * S) = 0.3 m); 4 is unusable.
+    predicted = np.array([1.0, 1.0, 3.8, 2.0, np.inf])
+    variance = np.full(5, 0.01)
+    discontinuous = np.array([False, True, False, False, False])
+    readings = np.array([1.05, 1.0, 3.8, 2.5, 1.0])
+    passed = np.empty(5, dtype=bool)
+    counts = select_beams(predicted, variance, discontinuous, readings, 4.0, 3.0, 9.0, passed)
+    np.testing.assert_array_equal(passed, [True, False, False, False, False])
+    assert dict(zip(COUNT_NAMES, counts, strict=True)) == {
+        "beams_unusable": 1,
+        "beams_near_max_range": 1,
+        "beams_discontinuous": 1,
+        "gating_rejections": 1,
+        "beams_used": 1,
+    }
 
 
 def test_noise_variance_of_the_assumed_sensor() -> None:

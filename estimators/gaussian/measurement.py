@@ -10,7 +10,8 @@ A Gaussian filter sees the rangefinder through three questions:
 * which beams carry information this step: a beam whose expected or measured
   reading is beyond max range (``inf``) says only "nothing within range", which
   is not a Gaussian observation of anything, so it is left out of the update
-  rather than clamped to max range.
+  rather than clamped to max range (the rule is applied, with the others, by
+  :func:`filter_zoo.estimators.gaussian.safety.select_beams`).
 
 filterpy's sigma-point and ensemble filters call ``hx`` once per point in a
 Python loop. :class:`BatchCache` lets them instead evaluate every point in one
@@ -166,32 +167,6 @@ class RangeMeasurement:
         """
         ranges, jacobian, _ = self.arena.cast_jacobian(np.atleast_2d(state), self.angles, self.max_range)
         return ranges[0], jacobian[0]
-
-
-def usable_beams(expected: np.ndarray, readings: np.ndarray) -> np.ndarray:
-    """Beams that carry a Gaussian observation: expected and measured readings both finite.
-
-    Parameters
-    ----------
-    expected : numpy.ndarray, shape (B,) or (N, B)
-        Expected readings at the mean, or at every sigma point / ensemble
-        member; a beam is usable only if finite at all of them.
-    readings : numpy.ndarray, shape (B,)
-
-    Returns
-    -------
-    numpy.ndarray of bool, shape (B,)
-    """
-    expected = np.atleast_2d(expected)
-    return np.isfinite(readings) & np.isfinite(expected).all(axis=0)
-
-
-def range_residual(readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
-    """Innovation ``z - h(x)`` of range readings (plain difference: ranges are not angles).
-
-    Broadcasts ``readings`` (B,) against ``expected`` (..., B).
-    """
-    return np.asarray(readings, dtype=float) - np.asarray(expected, dtype=float)
 
 
 class BatchCache:
