@@ -48,6 +48,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+import numba
 import numpy as np
 
 from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step, wrap_angle
@@ -63,6 +64,33 @@ PARTICLE_BLOCK = 16384
 def particle_blocks(count: int) -> Iterator[slice]:
     """Consecutive slices of at most :data:`PARTICLE_BLOCK` poses covering ``range(count)``."""
     return (slice(start, start + PARTICLE_BLOCK) for start in range(0, count, PARTICLE_BLOCK))
+
+
+@numba.njit(cache=True, nogil=True)
+def move_particles(poses: np.ndarray, u: np.ndarray, w: np.ndarray, dt: float, limit: float) -> tuple[np.ndarray, bool]:
+    """:func:`~filter_zoo.world.kinematics.unicycle_step` of poses (N, 3) with speeds and turn rates (N,), compiled.
+
+    The same arithmetic in the same order (the chord ``u dt sinc(w dt / 2)``
+    along ``theta + w dt / 2``, numpy's ``sinc`` and the heading wrapped to
+    (-pi, pi] as ``pi - mod(pi - a, 2 pi)``) in one pass without
+    temporaries; a new array, ``poses`` is not written. Also returns whether
+    every moved pose is finite with ``|x|, |y| < limit`` (what a predict
+    must check before keeping the step).
+    """
+    moved = np.empty_like(poses)
+    ok = True
+    for i in range(poses.shape[0]):
+        half_turn = w[i] * dt / 2
+        # numpy's sinc(x) = sin(pi x) / (pi x), at x = half_turn / pi.
+        x = half_turn / np.pi
+        y = np.pi * (x if x != 0.0 else 1.0e-20)
+        chord = u[i] * dt * (math.sin(y) / y)
+        direction = poses[i, 2] + half_turn
+        moved[i, 0] = poses[i, 0] + chord * math.cos(direction)
+        moved[i, 1] = poses[i, 1] + chord * math.sin(direction)
+        moved[i, 2] = np.pi - np.mod(np.pi - (poses[i, 2] + 2 * half_turn), 2 * np.pi)
+        ok = ok and abs(moved[i, 0]) < limit and abs(moved[i, 1]) < limit and math.isfinite(moved[i, 2])
+    return moved, ok
 
 
 # --------------------------------------------------------------------- protocols
@@ -171,11 +199,14 @@ class UnicycleMotionModel:
         """Each pose (N, 3) moved with its own noisy ``(u_i, w_i)``; new array (N, 3)."""
         count = len(poses)
         noisy_u, noisy_w = self.odometry.sample(u, w, rng, size=count)
-        if count <= PARTICLE_BLOCK:
-            return unicycle_step(poses, noisy_u, noisy_w, dt)
-        moved = np.empty_like(poses)
-        for block in particle_blocks(count):
-            moved[block] = unicycle_step(poses[block], noisy_u[block], noisy_w[block], dt)
+        # move_particles is unicycle_step compiled (bit for bit), one pass without temporaries.
+        moved, _ = move_particles(
+            np.asarray(poses, dtype=float),
+            np.asarray(noisy_u, dtype=float),
+            np.asarray(noisy_w, dtype=float),
+            float(dt),
+            math.inf,
+        )
         return moved
 
     def jacobians(self, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:

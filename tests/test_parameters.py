@@ -77,12 +77,12 @@ def test_validate_refuses_up_front_naming_estimator_parameter_and_value(spec, pa
 def test_reset_refuses_a_huge_particle_count_before_allocating_and_keeps_the_old_state():
     estimator = estimators.make("pf", estimators.Model(), particle_count=200, wide_particle_count=200)
     estimator.reset(UniformPrior(), np.random.default_rng(1))
-    before = estimator.estimate()
+    before, count = estimator.estimate(), len(estimator.particles.poses)
     estimator.particle_count = 1_000_000_000
     with pytest.raises(ValueError, match="particle_count must be an integer in"):
         estimator.reset(UniformPrior(), np.random.default_rng(1))
     after = estimator.estimate()
-    assert len(estimator.particles.poses) == 200
+    assert len(estimator.particles.poses) == count
     np.testing.assert_array_equal(before.mean, after.mean)
 
 

@@ -24,7 +24,7 @@ update
     (:func:`~filter_zoo.estimators.gaussian.measurement.noise_variance`) or
     ``sigma_hit``. Each beam is
     used only if its expected and measured readings are finite
-    (:func:`~filter_zoo.estimators.gaussian.measurement.usable_beams`), its range is
+    (:func:`~filter_zoo.estimators.gaussian.safety.select_beams` applies these rules), its range is
     continuous over the belief (no cylinder silhouette inside it), it is not
     predicted within ``CENSORING_SIGMAS = 3`` innovation standard deviations of
     max range (beyond max range the sensor reports ``inf``, so a finite reading
@@ -75,11 +75,16 @@ from filter_zoo.estimators.gaussian.measurement import (
     MeasurementModel,
     RangeMeasurement,
     expected_and_continuity,
-    range_residual,
-    usable_beams,
 )
 from filter_zoo.estimators.gaussian.poses import process_noise
-from filter_zoo.estimators.gaussian.truncation import map_constraints, truncate_to_map
+from filter_zoo.estimators.gaussian.safety import COUNT_NAMES, check_belief, select_beams
+from filter_zoo.estimators.gaussian.truncation import (
+    CYLINDER_SIGMA_REACH,
+    INACTIVE_DISTANCE,
+    map_constraints,
+    truncate_to_map,
+    wall_constraints,
+)
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.models import FieldMeasurementModel
@@ -87,6 +92,7 @@ from filter_zoo.estimators.parameters import Boolean, Interval
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import nearest_positive_definite, symmetrise
 from filter_zoo.estimators.tags import EstimatorTags
+from filter_zoo.world.arena import Arena
 from filter_zoo.world.kinematics import wrap_angle
 
 #: A beam predicted within this many innovation standard deviations of max
@@ -215,6 +221,15 @@ class GaussianEstimator(Estimator):
         self._constraints = map_constraints(self.model.arena)
         # On a map without half-plane constraints (an occupancy grid) truncation is off, and said so.
         self.counters["truncation_unavailable"] = int(self._constraints is None)
+        # The compiled "would truncation change nothing?" check knows the arena's walls and cylinders;
+        # on any other map the full truncation decides every step.
+        arena = self.model.arena
+        self._quick_truncation_check = isinstance(arena, Arena)
+        reference = arena if self._quick_truncation_check else Arena()
+        self._wall_bounds = wall_constraints(reference)[1]
+        self._cylinders = np.array(
+            [[c.x, c.y, c.radius + reference.robot_radius] for c in reference.cylinders], dtype=float
+        ).reshape(-1, 3)
         mean, cov = prior.moments(self.model.arena)
         mean = np.array(mean, dtype=float)
         mean[2] = wrap_angle(mean[2])
@@ -225,7 +240,7 @@ class GaussianEstimator(Estimator):
 
         def step() -> None:
             mean, _ = self._state()
-            F, Q = process_noise(self.model, mean, u, w, dt)
+            F, Q = self._process_noise(mean, u, w, dt)
             self._propagate(u, w, dt, F, Q)
 
         self._guarded(step, snapshot)
@@ -239,36 +254,38 @@ class GaussianEstimator(Estimator):
         if targets is not None:
             ranges = targets(ranges)
 
-        def step() -> dict[str, int]:
+        def step() -> tuple[int, ...]:
             # Runs under _guarded's errstate: comparisons with inf or NaN only give
-            # False, and every such beam is masked out by ``usable`` anyway.
+            # False, and every such beam is left out by select_beams anyway.
             predicted, variance, discontinuous = self._predicted_measurement()
-            usable = usable_beams(predicted, ranges) & ~discontinuous
-            # Near max range the sensor censors: a finite reading there is biased short.
-            censored = usable & (predicted + CENSORING_SIGMAS * np.sqrt(variance) > self._max_range)
-            usable &= ~censored
-            # Per-beam chi-square(1) gate on the innovation nu_b = z_b - h_b(x): nu_b^2 <= gate S_bb.
-            innovation = range_residual(ranges, predicted)
-            passed = usable & (innovation**2 <= self.gate_threshold * variance)
-            used = int(np.count_nonzero(passed))
-            if used:
-                self._correct(ranges, passed)
-            kept, near_max_range, straddling = (
-                int(np.count_nonzero(mask)) for mask in (usable, censored, discontinuous)
+            readings = np.asarray(ranges, dtype=float)
+            passed = np.empty(len(readings), dtype=bool)
+            # Usable beams (finite, continuous), minus those near max range (the sensor
+            # censors there: a finite reading is biased short), minus those failing the
+            # per-beam chi-square(1) gate nu_b^2 <= gate S_bb on nu_b = z_b - h_b(x).
+            counts = select_beams(
+                np.asarray(predicted, dtype=float),
+                np.asarray(variance, dtype=float),
+                np.asarray(discontinuous, dtype=bool),
+                readings,
+                self._max_range,
+                CENSORING_SIGMAS,
+                self.gate_threshold,
+                passed,
             )
-            # The three reasons to leave a beam out are disjoint; the rest were unusable.
-            return {
-                "beams_unusable": len(ranges) - kept - near_max_range - straddling,
-                "beams_near_max_range": near_max_range,
-                "beams_discontinuous": straddling,
-                "gating_rejections": kept - used,
-                "beams_used": used,
-            }
+            if counts[-1]:
+                self._correct(ranges, passed)
+            return counts
 
         counts = self._guarded(step, snapshot)
         if counts is not None:
-            self.counters.update(counts)
+            for name, count in zip(COUNT_NAMES, counts, strict=True):
+                self.counters[name] += count
         self._finish_step(snapshot, self.truncate)
+
+    def _process_noise(self, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Motion Jacobian ``F`` and ``Q = G M G^T`` at ``mean`` (:func:`~filter_zoo.estimators.gaussian.poses.process_noise`)."""
+        return process_noise(self.model, mean, u, w, dt)
 
     def _estimate(self) -> Estimate:
         mean, cov = self._state()
@@ -303,17 +320,24 @@ class GaussianEstimator(Estimator):
     def _finish_step(self, snapshot: Any, truncate: bool) -> None:
         """Wrap, check, repair and (optionally) truncate the belief after a step."""
         mean, cov = self._state()
-        if not (np.isfinite(mean).all() and np.isfinite(cov).all()):
+        finite, symmetric, factorisable, inactive = self._check_belief(mean, cov)
+        if not finite:
             self._restore(snapshot)
             self.counters["recoveries"] += 1
             self.counters["failed_steps"] += 1
             mean, cov = self._state()
+            finite, symmetric, factorisable, inactive = self._check_belief(mean, cov)
         mean = np.array(mean, dtype=float)
         if not -np.pi < mean[2] <= np.pi:
             mean[2] = wrap_angle(mean[2])
-        cov, repaired = repair_covariance(cov)
-        self.counters["recoveries"] += int(repaired)
-        if truncate and self._constraints is not None:
+        cov = symmetric
+        if not factorisable:
+            cov, repaired = repair_covariance(cov)
+            self.counters["recoveries"] += int(repaired)
+        # The compiled check answers "would truncation change nothing?" for the usual
+        # belief far from every arena constraint; otherwise the full truncation runs.
+        skip = factorisable and inactive and self._quick_truncation_check
+        if truncate and self._constraints is not None and not skip:
             mean, cov, applied = truncate_to_map(self._constraints, mean, cov)
             self.counters["truncations"] += int(applied > 0)
             self.counters["truncated_constraints"] += applied
@@ -322,6 +346,17 @@ class GaussianEstimator(Estimator):
         except _STEP_FAILURES:
             self._restore(snapshot)
             self.counters["failed_steps"] += 1
+
+    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, bool, bool]:
+        """:func:`~filter_zoo.estimators.gaussian.safety.check_belief` against this arena."""
+        return check_belief(
+            np.ascontiguousarray(mean, dtype=float),
+            np.ascontiguousarray(cov, dtype=float),
+            self._wall_bounds,
+            self._cylinders,
+            INACTIVE_DISTANCE,
+            CYLINDER_SIGMA_REACH,
+        )
 
     def _factorisable(self, cov: np.ndarray) -> np.ndarray:
         """``cov``, or its positive definite repair (counted in ``recoveries``) if Cholesky fails.

@@ -12,7 +12,8 @@ A Gaussian filter sees the rangefinder through three questions:
 * which beams carry information this step: a beam whose expected or measured
   reading is beyond max range (``inf``) says only "nothing within range", which
   is not a Gaussian observation of anything, so it is left out of the update
-  rather than clamped to max range.
+  rather than clamped to max range (the rule is applied, with the others, by
+  :func:`filter_zoo.estimators.gaussian.safety.select_beams`).
 
 filterpy's sigma-point and ensemble filters call ``hx`` once per point in a
 Python loop. :class:`BatchCache` lets them instead evaluate every point in one
@@ -63,6 +64,27 @@ def expected_and_continuity(
     if both is not None:
         return both(states, corners_continuous)
     return measurement.expected(states), np.ones(len(measurement.variance), dtype=bool)
+
+
+def linearise(measurement: MeasurementModel, probes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The EKF's linearisation at ``probes[0]`` (the mean) and which surface each beam sees at every probe.
+
+    ``measurement.expected_jacobian_and_surfaces(probes)`` if it has one (one
+    ray cast for all probes), else ``measurement.expected_and_jacobian`` at the
+    mean with every probe seeing the same surface (a model without
+    discontinuities).
+
+    Returns
+    -------
+    expected : numpy.ndarray, shape (B,)
+    H : numpy.ndarray, shape (B, 3)
+    surface : numpy.ndarray of int, shape (M, B)
+    """
+    both = getattr(measurement, "expected_jacobian_and_surfaces", None)
+    if both is not None:
+        return both(probes)
+    expected, H = measurement.expected_and_jacobian(probes[0])
+    return expected, H, np.zeros((1, len(measurement.variance)), dtype=np.int64)
 
 
 def noise_variance(model: Model) -> float:
@@ -155,6 +177,22 @@ class RangeMeasurement:
             return ranges, same
         return ranges, same | ~(surface >= 4).any(axis=0)
 
+    @property
+    def casts_surfaces(self) -> bool:
+        """Whether one cast gives ranges, Jacobians and surface numbers (the assignment's arena)."""
+        return isinstance(self.arena, Arena)
+
+    def expected_jacobian_and_surfaces(self, probes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Expected ranges (B,) and ``H`` (B, 3) at ``probes[0]``, and the surface hit at every probe (M, B).
+
+        One cast of all ``probes`` (M, 3) gives the EKF's linearisation at the
+        mean and the surfaces it checks continuity with (see
+        :meth:`filter_zoo.world.arena.Arena.cast` for the surface numbers); only
+        where :attr:`casts_surfaces`.
+        """
+        ranges, jacobian, surface = self.arena.cast_jacobian(probes, self.angles, self.max_range)
+        return ranges[0], jacobian[0], surface
+
     def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Expected ranges (B,) and exact ``H = d range / d (x, y, theta)`` (B, 3) at one state.
 
@@ -162,32 +200,6 @@ class RangeMeasurement:
         """
         ranges, jacobian = self.source.jacobian(np.atleast_2d(state))
         return ranges[0], jacobian[0]
-
-
-def usable_beams(expected: np.ndarray, readings: np.ndarray) -> np.ndarray:
-    """Beams that carry a Gaussian observation: expected and measured readings both finite.
-
-    Parameters
-    ----------
-    expected : numpy.ndarray, shape (B,) or (N, B)
-        Expected readings at the mean, or at every sigma point / ensemble
-        member; a beam is usable only if finite at all of them.
-    readings : numpy.ndarray, shape (B,)
-
-    Returns
-    -------
-    numpy.ndarray of bool, shape (B,)
-    """
-    expected = np.atleast_2d(expected)
-    return np.isfinite(readings) & np.isfinite(expected).all(axis=0)
-
-
-def range_residual(readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
-    """Innovation ``z - h(x)`` of range readings (plain difference: ranges are not angles).
-
-    Broadcasts ``readings`` (B,) against ``expected`` (..., B).
-    """
-    return np.asarray(readings, dtype=float) - np.asarray(expected, dtype=float)
 
 
 class BatchCache:
