@@ -60,6 +60,9 @@ def reference_runs() -> dict[str, np.ndarray]:
                     key = f"{name}-{seed}-{spread_name}-{int(after_predict)}"
                     out[key] = np.array(states)
                     counters = estimator.diagnostics()
+                    # Counters added after the reference was recorded are not in it (and are checked elsewhere):
+                    # truncation_unavailable is 0 on the arena.
+                    assert counters.pop("truncation_unavailable", 0) == 0
                     out[f"{key}-counters"] = np.array([float(counters[c]) for c in sorted(counters)])
     return out
 
@@ -89,7 +92,7 @@ def test_the_reference_exercises_every_safety_rule() -> None:
     # Counters exist from reset on; their sorted names give the order reference_runs stored them in.
     estimator = ExtendedKalman(Model(arena=Arena()))
     estimator.reset(UniformPrior(), np.random.default_rng(0))
-    order = sorted(estimator.diagnostics())
+    order = sorted(name for name in estimator.diagnostics() if name != "truncation_unavailable")
     totals = sum(reference[key] for key in reference.files if key.endswith("-counters"))
     counted = dict(zip(order, totals, strict=True))
     for counter in ("gating_rejections", "beams_discontinuous", "beams_near_max_range", "truncations"):
@@ -104,7 +107,8 @@ if __name__ == "__main__":
 
 # ----------------------------------------------------------------- compiled particle kernels
 def test_move_particles_is_unicycle_step_bit_for_bit() -> None:
-    from filter_zoo.estimators.particle.base import POSITION_LIMIT, move_particles
+    from filter_zoo.estimators.models import move_particles
+    from filter_zoo.estimators.particle.base import POSITION_LIMIT
     from filter_zoo.world.kinematics import unicycle_step
 
     rng = np.random.default_rng(5)
