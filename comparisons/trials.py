@@ -460,5 +460,8 @@ def run_trial(
         snapshot_weights=snapshot_weights,
         kidnap_step=recording.kidnap_step,
         info=details,
-        **timings,
+        predict_wall=timings["predict_wall"],
+        predict_cpu=timings["predict_cpu"],
+        update_wall=timings["update_wall"],
+        update_cpu=timings["update_cpu"],
     )

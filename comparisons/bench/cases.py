@@ -184,10 +184,18 @@ def resampling(inputs: BenchInputs) -> dict[str, Any]:
         warmup = not (large and repeats == 1)
         rng = np.random.default_rng(SEED)
         weights = _resampling_weights(count, rng)
-        baseline = median_seconds(lambda: rng.choice(count, count, p=weights), repeats, warmup)
+
+        def baseline_draw(count: int = count, weights: np.ndarray = weights) -> object:
+            return rng.choice(count, count, p=weights)
+
+        baseline = median_seconds(baseline_draw, repeats, warmup)
         timings = {"rng.choice (baseline)": baseline}
         for name, scheme in RESAMPLERS.items():
-            timings[name] = median_seconds(lambda scheme=scheme: scheme(weights, rng), repeats, warmup)
+
+            def draw(scheme: Any = scheme, weights: np.ndarray = weights) -> object:
+                return scheme(weights, rng)
+
+            timings[name] = median_seconds(draw, repeats, warmup)
         for name, timing in timings.items():
             speedup, speedup_cpu = baseline.wall / timing.wall, baseline.cpu / timing.cpu
             row = {"particles": count, "scheme": name, **clock_columns(timing, 1e3, "median_ms", "cpu_ms")}
@@ -203,7 +211,7 @@ def gaussian_filters(inputs: BenchInputs) -> dict[str, Any]:
     """EKF and UKF steps: ray-cast model, trivial model, bare filterpy with the trivial model."""
     sizes, model, recording = inputs.sizes, inputs.model, inputs.recording
     steps = int(sizes["gaussian_steps"])
-    variance = model.rangefinder.noise.variance
+    variance = float(getattr(model.rangefinder.noise, "variance"))  # noqa: B009 - RangeNoise has no variance in general
     matrix = linear_matrix(model.rangefinder.beam_count)
     linear = linear_recording(recording, matrix, math.sqrt(variance))
     rows = []
@@ -277,7 +285,11 @@ def simulator(inputs: BenchInputs) -> dict[str, Any]:
     per_wall_s, per_cpu_s = {}, {}
     for sensor in ("pybullet", "analytic"):
         steps = simulate(duration=seconds, seed=SEED, sensor=sensor).steps
-        timing = median_seconds(lambda sensor=sensor: simulate(duration=seconds, seed=SEED, sensor=sensor), repeats)
+
+        def run(sensor: str = sensor) -> object:
+            return simulate(duration=seconds, seed=SEED, sensor=sensor)
+
+        timing = median_seconds(run, repeats)
         per_wall_s[f"{sensor}_steps_per_s"] = steps / timing.wall
         per_cpu_s[f"{sensor}_steps_per_cpu_s"] = steps / timing.cpu
         row = {"sensor": sensor, "steps": steps, **clock_columns(timing, 1e3, "median_ms", "cpu_ms")}

@@ -46,9 +46,12 @@ class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
 
     update = with_globals(CubatureKalmanFilter.update, inv=np.linalg.inv)
 
+    x: np.ndarray
+    P: np.ndarray
+
     def predict(self, dt: float | None = None, fx_args: tuple = ()) -> None:
         dt = self._dt if dt is None else dt
-        points = spherical_radial_sigmas(self.x, self.P)
+        points = spherical_radial_sigmas(np.asarray(self.x), np.asarray(self.P))
         self.sigmas_f = self.fx(points, dt, *fx_args)
         self.x, self.P = ckf_transform(self.sigmas_f, self.Q)
         self.x_prior = self.x.copy()

@@ -48,10 +48,11 @@ class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):
     """
 
     motion: MotionModel = UnicycleMotionModel()
+    x: np.ndarray
 
     def predict_x(self, u: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> None:
         speed, turn_rate, dt = u
-        self.x = self.motion.propagate(self.x, speed, turn_rate, dt)
+        self.x = self.motion.propagate(np.asarray(self.x), speed, turn_rate, dt)
 
 
 @shares_safety_parameters
@@ -105,6 +106,7 @@ class ExtendedKalman(GaussianEstimator):
         return expected, variance, discontinuous
 
     def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
+        assert self._linearisation is not None, "_predicted_measurement runs before _correct"
         expected, H = self._linearisation
         self.filter.update(
             readings[kept],

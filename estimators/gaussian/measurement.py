@@ -190,6 +190,7 @@ class RangeMeasurement:
         :meth:`filter_zoo.world.arena.Arena.cast` for the surface numbers); only
         where :attr:`casts_surfaces`.
         """
+        assert self.arena is not None  # casts_surfaces: the arena
         ranges, jacobian, surface = self.arena.cast_jacobian(probes, self.angles, self.max_range)
         return ranges[0], jacobian[0], surface
 
@@ -219,7 +220,7 @@ class BatchCache:
 
     def __init__(self, batch_function: Callable[[np.ndarray], np.ndarray]) -> None:
         self.batch_function = batch_function
-        self.table: dict[bytes, np.ndarray] = {}
+        self.table: dict[bytes, int] = {}
         self.outputs = np.zeros((0, 0))
         self.columns: np.ndarray | slice = slice(None)
         self.misses = 0
