@@ -26,6 +26,10 @@ DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf
 #: already match them.
 FRONTIER_COUNTS = (50, 200, 500, 1000)
 FRONTIER_SCENARIO = "tracking"
+#: A world of the user's kind in the default report: the generated office grid (map_server format,
+#: 360-beam lidar, likelihood field), with the estimators a ROS user would compare there.
+WORLD_SCENARIO = "office"
+WORLD_ESTIMATORS = ("amcl", "ekf")
 #: Runs per scenario with ``--runs`` unset in a plan (the report's sequential run starts from its own first batch).
 DEFAULT_RUNS = 5
 #: The smoke-sized ``--quick`` sweep: 10 s scenarios, 2 runs.
@@ -72,8 +76,9 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
 
     Without ``--estimators`` the default (or quick) estimator set runs on every
     scenario, plus particle filters at :data:`FRONTIER_COUNTS` particles on the
-    frontier scenario when it is among the scenarios. With ``--estimators``
-    exactly those run, everywhere.
+    frontier scenario when it is among the scenarios, and (the default report
+    only) :data:`WORLD_ESTIMATORS` on :data:`WORLD_SCENARIO`. With
+    ``--estimators`` exactly those run, everywhere.
     """
     names = (
         tuple(name.strip() for name in scenarios.split(","))
@@ -90,4 +95,6 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
     frontier = QUICK_FRONTIER_COUNTS if quick else FRONTIER_COUNTS
     if FRONTIER_SCENARIO in names and frontier:
         passes.append(((FRONTIER_SCENARIO,), ",".join(f"pf:particle_count={count}" for count in frontier)))
+    if not scenarios and not quick:
+        passes.append(((WORLD_SCENARIO,), ",".join(available_estimators(WORLD_ESTIMATORS))))
     return SweepPlan(passes, runs, duration)
