@@ -20,6 +20,28 @@ import numpy as np
 NO_SURFACE = -1
 
 
+@numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
+def ray_circle_distance(x: float, y: float, dx: float, dy: float, cx: float, cy: float, radius: float) -> float:
+    """Distance along the unit direction ``(dx, dy)`` from ``(x, y)`` to a circle, ``inf`` for a miss.
+
+    ``|m + t d|^2 = r^2`` with ``m = (x - cx, y - cy)`` and ``|d| = 1``: ``t^2 + 2 b t + q = 0``.
+    A ray that starts inside the disc (``q < 0``) ignores it, as Bullet's does, and so does
+    one pointing away from its centre (``b >= 0``).
+    """
+    mx = x - cx
+    my = y - cy
+    b = mx * dx + my * dy
+    if b >= 0.0:
+        return math.inf
+    q = mx * mx + my * my - radius * radius
+    if q < 0.0:
+        return math.inf
+    discriminant = b * b - q
+    if discriminant < 0.0:
+        return math.inf
+    return -b - math.sqrt(discriminant)
+
+
 @numba.njit(cache=True, fastmath=False, nogil=True)
 def cast_kernel(
     poses: np.ndarray,
@@ -91,20 +113,7 @@ def cast_kernel(
                     best = t
                     hit = 3
             for c in range(cylinders.shape[0]):
-                mx = x - cylinders[c, 0]
-                my = y - cylinders[c, 1]
-                # |m + t d|^2 = r^2 with |d| = 1: t^2 + 2 b t + q = 0. A ray that
-                # starts inside the disc (q < 0) ignores it, as Bullet's does.
-                b = mx * dx + my * dy
-                if b >= 0.0:
-                    continue
-                q = mx * mx + my * my - cylinders[c, 2] * cylinders[c, 2]
-                if q < 0.0:
-                    continue
-                discriminant = b * b - q
-                if discriminant < 0.0:
-                    continue
-                t = -b - math.sqrt(discriminant)
+                t = ray_circle_distance(x, y, dx, dy, cylinders[c, 0], cylinders[c, 1], cylinders[c, 2])
                 if t < best:
                     best = t
                     hit = 4 + c

@@ -40,7 +40,7 @@ import numba
 import numpy as np
 
 from filter_zoo.world.arena import Cylinder
-from filter_zoo.world.raycast import NO_SURFACE
+from filter_zoo.world.raycast import NO_SURFACE, ray_circle_distance
 from filter_zoo.world.validation import require_finite, require_generator
 
 if sys.version_info >= (3, 11):
@@ -95,18 +95,7 @@ def polygon_cast_kernel(
                     best = t
                     hit = s
             for c in range(circles.shape[0]):
-                mx = x - circles[c, 0]
-                my = y - circles[c, 1]
-                half_b = mx * dx + my * dy
-                if half_b >= 0.0:
-                    continue
-                q = mx * mx + my * my - circles[c, 2] * circles[c, 2]
-                if q < 0.0:
-                    continue
-                discriminant = half_b * half_b - q
-                if discriminant < 0.0:
-                    continue
-                t = -half_b - math.sqrt(discriminant)
+                t = ray_circle_distance(x, y, dx, dy, circles[c, 0], circles[c, 1], circles[c, 2])
                 if t < best:
                     best = t
                     hit = count + c
