@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from filter_zoo import estimators
+from filter_zoo.comparisons.cost_split import measure_cost_split
 from filter_zoo.comparisons.scenarios import Scenario, get_scenario, list_scenarios
 from filter_zoo.comparisons.trials import EstimatorConfig
 from filter_zoo.reports.adaptive import BUDGET_SECONDS, budget_help
@@ -335,6 +336,7 @@ def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
         )
     print(f"{PROGRAM}: running the assignment's exercises into {results}", file=sys.stderr, flush=True)
     run_exercises(results, exercise_settings(quick=args.quick))
+    measure_cost_split(results, quick=args.quick)  # the Gaussian filters' step by part, for the cost claim
     print(f"{PROGRAM}: the sweep is in {results}; building the report in {out}", file=sys.stderr, flush=True)
     return results
 

@@ -344,3 +344,23 @@ def test_report_without_stored_exercises_says_so(built, tmp_path):
     assert any("no stored runs of the assignment's exercises" in paragraph for paragraph in parsed.paragraphs)
     # Exercise 3 is a stored exercise too (the assignment's own set-up), not the sweep's pf-seed trials.
     assert not list(out.glob("exercise*.png"))
+
+
+def test_the_cost_split_is_stored_and_shown(tmp_path):
+    """The Gaussian filters' step split is measured once into DIR and read back by the report (no re-measuring)."""
+    from filter_zoo.comparisons.cost_split import load_cost_split, measure_cost_split
+    from filter_zoo.reports.sections.part_i import cost_split_block
+
+    class _Context:
+        class store:  # noqa: N801 - stands in for the context's store
+            path = tmp_path
+
+    assert "Not measured" in cost_split_block(_Context()).paragraphs[0].text
+    measure_cost_split(tmp_path, quick=True)
+    stored = load_cost_split(tmp_path)
+    assert [row["filter"] for row in stored["rows"]] == ["ekf", "ukf", "ckf", "enkf"]
+    for row in stored["rows"]:
+        parts = [row[f"{part}_cpu_us"] for part in ("filterpy", "process_noise", "measurement")]
+        assert all(value > 0 for value in parts) and 0 < row["safety_share_cpu"] < 1
+    block = cost_split_block(_Context())
+    assert block.tables and len(block.tables[0].rows) == 4
