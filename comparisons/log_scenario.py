@@ -7,7 +7,8 @@ folder in the CSV layout)::
     name = "my-robot"
     [log]
     file = "run.npz"            # relative to this file
-    # scan = "/scan"; odom = "/odom"; truth = "/ground_truth"; map = "tracking"
+    # scan = "/scan"; odom = "/odom"; truth = "/ground_truth"
+    # map = "office.yaml"       # a map_server map, or a scenario whose map (default: "tracking", the arena)
     [prior]
     kind = "gaussian"           # or "uniform" (over the map's free space)
     pose = [0.0, 0.0, 0.0]      # where the robot starts; needed without ground truth
@@ -39,6 +40,17 @@ from filter_zoo.world.recording import Recording
 LOG_KEYS = frozenset({"file", "scan", "odom", "truth", "map", "laser_offset"})
 DOCUMENT_KEYS = frozenset({"name", "description", "log", "prior"})
 PRIOR_KEYS = frozenset({"kind", "pose", "std"})
+
+
+def log_map(name: str):
+    """The map a log was driven in: a map_server ``.yaml`` file, or a built-in scenario (or ``.toml``) whose map to use."""
+    if name.endswith((".yaml", ".yml")):
+        from filter_zoo.world.maps import read_map_server
+
+        return read_map_server(name)
+    from filter_zoo.comparisons.scenario_files import get_scenario
+
+    return get_scenario(name).arena
 
 
 @functools.lru_cache(maxsize=8)
@@ -132,6 +144,13 @@ class LogScenario(Scenario):
         return {"name": self.name, "description": self.description, "log": log, "prior": prior}
 
 
+def _relative_map(name: str, folder: Path) -> str:
+    """A map file named in a scenario file is relative to that file's folder; a scenario name is kept."""
+    if name.endswith((".yaml", ".yml")) and not Path(name).is_absolute():
+        return os.fspath(folder / name)
+    return name
+
+
 def log_scenario_from_dict(data: Mapping[str, Any], folder: Path) -> LogScenario:
     """Build a :class:`LogScenario` from a scenario file's tables (paths relative to ``folder``).
 
@@ -168,6 +187,6 @@ def log_scenario_from_dict(data: Mapping[str, Any], folder: Path) -> LogScenario
         scan_topic=log.get("scan", "/scan"),
         odom_topic=log.get("odom", "/odom"),
         truth_topic=log.get("truth"),
-        map_name=log.get("map", "tracking"),
+        map_name=_relative_map(log.get("map", "tracking"), folder),
         prior_pose=None if "pose" not in prior else prior["pose"],
     )

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from filter_zoo.comparisons.scenarios import get_scenario
+from filter_zoo.comparisons.log_scenario import log_map
 from filter_zoo.world.logs import read_log, recording_from_log, write_bag
 from filter_zoo.world.logs.convert import log_from_recording
 from filter_zoo.world.recording import Recording
@@ -46,7 +46,8 @@ def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
     importer.add_argument(
         "--map",
         default="tracking",
-        help="where the robot drove: a built-in scenario name or scenario .toml whose arena to use (default: tracking)",
+        help="where the robot drove: a map_server .yaml map, or a built-in scenario name or scenario .toml whose map "
+        "to use (default: tracking, the assignment's arena)",
     )
     importer.add_argument("--scan", default="/scan", help="LaserScan topic (default: /scan)")
     importer.add_argument("--odom", default="/odom", help="Odometry topic (default: /odom)")
@@ -74,7 +75,7 @@ def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
 
 def handle_import(args: argparse.Namespace) -> int:
     """Read a log, check it, and write it as a recording."""
-    world_map = get_scenario(args.map).arena
+    world_map = log_map(args.map)
     streams = read_log(
         args.log, scan_topic=args.scan, odom_topic=args.odom, truth_topic=args.truth, laser_offset=args.laser_offset
     )

@@ -77,3 +77,14 @@ def test_a_bad_laser_offset_is_named(recording_file, tmp_path, capsys):
         ["import", str(recording_file), "--laser-offset", "1,2", "--out", str(tmp_path / "x.npz")], capsys
     )
     assert "--laser-offset" in message and "x,y,yaw" in message
+
+
+def test_import_takes_a_map_server_map(recording_file, tmp_path):
+    from filter_zoo.comparisons.example_maps import EXAMPLES
+    from filter_zoo.world.maps import OccupancyGrid
+
+    bag = tmp_path / "run.bag"
+    assert main(["export", str(recording_file), "--out", str(bag)]) == 0
+    out = tmp_path / "on-a-grid.npz"
+    assert main(["import", str(bag), "--map", str(EXAMPLES / "office.yaml"), "--out", str(out)]) == 0
+    assert isinstance(Recording.load(out).arena, OccupancyGrid)

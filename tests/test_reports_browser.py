@@ -93,3 +93,35 @@ def test_report_renders_in_headless_chromium(tmp_path):
     assert "Hello &lt;report&gt; &amp; friends" in dom
     assert 'class="best"' in dom
     assert "data:image/png;base64," in dom
+
+
+def test_a_report_on_a_log_without_ground_truth_renders_in_headless_chromium(tmp_path):
+    """export -> import (no truth topic) -> a [log] scenario -> run -> report DIR, then the page in Chromium."""
+    from filter_zoo.reports.cli import main
+
+    recording, bag, blind = tmp_path / "rec.npz", tmp_path / "robot.bag", tmp_path / "robot.npz"
+    assert (
+        main(
+            ["simulate", "tracking", "--seed", "9", "--duration", "8", "--sensor", "analytic", "--out", str(recording)]
+        )
+        == 0
+    )
+    assert main(["export", str(recording), "--out", str(bag)]) == 0
+    assert main(["import", str(bag), "--out", str(blind)]) == 0
+    from filter_zoo.world import Recording
+
+    start = ", ".join(f"{value:.6f}" for value in Recording.load(recording).poses[0])
+    toml = tmp_path / "robot.toml"
+    toml.write_text(f'name = "robot"\n[log]\nfile = "robot.npz"\n[prior]\nkind = "gaussian"\npose = [{start}]\n')
+    results, site = tmp_path / "results", tmp_path / "site"
+    assert (
+        main(["run", str(toml), "--estimators", "ekf,amcl", "--runs", "1", "--workers", "1", "--out", str(results)])
+        == 0
+    )
+    assert main(["report", str(results), "--out", str(site)]) == 0
+    result = _dump_dom(site / "index.html")
+    assert result.returncode == 0, result.stderr
+    dom = result.stdout
+    assert 'id="without-truth"' in dom and "predictive log-likelihood per scan" in dom
+    assert "Left out for want of ground truth: robot" in dom
+    assert "data:image/png;base64," in dom  # the trajectories and the disagreement figure are embedded
