@@ -26,6 +26,7 @@ EXPECTED_ROWS = {
     "gaussian_split": 4,
     "simulator": 2,
     "sweep_scaling": 4,
+    "log_import": 1,
 }
 EXPECTED_COLUMNS = {
     "ray_casting": {"caster", "rays", "median_ms", "cpu_ms", "rays_per_s", "speedup_vs_rayTestBatch"},
@@ -59,8 +60,9 @@ EXPECTED_COLUMNS = {
     },
     "simulator": {"sensor", "steps", "median_ms", "cpu_ms", "steps_per_s"},
     "sweep_scaling": {"sweep", "workers", "trials", "wall_s", "cpu_s", "trials_per_min", "speedup"},
+    "log_import": {"log", "scans", "import_s", "import_cpu_s"},
 }
-LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor", "sweep"}
+LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor", "sweep", "log"}
 
 
 @pytest.fixture(scope="module")
