@@ -256,7 +256,7 @@ def handle_bench(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- exercises
 def handle_exercises(args: argparse.Namespace) -> int:
-    """Compute the assignment's Exercises 1-2 into a results directory (resumable)."""
+    """Compute the assignment's Exercises 1-3 into a results directory (resumable)."""
     from filter_zoo.comparisons.exercises import exercise_settings, run_exercises
 
     store = run_exercises(args.directory, exercise_settings(quick=args.quick))
@@ -364,9 +364,9 @@ _TEXTS = {
         "EKF/UKF steps by measurement model and the closed-loop simulator, side by side in one process.",
     ),
     "exercises": (
-        "compute the assignment's Exercises 1-2 into a results directory",
-        "Run the assignment's integration and control exercises (seeded) into DIR/exercises, for "
-        "`filter-zoo report DIR` to show. Resumable: stored runs are kept and not run again.",
+        "compute the assignment's Exercises 1-3 into a results directory",
+        "Run the assignment's integration, control and particle-filter exercises (seeded) into "
+        "DIR/exercises, for `filter-zoo report DIR` to show. Resumable: stored runs are kept and not run again.",
     ),
     "report": (
         "run the default comparison (or read DIR) and write an HTML report",
@@ -434,7 +434,9 @@ def _add_exercises(subparsers: argparse._SubParsersAction) -> None:
     exercises = _subcommand(subparsers, "exercises", handle_exercises)
     exercises.add_argument("directory", metavar="DIR", help="results directory (created if missing)")
     exercises.add_argument(
-        "--quick", action="store_true", help="short Exercise 2: 2 seeds of 30 s instead of 6 of 60 s"
+        "--quick",
+        action="store_true",
+        help="short exercises: Exercise 2 on 2 seeds of 30 s, Exercise 3 on 2 runs of 10 s per setting",
     )
 
 
