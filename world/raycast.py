@@ -42,6 +42,23 @@ def ray_circle_distance(x: float, y: float, dx: float, dy: float, cx: float, cy:
     return -b - math.sqrt(discriminant)
 
 
+@numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
+def range_gradient(
+    normal_x: float, normal_y: float, dx: float, dy: float, distance: float
+) -> tuple[float, float, float]:
+    """``d range / d (x, y, theta)`` of a ray of unit direction ``(dx, dy)`` hitting a surface of normal ``n``.
+
+    Moving the origin by ``dp`` moves the hit along the ray by ``-(n . dp) / (n . d)``;
+    turning the ray sweeps the hit point sideways by ``distance`` per radian. Zero for
+    a ray parallel to the surface (``n . d = 0``), where the range is not differentiable.
+    """
+    facing = normal_x * dx + normal_y * dy
+    if facing == 0.0:
+        return 0.0, 0.0, 0.0
+    scale = -1.0 / facing
+    return scale * normal_x, scale * normal_y, scale * distance * (normal_y * dx - normal_x * dy)
+
+
 @numba.njit(cache=True, fastmath=False, nogil=True)
 def cast_kernel(
     poses: np.ndarray,
@@ -139,12 +156,7 @@ def cast_kernel(
                     else:
                         normal_x = x + best * dx - cylinders[hit - 4, 0]
                         normal_y = y + best * dy - cylinders[hit - 4, 1]
-                    facing = normal_x * dx + normal_y * dy
-                    if facing != 0.0:
-                        scale = -1.0 / facing
-                        d_x = scale * normal_x
-                        d_y = scale * normal_y
-                        d_theta = scale * best * (normal_y * dx - normal_x * dy)
+                    d_x, d_y, d_theta = range_gradient(normal_x, normal_y, dx, dy, best)
                 jacobian[i, j, 0] = d_x
                 jacobian[i, j, 1] = d_y
                 jacobian[i, j, 2] = d_theta

@@ -40,7 +40,7 @@ import numba
 import numpy as np
 
 from filter_zoo.world.arena import Cylinder
-from filter_zoo.world.raycast import NO_SURFACE, ray_circle_distance
+from filter_zoo.world.raycast import NO_SURFACE, range_gradient, ray_circle_distance
 from filter_zoo.world.validation import require_finite, require_generator
 
 if sys.version_info >= (3, 11):
@@ -113,12 +113,7 @@ def polygon_cast_kernel(
                     else:
                         normal_x = x + best * dx - circles[hit - count, 0]
                         normal_y = y + best * dy - circles[hit - count, 1]
-                    facing = normal_x * dx + normal_y * dy
-                    if facing != 0.0:
-                        scale = -1.0 / facing
-                        d_x = scale * normal_x
-                        d_y = scale * normal_y
-                        d_theta = scale * best * (normal_y * dx - normal_x * dy)
+                    d_x, d_y, d_theta = range_gradient(normal_x, normal_y, dx, dy, best)
                 jacobian[n, b, 0] = d_x
                 jacobian[n, b, 1] = d_y
                 jacobian[n, b, 2] = d_theta
