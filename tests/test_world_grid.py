@@ -18,6 +18,7 @@ from filter_zoo.world.maps import (
     read_map_server,
     write_map_server,
 )
+from filter_zoo.world.maps.gridcast import HIT, OUTSIDE, _cast_one, cast_grid, safe_distance_field
 from filter_zoo.world.maps.gridlut import GridLookupTable
 from filter_zoo.world.maps.map_server import cells_from_image
 
@@ -235,6 +236,58 @@ def test_rays_leaving_the_grid_or_starting_outside():
     )
     assert ranges[:, 0].tolist() == [8.5, math.inf, 12.0, math.inf]
     assert grid.cast(np.array([0.5, 5.5, 0.0]), [0.0], 8.0).tolist() == [math.inf]
+
+
+def test_safe_field_is_the_square_to_square_distance_to_the_nearest_blocking_cell():
+    """Brute force over every pair of cells, with the frame counted as blocking: the jump bound is exact."""
+    rng = np.random.default_rng(11)
+    blocking = rng.random((14, 17)) < 0.08
+    safe = safe_distance_field(blocking)
+    framed = np.pad(blocking, 1, constant_values=True)
+    assert safe.shape == framed.shape and safe.dtype == np.float32
+    assert (safe[[0, -1], :] == OUTSIDE).all() and (safe[:, [0, -1]] == OUTSIDE).all()
+    assert (safe[1:-1, 1:-1][blocking] == HIT).all()
+    rows, columns = np.nonzero(framed)
+    for j, i in zip(*np.nonzero(~framed)):
+        gap_x = np.maximum(np.abs(columns - i) - 1, 0)
+        gap_y = np.maximum(np.abs(rows - j) - 1, 0)
+        assert safe[j, i] == pytest.approx(np.hypot(gap_x, gap_y).min(), abs=1e-6)
+
+
+def test_batch_caster_equals_the_single_ray_caster_ray_for_ray(office):
+    """The batch kernel keeps three rays in flight; each must end exactly where the one-ray caster ends."""
+    rng = np.random.default_rng(12)
+    x_min, x_max, y_min, y_max = office.bounds
+    count = 400
+    # Poses inside and outside the grid, so some rays enter late and some never enter.
+    poses = np.column_stack(
+        [rng.uniform(x_min - 2, x_max + 2, count), rng.uniform(y_min - 2, y_max + 2, count), rng.uniform(-4, 4, count)]
+    )
+    angles = rng.uniform(-math.pi, math.pi, 7)
+    batch = cast_grid(poses, angles, office.safe_field, office.origin, office.resolution, 6.0)
+    inv = 1.0 / office.resolution
+    max_t = 6.0 * inv
+    single = np.array(
+        [
+            [
+                _cast_one(
+                    (x - office.origin[0]) * inv + 1.0,
+                    (y - office.origin[1]) * inv + 1.0,
+                    math.cos(heading + angle),
+                    math.sin(heading + angle),
+                    office.safe_field,
+                    max_t,
+                )
+                * office.resolution
+                for angle in angles
+            ]
+            for x, y, heading in poses
+        ]
+    )
+    hits = np.isfinite(single)
+    assert np.array_equal(hits, np.isfinite(batch)) and 0.2 < hits.mean() < 0.9
+    # The batch rotates each beam by the heading's cosine and sine, the single caster takes cos(heading + angle).
+    np.testing.assert_allclose(batch[hits], single[hits], rtol=0, atol=1e-9)
 
 
 # ---------------------------------------------------------------------- the lookup table

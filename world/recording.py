@@ -153,7 +153,8 @@ class Recording:
             "seed": self.seed,
             "extra": self.extra,
         }
-        arrays = {name: getattr(self, name) for name in _ARRAYS} | map_arrays
+        # Typed Any: numpy >= 2.3 types savez's keywords so that a dict of arrays could collide with allow_pickle.
+        arrays: dict[str, Any] = {name: getattr(self, name) for name in _ARRAYS} | map_arrays
         return atomic_write(
             path,
             lambda stream: np.savez(

@@ -33,16 +33,17 @@ DEFAULT_MAX_BYTES = 512 * 2**20
 
 @numba.njit(cache=True, nogil=True)
 def _build_table(safe: np.ndarray, bins: int, max_t: float, table: np.ndarray) -> None:
-    height, width = safe.shape
+    height, width, _ = table.shape
     for j in range(height):
         for i in range(width):
-            if safe[j, i] < 0.0:
+            # The caster's field is framed by one cell: grid cell (j, i) is its entry (j + 1, i + 1).
+            if safe[j + 1, i + 1] < 0.0:
                 for k in range(bins):
                     table[j, i, k] = 0
                 continue
             for k in range(bins):
                 angle = 2.0 * math.pi * k / bins
-                t = _cast_one(i + 0.5, j + 0.5, math.cos(angle), math.sin(angle), safe, max_t)
+                t = _cast_one(i + 1.5, j + 1.5, math.cos(angle), math.sin(angle), safe, max_t)
                 if t <= max_t:
                     table[j, i, k] = int(t / max_t * _SCALE_STEPS + 0.5)
                 else:
@@ -72,7 +73,7 @@ def _query_table(
         if gx < 0.0 or gy < 0.0 or gx >= width or gy >= height:
             for b in range(beam_angles.shape[0]):
                 phi = poses[n, 2] + beam_angles[b]
-                t = _cast_one(gx, gy, math.cos(phi), math.sin(phi), safe, max_t)
+                t = _cast_one(gx + 1.0, gy + 1.0, math.cos(phi), math.sin(phi), safe, max_t)
                 ranges[n, b] = t * resolution if t <= max_t else math.inf
             continue
         i = int(gx)
