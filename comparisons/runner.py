@@ -15,10 +15,9 @@ changes no other stream, and every estimator of a run sees the same recording
 runs on it). The root seed and the keys are stored in ``sweep.json``.
 
 Execution. Work goes to a ``concurrent.futures`` executor: in-process
-(``workers=1``), a ``ProcessPoolExecutor`` with the ``spawn`` start method
-(``workers`` processes, default ``os.cpu_count()``; ``spawn`` because a
-forked PyBullet client, or a fork of a process holding Dask's threads, is not
-safe), or a Dask cluster (``scheduler="tcp://host:port"``, through
+(``workers=1``), a ``ProcessPoolExecutor`` (``workers`` processes, default
+``os.cpu_count()``; see :func:`start_method` for ``fork`` or ``spawn``), or a
+Dask cluster (``scheduler="tcp://host:port"``, through
 ``dask.distributed.Client(address).get_executor()``; install
 ``filter-zoo[dask]``). Workers only compute; the main process writes every
 file, atomically, as each result arrives, so a shared file system is not
@@ -113,6 +112,7 @@ __all__ = [
     "die_with_parent",
     "estimator_seed",
     "make_executor",
+    "start_method",
     "run_sweep",
     "simulate_task",
     "stable_key",
@@ -215,10 +215,33 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> t
     if workers == 1:
         serial = SerialExecutor()
         return serial, lambda: serial.shutdown(wait=True, cancel_futures=True)
+    method = start_method()
     pool = ProcessPoolExecutor(
-        workers, mp_context=get_context("spawn"), initializer=die_with_parent, initargs=(os.getpid(),)
+        workers, mp_context=get_context(method), initializer=die_with_parent, initargs=(os.getpid(),)
     )
+    if method == "fork":
+        # A fork pool starts all its workers at the first submit, before its own manager thread: do it now,
+        # while this process still runs a single thread (a progress bar starts a monitor thread later).
+        pool.submit(int).result()
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+def start_method() -> str:
+    """How process-pool workers start: ``fork`` where it is safe, else ``spawn``.
+
+    A forked worker is ready at once, with every module and compiled kernel
+    this process has loaded; a spawned one first re-imports the package and
+    reloads its kernels from numba's cache (about 1.6 s of CPU per worker, the
+    bench's ``sweep_scaling`` case shows it), which on a short sweep costs
+    more than the second worker gains. Forking is unsafe when another thread
+    may hold a lock at that moment (Dask's, a user's), so ``fork`` is used
+    only on Linux and only while this process runs a single Python thread.
+    Results do not depend on it: workers get their inputs and seeds from the
+    tasks, never from inherited state.
+    """
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 @contextlib.contextmanager

@@ -134,6 +134,9 @@ def die_with_parent(parent_pid: int, poll_seconds: float = 0.5) -> None:
     (which a dead parent implies), so a killed sweep never leaves workers
     computing, and holding memory, for nobody.
     """
+    # A forked worker inherits the sweep's SIGTERM handler (which turns the signal into KeyboardInterrupt, to
+    # stop the sweep resumably): a worker told to stop should just stop, as a spawned one does.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         # The death signal follows the *thread* that started this worker. The pool starts its workers
         # from the thread calling submit (the sweep's main thread, alive as long as the sweep), and the

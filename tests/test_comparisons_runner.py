@@ -8,14 +8,16 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from filter_zoo.comparisons import runner
 from filter_zoo.comparisons.metrics import converged_bound_rms
-from filter_zoo.comparisons.runner import estimator_seed, run_sweep, world_seed
+from filter_zoo.comparisons.runner import estimator_seed, run_sweep, start_method, world_seed
 from filter_zoo.comparisons.scenarios import SCENARIOS, Scenario
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.trials import EstimatorConfig
@@ -296,3 +298,32 @@ def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path
     assert table["pooled_rmse_to_bound"] == pytest.approx(expected_ratio, nan_ok=True)
     on_disk = (tmp_path / "summary.csv").read_text()
     assert on_disk == store.summary().to_csv(index=False)
+
+
+def test_workers_fork_only_on_linux_and_while_no_other_thread_runs(monkeypatch):
+    monkeypatch.setattr(runner.threading, "active_count", lambda: 1)
+    monkeypatch.setattr(runner.sys, "platform", "linux")
+    assert start_method() == "fork"
+    monkeypatch.setattr(runner.sys, "platform", "darwin")
+    assert start_method() == "spawn"
+    monkeypatch.undo()
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        assert start_method() == "spawn"
+    finally:
+        release.set()
+        other.join()
+
+
+def test_a_forked_pool_is_started_before_it_is_returned(monkeypatch):
+    """All workers exist when make_executor returns, so a progress bar's thread never exists at a fork."""
+    monkeypatch.setattr(runner, "start_method", lambda: "fork")
+    executor, close = runner.make_executor(2)
+    try:
+        assert len(executor._processes) == 2
+        pids = {executor.submit(os.getpid).result() for _ in range(8)}
+        assert os.getpid() not in pids and pids <= set(executor._processes)
+    finally:
+        close()

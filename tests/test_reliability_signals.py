@@ -55,8 +55,9 @@ def start_sweep(out: Path, log: Path) -> subprocess.Popen[bytes]:
             stdout=subprocess.DEVNULL,
         )
     deadline = time.monotonic() + 120
-    # Both workers and the resource tracker started, and a recording written: trials are in flight.
-    while len(children(process.pid)) < 3 or not list(out.glob("recordings/*/run-*.npz")):
+    # Both workers started (and, for spawned workers, the resource tracker), and a recording written: trials
+    # are in flight.
+    while len(children(process.pid)) < 2 or not list(out.glob("recordings/*/run-*.npz")):
         assert process.poll() is None, log.read_text()
         assert time.monotonic() < deadline, "the sweep never started its workers"
         time.sleep(0.05)
@@ -69,7 +70,7 @@ def test_killing_a_sweep_leaves_no_survivor_within_5_s(tmp_path: Path, signum: s
     out, log = tmp_path / "results", tmp_path / "stderr.txt"
     process = start_sweep(out, log)
     before = session_members(process.pid)
-    assert len(before) >= 4  # the sweep, two workers, the resource tracker
+    assert len(before) >= 3  # the sweep and two workers (plus the resource tracker when they are spawned)
     os.kill(process.pid, signum)  # the main process only, as a job scheduler or OOM killer would
     try:
         process.wait(timeout=30)
