@@ -77,7 +77,7 @@ def _result(effect: float, p: float, n: int = 20) -> PairedResult:
 
 def _pending(name: str, effect: float, p: float, direction: str):
     row = claims.AssignmentClaim(name, 2, "c", "claim", "", "numbers", "", "rule")
-    return claims._Paired(row, _result(effect, p), direction)
+    return claims.PendingPaired(row, _result(effect, p), direction)
 
 
 def test_paired_rule_both_ways_with_holm():
@@ -103,15 +103,15 @@ def _run(dt: float, error: float, evaluations: int, method: str = "Euler") -> In
 def test_adaptive_cost_rule_both_ways():
     uniform = [_run(0.1, 1e-2, 100), _run(0.01, 1e-3, 1000)]
     # A uniform step as accurate and cheaper: contradicts.
-    word, text = claims._adaptive_against_uniform(_run(2.0, 2e-3, 5000, "adaptive Euler"), uniform)
+    word, text = claims.adaptive_against_uniform(_run(2.0, 2e-3, 5000, "adaptive Euler"), uniform)
     assert word == "contradicts" and "dt = 0.01" in text
     # A uniform step as accurate but dearer: agrees.
-    word, _ = claims._adaptive_against_uniform(_run(2.0, 2e-3, 500, "adaptive Euler"), uniform)
+    word, _ = claims.adaptive_against_uniform(_run(2.0, 2e-3, 500, "adaptive Euler"), uniform)
     assert word == "agrees"
     # None as accurate: extrapolated at the observed order 1, 1e-4 m needs 10,000 evaluations.
-    word, text = claims._adaptive_against_uniform(_run(2.0, 1e-4, 20000, "adaptive Euler"), uniform)
+    word, text = claims.adaptive_against_uniform(_run(2.0, 1e-4, 20000, "adaptive Euler"), uniform)
     assert word == "contradicts" and "1e+04" in text
-    word, _ = claims._adaptive_against_uniform(_run(2.0, 1e-4, 5000, "adaptive Euler"), uniform)
+    word, _ = claims.adaptive_against_uniform(_run(2.0, 1e-4, 5000, "adaptive Euler"), uniform)
     assert word == "agrees"
 
 
