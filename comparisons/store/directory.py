@@ -1,0 +1,299 @@
+""":class:`ResultsStore`: where each file of a results directory lives, which are readable, and the healing.
+
+The layout, file formats and public API are described in
+:mod:`filter_zoo.comparisons.store`; the files themselves are read and
+written by :mod:`~filter_zoo.comparisons.store.files`, the lock is
+:mod:`~filter_zoo.comparisons.store.locking`, the tables
+:mod:`~filter_zoo.comparisons.store.tables`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from contextlib import AbstractContextManager
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from filter_zoo.comparisons.bound import Bound
+from filter_zoo.comparisons.store.files import (
+    config_problem,
+    json_default,
+    read_bound,
+    read_trial,
+    read_trial_meta,
+    safe_name,
+    write_bound,
+    write_trial,
+)
+from filter_zoo.comparisons.store.locking import LOCK_NAME, check_writable, hold_lock
+from filter_zoo.comparisons.store.tables import aggregate_table, summary_table
+from filter_zoo.comparisons.trials import TrialResult
+from filter_zoo.world.files import atomic_write, describe_error
+from filter_zoo.world.recording import Recording
+
+
+class ResultsStore:
+    """A results directory (see :mod:`filter_zoo.comparisons.store` for layout and API).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The directory; created on first write.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self._skipped: dict[Path, str] = {}
+
+    def __repr__(self) -> str:
+        return f"ResultsStore({str(self.path)!r})"
+
+    # ------------------------------------------------------------ paths
+    def recording_path(self, scenario: str, run: int) -> Path:
+        return self.path / "recordings" / safe_name(scenario) / f"run-{int(run)}.npz"
+
+    def trial_path(self, scenario: str, label: str, run: int) -> Path:
+        return self.path / "trials" / safe_name(scenario) / safe_name(label) / f"run-{int(run)}.npz"
+
+    def bound_path(self, scenario: str) -> Path:
+        return self.path / "bounds" / f"{safe_name(scenario)}.npz"
+
+    @property
+    def summary_path(self) -> Path:
+        return self.path / "summary.csv"
+
+    @property
+    def config_path(self) -> Path:
+        return self.path / "sweep.json"
+
+    @property
+    def lock_path(self) -> Path:
+        return self.path / LOCK_NAME
+
+    # ------------------------------------------------------------ sweep configuration
+    def config(self) -> dict[str, Any]:
+        """The sweep configuration (``{}`` if none was written).
+
+        Raises
+        ------
+        ValueError
+            ``sweep.json`` is not valid UTF-8 JSON, or lacks the fields and types
+            a sweep writes; the message names the file and how to recover.
+        """
+        if not self.config_path.exists():
+            return {}
+        try:
+            config = json.loads(self.config_path.read_bytes().decode("utf-8"))
+            problem = config_problem(config)
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
+            problem = describe_error(error)
+        if problem:
+            raise ValueError(
+                f"{str(self.config_path)!r} is damaged ({problem}); restore it from a copy, or move it aside and "
+                "re-run the sweep's command (kept in the trial files' metadata) to write a new one"
+            )
+        return config
+
+    def write_config(self, config: dict[str, Any]) -> None:
+        """Replace ``sweep.json`` atomically."""
+        atomic_write(
+            self.config_path, lambda stream: stream.write(json.dumps(config, indent=2, default=json_default).encode())
+        )
+
+    def lock(self) -> AbstractContextManager[None]:
+        """Hold the directory's write lock for the ``with`` block: one writing process at a time.
+
+        The lock is ``fcntl.flock`` on ``DIR/.lock``, a file holding the
+        holder's pid and host. The kernel releases it when its holder dies,
+        however it dies, so a lock left by a dead process is simply taken
+        over (its file is then rewritten with this process's pid and host).
+
+        Raises
+        ------
+        ValueError
+            Another live process holds the lock; the message names it.
+        """
+        return hold_lock(self.path)
+
+    def check_writable(self) -> None:
+        """Raise ``ValueError`` naming the directory unless files can be created in it."""
+        check_writable(self.path)
+
+    # ------------------------------------------------------------ recordings
+    def has_recording(self, scenario: str, run: int) -> bool:
+        return self.recording_path(scenario, run).exists()
+
+    def save_recording(self, scenario: str, run: int, recording: Recording) -> Path:
+        """Write a recording once (``Recording.save`` is atomic)."""
+        return recording.save(self.recording_path(scenario, run))
+
+    def recording(self, scenario: str, run: int) -> Recording:
+        """The recording every estimator of ``scenario`` saw in run ``run``."""
+        path = self.recording_path(scenario, run)
+        if not path.exists():
+            raise ValueError(f"no recording for scenario {scenario!r} run {run} in {str(self.path)!r}")
+        return Recording.load(path)
+
+    # ------------------------------------------------------------ trials
+    def has_trial(self, scenario: str, label: str, run: int) -> bool:
+        return self.trial_path(scenario, label, run).exists()
+
+    def save_trial(self, result: TrialResult) -> Path:
+        """Write one trial's arrays and metadata (metrics included) atomically."""
+        return write_trial(self.trial_path(result.scenario, result.label, result.run), result)
+
+    def trial_meta(self, scenario: str, label: str, run: int) -> dict[str, Any]:
+        """The JSON metadata of one trial (cheap: no per-step arrays are read)."""
+        return self._read_meta(self.trial_path(scenario, label, run))
+
+    def _read_meta(self, path: Path) -> dict[str, Any]:
+        """A trial file's metadata, checked against the file's own name.
+
+        Raises
+        ------
+        ValueError
+            Naming the file: unreadable, metadata missing or malformed, or
+            metadata for another trial than its path says (a copied file).
+        """
+        meta = read_trial_meta(path)
+        scenario, label, run = meta["scenario"], meta["label"], meta["run"]
+        if self.trial_path(scenario, label, run) != path:
+            raise ValueError(
+                f"trial file {str(path)!r} holds scenario {scenario!r}, estimator {label!r}, run {run}, "
+                "not what its name says (copied or renamed)"
+            )
+        return meta
+
+    def trial(self, scenario: str, label: str, run: int) -> TrialResult:
+        """One stored trial with its per-step arrays."""
+        path = self.trial_path(scenario, label, run)
+        if not path.exists():
+            raise ValueError(
+                f"no trial for scenario {scenario!r}, estimator {label!r}, run {run} in {str(self.path)!r}"
+            )
+        return read_trial(path, self._read_meta(path))
+
+    def _trial_files(self) -> Iterator[Path]:
+        root = self.path / "trials"
+        if root.exists():
+            yield from sorted(root.glob("*/*/run-*.npz"))
+
+    def _readable_trials(self) -> Iterator[tuple[Path, dict[str, Any]]]:
+        """``(path, meta)`` of every readable trial file; the others go to :meth:`skipped_files`."""
+        for path in self._trial_files():
+            try:
+                yield path, self._read_meta(path)
+            except ValueError as error:
+                self._skipped.setdefault(path, str(error))
+
+    def finished(self) -> set[tuple[str, str, int]]:
+        """``(scenario, label, run)`` of every readable stored trial, ok or failed (see :meth:`skipped_files`)."""
+        return {(meta["scenario"], meta["label"], int(meta["run"])) for _, meta in self._readable_trials()}
+
+    def skipped_files(self) -> list[str]:
+        """One line per unreadable file this store has skipped so far, naming it and why.
+
+        :meth:`finished`, :meth:`summary`, :meth:`aggregate` and the listing
+        methods leave damaged trial files out instead of failing; a report
+        should print these lines so the reader knows what is missing. A
+        sweep resumed on the directory moves such files to ``quarantine/``
+        (:meth:`quarantine_damaged`) and redoes them.
+        """
+        return [f"skipped {message}" for message in self._skipped.values()]
+
+    def quarantine(self, path: Path) -> Path:
+        """Move ``path`` (inside this store) to ``quarantine/`` under the same relative path; returns where."""
+        relative = Path(path).relative_to(self.path)
+        target = self.path / "quarantine" / relative
+        suffix = 0
+        while target.exists():
+            suffix += 1
+            target = self.path / "quarantine" / relative.with_name(f"{relative.name}.{suffix}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, target)
+        return target
+
+    def quarantine_damaged(self) -> list[str]:
+        """Move every unreadable trial or recording file to ``quarantine/``, so a sweep redoes it.
+
+        Returns
+        -------
+        list of str
+            One line per file moved: its path, why, and where it went.
+        """
+        damaged: dict[Path, str] = {}
+        for path in self._trial_files():
+            try:
+                self._read_meta(path)
+            except ValueError as error:
+                damaged[path] = str(error)
+        root = self.path / "recordings"
+        for path in sorted(root.glob("*/run-*.npz")) if root.exists() else ():
+            try:
+                Recording.load(path)
+            except ValueError as error:
+                damaged[path] = str(error)
+        moved = []
+        for path, reason in damaged.items():
+            target = self.quarantine(path)
+            self._skipped.pop(path, None)
+            moved.append(f"{reason}; moved to {str(target)!r} and will be redone")
+        return moved
+
+    def scenarios(self) -> list[str]:
+        """Scenario names with stored trials."""
+        return sorted({scenario for scenario, _, _ in self.finished()})
+
+    def labels(self, scenario: str) -> list[str]:
+        """Estimator labels with stored trials in ``scenario``."""
+        return sorted({label for s, label, _ in self.finished() if s == scenario})
+
+    def runs(self, scenario: str, label: str) -> list[int]:
+        """Run indices stored for one scenario and estimator."""
+        return sorted(run for s, l, run in self.finished() if s == scenario and l == label)
+
+    # ------------------------------------------------------------ bounds
+    def save_bound(self, scenario: str, bound: Bound) -> Path:
+        return write_bound(self.bound_path(scenario), bound)
+
+    def has_bound(self, scenario: str) -> bool:
+        return self.bound_path(scenario).exists()
+
+    def bound(self, scenario: str) -> Bound:
+        """The Cramer-Rao bound of ``scenario`` over its stored recordings."""
+        path = self.bound_path(scenario)
+        if not path.exists():
+            raise ValueError(f"no bound for scenario {scenario!r} in {str(self.path)!r}")
+        return read_bound(path)
+
+    def remove_bound(self, scenario: str) -> None:
+        """Delete a scenario's bound (one that could not be computed must not be left stale)."""
+        self.bound_path(scenario).unlink(missing_ok=True)
+
+    def _bound_or_none(self, scenario: str) -> Bound | None:
+        if not self.has_bound(scenario):
+            return None
+        try:
+            return self.bound(scenario)
+        except ValueError as error:
+            self._skipped.setdefault(self.bound_path(scenario), str(error))
+            return None
+
+    # ------------------------------------------------------------ tables
+    def summary(self) -> pd.DataFrame:
+        """One row per stored trial, built from the trial files (columns in :mod:`filter_zoo.comparisons.store`)."""
+        config = self.config()
+        return summary_table((meta for _, meta in self._readable_trials()), self._bound_or_none, config)
+
+    def write_summary(self) -> Path:
+        """Regenerate ``summary.csv`` from the trial files (atomically)."""
+        frame = self.summary()
+        return atomic_write(self.summary_path, lambda stream: stream.write(frame.to_csv(index=False).encode()))
+
+    def aggregate(self, confidence: float = 0.95) -> pd.DataFrame:
+        """Per scenario x estimator table (:func:`filter_zoo.comparisons.metrics.aggregate`) with the bound's RMS."""
+        return aggregate_table(self.summary(), confidence)

@@ -1,0 +1,186 @@
+"""The files of a results directory: portable names, JSON, and trial and bound files read through size caps.
+
+Each reader checks what it reads and raises ``ValueError`` naming the file,
+so :class:`~filter_zoo.comparisons.store.ResultsStore` can skip it (and a
+resumed sweep quarantine it) instead of failing. Every writer is atomic
+(:func:`filter_zoo.world.files.atomic_write`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from filter_zoo.comparisons.bound import Bound
+from filter_zoo.comparisons.metrics import diagnostic_shares, truth_free_scores
+from filter_zoo.comparisons.trials import TrialResult
+from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
+
+_UNSAFE = re.compile(r'[/\\:*?"<>|\x00-\x1f]')
+#: The per-step arrays of a trial file (those of :class:`~filter_zoo.comparisons.trials.TrialResult`).
+TRIAL_ARRAYS = (
+    "times",
+    "true_poses",
+    "means",
+    "covs",
+    "predict_wall",
+    "predict_cpu",
+    "update_wall",
+    "update_cpu",
+    "snapshot_steps",
+    "snapshot_poses",
+    "snapshot_weights",
+)
+_DIAGNOSTIC_PREFIX = "diagnostics/"
+
+
+def safe_name(label: str) -> str:
+    """``label`` with characters that are not portable in file names replaced by ``_`` (and ``.``/``..`` made safe)."""
+    name = _UNSAFE.sub("_", label)
+    # "." and ".." would name the parent folders themselves, writing outside the store's layout.
+    return name.replace(".", "_") if name in ("", ".", "..") else name
+
+
+def json_default(value: Any) -> Any:
+    """``json.dumps``'s ``default``: numpy scalars and arrays as numbers and lists, tuples and sets as lists."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (tuple, set)):
+        return list(value)
+    return repr(value)
+
+
+def dumps(data: Any) -> str:
+    """JSON text; numpy scalars and arrays become plain numbers and lists, inf/NaN are kept."""
+    return json.dumps(data, default=json_default, sort_keys=True)
+
+
+def config_problem(config: Any) -> str:
+    """What is wrong with a parsed ``sweep.json`` ("" if nothing)."""
+    if not isinstance(config, dict):
+        return f"not a JSON object but {type(config).__name__}"
+    seed = config.get("root_seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        return f"root_seed must be an integer >= 0, got {seed!r}"
+    runs = config.get("runs")
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 0:
+        return f"runs must be an integer >= 0, got {runs!r}"
+    for key in ("scenarios", "estimators"):
+        tables = config.get(key)
+        if not isinstance(tables, dict) or not all(isinstance(value, dict) for value in tables.values()):
+            return f"{key} must map names to tables, got {type(tables).__name__}"
+    return ""
+
+
+# ---------------------------------------------------------------- trial files
+def write_trial(path: Path, result: TrialResult) -> Path:
+    """Write one trial's arrays and metadata (metrics included) atomically to ``path``."""
+    metrics = result.metrics()
+    meta = {
+        "scenario": result.scenario,
+        "label": result.label,
+        "run": result.run,
+        "status": result.status,
+        "error": result.error,
+        "kidnap_step": result.kidnap_step,
+        "info": result.info,
+        "metrics": None
+        if metrics is None
+        else {
+            **metrics.as_dict(),
+            **diagnostic_shares(result.diagnostics),
+            **truth_free_scores(result.diagnostics),
+        },
+        "diagnostics": {
+            key: {"final": _last_finite(values), "mean": _nanmean(values)} for key, values in result.diagnostics.items()
+        },
+    }
+    arrays = {name: getattr(result, name) for name in TRIAL_ARRAYS}
+    arrays.update({_DIAGNOSTIC_PREFIX + key: values for key, values in result.diagnostics.items()})
+
+    def write(stream: IO[bytes]) -> None:
+        np.savez(stream, meta=np.array(dumps(meta)), **arrays)
+
+    return atomic_write(path, write)
+
+
+def read_trial_meta(path: Path) -> dict[str, Any]:
+    """A trial file's metadata, with the keys every reader needs (not yet checked against the file's name).
+
+    Raises
+    ------
+    ValueError
+        Naming the file: unreadable, or metadata missing or malformed.
+    """
+    try:
+        with open_npz(path) as data:
+            meta = json.loads(str(data["meta"]))
+        scenario, label, run = meta["scenario"], meta["label"], meta["run"]
+        if not (isinstance(scenario, str) and isinstance(label, str) and isinstance(run, int)):
+            raise ValueError("scenario, label and run must be text, text and an integer")
+        for key in ("status", "error", "info", "metrics", "diagnostics", "kidnap_step"):
+            meta[key]  # noqa: B018 - every reader needs these keys; a missing one is a damaged file
+    except NPZ_ERRORS as error:
+        raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
+    return meta
+
+
+def read_trial(path: Path, meta: dict[str, Any]) -> TrialResult:
+    """The trial stored in ``path`` with its per-step arrays; ``meta`` is its checked metadata."""
+    try:
+        with open_npz(path) as data:
+            arrays = {name: data[name] for name in TRIAL_ARRAYS}
+            diagnostics = {
+                key[len(_DIAGNOSTIC_PREFIX) :]: data[key] for key in data.files if key.startswith(_DIAGNOSTIC_PREFIX)
+            }
+    except NPZ_ERRORS as error:
+        raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
+    return TrialResult(
+        scenario=meta["scenario"],
+        label=meta["label"],
+        run=meta["run"],
+        status=meta["status"],
+        error=meta["error"],
+        kidnap_step=meta["kidnap_step"],
+        info=meta["info"],
+        diagnostics=diagnostics,
+        **arrays,
+    )
+
+
+def _last_finite(values: np.ndarray) -> float:
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return float(finite[-1]) if finite.size else math.nan
+
+
+def _nanmean(values: np.ndarray) -> float:
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return float(finite.mean()) if finite.size else math.nan
+
+
+# ---------------------------------------------------------------- bound files
+def write_bound(path: Path, bound: Bound) -> Path:
+    """Write a Cramer-Rao bound (times, covariance, runs) atomically to ``path``."""
+
+    def write(stream: IO[bytes]) -> None:
+        np.savez(stream, times=bound.times, covariance=bound.covariance, runs=np.array(bound.runs))
+
+    return atomic_write(path, write)
+
+
+def read_bound(path: Path) -> Bound:
+    """The bound stored in ``path``; ``ValueError`` naming the file if it is unreadable."""
+    try:
+        with open_npz(path) as data:
+            return Bound(times=data["times"], covariance=data["covariance"], runs=int(data["runs"]))
+    except NPZ_ERRORS as error:
+        raise ValueError(f"bound file {str(path)!r} is unreadable: {describe_error(error)}") from None

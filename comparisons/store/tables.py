@@ -1,0 +1,93 @@
+"""The tables of a results directory: one summary row per trial, and the per scenario x estimator aggregate.
+
+The summary's columns are listed in :mod:`filter_zoo.comparisons.store`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import pandas as pd
+
+from filter_zoo.comparisons.bound import Bound
+from filter_zoo.comparisons.metrics import aggregate as aggregate_summary
+from filter_zoo.comparisons.metrics import bound_ratio_terms, ratio_basis
+from filter_zoo.estimators.tags import FAMILIES as ESTIMATOR_FAMILIES
+
+
+def summary_table(
+    metas: Iterable[dict[str, Any]], bound_of: Callable[[str], Bound | None], config: dict[str, Any]
+) -> pd.DataFrame:
+    """One row per trial metadata in ``metas``.
+
+    Parameters
+    ----------
+    metas : iterable of dict
+        The checked metadata of each readable trial file.
+    bound_of : callable
+        ``bound_of(scenario)``: the scenario's bound, or ``None`` (asked once per scenario).
+    config : dict
+        ``sweep.json`` (``{}`` if none): its scenario tables give the ratio's basis, its
+        estimator records the family of trials stored without tags.
+    """
+    rows = []
+    bounds: dict[str, Bound | None] = {}
+    scenario_tables = config.get("scenarios", {})
+    estimator_records = config.get("estimators", {})
+    for meta in metas:
+        scenario = meta["scenario"]
+        if scenario not in bounds:
+            bounds[scenario] = bound_of(scenario)
+        row: dict[str, Any] = {
+            "scenario": scenario,
+            "estimator": meta["label"],
+            "estimator_name": meta["info"].get("estimator", meta["label"]),
+            "estimator_spec": meta["info"].get("spec", meta["label"]),
+            "estimator_family": _stored_family(meta["info"], estimator_records.get(meta["label"], {})),
+            "run": int(meta["run"]),
+            "status": meta["status"],
+            "error": meta["error"].strip().splitlines()[-1] if meta["error"].strip() else "",
+        }
+        row.update(meta["metrics"] or {})
+        bound = bounds[scenario]
+        row["bound_position_rms"] = bound.position_rms if bound is not None else math.nan
+        row["ratio_basis"] = ratio_basis(scenario_tables.get(scenario, {}))
+        row["ratio_rmse"], row["ratio_bound_rms"] = (
+            bound_ratio_terms(row, row["ratio_basis"], bound.times, bound.position)
+            if bound is not None
+            else (math.nan, math.nan)
+        )
+        row["rmse_to_bound"] = row["ratio_rmse"] / row["ratio_bound_rms"] if row["ratio_bound_rms"] > 0 else math.nan
+        for key, values in meta["diagnostics"].items():
+            row[key] = values["final"]
+            row[f"{key}_mean"] = values["mean"]
+        rows.append(row)
+    frame = pd.DataFrame(rows)
+    if frame.empty:
+        return pd.DataFrame(columns=["scenario", "estimator", "estimator_name", "run", "status", "error"])
+    if "lost" in frame:
+        frame["lost"] = frame["lost"].astype("boolean")
+    return frame.sort_values(["scenario", "estimator", "run"], kind="stable").reset_index(drop=True)
+
+
+def aggregate_table(summary: pd.DataFrame, confidence: float) -> pd.DataFrame:
+    """Per scenario x estimator table (:func:`filter_zoo.comparisons.metrics.aggregate`) with the bound's RMS."""
+    if summary.empty:
+        return pd.DataFrame(columns=["scenario", "estimator", "runs"])
+    if "lost" not in summary:
+        summary["lost"] = pd.array([pd.NA] * len(summary), dtype="boolean")
+    table = aggregate_summary(summary, confidence)
+    bounds = summary.groupby("scenario")["bound_position_rms"].first()
+    table["bound_position_rms"] = table["scenario"].map(bounds)
+    table["ratio_basis"] = table["scenario"].map(summary.groupby("scenario")["ratio_basis"].first())
+    return table
+
+
+def _stored_family(info: dict[str, Any], record: dict[str, Any]) -> str:
+    """The estimator family stored with a trial (its ``info["tags"]``, else ``sweep.json``'s), or ``"other"``."""
+    for tags in (info.get("tags"), record.get("tags")):
+        if isinstance(tags, dict) and tags.get("family") in ESTIMATOR_FAMILIES:
+            return str(tags["family"])
+    return "other"
