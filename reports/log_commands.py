@@ -15,6 +15,7 @@ import argparse
 from pathlib import Path
 
 from filter_zoo.comparisons.log_scenario import log_map
+from filter_zoo.reports.arguments import add_subcommand
 from filter_zoo.world.logs import read_log, recording_from_log, write_bag
 from filter_zoo.world.logs.convert import log_from_recording
 from filter_zoo.world.recording import Recording
@@ -32,15 +33,17 @@ def _laser_offset(text: str) -> tuple[float, float, float]:
 
 def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``import`` and ``export`` to the ``filter-zoo`` parser."""
-    importer = subparsers.add_parser(
+    importer = add_subcommand(
+        subparsers,
         "import",
-        help="turn a ROS bag or CSV log into a recording",
-        description=(
+        "turn a ROS bag or CSV log into a recording",
+        (
             "Read LOG (a ROS 1 .bag file, a ROS 2 bag folder with MCAP or sqlite3 storage, or a folder with "
             "scans.csv, odometry.csv and optionally truth.csv) and write a recording estimators can replay. "
             "Odometry is interpolated at each scan's stamp; readings outside [range_min, range_max) become "
             "'no return'; the laser offset comes from --laser-offset, else /tf_static, else zero."
         ),
+        handle_import,
     )
     importer.add_argument("log", metavar="LOG", help="bag file or folder, or a folder with the CSV layout")
     importer.add_argument(
@@ -56,21 +59,21 @@ def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
     )
     importer.add_argument("--laser-offset", type=_laser_offset, help="laser pose in the base frame, 'x,y,yaw'")
     importer.add_argument("--out", required=True, help="recording file to write (.npz)")
-    importer.set_defaults(handler=handle_import)
-    exporter = subparsers.add_parser(
+    exporter = add_subcommand(
+        subparsers,
         "export",
-        help="write a recording as a ROS 2 bag (MCAP)",
-        description=(
+        "write a recording as a ROS 2 bag (MCAP)",
+        (
             "Write RECORDING as a ROS 2 bag folder with MCAP storage: /scan (LaserScan), /odom (Odometry, "
             "dead-reckoned from the reported odometry), /ground_truth (PoseStamped) and /tf_static."
         ),
+        handle_export,
     )
     exporter.add_argument("recording", metavar="RECORDING", help="a recording file (.npz)")
     exporter.add_argument("--out", required=True, help="bag folder to create (must not exist)")
     exporter.add_argument(
         "--storage", choices=("mcap", "sqlite3", "ros1"), default="mcap", help="bag storage (default: mcap)"
     )
-    exporter.set_defaults(handler=handle_export)
 
 
 def handle_import(args: argparse.Namespace) -> int:

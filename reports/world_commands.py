@@ -17,6 +17,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from filter_zoo.reports.arguments import add_subcommand, argument_type
 from filter_zoo.world.maps import write_map_server
 
 _IMAGE_SUFFIXES = (".png", ".pgm")
@@ -29,26 +30,21 @@ def _number(text: str) -> float:
     return value
 
 
-def _resolution(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of metres > 0, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a number of metres > 0, got {text!r}")
-    return value
+_resolution = argument_type(float, lambda value: math.isfinite(value) and value > 0, "a number of metres > 0")
 
 
 def add_world_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``map-from-scene`` to the ``filter-zoo`` parser."""
-    command = subparsers.add_parser(
+    command = add_subcommand(
+        subparsers,
         "map-from-scene",
-        help="slice a PyBullet scene (URDF/SDF) into a map_server occupancy grid",
-        description=(
+        "slice a PyBullet scene (URDF/SDF) into a map_server occupancy grid",
+        (
             "Slice SCENE (a .urdf/.sdf path or a pybullet_data name such as samurai.urdf) with rayTestBatch at "
             "the sensor's height into an occupancy grid of cell side RESOLUTION, and write it as a ROS map_server "
             "map: OUT (YAML) and an image beside it. A scenario's [map] table can then name it as its file."
         ),
+        handle_map_from_scene,
     )
     command.add_argument("scene", metavar="SCENE", help="URDF/SDF file, or the name of one in pybullet_data")
     command.add_argument("--resolution", type=_resolution, required=True, help="cell side (m), > 0")
@@ -68,7 +64,6 @@ def add_world_commands(subparsers: argparse._SubParsersAction) -> None:
         help="keep as free only the space reachable from this point (the rest becomes unknown)",
     )
     command.add_argument("--image", choices=("png", "pgm"), default="pgm", help="image format (default: pgm)")
-    command.set_defaults(handler=handle_map_from_scene)
 
 
 def handle_map_from_scene(args: argparse.Namespace) -> int:

@@ -1,0 +1,106 @@
+"""The pieces every ``filter-zoo`` subcommand shares: argument types, estimator and scenario arguments, errors.
+
+Argument types (:func:`argument_type`, :data:`positive_int`, :data:`seed`,
+:data:`duration`) reject bad text with a message naming the requirement;
+:func:`add_subcommand` adds one subcommand with its texts and handler.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
+
+from filter_zoo.comparisons.scenarios import Scenario, get_scenario
+from filter_zoo.comparisons.trials import EstimatorConfig
+
+PROGRAM = "filter-zoo"
+#: Exit status of a user error.
+USAGE_ERROR = 2
+
+#: What a subcommand runs: ``handler(args) -> exit status``.
+Handler = Callable[[argparse.Namespace], int]
+
+
+class CommandError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (``--help`` still prints the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        # One line instead of usage + message; --help still prints the usage.
+        self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def add_subcommand(
+    subparsers: argparse._SubParsersAction, name: str, help_text: str, description: str, handler: Handler
+) -> argparse.ArgumentParser:
+    """Add the subcommand ``name`` (one-line ``help_text`` and its own ``--help`` ``description``) run by ``handler``."""
+    parser = subparsers.add_parser(name, help=help_text, description=description)
+    parser.set_defaults(handler=handler)
+    return parser
+
+
+# ---------------------------------------------------------------- argument types
+def argument_type(
+    convert: Callable[[str], Any], accept: Callable[[Any], bool], requirement: str
+) -> Callable[[str], Any]:
+    """An argparse ``type`` that converts the text and checks it, with a message naming the requirement."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {requirement}, got {text!r}") from None
+        if not accept(value):
+            raise argparse.ArgumentTypeError(f"must be {requirement}, got {text!r}")
+        return value
+
+    return parse
+
+
+positive_int = argument_type(int, lambda value: value >= 1, "a positive integer")
+seed = argument_type(int, lambda value: value >= 0, "an integer >= 0")
+duration = argument_type(float, lambda value: 0 < value < float("inf"), "a finite number of seconds > 0")
+
+
+def add_world_options(parser: argparse.ArgumentParser) -> None:
+    """``--duration`` and ``--sensor``: the overrides :func:`chosen_scenarios` applies."""
+    parser.add_argument("--duration", type=duration, help="override the scenario's duration (s)")
+    parser.add_argument("--sensor", choices=("pybullet", "analytic"), help="override the scenario's sensor back end")
+
+
+# ---------------------------------------------------------------- estimators, scenarios, the command line
+def split_estimators(text: str) -> list[EstimatorConfig]:
+    """Parse a comma-separated estimator list (see :mod:`filter_zoo.reports.cli`)."""
+    specs: list[str] = []
+    for token in (part.strip() for part in text.split(",")):
+        if not token:
+            raise ValueError(f"empty estimator in {text!r}")
+        if specs and "=" in token and ":" not in token.split("=", 1)[0]:
+            specs[-1] = f"{specs[-1]},{token}"
+        else:
+            specs.append(token)
+    return [EstimatorConfig.parse(spec) for spec in specs]
+
+
+def chosen_scenarios(names: Sequence[str], duration: float | None, sensor: str | None = None) -> list[Scenario]:
+    """The named scenarios (built-in or ``.toml``) with the duration and sensor overrides applied."""
+    chosen = []
+    for name in names:
+        scenario = get_scenario(name)
+        if duration is not None:
+            scenario = scenario.with_duration(duration)
+        if sensor is not None:
+            scenario = dataclasses.replace(scenario, sensor=sensor)
+        chosen.append(scenario)
+    return chosen
+
+
+def command_line(args: argparse.Namespace) -> list[str]:
+    """The command line as typed (:func:`~filter_zoo.reports.cli.main` stores ``argv`` on ``args``)."""
+    return [PROGRAM, *(args.argv if getattr(args, "argv", None) is not None else sys.argv[1:])]
