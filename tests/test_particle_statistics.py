@@ -113,32 +113,19 @@ def test_smoke_pf_seed_runs_with_the_true_heading_on_global():
 
 # ---------------------------------------------------------------- slow rate tests
 @pytest.mark.slow
-def test_pf_localises_globally_in_90_percent_of_runs():
-    """``pf`` ends localised in >= 90 % of ``global`` runs: 120 runs of the confirmation set (seed 606).
+@pytest.mark.parametrize(("spec", "claim", "critical"), [("pf", 0.9, 101), ("amcl", 0.95, 109)])
+def test_localises_globally_at_its_claimed_rate(spec: str, claim: float, critical: int) -> None:
+    """``pf`` (``amcl``) ends localised in >= 90 % (95 %) of ``global`` runs: 120 runs of the confirmation set (seed 606).
 
-    One-sided exact binomial test of H0 "rate >= 0.9", alpha = 0.05: fails at
-    101 successes or fewer; power 0.90 against a true rate of 0.8
-    (``required_runs(0.9, 0.1)`` asks for 78 runs).
-    """
-    runs = 120
-    _sized(0.9, runs)
-    assert critical_count(runs, 0.9, ALPHA) == 101
-    flags = localised("pf", "global", CONFIRMATION_SEED, runs)
-    _report("pf global", flags)
-    assert_success_rate(flags, at_least=0.9, alpha=ALPHA)
-
-
-@pytest.mark.slow
-def test_amcl_localises_globally_in_95_percent_of_runs():
-    """``amcl`` ends localised in >= 95 % of ``global`` runs: 120 runs of the confirmation set (seed 606).
-
-    One-sided exact binomial test of H0 "rate >= 0.95", alpha = 0.05: fails at
-    109 successes or fewer; power 0.98 against a true rate of 0.85
+    One-sided exact binomial test of H0 "rate >= claim", alpha = 0.05: fails
+    at ``critical`` successes or fewer, 101 for ``pf`` and 109 for ``amcl``;
+    power 0.90 against a true rate of 0.8 for ``pf`` (``required_runs(0.9,
+    0.1)`` asks for 78 runs) and 0.98 against 0.85 for ``amcl``
     (``required_runs(0.95, 0.1)`` asks for 52 runs).
     """
     runs = 120
-    _sized(0.95, runs)
-    assert critical_count(runs, 0.95, ALPHA) == 109
-    flags = localised("amcl", "global", CONFIRMATION_SEED, runs)
-    _report("amcl global", flags)
-    assert_success_rate(flags, at_least=0.95, alpha=ALPHA)
+    _sized(claim, runs)
+    assert critical_count(runs, claim, ALPHA) == critical
+    flags = localised(spec, "global", CONFIRMATION_SEED, runs)
+    _report(f"{spec} global", flags)
+    assert_success_rate(flags, at_least=claim, alpha=ALPHA)
