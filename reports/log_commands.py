@@ -31,20 +31,26 @@ def _laser_offset(text: str) -> tuple[float, float, float]:
     return values[0], values[1], values[2]
 
 
+#: The one-line help (in ``filter-zoo --help``) and the description (in its own ``--help``) of each subcommand here.
+_TEXTS = {
+    "import": (
+        "turn a ROS bag or CSV log into a recording",
+        "Read LOG (a ROS 1 .bag file, a ROS 2 bag folder with MCAP or sqlite3 storage, or a folder with "
+        "scans.csv, odometry.csv and optionally truth.csv) and write a recording estimators can replay. "
+        "Odometry is interpolated at each scan's stamp; readings outside [range_min, range_max) become "
+        "'no return'; the laser offset comes from --laser-offset, else /tf_static, else zero.",
+    ),
+    "export": (
+        "write a recording as a ROS 2 bag (MCAP)",
+        "Write RECORDING as a ROS 2 bag folder with MCAP storage: /scan (LaserScan), /odom (Odometry, "
+        "dead-reckoned from the reported odometry), /ground_truth (PoseStamped) and /tf_static.",
+    ),
+}
+
+
 def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``import`` and ``export`` to the ``filter-zoo`` parser."""
-    importer = add_subcommand(
-        subparsers,
-        "import",
-        "turn a ROS bag or CSV log into a recording",
-        (
-            "Read LOG (a ROS 1 .bag file, a ROS 2 bag folder with MCAP or sqlite3 storage, or a folder with "
-            "scans.csv, odometry.csv and optionally truth.csv) and write a recording estimators can replay. "
-            "Odometry is interpolated at each scan's stamp; readings outside [range_min, range_max) become "
-            "'no return'; the laser offset comes from --laser-offset, else /tf_static, else zero."
-        ),
-        handle_import,
-    )
+    importer = add_subcommand(subparsers, "import", *_TEXTS["import"], handle_import)
     importer.add_argument("log", metavar="LOG", help="bag file or folder, or a folder with the CSV layout")
     importer.add_argument(
         "--map",
@@ -59,16 +65,7 @@ def add_log_commands(subparsers: argparse._SubParsersAction) -> None:
     )
     importer.add_argument("--laser-offset", type=_laser_offset, help="laser pose in the base frame, 'x,y,yaw'")
     importer.add_argument("--out", required=True, help="recording file to write (.npz)")
-    exporter = add_subcommand(
-        subparsers,
-        "export",
-        "write a recording as a ROS 2 bag (MCAP)",
-        (
-            "Write RECORDING as a ROS 2 bag folder with MCAP storage: /scan (LaserScan), /odom (Odometry, "
-            "dead-reckoned from the reported odometry), /ground_truth (PoseStamped) and /tf_static."
-        ),
-        handle_export,
-    )
+    exporter = add_subcommand(subparsers, "export", *_TEXTS["export"], handle_export)
     exporter.add_argument("recording", metavar="RECORDING", help="a recording file (.npz)")
     exporter.add_argument("--out", required=True, help="bag folder to create (must not exist)")
     exporter.add_argument(

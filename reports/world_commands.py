@@ -33,19 +33,20 @@ def _number(text: str) -> float:
 _resolution = argument_type(float, lambda value: math.isfinite(value) and value > 0, "a number of metres > 0")
 
 
+#: The one-line help (in ``filter-zoo --help``) and the description (in its own ``--help``) of each subcommand here.
+_TEXTS = {
+    "map-from-scene": (
+        "slice a PyBullet scene (URDF/SDF) into a map_server occupancy grid",
+        "Slice SCENE (a .urdf/.sdf path or a pybullet_data name such as samurai.urdf) with rayTestBatch at "
+        "the sensor's height into an occupancy grid of cell side RESOLUTION, and write it as a ROS map_server "
+        "map: OUT (YAML) and an image beside it. A scenario's [map] table can then name it as its file.",
+    ),
+}
+
+
 def add_world_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``map-from-scene`` to the ``filter-zoo`` parser."""
-    command = add_subcommand(
-        subparsers,
-        "map-from-scene",
-        "slice a PyBullet scene (URDF/SDF) into a map_server occupancy grid",
-        (
-            "Slice SCENE (a .urdf/.sdf path or a pybullet_data name such as samurai.urdf) with rayTestBatch at "
-            "the sensor's height into an occupancy grid of cell side RESOLUTION, and write it as a ROS map_server "
-            "map: OUT (YAML) and an image beside it. A scenario's [map] table can then name it as its file."
-        ),
-        handle_map_from_scene,
-    )
+    command = add_subcommand(subparsers, "map-from-scene", *_TEXTS["map-from-scene"], handle_map_from_scene)
     command.add_argument("scene", metavar="SCENE", help="URDF/SDF file, or the name of one in pybullet_data")
     command.add_argument("--resolution", type=_resolution, required=True, help="cell side (m), > 0")
     command.add_argument("--out", required=True, help="map YAML to write (.yaml); the image goes beside it")
