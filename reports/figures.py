@@ -231,6 +231,15 @@ def legend_outside(ax: plt.Axes, handles: Sequence | None = None, **kwargs) -> N
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", **kwargs)
 
 
+def finish_axes(ax: plt.Axes, xlabel: str, ylabel: str, title: str) -> None:
+    """Label the axes, title them, grid both tick sets lightly and put the legend outside."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    legend_outside(ax)
+
+
 # --------------------------------------------------------------------------- store-driven figures
 
 
@@ -298,11 +307,7 @@ def accuracy_cost_figure(
     ax.set_xscale("log")
     ax.set_yscale("log")
     plain_log_ticks(ax.xaxis)
-    ax.set_xlabel("mean step cost, predict + update (ms)")
-    ax.set_ylabel("position RMSE (m)")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    legend_outside(ax)
+    finish_axes(ax, "mean step cost, predict + update (ms)", "position RMSE (m)", title)
     return figure
 
 
@@ -338,11 +343,9 @@ def error_over_time_figure(
     if kidnap_time is not None:
         ax.axvline(kidnap_time, color="#999999", linestyle=":", label="kidnap")
     ax.set_yscale("log")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel(ylabel)
-    ax.set_title(f"{title}: median and {int(quantiles[0] * 100)}-{int(quantiles[1] * 100)} % band")
-    ax.grid(True, which="both", alpha=0.3)
-    legend_outside(ax)
+    finish_axes(
+        ax, "time (s)", ylabel, f"{title}: median and {int(quantiles[0] * 100)}-{int(quantiles[1] * 100)} % band"
+    )
     return figure
 
 
@@ -429,9 +432,5 @@ def nees_figure(
         )
     ax.axhline(dof, color=BOUND_COLOUR, linestyle=":", linewidth=1.0, label=f"expected value {dof}")
     ax.set_yscale("log")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("average NEES (dimensionless)")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    legend_outside(ax)
+    finish_axes(ax, "time (s)", "average NEES (dimensionless)", title)
     return figure

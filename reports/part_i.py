@@ -210,6 +210,16 @@ class _Trials:
 
 
 # ---------------------------------------------------------------- planning the claims
+#: Why a claim is not planned when the sweep has no scenario that can test it.
+_NO_SCENARIO = {
+    "cost": "The sweep has no scenario with a default Gaussian filter and a particle filter at two or more "
+    "particle counts, so the cost at equal accuracy cannot be read off.",
+    "accuracy": "The sweep has no scenario with both a Gaussian and a particle filter, so accuracy is not compared.",
+    "truncation": "The sweep has no Gaussian filter both with and without truncation (e.g. ekf and "
+    "ekf:truncate=False), so the truncation claim cannot be checked.",
+}
+
+
 def frontier(trials: _Trials, scenario: str) -> list[EqualAccuracy]:
     """The particle filter's cost at each default Gaussian filter's accuracy in ``scenario`` ([] if it cannot)."""
     counts = particle_counts(trials, scenario)
@@ -240,10 +250,7 @@ def particle_counts(trials: _Trials, scenario: str) -> dict[str, int]:
 def _cost_claim(trials: _Trials) -> PlannedClaim | str:
     scenario = trials.where("cost", lambda s: bool(frontier(trials, s)))
     if scenario is None:
-        return (
-            "The sweep has no scenario with a default Gaussian filter and a particle filter at two or more "
-            "particle counts, so the cost at equal accuracy cannot be read off."
-        )
+        return _NO_SCENARIO["cost"]
     outcomes = frontier(trials, scenario)
     costs = {outcome.kalman: outcome.kalman_cost for outcome in outcomes}
     chosen = next(outcome for outcome in outcomes if outcome.kalman == min(costs, key=costs.__getitem__))
@@ -266,7 +273,7 @@ def _accuracy_claim(trials: _Trials) -> PlannedClaim | str:
 
     scenario = trials.where("accuracy", usable)
     if scenario is None:
-        return "The sweep has no scenario with both a Gaussian and a particle filter, so accuracy is not compared."
+        return _NO_SCENARIO["accuracy"]
     best_k = trials.best(scenario, trials.labels(scenario, "gaussian", truncating=True), "position_rmse")
     best_p = trials.best(scenario, trials.labels(scenario, "particle"), "position_rmse")
     if best_k is None or best_p is None:
@@ -284,10 +291,7 @@ def truncation_pairs(trials: _Trials, scenario: str) -> list[tuple[str, str]]:
 def _truncation_claim(trials: _Trials) -> PlannedClaim | str:
     scenario = trials.where("truncation", lambda s: bool(truncation_pairs(trials, s)))
     if scenario is None:
-        return (
-            "The sweep has no Gaussian filter both with and without truncation (e.g. ekf and "
-            "ekf:truncate=False), so the truncation claim cannot be checked."
-        )
+        return _NO_SCENARIO["truncation"]
     on, off = truncation_pairs(trials, scenario)[0]
     return PlannedClaim("truncation", Claim("truncation", scenario, off, on, "position_rmse", "less"))
 
