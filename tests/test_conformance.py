@@ -15,35 +15,13 @@ from scipy import stats
 
 from filter_zoo import estimators
 from filter_zoo.estimators import Estimate, Model, Particles, UniformPrior
+from filter_zoo.estimators import checks as kit
 from filter_zoo.estimators.checks import (
     QUICK_STEPS,
     CheckSkipped,
     ConformanceError,
     all_checks,
-    check_bad_input_rejected,
-    check_class_attributes,
-    check_clone_behaves_like_original,
-    check_clone_is_fresh,
-    check_constructor_stores_params,
-    check_covariance_symmetric_psd,
-    check_diagnostics,
-    check_estimate_not_aliased,
-    check_estimate_shapes_and_types,
     check_estimator,
-    check_gaussian_prior,
-    check_heading_wrapped,
-    check_inf_and_max_range_readings,
-    check_inputs_not_mutated,
-    check_measurements_matter,
-    check_no_global_random_state,
-    check_particles,
-    check_predict_grows_uncertainty,
-    check_reset_restarts,
-    check_same_seed_reproducible,
-    check_seed_dependence,
-    check_tracks_small_run,
-    check_tracks_straight_run,
-    check_uniform_prior,
     parametrize_with_checks,
     replay,
     small_recording,
@@ -318,59 +296,71 @@ class CloneReturnsSelf(DeadReckoning):
 
 
 BROKEN = [
-    (AsymmetricCovariance, check_covariance_symmetric_psd, ["is not symmetric", "symmetrise"]),
-    (IndefiniteCovariance, check_covariance_symmetric_psd, ["not positive semi-definite", "nearest_positive_definite"]),
-    (UnwrappedHeading, check_heading_wrapped, ["outside (-pi, pi]", "wrap_angle"]),
-    (MutatesRanges, check_inputs_not_mutated, ["update() changed the ranges it was given", "copy"]),
+    (AsymmetricCovariance, kit.check_covariance_symmetric_psd, ["is not symmetric", "symmetrise"]),
+    (
+        IndefiniteCovariance,
+        kit.check_covariance_symmetric_psd,
+        ["not positive semi-definite", "nearest_positive_definite"],
+    ),
+    (UnwrappedHeading, kit.check_heading_wrapped, ["outside (-pi, pi]", "wrap_angle"]),
+    (MutatesRanges, kit.check_inputs_not_mutated, ["update() changed the ranges it was given", "copy"]),
     (
         KeepsCallersRanges,
-        check_inputs_not_mutated,
+        kit.check_inputs_not_mutated,
         ["overwriting a ranges array after update() changed later estimates"],
     ),
-    (IgnoresSeed, check_seed_dependence, ["tagged stochastic=True but two different seeds gave identical", "self.rng"]),
-    (UsesGlobalRandom, check_no_global_random_state, ["global numpy.random state changed", "self.rng"]),
-    (UsesGlobalRandom, check_same_seed_reproducible, ["two runs with the same seed differ", "never np.random"]),
+    (
+        IgnoresSeed,
+        kit.check_seed_dependence,
+        ["tagged stochastic=True but two different seeds gave identical", "self.rng"],
+    ),
+    (UsesGlobalRandom, kit.check_no_global_random_state, ["global numpy.random state changed", "self.rng"]),
+    (UsesGlobalRandom, kit.check_same_seed_reproducible, ["two runs with the same seed differ", "never np.random"]),
     (
         ClaimsDeterministic,
-        check_seed_dependence,
+        kit.check_seed_dependence,
         ["tagged stochastic=False but different seeds gave different estimates"],
     ),
-    (NaNOnInfiniteReadings, check_inf_and_max_range_readings, ["is not finite", "all inf", "recover"]),
-    (ConstructorDoesWork, check_constructor_stores_params, ["set attributes ['_mean']", "_reset(prior)"]),
-    (ConvertsParameter, check_constructor_stores_params, ["not the object passed", "store the argument unchanged"]),
-    (ParameterWithoutDefault, check_class_attributes, ["'noise_scale' has no default", "make(name, model)"]),
+    (NaNOnInfiniteReadings, kit.check_inf_and_max_range_readings, ["is not finite", "all inf", "recover"]),
+    (ConstructorDoesWork, kit.check_constructor_stores_params, ["set attributes ['_mean']", "_reset(prior)"]),
+    (ConvertsParameter, kit.check_constructor_stores_params, ["not the object passed", "store the argument unchanged"]),
+    (ParameterWithoutDefault, kit.check_class_attributes, ["'noise_scale' has no default", "make(name, model)"]),
     (
         StochasticNotABool,
-        check_class_attributes,
+        kit.check_class_attributes,
         ["tags are invalid", "stochastic must be True, False or None, got 'sometimes'"],
     ),
-    (AliasedEstimate, check_estimate_not_aliased, ["writing into a returned Estimate changed", "copies"]),
-    (LeaksStateAcrossRuns, check_reset_restarts, ["differs from the same run on a fresh instance", "_reset"]),
+    (AliasedEstimate, kit.check_estimate_not_aliased, ["writing into a returned Estimate changed", "copies"]),
+    (LeaksStateAcrossRuns, kit.check_reset_restarts, ["differs from the same run on a fresh instance", "_reset"]),
     (
         RetunesItselfOnReset,
-        check_clone_behaves_like_original,
+        kit.check_clone_behaves_like_original,
         ["a clone of a used estimator behaves differently", "keep state in _reset"],
     ),
-    (SkipsValidation, check_bad_input_rejected, ["update with one reading too many was accepted", "ValueError"]),
+    (SkipsValidation, kit.check_bad_input_rejected, ["update with one reading too many was accepted", "ValueError"]),
     (
         CountsBeforeValidating,
-        check_bad_input_rejected,
+        kit.check_bad_input_rejected,
         ["no longer matches an identical twin", "before touching state"],
     ),
-    (VagueErrors, check_bad_input_rejected, ["does not name 'ranges'"]),
-    (IgnoresPrior, check_gaussian_prior, ["prior standard deviations from the prior mean", "prior.sample"]),
-    (OverconfidentUniform, check_uniform_prior, ["claims knowledge it does not have", "moment-matched"]),
+    (VagueErrors, kit.check_bad_input_rejected, ["does not name 'ranges'"]),
+    (IgnoresPrior, kit.check_gaussian_prior, ["prior standard deviations from the prior mean", "prior.sample"]),
+    (OverconfidentUniform, kit.check_uniform_prior, ["claims knowledge it does not have", "moment-matched"]),
     (
         IgnoresOdometry,
-        check_tracks_straight_run,
+        kit.check_tracks_straight_run,
         ["mean position error is", "x the larger of the reference EKF's", "Detected cause: the estimate barely moves"],
     ),
-    (TurnsTheWrongWay, check_tracks_small_run, ["turning both ways", "Detected cause: the turn direction is reversed"]),
-    (ShrinksWhenPredicting, check_predict_grows_uncertainty, ["shrank the position covariance", "model.odometry"]),
-    (RowVectorMean, check_estimate_shapes_and_types, ["has shape (1, 3), not (3,)"]),
-    (UnnormalisedParticles, check_particles, ["not a normalised distribution (sum 4", "logsumexp"]),
-    (TextDiagnostics, check_diagnostics, ["'mode': 'dead reckoning' is not a string mapped to a finite number"]),
-    (CloneReturnsSelf, check_clone_is_fresh, ["not a new CloneReturnsSelf", "do not override clone"]),
+    (
+        TurnsTheWrongWay,
+        kit.check_tracks_small_run,
+        ["turning both ways", "Detected cause: the turn direction is reversed"],
+    ),
+    (ShrinksWhenPredicting, kit.check_predict_grows_uncertainty, ["shrank the position covariance", "model.odometry"]),
+    (RowVectorMean, kit.check_estimate_shapes_and_types, ["has shape (1, 3), not (3,)"]),
+    (UnnormalisedParticles, kit.check_particles, ["not a normalised distribution (sum 4", "logsumexp"]),
+    (TextDiagnostics, kit.check_diagnostics, ["'mode': 'dead reckoning' is not a string mapped to a finite number"]),
+    (CloneReturnsSelf, kit.check_clone_is_fresh, ["not a new CloneReturnsSelf", "do not override clone"]),
 ]
 
 
@@ -416,16 +406,16 @@ def test_an_estimator_that_raises_is_reported_with_the_check_and_the_exception()
     with pytest.raises(
         ConformanceError, match=r"\[CrashesOnUpdate\] check_gaussian_prior: the estimator raised KeyError: 'beam table'"
     ):
-        check_gaussian_prior(CrashesOnUpdate)
+        kit.check_gaussian_prior(CrashesOnUpdate)
 
 
 def test_things_that_are_not_estimators_are_refused_with_advice():
     with pytest.raises(ConformanceError, match="is not a subclass of filter_zoo.estimators.Estimator.*How to fix"):
-        check_heading_wrapped(dict)
+        kit.check_heading_wrapped(dict)
     with pytest.raises(ConformanceError, match="the factory returned 42"):
-        check_heading_wrapped(lambda: 42)
+        kit.check_heading_wrapped(lambda: 42)
     with pytest.raises(ValueError, match="unknown estimator 'no-such-filter'"):
-        check_heading_wrapped("no-such-filter")
+        kit.check_heading_wrapped("no-such-filter")
 
 
 def test_parametrize_with_checks_builds_one_readable_case_per_estimator_and_check():
@@ -582,7 +572,7 @@ class UntaggedDeadReckoning(DeadReckoning):
 
 def test_dead_reckoning_without_its_tag_is_told_it_does_not_use_its_measurements():
     with pytest.raises(ConformanceError) as failure:
-        check_measurements_matter(UntaggedDeadReckoning)
+        kit.check_measurements_matter(UntaggedDeadReckoning)
     message = str(failure.value)
     assert "dead reckoning ends" in message
     assert "Detected cause: the filter does not use its measurements" in message
@@ -591,7 +581,7 @@ def test_dead_reckoning_without_its_tag_is_told_it_does_not_use_its_measurements
 
 def test_tagged_dead_reckoning_skips_the_measurement_check_and_the_report_says_so():
     with pytest.raises(CheckSkipped, match="tagged uses_measurements=False"):
-        check_measurements_matter(DeadReckoning)
+        kit.check_measurements_matter(DeadReckoning)
     report = check_estimator(DeadReckoning)
     outcomes = {result.check: result.outcome for result in report.results}
     assert outcomes["check_measurements_matter"] == "skipped"
@@ -600,20 +590,20 @@ def test_tagged_dead_reckoning_skips_the_measurement_check_and_the_report_says_s
 
 @pytest.mark.parametrize("name", ["ekf", "pf"])
 def test_built_in_filters_pull_an_offset_prior_back(name):
-    check_measurements_matter(name)
+    kit.check_measurements_matter(name)
 
 
 def test_a_textbook_ungated_ekf_from_the_readme_is_told_about_outlier_beams():
     """The straight run passes; the turning run fails, and the message names grazing beams and the gate."""
-    check_tracks_straight_run(TextbookEKF)
+    kit.check_tracks_straight_run(TextbookEKF)
     with pytest.raises(ConformanceError) as failure:
-        check_tracks_small_run(TextbookEKF)
+        kit.check_tracks_small_run(TextbookEKF)
     message = str(failure.value)
     assert "Detected cause: outlier beams" in message
     assert "chi2.ppf(0.99, 1)" in message
     assert "sign" not in message  # the turn direction is not blamed
     # The suggested fix, a per-beam chi-square(1) gate at 0.99, makes it pass.
-    check_tracks_small_run(lambda: TextbookEKF(Model(), gate=float(stats.chi2.ppf(0.99, 1))))
+    kit.check_tracks_small_run(lambda: TextbookEKF(Model(), gate=float(stats.chi2.ppf(0.99, 1))))
 
 
 def test_tracking_tolerances_come_from_the_references_on_the_same_recording():
@@ -635,7 +625,7 @@ class CrashesInPredict(DeadReckoning):
 
 def test_a_crash_shows_its_type_message_and_the_estimators_own_line_without_an_unrelated_hint():
     with pytest.raises(ConformanceError) as failure:
-        check_clone_is_fresh(CrashesInPredict)
+        kit.check_clone_is_fresh(CrashesInPredict)
     message = str(failure.value)
     assert "the estimator raised IndexError: list index out of range" in message
     line = inspect.getsourcelines(CrashesInPredict._predict)[1] + 2
@@ -685,6 +675,6 @@ class ClaimsParticles(DeadReckoning):
 
 def test_the_kit_reads_declared_constraints_and_tags():
     with pytest.raises(ConformanceError, match="default parameters fail their own declared constraints.*noise_scale"):
-        check_class_attributes(DefaultFailsItsConstraint)
+        kit.check_class_attributes(DefaultFailsItsConstraint)
     with pytest.raises(ConformanceError, match="tagged holds_particles=True but particles is None"):
-        check_particles(ClaimsParticles)
+        kit.check_particles(ClaimsParticles)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from office_world import office_model
 
 from filter_zoo.estimators import registry
 from filter_zoo.estimators.checks import (
@@ -22,22 +23,7 @@ from filter_zoo.estimators.checks import (
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.models import OdometryMotionModel
 from filter_zoo.world.arena import Cylinder
-from filter_zoo.world.lidar import lds_360
-from filter_zoo.world.likelihood import LikelihoodFieldModel
-from filter_zoo.world.maps.office import office_grid
 from filter_zoo.world.maps.polygon import PolygonMap
-from filter_zoo.world.noise import GaussianRangeNoise
-
-
-def office_model() -> Model:
-    """The office grid, the 360-beam scan (60 beams scored, amcl's subsampling) and amcl's likelihood field."""
-    grid, lidar = office_grid(), lds_360()
-    return Model(
-        arena=grid,
-        rangefinder=lidar.rangefinder(GaussianRangeNoise(0.05)),
-        measurement=LikelihoodFieldModel(grid, lidar),
-    )
-
 
 OFFICE = office_model()
 QUICK_ON_THE_OFFICE = ("ekf", "pf-seed")

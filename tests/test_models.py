@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from office_world import office_model
 from scipy import stats
 
 from filter_zoo.estimators import registry
@@ -256,15 +257,6 @@ def test_a_gaussian_filter_refuses_a_model_without_a_gaussian_form() -> None:
 
 
 # --------------------------------------------------------------------- the likelihood field and grids
-def office_model() -> Model:
-    grid, lidar = office_grid(), lds_360()
-    return Model(
-        arena=grid,
-        rangefinder=lidar.rangefinder(GaussianRangeNoise(0.05)),
-        measurement=LikelihoodFieldModel(grid, lidar),
-    )
-
-
 def test_the_likelihood_field_residual_form_has_the_distance_fields_gradient() -> None:
     model = office_model()
     assert isinstance(model.measurement_model, FieldMeasurementModel)
