@@ -22,14 +22,7 @@ from typing import IO
 import numpy as np
 
 from filter_zoo.world.files import atomic_write
-from filter_zoo.world.logs.streams import (
-    LogError,
-    LogStreams,
-    PoseStream,
-    ScanStream,
-    check_pose_stream,
-    check_scan_stream,
-)
+from filter_zoo.world.logs.streams import LogError, LogStreams, PoseStream, ScanStream
 
 SCAN_COLUMNS = ("stamp", "angle_min", "angle_increment", "range_min", "range_max")
 POSE_COLUMNS = ("stamp", "x", "y", "yaw")
@@ -58,9 +51,7 @@ def _read_poses(path: Path, what: str) -> PoseStream:
         values = table[list(POSE_COLUMNS)].to_numpy(dtype=float)
     except ValueError as error:
         raise LogError(f"{path}: the {what} CSV holds a non-numeric value ({error})") from None
-    stream = PoseStream(values[:, 0].copy(), values[:, 1:].copy())
-    check_pose_stream(stream, what, str(path))
-    return stream
+    return PoseStream(values[:, 0].copy(), values[:, 1:].copy()).checked(what, str(path))
 
 
 def read_csv_log(
@@ -87,8 +78,7 @@ def read_csv_log(
     changed = np.flatnonzero(np.any(description[:, 1:] != description[0, 1:], axis=1))
     if changed.size:
         raise LogError(f"{scans}: row {int(changed[0]) + 1} changes the beam layout of the first row")
-    stream = ScanStream(description[:, 0].copy(), ranges, *map(float, description[0, 1:]))
-    check_scan_stream(stream, str(scans))
+    stream = ScanStream(description[:, 0].copy(), ranges, *map(float, description[0, 1:])).checked(str(scans))
     odometry_stream = _read_poses(Path(odometry), "odometry")
     truth_stream = _read_poses(Path(truth), "ground-truth") if truth is not None else None
     return LogStreams(stream, odometry_stream, truth_stream, np.asarray(laser_offset, dtype=float), str(scans))

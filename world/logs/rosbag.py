@@ -12,14 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from filter_zoo.world.logs.streams import (
-    LogError,
-    LogStreams,
-    PoseStream,
-    ScanStream,
-    check_pose_stream,
-    check_scan_stream,
-)
+from filter_zoo.world.logs.streams import LogError, LogStreams, PoseStream, ScanStream
 
 SCAN_TYPE = "sensor_msgs/msg/LaserScan"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
@@ -209,14 +202,13 @@ def read_bag(
     def seconds(stamps: list[int]) -> np.ndarray:
         return (np.asarray(stamps, dtype=np.int64) - origin) * 1e-9
 
-    scan_stream = ScanStream(seconds(scan_stamps), np.vstack(scans), *scan_meta)
-    check_scan_stream(scan_stream, source)
+    scan_stream = ScanStream(seconds(scan_stamps), np.vstack(scans), *scan_meta).checked(source)
     odometry = PoseStream(seconds(streams[odom_topic][0]), np.asarray(streams[odom_topic][1], dtype=float))
-    check_pose_stream(odometry, "odometry", source)
+    odometry = odometry.checked("odometry", source)
     truth = None
     if truth_topic:
         truth = PoseStream(seconds(streams[truth_topic][0]), np.asarray(streams[truth_topic][1], dtype=float))
-        check_pose_stream(truth, "ground-truth", source)
+        truth = truth.checked("ground-truth", source)
     if laser_offset is None:
         laser_offset = static.get(laser_frame or scan_frame, (0.0, 0.0, 0.0))
     return LogStreams(scan_stream, odometry, truth, np.asarray(laser_offset, dtype=float), source, origin * 1e-9)

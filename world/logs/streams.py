@@ -42,6 +42,11 @@ class ScanStream:
         """Beam angles (rad), shape (B,)."""
         return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[1])
 
+    def checked(self, source: str) -> ScanStream:
+        """This stream, once :func:`check_scan_stream` accepts it (``LogError`` naming ``source`` otherwise)."""
+        check_scan_stream(self, source)
+        return self
+
 
 @dataclass(frozen=True)
 class PoseStream:
@@ -49,6 +54,11 @@ class PoseStream:
 
     stamps: np.ndarray
     poses: np.ndarray
+
+    def checked(self, what: str, source: str) -> PoseStream:
+        """This stream, once :func:`check_pose_stream` accepts it (``LogError`` naming ``what`` and ``source``)."""
+        check_pose_stream(self, what, source)
+        return self
 
 
 @dataclass(frozen=True)
