@@ -49,6 +49,14 @@ OBSTACLE_HEIGHT = 0.5
 SENSOR_HEIGHT = 0.05
 
 
+def below_obstacles(sensor_height: float) -> float:
+    """``sensor_height`` as a float, once checked positive and below :data:`OBSTACLE_HEIGHT` (``ValueError`` if not)."""
+    require_positive("sensor_height", sensor_height)
+    if sensor_height >= OBSTACLE_HEIGHT:
+        raise ValueError(f"sensor_height must be below the obstacle height {OBSTACLE_HEIGHT}, got {sensor_height!r}")
+    return float(sensor_height)
+
+
 @contextlib.contextmanager
 def _silenced_c_output() -> Iterator[None]:
     """Send C-level writes to stdout and stderr to /dev/null for the duration."""
@@ -233,14 +241,10 @@ class Scene(BulletWorld):
         rangefinder = Rangefinder() if rangefinder is None else rangefinder
         if not isinstance(rangefinder, Rangefinder):
             raise ValueError(f"rangefinder must be a Rangefinder or None, got {rangefinder!r}")
-        require_positive("sensor_height", sensor_height)
-        if sensor_height >= OBSTACLE_HEIGHT:
-            raise ValueError(
-                f"sensor_height must be below the obstacle height {OBSTACLE_HEIGHT}, got {sensor_height!r}"
-            )
+        sensor_height = below_obstacles(sensor_height)
         self.arena = arena
         self.rangefinder = rangefinder
-        self.sensor_height = float(sensor_height)
+        self.sensor_height = sensor_height
         self._client = self._connect()
         self.wall_ids, self.cylinder_ids = self._build_obstacles()
         self.robot_id = self._build_robot(self.arena.robot_radius, self.arena.centre)

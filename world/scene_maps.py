@@ -26,7 +26,15 @@ from scipy import ndimage
 from filter_zoo.world.arena import Arena
 from filter_zoo.world.maps.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from filter_zoo.world.maps.polygon import PolygonMap
-from filter_zoo.world.scene import OBSTACLE_HEIGHT, SENSOR_HEIGHT, BulletWorld, Scene, _silenced_c_output, pybullet
+from filter_zoo.world.scene import (
+    OBSTACLE_HEIGHT,
+    SENSOR_HEIGHT,
+    BulletWorld,
+    Scene,
+    _silenced_c_output,
+    below_obstacles,
+    pybullet,
+)
 from filter_zoo.world.validation import require_positive
 
 #: Thickness (m) of the box that stands for a zero-thickness wall segment: rays hit it half of this early.
@@ -73,13 +81,9 @@ class MapScene(BulletWorld):
     def __init__(self, world_map: OccupancyGrid | PolygonMap, sensor_height: float = SENSOR_HEIGHT):
         if not isinstance(world_map, (OccupancyGrid, PolygonMap)):
             raise ValueError(f"world_map must be an OccupancyGrid or a PolygonMap, got {type(world_map).__name__}")
-        require_positive("sensor_height", sensor_height)
-        if sensor_height >= OBSTACLE_HEIGHT:
-            raise ValueError(
-                f"sensor_height must be below the obstacle height {OBSTACLE_HEIGHT}, got {sensor_height!r}"
-            )
+        sensor_height = below_obstacles(sensor_height)
         self.map = world_map
-        self.sensor_height = float(sensor_height)
+        self.sensor_height = sensor_height
         self._client = self._connect()
         boxes, cylinders = self._obstacles()
         client = self._require_client()
