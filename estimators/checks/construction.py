@@ -8,6 +8,7 @@ from filter_zoo.estimators.checks.framework import (
     Subject,
     conformance_check,
     fail,
+    require_refused_before_reset,
     small_run,
 )
 
@@ -164,17 +165,9 @@ def check_clone_is_fresh(subject: Subject, name: str, quick: bool) -> None:
             f"a clone of a used estimator carries attributes {sorted(set(vars(clone)) - set(vars(fresh)))}",
             "do not copy state in clone; it must be as fresh as a newly built estimator.",
         )
-    try:
-        clone.estimate()
-    except RuntimeError:
-        pass
-    else:
-        raise fail(
-            subject.label,
-            name,
-            "estimate() on a clone that was never reset did not raise RuntimeError",
-            "do not override the public estimate(); it refuses to run before reset(prior, rng).",
-        )
+    require_refused_before_reset(
+        subject, name, clone.estimate, "estimate() on a clone that was never reset", "estimate"
+    )
     parameters = estimator.parameter_names()
     if parameters:
         first = parameters[0]

@@ -7,12 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from filter_zoo.estimators.checks.framework import (
-    Subject,
-    conformance_check,
-    fail,
-    small_run,
-)
+from filter_zoo.estimators.checks.framework import Subject, conformance_check, fail, small_run
 from filter_zoo.estimators.checks.recordings import (
     DT,
     QUICK_STEPS,

@@ -211,15 +211,45 @@ def first_difference(first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndar
     return f"first difference at estimate {step}: mean {first[0][step].tolist()} vs {second[0][step].tolist()}"
 
 
+def require_same(
+    subject: Subject,
+    name: str,
+    first: tuple[np.ndarray, np.ndarray],
+    second: tuple[np.ndarray, np.ndarray],
+    problem: str,
+    fix: str,
+) -> None:
+    """Fail check ``name`` unless two runs' ``(means, covs)`` are bit-identical; the message says where they differ."""
+    if not same(first, second):
+        raise fail(subject.label, name, f"{problem}; {first_difference(first, second)}", fix)
+
+
+def require_refused_before_reset(
+    subject: Subject, name: str, call: Callable[[], object], what: str, method: str
+) -> None:
+    """Fail check ``name`` unless ``call()`` raises ``RuntimeError``: the public ``method`` refuses to run before reset."""
+    try:
+        call()
+    except RuntimeError:
+        return
+    raise fail(
+        subject.label,
+        name,
+        f"{what} did not raise RuntimeError",
+        f"do not override the public {method}(); it refuses to run before reset(prior, rng).",
+    )
+
+
 def require_reproducible(subject: Subject, name: str) -> None:
     """Checks that compare an estimator with a twin need equal seeds to give equal runs."""
     first = small_run(subject.build(), quick=True)
     second = small_run(subject.build(), quick=True)
-    if not same(first, second):
-        raise fail(
-            subject.label,
-            name,
-            "two fresh instances with the same seed already differ, so this check cannot compare the "
-            f"estimator with an identical twin; {first_difference(first, second)}",
-            "make runs reproducible first (see check_same_seed_reproducible): draw all randomness from self.rng.",
-        )
+    require_same(
+        subject,
+        name,
+        first,
+        second,
+        "two fresh instances with the same seed already differ, so this check cannot compare the "
+        "estimator with an identical twin",
+        "make runs reproducible first (see check_same_seed_reproducible): draw all randomness from self.rng.",
+    )

@@ -13,17 +13,11 @@ from filter_zoo.estimators.checks.framework import (
     Subject,
     conformance_check,
     fail,
+    require_refused_before_reset,
     require_reproducible,
     small_run,
 )
-from filter_zoo.estimators.checks.recordings import (
-    DT,
-    QUICK_STEPS,
-    RUN_SEED,
-    open_pose,
-    small_recording,
-    tight_prior,
-)
+from filter_zoo.estimators.checks.recordings import DT, QUICK_STEPS, RUN_SEED, open_pose, small_recording, tight_prior
 from filter_zoo.estimators.interface import Estimate, Estimator
 from filter_zoo.estimators.priors import GaussianPrior, Prior, UniformPrior
 
@@ -156,17 +150,9 @@ def check_bad_input_rejected(subject: Subject, name: str, quick: bool) -> None:
     estimator = subject.build()
     recording = small_recording(estimator.model)
     prior = tight_prior(recording.poses[0], 0.05, 0.05)
-    try:
-        estimator.predict(0.1, 0.0, DT)
-    except RuntimeError:
-        pass
-    else:
-        raise fail(
-            subject.label,
-            name,
-            "predict() before reset() did not raise RuntimeError",
-            "do not override the public predict(); it refuses to run before reset(prior, rng).",
-        )
+    require_refused_before_reset(
+        subject, name, lambda: estimator.predict(0.1, 0.0, DT), "predict() before reset()", "predict"
+    )
     require_reproducible(subject, name)
     twin = subject.build()
     for instance in (estimator, twin):

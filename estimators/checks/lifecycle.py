@@ -9,18 +9,12 @@ from filter_zoo.estimators.checks.framework import (
     Subject,
     conformance_check,
     fail,
-    first_difference,
     require_reproducible,
+    require_same,
     same,
     small_run,
 )
-from filter_zoo.estimators.checks.recordings import (
-    DT,
-    OTHER_RUN_SEED,
-    RUN_SEED,
-    straight_start,
-    tight_prior,
-)
+from filter_zoo.estimators.checks.recordings import DT, OTHER_RUN_SEED, RUN_SEED, straight_start, tight_prior
 from filter_zoo.estimators.priors import UniformPrior
 
 
@@ -32,13 +26,14 @@ def check_reset_restarts(subject: Subject, name: str, quick: bool) -> None:
     small_run(used, quick, seed=OTHER_RUN_SEED, prior=UniformPrior())
     again = small_run(used, quick)
     fresh = small_run(subject.build(), quick)
-    if not same(again, fresh):
-        raise fail(
-            subject.label,
-            name,
-            f"a run after an earlier run differs from the same run on a fresh instance; {first_difference(again, fresh)}",
-            "make every piece of run state in _reset, not lazily on first use or in the constructor.",
-        )
+    require_same(
+        subject,
+        name,
+        again,
+        fresh,
+        "a run after an earlier run differs from the same run on a fresh instance",
+        "make every piece of run state in _reset, not lazily on first use or in the constructor.",
+    )
 
 
 @conformance_check
@@ -51,13 +46,14 @@ def check_clone_behaves_like_original(subject: Subject, name: str, quick: bool) 
     reference = small_run(clone_before, quick)
     clone_after = clone_before.clone()
     repeated = small_run(clone_after, quick)
-    if not same(reference, repeated):
-        raise fail(
-            subject.label,
-            name,
-            f"a clone of a used estimator behaves differently from the estimator; {first_difference(reference, repeated)}",
-            "clone must give a fresh estimator: keep state in _reset, parameters in the constructor.",
-        )
+    require_same(
+        subject,
+        name,
+        reference,
+        repeated,
+        "a clone of a used estimator behaves differently from the estimator",
+        "clone must give a fresh estimator: keep state in _reset, parameters in the constructor.",
+    )
     built = subject.build()
     if not same(reference, small_run(built, quick)):
         raise fail(

@@ -7,19 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from filter_zoo.estimators.checks.framework import (
-    Subject,
-    conformance_check,
-    fail,
-    first_difference,
-    same,
-    small_run,
-)
-from filter_zoo.estimators.checks.recordings import (
-    OTHER_RUN_SEED,
-    RUN_SEED,
-    small_recording,
-)
+from filter_zoo.estimators.checks.framework import Subject, conformance_check, fail, require_same, same, small_run
+from filter_zoo.estimators.checks.recordings import OTHER_RUN_SEED, RUN_SEED, small_recording
 from filter_zoo.estimators.priors import UniformPrior
 
 
@@ -28,14 +17,15 @@ def check_same_seed_reproducible(subject: Subject, name: str, quick: bool) -> No
     """Two fresh instances reset with equal seeds give bit-identical estimate sequences."""
     first = small_run(subject.build(), quick)
     second = small_run(subject.build(), quick)
-    if not same(first, second):
-        raise fail(
-            subject.label,
-            name,
-            f"two runs with the same seed differ; {first_difference(first, second)}",
-            "draw all randomness from self.rng (never np.random.<fn>, random, time or unseeded "
-            "default_rng()), and avoid iteration over sets or dicts keyed by ids.",
-        )
+    require_same(
+        subject,
+        name,
+        first,
+        second,
+        "two runs with the same seed differ",
+        "draw all randomness from self.rng (never np.random.<fn>, random, time or unseeded "
+        "default_rng()), and avoid iteration over sets or dicts keyed by ids.",
+    )
 
 
 @conformance_check
@@ -55,11 +45,13 @@ def check_seed_dependence(subject: Subject, name: str, quick: bool) -> None:
             "draw the randomness from self.rng (reset's generator), not from a generator made in the "
             "constructor or a fixed seed; or tag it stochastic=False if the filter is deterministic.",
         )
-    if not declared and not same(first, second):
-        raise fail(
-            subject.label,
+    if not declared:
+        require_same(
+            subject,
             name,
-            f"it is tagged stochastic=False but different seeds gave different estimates; {first_difference(first, second)}",
+            first,
+            second,
+            "it is tagged stochastic=False but different seeds gave different estimates",
             "tag it stochastic=True, since the output depends on the generator.",
         )
 
