@@ -14,7 +14,7 @@ changes no other stream, and every estimator of a run sees the same recording
 (simulated once, stored, and loaded back from its file before any estimator
 runs on it). The root seed and the keys are stored in ``sweep.json``.
 
-Execution. Work goes to a ``concurrent.futures`` executor: in-process
+Execution (:mod:`filter_zoo.comparisons.executors`). Work goes to a ``concurrent.futures`` executor: in-process
 (``workers=1``), a ``ProcessPoolExecutor`` (``workers`` processes, default
 ``os.cpu_count()``; see :func:`start_method` for ``fork`` or ``spawn``), or a
 Dask cluster (``scheduler="tcp://host:port"``, through
@@ -58,17 +58,13 @@ with only what a trial needs.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import signal
 import sys
-import threading
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from collections.abc import Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +73,13 @@ from tqdm import tqdm
 
 from filter_zoo.comparisons.bound import average_bound, inverse_information
 from filter_zoo.comparisons.environment import package_versions
+from filter_zoo.comparisons.executors import (
+    SerialExecutor,
+    make_executor,
+    sigterm_as_interrupt,
+    start_method,
+    stop_workers,
+)
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore, dumps
 from filter_zoo.comparisons.trials import EstimatorConfig, failed_trial
@@ -121,18 +124,6 @@ __all__ = [
     "world_seed",
     "worker_start_up",
 ]
-
-
-class SerialExecutor(Executor):
-    """Runs each submitted call at once in this process (``workers=1``; easiest to debug)."""
-
-    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
-        future: Future = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as error:  # noqa: BLE001 - handed to the caller through the future
-            future.set_exception(error)
-        return future
 
 
 # ---------------------------------------------------------------- configuration
@@ -189,85 +180,6 @@ def _merged_config(
 def _plain(data: Any) -> Any:
     """What JSON would give back (so a stored and a fresh configuration compare equal)."""
     return json.loads(dumps(data))
-
-
-def make_executor(workers: int | None = None, scheduler: str | None = None) -> tuple[Executor, Callable[[], None]]:
-    """The executor a sweep runs on (see the module docstring) and how to close it."""
-    if scheduler is not None:
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise ValueError("--scheduler needs Dask: pip install 'filter-zoo[dask]'") from None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as error:
-            raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {error}") from None
-        executor = client.get_executor()
-
-        def close_client() -> None:
-            executor.shutdown(wait=True)
-            client.close()
-
-        return executor, close_client
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    if workers == 1:
-        serial = SerialExecutor()
-        return serial, lambda: serial.shutdown(wait=True, cancel_futures=True)
-    method = start_method()
-    pool = ProcessPoolExecutor(
-        workers, mp_context=get_context(method), initializer=die_with_parent, initargs=(os.getpid(),)
-    )
-    if method == "fork":
-        # A fork pool starts all its workers at the first submit, before its own manager thread: do it now,
-        # while this process still runs a single thread (a progress bar starts a monitor thread later).
-        pool.submit(int).result()
-    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
-
-
-def start_method() -> str:
-    """How process-pool workers start: ``fork`` where it is safe, else ``spawn``.
-
-    A forked worker is ready at once, with every module and compiled kernel
-    this process has loaded; a spawned one first re-imports the package and
-    reloads its kernels from numba's cache (about 1.6 s of CPU per worker, the
-    bench's ``sweep_scaling`` case shows it), which on a short sweep costs
-    more than the second worker gains. Forking is unsafe when another thread
-    may hold a lock at that moment (Dask's, a user's), so ``fork`` is used
-    only on Linux and only while this process runs a single Python thread.
-    Results do not depend on it: workers get their inputs and seeds from the
-    tasks, never from inherited state.
-    """
-    if sys.platform.startswith("linux") and threading.active_count() == 1:
-        return "fork"
-    return "spawn"
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """Inside the block, ``SIGTERM`` raises ``KeyboardInterrupt``: the sweep stops as on Ctrl-C, resumably."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-def _stop_workers(executor: Executor) -> None:
-    # On an interrupt the trials in flight are abandoned (they are redone on resume), so the
-    # workers are ended now rather than waited for; shutdown then finds them gone.
-    processes = getattr(executor, "_processes", None) or {}
-    for process in list(processes.values()):
-        if process.is_alive():
-            process.terminate()
 
 
 # ---------------------------------------------------------------- checks before any trial
@@ -393,7 +305,7 @@ def run_sweep(
             estimator.check(model)
     store = ResultsStore(out)
     store.check_writable()
-    with store.lock(), _sigterm_as_interrupt():
+    with store.lock(), sigterm_as_interrupt():
         _run_locked(
             store,
             scenarios,
@@ -497,7 +409,7 @@ def _run_locked(
         for future in futures:
             future.cancel()
         if own_pool:
-            _stop_workers(executor)
+            stop_workers(executor)
         raise
     finally:
         close()

@@ -465,3 +465,19 @@ def run_trial(
         update_wall=timings["update_wall"],
         update_cpu=timings["update_cpu"],
     )
+
+
+def split_estimators(text: str) -> list[EstimatorConfig]:
+    """Parse a comma-separated estimator list: ``name``, ``name:key=value,key=value``, ``module:Class``, ...
+
+    A token with ``=`` but no ``:`` before it continues the previous spec's parameters.
+    """
+    specs: list[str] = []
+    for token in (part.strip() for part in text.split(",")):
+        if not token:
+            raise ValueError(f"empty estimator in {text!r}")
+        if specs and "=" in token and ":" not in token.split("=", 1)[0]:
+            specs[-1] = f"{specs[-1]},{token}"
+        else:
+            specs.append(token)
+    return [EstimatorConfig.parse(spec) for spec in specs]

@@ -14,7 +14,6 @@ from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 from filter_zoo.comparisons.scenarios import Scenario, get_scenario
-from filter_zoo.comparisons.trials import EstimatorConfig
 
 PROGRAM = "filter-zoo"
 #: Exit status of a user error.
@@ -75,19 +74,6 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
 
 
 # ---------------------------------------------------------------- estimators, scenarios, the command line
-def split_estimators(text: str) -> list[EstimatorConfig]:
-    """Parse a comma-separated estimator list (see :mod:`filter_zoo.reports.cli`)."""
-    specs: list[str] = []
-    for token in (part.strip() for part in text.split(",")):
-        if not token:
-            raise ValueError(f"empty estimator in {text!r}")
-        if specs and "=" in token and ":" not in token.split("=", 1)[0]:
-            specs[-1] = f"{specs[-1]},{token}"
-        else:
-            specs.append(token)
-    return [EstimatorConfig.parse(spec) for spec in specs]
-
-
 def chosen_scenarios(names: Sequence[str], duration: float | None, sensor: str | None = None) -> list[Scenario]:
     """The named scenarios (built-in or ``.toml``) with the duration and sensor overrides applied."""
     chosen = []

@@ -39,6 +39,7 @@ from pathlib import Path
 
 from filter_zoo import estimators
 from filter_zoo.comparisons.scenarios import list_scenarios
+from filter_zoo.comparisons.trials import split_estimators
 from filter_zoo.reports.arguments import (
     PROGRAM,
     USAGE_ERROR,
@@ -51,7 +52,6 @@ from filter_zoo.reports.arguments import (
     duration,
     positive_int,
     seed,
-    split_estimators,
 )
 from filter_zoo.reports.log_commands import add_log_commands
 from filter_zoo.reports.sweep_commands import (

@@ -16,7 +16,8 @@ from typing import Any
 
 from filter_zoo.comparisons.cost_split import measure_cost_split
 from filter_zoo.comparisons.scenarios import Scenario
-from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.comparisons.sweep_plan import DEFAULT_OUT, DEFAULT_SEED, sweep_plan
+from filter_zoo.comparisons.trials import EstimatorConfig, split_estimators
 from filter_zoo.reports.adaptive import BUDGET_SECONDS, budget_help
 from filter_zoo.reports.arguments import (
     PROGRAM,
@@ -28,9 +29,7 @@ from filter_zoo.reports.arguments import (
     duration,
     positive_int,
     seed,
-    split_estimators,
 )
-from filter_zoo.reports.sweep_plan import DEFAULT_OUT, DEFAULT_SEED, sweep_plan
 
 #: Columns of the table ``run`` prints when it finishes.
 _HEADLINE = (

@@ -133,8 +133,11 @@ def test_rows_are_labelled_as_documented(quick_run: tuple[int, str, dict]) -> No
 
 def test_the_sweep_breakdown_covers_every_part(quick_run: tuple[int, str, dict]) -> None:
     rows = quick_run[2]["sections"]["sweep_scaling"]["rows"]
-    # --quick runs each sweep with one run: scenarios x estimators trials.
+    # --quick runs each sweep with one run: scenarios x estimators trials; the quick report plan (in the
+    # summary) is 3 scenarios x 4 estimators plus one frontier particle count on tracking.
     assert [row["trials"] for row in rows] == [6, 6, 4, 4]
+    summary = quick_run[2]["sections"]["sweep_scaling"]["summary"]
+    assert summary["default_report_trials"] == 13 and summary["trials_per_min_default_report"] > 0
     summary = quick_run[2]["sections"]["sweep_scaling"]["summary"]
     for key in ("72", "16"):
         for part in ("simulate", "trial", "store_writes", "store_reads", "bounds", "summary", "other"):

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from filter_zoo.comparisons import runner
+from filter_zoo.comparisons import executors
 from filter_zoo.comparisons.metrics import converged_bound_rms
 from filter_zoo.comparisons.runner import estimator_seed, run_sweep, start_method, world_seed
 from filter_zoo.comparisons.scenarios import SCENARIOS, Scenario
@@ -301,10 +301,10 @@ def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path
 
 
 def test_workers_fork_only_on_linux_and_while_no_other_thread_runs(monkeypatch):
-    monkeypatch.setattr(runner.threading, "active_count", lambda: 1)
-    monkeypatch.setattr(runner.sys, "platform", "linux")
+    monkeypatch.setattr(executors.threading, "active_count", lambda: 1)
+    monkeypatch.setattr(executors.sys, "platform", "linux")
     assert start_method() == "fork"
-    monkeypatch.setattr(runner.sys, "platform", "darwin")
+    monkeypatch.setattr(executors.sys, "platform", "darwin")
     assert start_method() == "spawn"
     monkeypatch.undo()
     release = threading.Event()
@@ -319,8 +319,8 @@ def test_workers_fork_only_on_linux_and_while_no_other_thread_runs(monkeypatch):
 
 def test_a_forked_pool_is_started_before_it_is_returned(monkeypatch):
     """All workers exist when make_executor returns, so a progress bar's thread never exists at a fork."""
-    monkeypatch.setattr(runner, "start_method", lambda: "fork")
-    executor, close = runner.make_executor(2)
+    monkeypatch.setattr(executors, "start_method", lambda: "fork")
+    executor, close = executors.make_executor(2)
     try:
         assert len(executor._processes) == 2
         pids = {executor.submit(os.getpid).result() for _ in range(8)}

@@ -281,7 +281,7 @@ def test_nees_band_covers_a_consistent_filter_at_its_confidence():
 
 
 def test_sweep_plan_defaults_and_overrides():
-    from filter_zoo.reports import sweep_plan as cli
+    from filter_zoo.comparisons import sweep_plan as cli
 
     plan = cli.sweep_plan(None, None, None, quick=False)
     (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators), world = plan.passes

@@ -27,7 +27,8 @@
    with each sensor back end (scene construction included).
 7. ``sweep_scaling``: the sweeps of :data:`.sweeps.SWEEPS` with 1 and 2 workers:
    wall and CPU time, speed-up, trials per minute, and the serial run's
-   per-trial breakdown (:mod:`.sweeps`).
+   per-trial breakdown; then the default report's sweep (one run per
+   scenario) on 2 workers, for its trials per minute (:mod:`.sweeps`).
 """
 
 from __future__ import annotations
@@ -52,7 +53,13 @@ from filter_zoo.comparisons.bench.linear import (
     linear_recording,
     with_linear_model,
 )
-from filter_zoo.comparisons.bench.sweeps import SWEEPS, run_timed, serial_breakdown, worker_start_up
+from filter_zoo.comparisons.bench.sweeps import (
+    SWEEPS,
+    default_report_sweep,
+    run_timed,
+    serial_breakdown,
+    worker_start_up,
+)
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
 from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
@@ -334,6 +341,12 @@ def sweep_scaling(inputs: BenchInputs) -> dict[str, Any]:
             summary[f"{key}_{part}_cpu_ms_per_trial"] = 1e3 * seconds / trials
         accounted = sum(parts.values())
         summary[f"{key}_other_cpu_ms_per_trial"] = max(0.0, 1e3 * (serial.cpu - accounted) / trials)
+    # The default report's sweep on 2 workers, in the summary: it has no 1-worker run to be a speed-up row.
+    trials, report = default_report_sweep(2, quick)
+    summary["default_report_trials"] = float(trials)
+    summary["default_report_wall_s"] = report.wall
+    summary["trials_per_min_default_report"] = 60 * trials / report.wall
+    summary["trials_per_min_default_report_cpu"] = 60 * trials / (report.cpu / 2)
     summary.update(worker_start_up(2))
     return {
         "title": "7. Sweep scaling: 1 and 2 workers (CPU includes the workers); per-trial CPU breakdown of the serial run",

@@ -33,7 +33,8 @@ from filter_zoo.comparisons import runner
 from filter_zoo.comparisons.bench.harness import Timing, elapsed, now
 from filter_zoo.comparisons.scenarios import get_scenario
 from filter_zoo.comparisons.store import ResultsStore
-from filter_zoo.comparisons.trials import EstimatorConfig
+from filter_zoo.comparisons.sweep_plan import DEFAULT_SEED, sweep_plan
+from filter_zoo.comparisons.trials import EstimatorConfig, split_estimators
 
 #: The sweeps timed: label -> (scenarios, estimators, runs).
 SWEEPS: dict[str, tuple[tuple[str, ...], tuple[str, ...], int]] = {
@@ -72,6 +73,36 @@ def run_timed(label: str, workers: int, quick: bool) -> tuple[int, Timing]:
         runner.run_sweep(scenarios, configs, runs, 0, os.path.join(directory, "out"), workers=workers, progress=False)
         spent = Timing(time.perf_counter() - start_wall, total_cpu() - start_cpu)
     return len(scenarios) * len(configs) * runs, spent
+
+
+def default_report_sweep(workers: int, quick: bool) -> tuple[int, Timing]:
+    """Run the default report's sweep at one run per scenario into a fresh directory: its trial count and time.
+
+    Every pass of :func:`~filter_zoo.comparisons.sweep_plan.sweep_plan` (the
+    ``--quick`` plan, shortened to :data:`QUICK_SECONDS`, with ``quick``) on
+    one pool, as ``filter-zoo report`` runs them. The report's first batch
+    runs more runs of the same trials, so one run gives its trials per minute
+    in a fraction of the time.
+    """
+    plan = sweep_plan(None, None, 1, quick)
+    passes = [
+        (
+            [get_scenario(name).with_duration(QUICK_SECONDS) if quick else get_scenario(name) for name in names],
+            split_estimators(text),
+        )
+        for names, text in plan.passes
+    ]
+    with tempfile.TemporaryDirectory(prefix="filter-zoo-bench-") as directory:
+        start_wall, start_cpu = time.perf_counter(), total_cpu()
+        executor, close = runner.make_executor(workers)
+        try:
+            for scenarios, configs in passes:
+                out = os.path.join(directory, "out")
+                runner.run_sweep(scenarios, configs, 1, DEFAULT_SEED, out, executor=executor, progress=False)
+        finally:
+            close()
+        spent = Timing(time.perf_counter() - start_wall, total_cpu() - start_cpu)
+    return sum(len(scenarios) * len(configs) for scenarios, configs in passes), spent
 
 
 @contextlib.contextmanager
