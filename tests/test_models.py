@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from office_world import office_model
+from pinned_references import needs_pinned_arithmetic, pinned_runs
 from scipy import stats
 
 from filter_zoo.estimators import registry
@@ -51,23 +52,46 @@ def test_the_default_model_objects_are_the_beam_model_and_the_unicycle() -> None
     assert isinstance(model.motion_model, MotionModel)
 
 
-@pytest.mark.parametrize("name", BUILT_INS)
-def test_estimates_on_the_arena_are_those_recorded_before_the_model_objects(name: str) -> None:
-    """Bit-identical to the estimates of the code before the refactor (40 steps of the kit's small run, seed 7).
+#: The replays the pre-refactor code recorded: estimator -> priors.
+_REFERENCE_PRIORS = {name: ("tight", "uniform") if name in ("pf", "amcl") else ("tight",) for name in BUILT_INS}
 
-    The reference file was written by the pre-refactor code with this same
-    replay; a tolerance of 1e-12 leaves room only for a platform's last-bit rounding.
-    """
-    reference = np.load(REFERENCE)
+
+def reference_runs() -> dict[str, np.ndarray]:
+    """Means and covariances of every built-in over 40 steps of the kit's small run (seed 7), per prior."""
     recording = small_recording()
     priors = {"tight": tight_prior(recording.poses[0]), "uniform": UniformPrior()}
-    for prior_name, prior in priors.items():
+    out = {}
+    for name, prior_names in _REFERENCE_PRIORS.items():
+        for prior_name in prior_names:
+            means, covs = replay(
+                registry.make(name, Model()), recording, priors[prior_name], np.random.default_rng(7), steps=40
+            )
+            out[f"{name}/{prior_name}/means"], out[f"{name}/{prior_name}/covs"] = means, covs
+    return out
+
+
+@pytest.fixture(scope="module")
+def model_runs() -> dict[str, np.ndarray]:
+    return pinned_runs("test_models")
+
+
+@needs_pinned_arithmetic
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_estimates_on_the_arena_are_those_recorded_before_the_model_objects(
+    name: str, model_runs: dict[str, np.ndarray]
+) -> None:
+    """Bit-identical to the estimates of the code before the refactor (40 steps of the kit's small run, seed 7).
+
+    The reference file holds what the pre-refactor code gave with this same
+    replay, in the pinned arithmetic of :mod:`pinned_references` (rewritten
+    there when the platform pin changed, from code that still reproduced it);
+    1e-12 leaves room only for last-bit rounding.
+    """
+    reference = np.load(REFERENCE)
+    for prior_name in _REFERENCE_PRIORS[name]:
         key = f"{name}/{prior_name}"
-        if f"{key}/means" not in reference.files:
-            continue
-        means, covs = replay(registry.make(name, Model()), recording, prior, np.random.default_rng(7), steps=40)
-        np.testing.assert_allclose(means, reference[f"{key}/means"], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(covs, reference[f"{key}/covs"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(model_runs[f"{key}/means"], reference[f"{key}/means"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(model_runs[f"{key}/covs"], reference[f"{key}/covs"], rtol=0, atol=1e-12)
 
 
 def test_the_unicycle_motion_model_samples_as_the_particle_filters_did() -> None:

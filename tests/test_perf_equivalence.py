@@ -5,18 +5,20 @@ and the final counters, of the EKF, UKF, CKF and EnKF on a few closed-loop
 recordings from three kinds of start belief (tight, wide and the uniform prior
 of global localisation: the wide ones exercise gating, the continuity probes,
 censoring and truncation). It was written by :func:`reference_runs` on the
-code before the speed-up (``python tests/test_perf_equivalence.py --write``);
-the test checks the current code against it to 1e-12, so a faster
-implementation must be the same algorithm, beam for beam.
+code before the speed-up, in the pinned arithmetic of
+:mod:`pinned_references` (``python tests/pinned_references.py write
+test_perf_equivalence``); the test checks the current code against it to
+1e-12 in the same arithmetic, so a faster implementation must be the same
+algorithm, beam for beam.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from pinned_references import needs_pinned_arithmetic, pinned_runs
 
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
@@ -74,9 +76,10 @@ def _flat(estimator: object) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def runs() -> dict[str, np.ndarray]:
-    return reference_runs()
+    return pinned_runs("test_perf_equivalence")
 
 
+@needs_pinned_arithmetic
 @pytest.mark.parametrize("name", FILTERS)
 def test_filters_reproduce_the_reference_to_1e_12(name: str, runs: dict[str, np.ndarray]) -> None:
     reference = np.load(REFERENCE)
@@ -97,12 +100,6 @@ def test_the_reference_exercises_every_safety_rule() -> None:
     counted = dict(zip(order, totals, strict=True))
     for counter in ("gating_rejections", "beams_discontinuous", "beams_near_max_range", "truncations"):
         assert counted[counter] > 0, counter
-
-
-if __name__ == "__main__":
-    if sys.argv[1:] != ["--write"]:
-        raise SystemExit("usage: python tests/test_perf_equivalence.py --write")
-    np.savez_compressed(REFERENCE, **reference_runs())
 
 
 # ----------------------------------------------------------------- compiled particle kernels
