@@ -58,6 +58,7 @@ with only what a trial needs.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -127,14 +128,25 @@ __all__ = [
 
 
 # ---------------------------------------------------------------- configuration
-def _merged_config(
-    store: ResultsStore,
-    scenarios: Sequence[Scenario],
-    estimators: Sequence[EstimatorConfig],
-    runs: int,
-    root_seed: int,
-    command: Sequence[str] | None,
-) -> dict[str, Any]:
+@dataclasses.dataclass(frozen=True)
+class _Sweep:
+    """A checked request of :func:`run_sweep`: what to run, and the command line to record."""
+
+    scenarios: Sequence[Scenario]
+    estimators: Sequence[EstimatorConfig]
+    runs: int
+    root_seed: int
+    command: Sequence[str] | None
+
+
+def _merged_config(store: ResultsStore, sweep: _Sweep) -> dict[str, Any]:
+    scenarios, estimators, runs, root_seed, command = (
+        sweep.scenarios,
+        sweep.estimators,
+        sweep.runs,
+        sweep.root_seed,
+        sweep.command,
+    )
     existing = store.config()
     if existing and existing.get("root_seed") != root_seed:
         raise ValueError(
@@ -305,37 +317,23 @@ def run_sweep(
             estimator.check(model)
     store = ResultsStore(out)
     store.check_writable()
+    sweep = _Sweep(scenarios, estimators, int(runs), root_seed, command)
     with store.lock(), sigterm_as_interrupt():
-        _run_locked(
-            store,
-            scenarios,
-            estimators,
-            int(runs),
-            root_seed,
-            command,
-            retry_failed,
-            executor,
-            workers,
-            scheduler,
-            progress,
-        )
+        _run_locked(store, sweep, retry_failed, executor, workers, scheduler, progress)
     return store
 
 
 def _run_locked(
     store: ResultsStore,
-    scenarios: Sequence[Scenario],
-    estimators: Sequence[EstimatorConfig],
-    runs: int,
-    root_seed: int,
-    command: Sequence[str] | None,
+    sweep: _Sweep,
     retry_failed: bool,
     executor: Executor | None,
     workers: int | None,
     scheduler: str | None,
     progress: bool | None,
 ) -> None:
-    store.write_config(_merged_config(store, scenarios, estimators, runs, root_seed, command))
+    scenarios, estimators, runs, root_seed = sweep.scenarios, sweep.estimators, sweep.runs, sweep.root_seed
+    store.write_config(_merged_config(store, sweep))
     # Only the lock holder gets here, so these temporaries are a dead sweep's, never a live one's.
     _remove_stale_temporaries(store.path)
     for line in store.quarantine_damaged():
