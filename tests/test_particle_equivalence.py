@@ -1,0 +1,127 @@
+"""The particle filters give the same numbers as before their step was compiled.
+
+``tests/data/particle_reference.npz`` holds every step's mean and covariance,
+and the final counters, of ``pf``, ``amcl`` and ``pf-seed`` on closed-loop
+recordings with the three range noise models (Gaussian, Student-t, the beam
+mixture), a tight and a uniform start belief (the uniform one exercises the
+wide set, tempering and shedding), resampling at every step, and more
+particles than one :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` (the
+blocked motion and scoring). It was written by :func:`reference_runs` on the
+code before the speed-up (``python tests/test_particle_equivalence.py
+--write``); the test checks the current code against it to 1e-12, so a
+faster implementation must consume the same random stream and compute the
+same weights, particle for particle.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from filter_zoo.estimators import registry
+from filter_zoo.estimators.model import Model
+from filter_zoo.estimators.priors import GaussianPrior, UniformPrior
+from filter_zoo.world.arena import Arena
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
+from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.simulation import simulate
+
+REFERENCE = Path(__file__).parent / "data" / "particle_reference.npz"
+SEED = 21
+SECONDS = 8.0
+TOLERANCE = 1e-12
+NOISES = {
+    "gauss": GaussianRangeNoise(0.05),
+    "student": StudentTRangeNoise(0.05, 3.0),
+    "mixture": BeamMixtureNoise(),
+}
+#: (estimator, noise, prior, parameters): the runs of the reference file.
+CASES = (
+    ("pf", "gauss", "tight", {}),
+    ("pf", "gauss", "uniform", {}),
+    ("pf", "gauss", "tight", {"particle_count": 20_000, "resample_threshold": 1.0}),
+    ("pf", "student", "tight", {"particle_count": 3000}),
+    ("pf", "mixture", "tight", {"resample_threshold": 1.0}),
+    ("pf", "mixture", "uniform", {"wide_particle_count": 5000}),
+    ("amcl", "gauss", "tight", {}),
+    ("amcl", "gauss", "uniform", {}),
+    ("amcl", "mixture", "tight", {}),
+    ("pf-seed", "gauss", "tight", {}),
+    ("pf-seed", "gauss", "uniform", {}),
+)
+
+
+def _key(case: tuple) -> str:
+    name, noise, prior, params = case
+    return "-".join([name, noise, prior, *(f"{k}={v}" for k, v in sorted(params.items()))])
+
+
+def reference_runs() -> dict[str, np.ndarray]:
+    """Every case: ``{key: (K + 1, 12) means and covariances}`` and ``{key-counters: (C,)}``."""
+    arena = Arena()
+    start = arena.sample_valid(1, np.random.default_rng(SEED))[0]
+    recording = simulate(duration=SECONDS, seed=SEED, sensor="analytic", start=tuple(start))
+    intervals = np.diff(recording.times)
+    out: dict[str, np.ndarray] = {}
+    for case in CASES:
+        name, noise, prior_name, params = case
+        model = Model(arena=arena, rangefinder=Rangefinder(noise=NOISES[noise]))
+        prior = (
+            UniformPrior()
+            if prior_name == "uniform"
+            else GaussianPrior(recording.poses[0], np.diag(np.square([0.1, 0.1, 0.1])))
+        )
+        estimator = registry.make(name, model, **params)
+        estimator.reset(prior, np.random.default_rng(SEED + 1))
+        estimator.update(recording.ranges[0])
+        states = [_flat(estimator)]
+        for k in range(recording.steps):
+            estimator.predict(float(recording.odometry[k, 0]), float(recording.odometry[k, 1]), float(intervals[k]))
+            estimator.update(recording.ranges[k + 1])
+            states.append(_flat(estimator))
+        out[_key(case)] = np.array(states)
+        counters = estimator.diagnostics()
+        out[f"{_key(case)}-counters"] = np.array([float(counters[c]) for c in sorted(counters)])
+    return out
+
+
+def _flat(estimator: object) -> np.ndarray:
+    estimate = estimator.estimate()  # type: ignore[attr-defined]
+    return np.concatenate((estimate.mean, estimate.cov.ravel()))
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, np.ndarray]:
+    return reference_runs()
+
+
+@pytest.mark.parametrize("case", CASES, ids=_key)
+def test_particle_filter_estimates_equal_the_reference(runs: dict[str, np.ndarray], case: tuple) -> None:
+    reference = np.load(REFERENCE)
+    key = _key(case)
+    assert runs[key].shape == reference[key].shape
+    np.testing.assert_allclose(runs[key], reference[key], rtol=0, atol=TOLERANCE)
+    # Counters, particle counts and the effective sample size (a float, hence the tolerance).
+    np.testing.assert_allclose(runs[f"{key}-counters"], reference[f"{key}-counters"], rtol=TOLERANCE, atol=0)
+
+
+def test_the_reference_runs_exercise_resampling_and_tempering() -> None:
+    """The reference is not vacuous: the forced run resampled at every update, the uniform run tempered and converged."""
+    reference = np.load(REFERENCE)
+    # Sorted counter names: effective_sample_size, particles, resamples[, tempered_updates].
+    forced = reference[f"{_key(CASES[2])}-counters"]
+    assert forced[1] == 20_000 and forced[2] == reference[_key(CASES[2])].shape[0] == 81
+    wide_counters = reference[f"{_key(CASES[1])}-counters"]
+    assert wide_counters[1] == 2000 and wide_counters[3] > 0
+    # The wide start is far from the tight one's estimate at first and converges onto it by the end.
+    wide, tight = reference[_key(CASES[1])], reference[_key(CASES[0])]
+    assert np.hypot(*(wide[0, :2] - tight[0, :2])) > 0.2
+    assert np.hypot(*(wide[-1, :2] - tight[-1, :2])) < 0.1
+
+
+if __name__ == "__main__" and "--write" in sys.argv:
+    np.savez_compressed(REFERENCE, **reference_runs())
+    print(f"wrote {REFERENCE}")
