@@ -15,15 +15,18 @@ Expected readings are the map's exact ranges along the beams the lidar's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
+from filter_zoo.world.arena import Arena
 from filter_zoo.world.lidar import Lidar
 from filter_zoo.world.maps.protocol import DifferentiableMap, Map, require_map
 from filter_zoo.world.noise import GaussianRangeNoise, RangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
+from filter_zoo.world.raycast import gaussian_scan_log_likelihood_kernel
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +78,21 @@ class BeamModel:
         """The rangefinder rule (clip at max range, independent beams) over the scored beams, with ``noise``."""
         return Rangefinder(tuple(self.beam_angles.tolist()), self.range_max, self.noise)
 
+    @cached_property
+    def _fused_arena_geometry(self) -> tuple[np.ndarray, ...] | None:
+        """Beam cosines and sines, wall bounds and cylinders for the fused kernel, or None when it does not apply.
+
+        Gaussian noise on the arena is cast and scored in one compiled pass
+        (:func:`~filter_zoo.world.raycast.gaussian_scan_log_likelihood_kernel`),
+        the same numbers as casting and then scoring; other maps and noises
+        take the two steps. Both are immutable, so the arrays are built once.
+        """
+        if not (isinstance(self.world_map, Arena) and isinstance(self.noise, GaussianRangeNoise)):
+            return None
+        angles = np.asarray(self.beam_angles, dtype=float)
+        bounds = np.array(self.world_map.bounds, dtype=float)
+        return np.cos(angles), np.sin(angles), bounds, np.ascontiguousarray(self.world_map.cylinder_array)
+
     def expected(self, poses: np.ndarray) -> np.ndarray:
         """Noise-free readings (N, B') from poses (N, 3); ``inf`` for no return."""
         return self.world_map.cast(np.atleast_2d(poses), self.beam_angles, self.range_max)
@@ -110,5 +128,19 @@ class BeamModel:
             raise ValueError(
                 f"readings must have {self.lidar.beam_count} beams (the lidar's), got shape {readings.shape}"
             )
+        geometry = self._fused_arena_geometry
+        poses = np.asarray(poses, dtype=float)
+        if geometry is not None and readings.ndim == 1 and poses.ndim == 2 and poses.shape[1] == 3:
+            out = np.empty(poses.shape[0])
+            gaussian_scan_log_likelihood_kernel(
+                np.ascontiguousarray(poses),
+                *geometry,
+                self.range_max,
+                np.minimum(readings[self.beams], self.range_max),
+                self.noise.sigma,
+                math.log(self.noise.sigma),
+                out,
+            )
+            return out
         # The rangefinder's rule (clip both sides at max range, independent beams) serves here unchanged.
         return self._scorer.logpdf(readings[..., self.beams], self.expected(poses))

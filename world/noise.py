@@ -20,12 +20,30 @@ import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+import numba
 import numpy as np
 from scipy import special, stats
 
 from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def gaussian_log_density(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
+    """``log N(reading; expected, sigma^2)`` with ``log_sigma = math.log(sigma)``: the one Gaussian range formula.
+
+    :meth:`GaussianRangeNoise.logpdf` applies it elementwise and the fused
+    cast-and-score kernel of :mod:`filter_zoo.world.raycast` per beam, so both
+    give the same bits.
+    """
+    z = (reading - expected) / sigma
+    return -0.5 * z * z - log_sigma - _LOG_SQRT_2PI
+
+
+@numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True, nopython=True)
+def _gaussian_log_density_ufunc(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
+    return gaussian_log_density(reading, expected, sigma, log_sigma)
 
 
 @runtime_checkable
@@ -57,8 +75,9 @@ class GaussianRangeNoise:
         return true_ranges + self.sigma * rng.standard_normal(true_ranges.shape)
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
-        z = (np.asarray(readings, dtype=float) - expected) / self.sigma
-        return -0.5 * z * z - math.log(self.sigma) - _LOG_SQRT_2PI
+        return _gaussian_log_density_ufunc(
+            np.asarray(readings, dtype=float), np.asarray(expected, dtype=float), self.sigma, math.log(self.sigma)
+        )
 
     @property
     def variance(self) -> float:
@@ -232,10 +251,13 @@ class OdometryNoise:
     def sample(
         self, u: float | np.ndarray, w: float | np.ndarray, rng: np.random.Generator, size: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Noisy copies of ``(u, w)``; ``size`` draws that many for scalar inputs."""
+        """Noisy copies of ``(u, w)``; ``size`` draws that many for scalar inputs.
+
+        One generator call draws both: the ``u`` noise is the first ``shape``
+        standard normals of the stream and the ``w`` noise the next, as two
+        calls would draw them.
+        """
         std_u, std_w = self.std(u, w)
         shape = np.broadcast_shapes(np.shape(u), np.shape(w)) if size is None else (size,)
-        return (
-            u + std_u * rng.standard_normal(shape),
-            w + std_w * rng.standard_normal(shape),
-        )
+        standard = rng.standard_normal((2, *shape))
+        return u + std_u * standard[0], w + std_w * standard[1]

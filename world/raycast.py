@@ -16,6 +16,8 @@ import math
 import numba
 import numpy as np
 
+from filter_zoo.world.noise import gaussian_log_density
+
 #: Surface index for rays that hit nothing within range.
 NO_SURFACE = -1
 
@@ -57,6 +59,64 @@ def range_gradient(
         return 0.0, 0.0, 0.0
     scale = -1.0 / facing
     return scale * normal_x, scale * normal_y, scale * distance * (normal_y * dx - normal_x * dy)
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
+def beam_direction(cos_heading: float, sin_heading: float, cos_beam: float, sin_beam: float) -> tuple[float, float]:
+    """Unit direction of a beam: the heading rotated by the beam angle (two products, no trigonometry)."""
+    return cos_heading * cos_beam - sin_heading * sin_beam, sin_heading * cos_beam + cos_heading * sin_beam
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
+def first_hit(
+    x: float,
+    y: float,
+    dx: float,
+    dy: float,
+    x_min: float,
+    x_max: float,
+    y_min: float,
+    y_max: float,
+    cylinders: np.ndarray,
+    max_range: float,
+) -> tuple[float, int]:
+    """Distance and surface of the first wall or cylinder along the unit direction ``(dx, dy)`` from ``(x, y)``.
+
+    ``(inf, NO_SURFACE)`` when nothing lies within ``max_range``. Surfaces are
+    numbered as in :func:`cast_kernel`, whose ``bounds`` are ``x_min, x_max,
+    y_min, y_max`` (passed as numbers, so the kernels read them once). The
+    one per-ray rule of both kernels.
+    """
+    best = math.inf
+    hit = NO_SURFACE
+    if dx > 0.0:
+        t = (x_max - x) / dx
+        if t >= 0.0:
+            best = t
+            hit = 0
+    elif dx < 0.0:
+        t = (x_min - x) / dx
+        if t >= 0.0:
+            best = t
+            hit = 1
+    if dy > 0.0:
+        t = (y_max - y) / dy
+        if t >= 0.0 and t < best:
+            best = t
+            hit = 2
+    elif dy < 0.0:
+        t = (y_min - y) / dy
+        if t >= 0.0 and t < best:
+            best = t
+            hit = 3
+    for c in range(cylinders.shape[0]):
+        t = ray_circle_distance(x, y, dx, dy, cylinders[c, 0], cylinders[c, 1], cylinders[c, 2])
+        if t < best:
+            best = t
+            hit = 4 + c
+    if best <= max_range:
+        return best, hit
+    return math.inf, NO_SURFACE
 
 
 @numba.njit(cache=True, fastmath=False, nogil=True)
@@ -104,47 +164,15 @@ def cast_kernel(
         cos_heading = math.cos(poses[i, 2])
         sin_heading = math.sin(poses[i, 2])
         for j in range(beams):
-            # Direction of beam j: the heading rotated by the beam angle.
-            dx = cos_heading * cos_beam[j] - sin_heading * sin_beam[j]
-            dy = sin_heading * cos_beam[j] + cos_heading * sin_beam[j]
-            best = math.inf
-            hit = NO_SURFACE
-            if dx > 0.0:
-                t = (x_max - x) / dx
-                if t >= 0.0:
-                    best = t
-                    hit = 0
-            elif dx < 0.0:
-                t = (x_min - x) / dx
-                if t >= 0.0:
-                    best = t
-                    hit = 1
-            if dy > 0.0:
-                t = (y_max - y) / dy
-                if t >= 0.0 and t < best:
-                    best = t
-                    hit = 2
-            elif dy < 0.0:
-                t = (y_min - y) / dy
-                if t >= 0.0 and t < best:
-                    best = t
-                    hit = 3
-            for c in range(cylinders.shape[0]):
-                t = ray_circle_distance(x, y, dx, dy, cylinders[c, 0], cylinders[c, 1], cylinders[c, 2])
-                if t < best:
-                    best = t
-                    hit = 4 + c
-            if best <= max_range:
-                ranges[i, j] = best
-                surface[i, j] = hit
-            else:
-                ranges[i, j] = math.inf
-                surface[i, j] = NO_SURFACE
+            dx, dy = beam_direction(cos_heading, sin_heading, cos_beam[j], sin_beam[j])
+            best, hit = first_hit(x, y, dx, dy, x_min, x_max, y_min, y_max, cylinders, max_range)
+            ranges[i, j] = best
+            surface[i, j] = hit
             if want_jacobian:
                 d_x = 0.0
                 d_y = 0.0
                 d_theta = 0.0
-                if best <= max_range:
+                if hit != NO_SURFACE:
                     if hit == 0:
                         normal_x, normal_y = 1.0, 0.0
                     elif hit == 1:
@@ -160,3 +188,51 @@ def cast_kernel(
                 jacobian[i, j, 0] = d_x
                 jacobian[i, j, 1] = d_y
                 jacobian[i, j, 2] = d_theta
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True)
+def gaussian_scan_log_likelihood_kernel(
+    poses: np.ndarray,
+    cos_beam: np.ndarray,
+    sin_beam: np.ndarray,
+    bounds: np.ndarray,
+    cylinders: np.ndarray,
+    max_range: float,
+    readings: np.ndarray,
+    sigma: float,
+    log_sigma: float,
+    out: np.ndarray,
+) -> None:
+    """Fill ``out`` (N,) with each pose's Gaussian log-likelihood of a scan, cast and scored in one pass.
+
+    What :meth:`~filter_zoo.world.rangefinder.Rangefinder.logpdf` of
+    :func:`cast_kernel`'s ranges computes, in the same arithmetic and order
+    (each expected range clipped at ``max_range``, one
+    :func:`~filter_zoo.world.noise.gaussian_log_density` per beam, summed
+    beam by beam as ``numpy.sum`` does over five values), without the (N, B)
+    ranges, surfaces and densities in memory.
+
+    Parameters
+    ----------
+    poses, cos_beam, sin_beam, bounds, cylinders, max_range
+        As :func:`cast_kernel`.
+    readings : float64 array, shape (B,)
+        The scan, already clipped at ``max_range``.
+    sigma, log_sigma : float
+        The noise's standard deviation (m) and its ``math.log``.
+    out : output array, shape (N,)
+    """
+    x_min, x_max, y_min, y_max = bounds[0], bounds[1], bounds[2], bounds[3]
+    beams = cos_beam.shape[0]
+    for i in range(poses.shape[0]):
+        x = poses[i, 0]
+        y = poses[i, 1]
+        cos_heading = math.cos(poses[i, 2])
+        sin_heading = math.sin(poses[i, 2])
+        total = 0.0
+        for j in range(beams):
+            dx, dy = beam_direction(cos_heading, sin_heading, cos_beam[j], sin_beam[j])
+            best, _ = first_hit(x, y, dx, dy, x_min, x_max, y_min, y_max, cylinders, max_range)
+            density = gaussian_log_density(readings[j], min(best, max_range), sigma, log_sigma)
+            total = density if j == 0 else total + density
+        out[i] = total

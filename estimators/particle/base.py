@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from filter_zoo.estimators.interface import Estimate, Estimator, Particles
@@ -57,6 +58,15 @@ LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
 #: Largest |x| or |y| (m) a predicted particle may reach: squared residuals of
 #: such positions (<= (2e150)^2 = 4e300) and their weighted sums stay finite.
 POSITION_LIMIT = 1e150
+
+
+@numba.njit(cache=True, nogil=True)
+def poses_within(poses: np.ndarray, limit: float) -> bool:
+    """Whether every pose (N, 3) is finite with ``|x|, |y| < limit``: one compiled pass, stopping at the first failure."""
+    for i in range(poses.shape[0]):
+        if not (math.isfinite(poses[i, 2]) and abs(poses[i, 0]) < limit and abs(poses[i, 1]) < limit):
+            return False
+    return True
 
 
 def exp_weights(log_weights: np.ndarray) -> np.ndarray:
@@ -200,9 +210,7 @@ class ParticleEstimator(Estimator):
         self.poses = state[0]
 
     def _motion_is_finite(self) -> bool:
-        poses = self.poses
-        with np.errstate(invalid="ignore"):
-            return bool(np.isfinite(poses).all() and np.abs(poses[:, :2]).max() < POSITION_LIMIT)
+        return poses_within(self.poses, POSITION_LIMIT)
 
     def _sample_motion(self, u: float, w: float, dt: float) -> None:
         """Move every particle by its own draw of the model's motion model (the sample motion model).
