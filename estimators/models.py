@@ -66,6 +66,22 @@ def particle_blocks(count: int) -> Iterator[slice]:
     return (slice(start, start + PARTICLE_BLOCK) for start in range(0, count, PARTICLE_BLOCK))
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def positive_mod(a: float, b: float) -> float:
+    """``numpy.mod(a, b)`` for ``b > 0``, bit for bit, without its general path when ``|a| < b``.
+
+    There C's ``fmod(a, b)`` is ``a`` itself (exact), and numpy adds ``b`` to
+    a negative remainder: so the result is ``a`` or ``a + b``. A wrapped
+    heading almost always takes this path; zeros, NaN and larger ``|a|``
+    take ``numpy.mod``'s.
+    """
+    if 0.0 < a < b:
+        return a
+    if 0.0 < -a < b:
+        return a + b
+    return np.mod(a, b)
+
+
 @numba.njit(cache=True, nogil=True)
 def move_particles(poses: np.ndarray, u: np.ndarray, w: np.ndarray, dt: float, limit: float) -> tuple[np.ndarray, bool]:
     """:func:`~filter_zoo.world.kinematics.unicycle_step` of poses (N, 3) with speeds and turn rates (N,), compiled.
@@ -88,7 +104,7 @@ def move_particles(poses: np.ndarray, u: np.ndarray, w: np.ndarray, dt: float, l
         direction = poses[i, 2] + half_turn
         moved[i, 0] = poses[i, 0] + chord * math.cos(direction)
         moved[i, 1] = poses[i, 1] + chord * math.sin(direction)
-        moved[i, 2] = np.pi - np.mod(np.pi - (poses[i, 2] + 2 * half_turn), 2 * np.pi)
+        moved[i, 2] = np.pi - positive_mod(np.pi - (poses[i, 2] + 2 * half_turn), 2 * np.pi)
         ok = ok and abs(moved[i, 0]) < limit and abs(moved[i, 1]) < limit and math.isfinite(moved[i, 2])
     return moved, ok
 

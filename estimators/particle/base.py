@@ -175,9 +175,13 @@ class ParticleEstimator(Estimator):
     @property
     def weights(self) -> np.ndarray:
         """Normalised weights (N,) (a fresh array): :func:`exp_weights` of the log-weights."""
+        return self._current_weights().copy()
+
+    def _current_weights(self) -> np.ndarray:
+        """The cached :func:`exp_weights` of the log-weights itself, not a copy: for reading only."""
         if self._cached_weights is None:
             self._cached_weights = exp_weights(self._log_weights)
-        return self._cached_weights.copy()
+        return self._cached_weights
 
     @property
     def particles(self) -> Particles | None:
@@ -296,12 +300,12 @@ class ParticleEstimator(Estimator):
 
     # ----------------------------------------------------------- outputs
     def _estimate(self) -> Estimate:
-        mean, cov = weighted_pose_moments(self.poses, self.weights)
+        mean, cov = weighted_pose_moments(self.poses, self._current_weights())
         return Estimate(mean, cov)
 
     def diagnostics(self) -> dict[str, float]:
         """Counters plus the particle count and the effective sample size of the current weights."""
         info = super().diagnostics()
         info["particles"] = self.particle_total
-        info["effective_sample_size"] = effective_sample_size(self.weights)
+        info["effective_sample_size"] = effective_sample_size(self._current_weights())
         return info

@@ -184,7 +184,7 @@ class ParticleFilter(ParticleEstimator):
 
     def position_spread(self) -> float:
         """``sqrt(var x + var y)`` of the weighted particle set (m)."""
-        return position_spread(self.poses, self.weights)
+        return position_spread(self.poses, self._current_weights())
 
     def _update(self, ranges: np.ndarray) -> None:
         log_likelihood = self._scan_log_likelihood(ranges)
@@ -194,7 +194,8 @@ class ParticleFilter(ParticleEstimator):
             )
             self.counters["tempered_updates"] += 1
         self._weigh(ranges, log_likelihood)
-        weights = self.weights
+        # Read only: the trigger and the scheme do not write to it, and resampling replaces it.
+        weights = self._current_weights()
         resample = self._trigger.should_resample(weights)
         count = self.particle_total
         if resample or count > self.particle_count:
