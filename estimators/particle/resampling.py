@@ -42,16 +42,39 @@ def _normalised_cumulative(weights: np.ndarray) -> np.ndarray:
     """Cumulative sum of the weights, scaled so that its last entry is exactly 1.
 
     Dividing by the total (rather than overwriting the last entry with 1, as
-    filterpy does) keeps trailing zero-weight particles unreachable.
+    filterpy does) keeps trailing zero-weight particles unreachable. The sum
+    runs in order as ``numpy.cumsum``'s does (same bits), compiled with the
+    checks in one pass and no temporaries.
     """
     weights = np.asarray(weights, dtype=float)
     if weights.ndim != 1 or weights.size == 0:
         raise ValueError(f"weights must be a non-empty 1-D array, got shape {weights.shape}")
-    cumulative = np.cumsum(weights)
-    total = cumulative[-1]
-    if not np.isfinite(total) or total <= 0 or (weights < 0).any():
+    cumulative = np.empty(weights.shape[0])
+    total, negative = _cumulative_kernel(weights, cumulative)
+    if not np.isfinite(total) or total <= 0 or negative:
         raise ValueError(f"weights must be non-negative with a positive finite sum, got sum {total!r}")
-    return cumulative / total
+    return _divide_kernel(cumulative, total)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cumulative_kernel(weights: np.ndarray, cumulative: np.ndarray) -> tuple[float, bool]:
+    # cumulative = numpy.cumsum(weights) (sequential, as numpy's add.accumulate); also the total and
+    # whether any weight is negative.
+    total = 0.0
+    negative = False
+    for i in range(weights.shape[0]):
+        total = weights[i] if i == 0 else total + weights[i]
+        cumulative[i] = total
+        negative = negative or weights[i] < 0
+    return total, negative
+
+
+@numba.njit(cache=True, nogil=True)
+def _divide_kernel(values: np.ndarray, divisor: float) -> np.ndarray:
+    # values / divisor in place (elementwise, the same bits as numpy's division).
+    for i in range(values.shape[0]):
+        values[i] = values[i] / divisor
+    return values
 
 
 def _count(weights: np.ndarray, count: int | None) -> int:
@@ -62,37 +85,53 @@ def _count(weights: np.ndarray, count: int | None) -> int:
     return int(count)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _locate(cumulative: np.ndarray, position: float, particle: int) -> int:
+    # The first j with cumulative[j] > position (len(cumulative) if none), searched
+    # from the previous answer ``particle``: galloping forward (steps 1, 2, 4, ...)
+    # then bisecting the last step when the position did not decrease, bisecting
+    # [0, particle) when it did. Sorted positions cost O(1) amortised each,
+    # arbitrary ones O(log N).
+    total = cumulative.shape[0]
+    if particle > 0 and cumulative[particle - 1] > position:
+        low = 0
+        high = particle
+    else:
+        low = particle
+        bound = particle
+        step = 1
+        while bound < total and cumulative[bound] <= position:
+            low = bound + 1
+            bound = low + step
+            step *= 2
+        high = bound if bound < total else total
+    while low < high:
+        middle = (low + high) >> 1
+        if cumulative[middle] <= position:
+            low = middle + 1
+        else:
+            high = middle
+    return low
+
+
 @numba.njit(cache=True, nogil=True)
 def _select_kernel(cumulative: np.ndarray, positions: np.ndarray, indices: np.ndarray) -> None:
-    # indices[i] = first j with cumulative[j] > positions[i] (len(cumulative) if none).
-    # Each search starts from the previous answer: galloping forward (steps
-    # 1, 2, 4, ...) then bisecting the last step when the position did not
-    # decrease, bisecting [0, previous) when it did. Sorted positions cost
-    # O(1) amortised each, arbitrary ones O(log N).
-    total = cumulative.shape[0]
+    # indices[i] = first j with cumulative[j] > positions[i], each search resuming from the last.
     particle = 0
     for i in range(positions.shape[0]):
-        position = positions[i]
-        if particle > 0 and cumulative[particle - 1] > position:
-            low = 0
-            high = particle
-        else:
-            low = particle
-            bound = particle
-            step = 1
-            while bound < total and cumulative[bound] <= position:
-                low = bound + 1
-                bound = low + step
-                step *= 2
-            high = bound if bound < total else total
-        while low < high:
-            middle = (low + high) >> 1
-            if cumulative[middle] <= position:
-                low = middle + 1
-            else:
-                high = middle
-        particle = low
-        indices[i] = low
+        particle = _locate(cumulative, positions[i], particle)
+        indices[i] = particle
+
+
+@numba.njit(cache=True, nogil=True)
+def _select_even_kernel(cumulative: np.ndarray, offset: float, indices: np.ndarray) -> None:
+    # _select_kernel at the positions (offset + i) / m, i < m = len(indices), computed as numpy
+    # computes (offset + numpy.arange(m)) / m (same bits) without that array.
+    count = indices.shape[0]
+    particle = 0
+    for i in range(count):
+        particle = _locate(cumulative, (offset + i) / count, particle)
+        indices[i] = particle
 
 
 def _select(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -149,8 +188,9 @@ def systematic(weights: np.ndarray, rng: np.random.Generator, count: int | None 
     """
     require_generator("rng", rng)
     cumulative = _normalised_cumulative(weights)
-    m = _count(cumulative, count)
-    return _select(cumulative, (rng.random() + np.arange(m)) / m)
+    indices = np.empty(_count(cumulative, count), dtype=np.intp)
+    _select_even_kernel(cumulative, float(rng.random()), indices)
+    return indices
 
 
 def residual(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
