@@ -255,9 +255,13 @@ class OdometryNoise:
 
         One generator call draws both: the ``u`` noise is the first ``shape``
         standard normals of the stream and the ``w`` noise the next, as two
-        calls would draw them.
+        calls would draw them. They are scaled and shifted in place (the
+        same roundings as ``u + std_u * z``), so no other array is made.
         """
         std_u, std_w = self.std(u, w)
         shape = np.broadcast_shapes(np.shape(u), np.shape(w)) if size is None else (size,)
         standard = rng.standard_normal((2, *shape))
-        return u + std_u * standard[0], w + std_w * standard[1]
+        for row, value, std in ((standard[0, ...], u, std_u), (standard[1, ...], w, std_w)):
+            row *= std
+            row += value
+        return standard[0], standard[1]

@@ -28,20 +28,17 @@ def ray_circle_distance(x: float, y: float, dx: float, dy: float, cx: float, cy:
 
     ``|m + t d|^2 = r^2`` with ``m = (x - cx, y - cy)`` and ``|d| = 1``: ``t^2 + 2 b t + q = 0``.
     A ray that starts inside the disc (``q < 0``) ignores it, as Bullet's does, and so does
-    one pointing away from its centre (``b >= 0``).
+    one pointing away from its centre (``b >= 0``). Branch-free (the square root is taken, then discarded, for a miss), so a
+    loop over rays of it compiles to vector instructions.
     """
     mx = x - cx
     my = y - cy
     b = mx * dx + my * dy
-    if b >= 0.0:
-        return math.inf
     q = mx * mx + my * my - radius * radius
-    if q < 0.0:
-        return math.inf
     discriminant = b * b - q
-    if discriminant < 0.0:
-        return math.inf
-    return -b - math.sqrt(discriminant)
+    # NaN for a negative discriminant, and then not selected; NaN inputs give NaN, as they always did.
+    distance = -b - math.sqrt(discriminant)
+    return math.inf if (b >= 0.0 or q < 0.0 or discriminant < 0.0) else distance
 
 
 @numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -67,7 +64,32 @@ def beam_direction(cos_heading: float, sin_heading: float, cos_beam: float, sin_
     return cos_heading * cos_beam - sin_heading * sin_beam, sin_heading * cos_beam + cos_heading * sin_beam
 
 
-@numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
+@numba.njit(cache=True, fastmath=False, nogil=True, inline="always", error_model="numpy")
+def wall_hit(
+    x: float, y: float, dx: float, dy: float, x_min: float, x_max: float, y_min: float, y_max: float
+) -> tuple[float, int]:
+    """Distance and surface (0..3, east, west, north, south) of the first wall along ``(dx, dy)`` from ``(x, y)``.
+
+    ``(inf, NO_SURFACE)`` when no wall lies ahead. Branch-free: both
+    candidate walls' distances are computed and the right one selected, so a
+    loop over rays compiles to vector instructions; a zero direction
+    component divides by zero (hence ``error_model="numpy"`` in every kernel
+    that inlines it) and is never selected.
+    """
+    along_x = ((x_max if dx > 0.0 else x_min) - x) / dx
+    along_y = ((y_max if dy > 0.0 else y_min) - y) / dy
+    best = math.inf
+    hit = NO_SURFACE
+    if (dx > 0.0 or dx < 0.0) and along_x >= 0.0:
+        best = along_x
+        hit = 0 if dx > 0.0 else 1
+    if (dy > 0.0 or dy < 0.0) and along_y >= 0.0 and along_y < best:
+        best = along_y
+        hit = 2 if dy > 0.0 else 3
+    return best, hit
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True, inline="always", error_model="numpy")
 def first_hit(
     x: float,
     y: float,
@@ -84,31 +106,9 @@ def first_hit(
 
     ``(inf, NO_SURFACE)`` when nothing lies within ``max_range``. Surfaces are
     numbered as in :func:`cast_kernel`, whose ``bounds`` are ``x_min, x_max,
-    y_min, y_max`` (passed as numbers, so the kernels read them once). The
-    one per-ray rule of both kernels.
+    y_min, y_max``: :func:`wall_hit`, then :func:`ray_circle_distance` per cylinder.
     """
-    best = math.inf
-    hit = NO_SURFACE
-    if dx > 0.0:
-        t = (x_max - x) / dx
-        if t >= 0.0:
-            best = t
-            hit = 0
-    elif dx < 0.0:
-        t = (x_min - x) / dx
-        if t >= 0.0:
-            best = t
-            hit = 1
-    if dy > 0.0:
-        t = (y_max - y) / dy
-        if t >= 0.0 and t < best:
-            best = t
-            hit = 2
-    elif dy < 0.0:
-        t = (y_min - y) / dy
-        if t >= 0.0 and t < best:
-            best = t
-            hit = 3
+    best, hit = wall_hit(x, y, dx, dy, x_min, x_max, y_min, y_max)
     for c in range(cylinders.shape[0]):
         t = ray_circle_distance(x, y, dx, dy, cylinders[c, 0], cylinders[c, 1], cylinders[c, 2])
         if t < best:
@@ -119,7 +119,7 @@ def first_hit(
     return math.inf, NO_SURFACE
 
 
-@numba.njit(cache=True, fastmath=False, nogil=True)
+@numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 def cast_kernel(
     poses: np.ndarray,
     cos_beam: np.ndarray,
@@ -190,7 +190,11 @@ def cast_kernel(
                 jacobian[i, j, 2] = d_theta
 
 
-@numba.njit(cache=True, fastmath=False, nogil=True)
+#: Poses per block of :func:`gaussian_scan_log_likelihood_kernel`: its per-block columns stay in L1.
+SCORE_BLOCK = 512
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 def gaussian_scan_log_likelihood_kernel(
     poses: np.ndarray,
     cos_beam: np.ndarray,
@@ -207,10 +211,13 @@ def gaussian_scan_log_likelihood_kernel(
 
     What :meth:`~filter_zoo.world.rangefinder.Rangefinder.logpdf` of
     :func:`cast_kernel`'s ranges computes, in the same arithmetic and order
-    (each expected range clipped at ``max_range``, one
-    :func:`~filter_zoo.world.noise.gaussian_log_density` per beam, summed
-    beam by beam as ``numpy.sum`` does over five values), without the (N, B)
-    ranges, surfaces and densities in memory.
+    (the rules of :func:`first_hit`, each expected range clipped at
+    ``max_range``, one :func:`~filter_zoo.world.noise.gaussian_log_density`
+    per beam, summed beam by beam as ``numpy.sum`` does over a row), without
+    the (N, B) ranges, surfaces and densities in memory. Poses are taken
+    :data:`SCORE_BLOCK` at a time: the headings' cosines and sines first
+    (the only calls), then beam by beam and cylinder by cylinder one
+    branch-free loop over the block, which compiles to vector instructions.
 
     Parameters
     ----------
@@ -223,16 +230,30 @@ def gaussian_scan_log_likelihood_kernel(
     out : output array, shape (N,)
     """
     x_min, x_max, y_min, y_max = bounds[0], bounds[1], bounds[2], bounds[3]
-    beams = cos_beam.shape[0]
-    for i in range(poses.shape[0]):
-        x = poses[i, 0]
-        y = poses[i, 1]
-        cos_heading = math.cos(poses[i, 2])
-        sin_heading = math.sin(poses[i, 2])
-        total = 0.0
-        for j in range(beams):
-            dx, dy = beam_direction(cos_heading, sin_heading, cos_beam[j], sin_beam[j])
-            best, _ = first_hit(x, y, dx, dy, x_min, x_max, y_min, y_max, cylinders, max_range)
-            density = gaussian_log_density(readings[j], min(best, max_range), sigma, log_sigma)
-            total = density if j == 0 else total + density
-        out[i] = total
+    x = np.empty(SCORE_BLOCK)
+    y = np.empty(SCORE_BLOCK)
+    cos_heading = np.empty(SCORE_BLOCK)
+    sin_heading = np.empty(SCORE_BLOCK)
+    dx = np.empty(SCORE_BLOCK)
+    dy = np.empty(SCORE_BLOCK)
+    best = np.empty(SCORE_BLOCK)
+    for start in range(0, poses.shape[0], SCORE_BLOCK):
+        size = min(SCORE_BLOCK, poses.shape[0] - start)
+        for k in range(size):
+            x[k] = poses[start + k, 0]
+            y[k] = poses[start + k, 1]
+            cos_heading[k] = math.cos(poses[start + k, 2])
+            sin_heading[k] = math.sin(poses[start + k, 2])
+        for j in range(cos_beam.shape[0]):
+            for k in range(size):
+                dx[k], dy[k] = beam_direction(cos_heading[k], sin_heading[k], cos_beam[j], sin_beam[j])
+                best[k] = wall_hit(x[k], y[k], dx[k], dy[k], x_min, x_max, y_min, y_max)[0]
+            for c in range(cylinders.shape[0]):
+                for k in range(size):
+                    t = ray_circle_distance(x[k], y[k], dx[k], dy[k], cylinders[c, 0], cylinders[c, 1], cylinders[c, 2])
+                    best[k] = t if t < best[k] else best[k]
+            for k in range(size):
+                # first_hit's cut at max_range (inf beyond), then the clip at max_range: best or max_range.
+                expected = best[k] if best[k] <= max_range else max_range
+                density = gaussian_log_density(readings[j], expected, sigma, log_sigma)
+                out[start + k] = density if j == 0 else out[start + k] + density
