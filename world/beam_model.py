@@ -134,11 +134,11 @@ class BeamModel:
             out = np.empty(poses.shape[0])
             gaussian_scan_log_likelihood_kernel(
                 np.ascontiguousarray(poses),
-                *geometry,
-                self.range_max,
                 np.minimum(readings[self.beams], self.range_max),
                 self.noise.sigma,
                 math.log(self.noise.sigma),
+                geometry,
+                self.range_max,
                 out,
             )
             return out

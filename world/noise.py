@@ -17,8 +17,9 @@ cannot) can be measured rather than argued.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numba
 import numpy as np
@@ -44,6 +45,21 @@ def gaussian_log_density(reading: float, expected: float, sigma: float, log_sigm
 @numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True, nopython=True)
 def _gaussian_log_density_ufunc(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
     return gaussian_log_density(reading, expected, sigma, log_sigma)
+
+
+def require_fields(
+    owner: object,
+    prefix: str,
+    names: tuple[str, ...],
+    check: Callable[[str, Any], None] = require_non_negative,
+) -> None:
+    """Apply ``check`` (default :func:`~filter_zoo.world.validation.require_non_negative`) to each named field.
+
+    Errors name the field as ``prefix.name`` (``noise.z_hit``,
+    ``odometry.speed_floor``): the one validation loop of the noise models.
+    """
+    for name in names:
+        check(f"{prefix}.{name}", getattr(owner, name))
 
 
 @runtime_checkable
@@ -144,8 +160,7 @@ class BeamMixtureNoise:
     max_range: float = 3.5
 
     def __post_init__(self) -> None:
-        for name in ("z_hit", "z_short", "z_max", "z_rand"):
-            require_probability(f"noise.{name}", getattr(self, name))
+        require_fields(self, "noise", ("z_hit", "z_short", "z_max", "z_rand"), require_probability)
         if self.z_hit + self.z_short + self.z_max + self.z_rand <= 0:
             raise ValueError("noise mixture weights z_hit + z_short + z_max + z_rand must be > 0")
         require_positive("noise.sigma_hit", self.sigma_hit)
@@ -233,8 +248,7 @@ class OdometryNoise:
     turn_floor: float = 0.005
 
     def __post_init__(self) -> None:
-        for name in ("speed_fraction", "turn_fraction", "speed_floor", "turn_floor"):
-            require_non_negative(f"odometry.{name}", getattr(self, name))
+        require_fields(self, "odometry", ("speed_fraction", "turn_fraction", "speed_floor", "turn_floor"))
 
     def std(self, u: float | np.ndarray, w: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Standard deviations ``(std_u, std_w)`` for the given speeds."""

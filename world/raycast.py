@@ -197,14 +197,11 @@ SCORE_BLOCK = 512
 @numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 def gaussian_scan_log_likelihood_kernel(
     poses: np.ndarray,
-    cos_beam: np.ndarray,
-    sin_beam: np.ndarray,
-    bounds: np.ndarray,
-    cylinders: np.ndarray,
-    max_range: float,
     readings: np.ndarray,
     sigma: float,
     log_sigma: float,
+    geometry: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    max_range: float,
     out: np.ndarray,
 ) -> None:
     """Fill ``out`` (N,) with each pose's Gaussian log-likelihood of a scan, cast and scored in one pass.
@@ -221,14 +218,17 @@ def gaussian_scan_log_likelihood_kernel(
 
     Parameters
     ----------
-    poses, cos_beam, sin_beam, bounds, cylinders, max_range
-        As :func:`cast_kernel`.
+    poses : float64 array, shape (N, 3)
     readings : float64 array, shape (B,)
         The scan, already clipped at ``max_range``.
     sigma, log_sigma : float
         The noise's standard deviation (m) and its ``math.log``.
+    geometry : tuple
+        ``(cos_beam, sin_beam, bounds, cylinders)`` as :func:`cast_kernel` takes them.
+    max_range : float
     out : output array, shape (N,)
     """
+    cos_beam, sin_beam, bounds, cylinders = geometry
     x_min, x_max, y_min, y_max = bounds[0], bounds[1], bounds[2], bounds[3]
     x = np.empty(SCORE_BLOCK)
     y = np.empty(SCORE_BLOCK)
