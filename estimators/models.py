@@ -55,9 +55,9 @@ from filter_zoo.world.kinematics import unicycle_jacobians, unicycle_step, wrap_
 from filter_zoo.world.noise import GaussianRangeNoise, OdometryNoise
 from filter_zoo.world.validation import require_generator, require_non_negative
 
-#: Poses moved per block by the sampled unicycle step: 16384 x 8 bytes per
-#: temporary column stays inside a core's L2 cache (see
-#: :mod:`filter_zoo.estimators.particle.base`, which measured it).
+#: Poses per block of the particle filters' scan likelihood: 16384 x 8 bytes
+#: per temporary column stays inside a core's L2 cache (see
+#: :mod:`filter_zoo.estimators.particle.base`).
 PARTICLE_BLOCK = 16384
 
 

@@ -79,19 +79,21 @@ class BeamModel:
         return Rangefinder(tuple(self.beam_angles.tolist()), self.range_max, self.noise)
 
     @cached_property
-    def _fused_arena_geometry(self) -> tuple[np.ndarray, ...] | None:
-        """Beam cosines and sines, wall bounds and cylinders for the fused kernel, or None when it does not apply.
+    def _fused_arena_scorer(self) -> tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None:
+        """The noise's ``sigma`` and the arena geometry for the fused kernel, or None when it does not apply.
 
         Gaussian noise on the arena is cast and scored in one compiled pass
         (:func:`~filter_zoo.world.raycast.gaussian_scan_log_likelihood_kernel`),
         the same numbers as casting and then scoring; other maps and noises
-        take the two steps. Both are immutable, so the arrays are built once.
+        take the two steps. Both are immutable, so the arrays (beam cosines
+        and sines, wall bounds, cylinders) are built once.
         """
         if not (isinstance(self.world_map, Arena) and isinstance(self.noise, GaussianRangeNoise)):
             return None
         angles = np.asarray(self.beam_angles, dtype=float)
         bounds = np.array(self.world_map.bounds, dtype=float)
-        return np.cos(angles), np.sin(angles), bounds, np.ascontiguousarray(self.world_map.cylinder_array)
+        cylinders = np.ascontiguousarray(self.world_map.cylinder_array)
+        return float(self.noise.sigma), (np.cos(angles), np.sin(angles), bounds, cylinders)
 
     def expected(self, poses: np.ndarray) -> np.ndarray:
         """Noise-free readings (N, B') from poses (N, 3); ``inf`` for no return."""
@@ -128,15 +130,16 @@ class BeamModel:
             raise ValueError(
                 f"readings must have {self.lidar.beam_count} beams (the lidar's), got shape {readings.shape}"
             )
-        geometry = self._fused_arena_geometry
+        fused = self._fused_arena_scorer
         poses = np.asarray(poses, dtype=float)
-        if geometry is not None and readings.ndim == 1 and poses.ndim == 2 and poses.shape[1] == 3:
+        if fused is not None and readings.ndim == 1 and poses.ndim == 2 and poses.shape[1] == 3:
+            sigma, geometry = fused
             out = np.empty(poses.shape[0])
             gaussian_scan_log_likelihood_kernel(
                 np.ascontiguousarray(poses),
                 np.minimum(readings[self.beams], self.range_max),
-                self.noise.sigma,
-                math.log(self.noise.sigma),
+                sigma,
+                math.log(sigma),
                 geometry,
                 self.range_max,
                 out,

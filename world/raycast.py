@@ -1,12 +1,20 @@
-"""The compiled ray-casting kernel behind :meth:`filter_zoo.world.arena.Arena.cast`.
+"""The compiled ray-casting kernels behind :meth:`filter_zoo.world.arena.Arena.cast` and the arena's scan likelihood.
 
 Estimators cast ``particles x beams`` rays every step, so this is the hottest
 loop in the project. A fused numba loop does it in one pass over memory with
 no temporaries: per ray, two multiplies turn the pose's heading by the beam
 angle (no trigonometry per ray), then closed-form ray/line and ray/circle
-intersections. This is the only implementation; the arena validates
-arguments and shapes and calls it. Compilation is cached on disk
-(``cache=True``), so only the first process on a machine pays for it.
+intersections (:func:`first_hit`, branch-free). Two kernels use that one rule:
+
+* :func:`cast_kernel`: ranges, surfaces and optionally the Jacobian; the
+  arena validates arguments and shapes and calls it;
+* :func:`gaussian_scan_log_likelihood_kernel`: casts and scores a scan with
+  Gaussian range noise in the same pass, for
+  :meth:`filter_zoo.world.beam_model.BeamModel.log_likelihood` on the arena
+  (what a particle filter weighs with), vectorised over blocks of poses.
+
+Compilation is cached on disk (``cache=True``), so only the first process on
+a machine pays for it.
 """
 
 from __future__ import annotations

@@ -7,15 +7,16 @@ nor overflow. Everything is vectorised over particles and beams.
 Cost (measured by ``filter-zoo bench``): three things keep a step linear in
 the particle count and cheap per particle.
 
-* Motion and the scan likelihood are computed in blocks of
-  :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` particles (each block
-  fully vectorised; the unicycle motion model blocks its own step), so the
-  temporaries of the unicycle step, of casting and of scoring stay in a core's
-  L2 cache; unblocked, 100,000 particles stream megabyte arrays through memory
-  at every operation, which makes motion and scoring markedly slower
-  (``filter-zoo bench`` times the blocked version).
-  The odometry noise is still drawn for all particles at once, so the random
-  stream, and every result, is the same as unblocked.
+* Motion and the scan likelihood are compiled passes without (N, B)
+  temporaries: the unicycle step is one numba loop
+  (:func:`~filter_zoo.estimators.models.move_particles`) fed by one
+  generator call for all particles' odometry noise, and the beam model on
+  the arena casts and scores each pose in one kernel
+  (:func:`~filter_zoo.world.raycast.gaussian_scan_log_likelihood_kernel`).
+  Scan likelihoods are asked for in blocks of
+  :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` particles, so the
+  temporaries of models that make them (other maps and noises) stay in a
+  core's L2 cache; blocking changes no result.
 * Weights are ``exp(log_weights)`` with every result below the smallest normal
   double (``log w < log(tiny) = -708.4``) set to exactly 0: numpy's ``exp``
   takes about 100 times longer for a subnormal result than for a normal one,
