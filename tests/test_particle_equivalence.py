@@ -25,7 +25,7 @@ from filter_zoo.estimators import registry
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.priors import GaussianPrior, UniformPrior
 from filter_zoo.world.arena import Arena
-from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, StudentTRangeNoise
+from filter_zoo.world.noise import BeamMixtureNoise, GaussianRangeNoise, OdometryNoise, StudentTRangeNoise
 from filter_zoo.world.rangefinder import Rangefinder
 from filter_zoo.world.simulation import simulate
 
@@ -120,6 +120,36 @@ def test_the_reference_runs_exercise_resampling_and_tempering() -> None:
     wide, tight = reference[_key(CASES[1])], reference[_key(CASES[0])]
     assert np.hypot(*(wide[0, :2] - tight[0, :2])) > 0.2
     assert np.hypot(*(wide[-1, :2] - tight[-1, :2])) < 0.1
+
+
+@pytest.mark.parametrize("sigma", [0.05, 0.3])
+def test_the_fused_arena_likelihood_is_cast_then_score_bit_for_bit(sigma: float) -> None:
+    """The beam model's one-pass Gaussian likelihood on the arena equals casting, then the rangefinder's scoring."""
+    model = Model(rangefinder=Rangefinder(noise=GaussianRangeNoise(sigma)))
+    beam = model.measurement_model
+    rng = np.random.default_rng(5)
+    odd = [[0, 0, 0], [0, 0, np.pi / 2], [0, 0, -np.pi], [0.5, 0.6, 0.3], [5, 5, 1], [np.nan, 0, 0], [0, np.inf, 0]]
+    poses = np.concatenate([model.arena.sample_valid(3000, rng), rng.uniform(-3, 3, (1000, 3)), odd])
+    scans = (np.array([1.0, 0.5, np.inf, 3.0, 0.2]), np.zeros(5), np.array([np.nan, 1, 1, 1, 9.0]))
+    fused = [beam.log_likelihood(poses, readings) for readings in scans]
+    for readings, scored in zip(scans, fused, strict=True):
+        two_step = beam._scorer.logpdf(readings, model.arena.cast(poses, beam.beam_angles, beam.range_max))
+        np.testing.assert_array_equal(scored, two_step)
+    # Not vacuous: finite and spread out for a finite scan, NaN throughout for a NaN reading.
+    assert np.isfinite(fused[0][:4000]).all() and np.ptp(fused[0][:3000]) > 10
+    assert np.isnan(fused[2]).all()
+
+
+def test_odometry_noise_draws_u_then_w_from_one_stream() -> None:
+    """One generator call: the u noise is the first N standard normals, the w noise the next N."""
+    noise = OdometryNoise(0.1, 0.2, 0.01, 0.02)
+    noisy_u, noisy_w = noise.sample(0.3, -0.5, np.random.default_rng(8), size=500)
+    standard = np.random.default_rng(8).standard_normal(1000)
+    std_u, std_w = noise.std(0.3, -0.5)
+    np.testing.assert_array_equal(noisy_u, 0.3 + std_u * standard[:500])
+    np.testing.assert_array_equal(noisy_w, -0.5 + std_w * standard[500:])
+    scalar_u, scalar_w = noise.sample(0.3, -0.5, np.random.default_rng(8))
+    assert (scalar_u, scalar_w) == (0.3 + std_u * standard[0], -0.5 + std_w * standard[1])
 
 
 if __name__ == "__main__" and "--write" in sys.argv:
