@@ -16,6 +16,7 @@ cannot) can be measured rather than argued.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -42,9 +43,18 @@ def gaussian_log_density(reading: float, expected: float, sigma: float, log_sigm
     return -0.5 * z * z - log_sigma - _LOG_SQRT_2PI
 
 
-@numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True, nopython=True)
-def _gaussian_log_density_ufunc(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
-    return gaussian_log_density(reading, expected, sigma, log_sigma)
+@functools.cache
+def _gaussian_log_density_ufunc() -> np.ufunc:
+    """:func:`gaussian_log_density` as a numpy ufunc (broadcasting), built on first use.
+
+    Built lazily because an eagerly compiled ufunc is loaded at import, which
+    every process importing this module would pay for.
+    """
+
+    def density(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
+        return gaussian_log_density(reading, expected, sigma, log_sigma)
+
+    return numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True, nopython=True)(density)
 
 
 def require_fields(
@@ -91,7 +101,7 @@ class GaussianRangeNoise:
         return true_ranges + self.sigma * rng.standard_normal(true_ranges.shape)
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
-        return _gaussian_log_density_ufunc(
+        return _gaussian_log_density_ufunc()(
             np.asarray(readings, dtype=float), np.asarray(expected, dtype=float), self.sigma, math.log(self.sigma)
         )
 
