@@ -9,7 +9,8 @@
 2. ``particle_filter``: one step of ``pf`` (predict + update + resample) for
    1,000, 10,000 and 100,000 particles, with ``resample_threshold=1`` so it
    resamples every step (the worst case); ``t(100k) / t(10k)`` shows how the
-   cost grows.
+   cost grows. The counts are timed in interleaved rounds, so load changes
+   on a shared machine fall on all of them.
 3. ``resampling``: the four schemes of :mod:`filter_zoo.estimators.particle.resampling`
    at 10,000 and 1,000,000 particles against ``rng.choice(N, N, p=w)``.
 4. ``gaussian_filters``: EKF and UKF steps (predict + update) with the real
@@ -128,33 +129,63 @@ def ray_casting(inputs: BenchInputs) -> dict[str, Any]:
     return {"title": "1. Particle ray casting (same poses and beams)", "rows": rows, "summary": summary}
 
 
+#: Rounds of the particle-filter case: every particle count is timed once per round.
+PARTICLE_ROUNDS = 3
+
+
 @bench_case("particle_filter")
 def particle_filter(inputs: BenchInputs) -> dict[str, Any]:
-    """``pf`` step times with forced resampling for each of :data:`PARTICLE_COUNTS`."""
+    """``pf`` step times with forced resampling for each of :data:`PARTICLE_COUNTS`.
+
+    The counts are timed in turn, :data:`PARTICLE_ROUNDS` times over (a share
+    of the steps each time), so that a change in the machine's load during
+    the run falls on every count alike. Each figure is the median over
+    rounds of a round's median step; the growth ``t(100k) / t(10k)`` is the
+    median over rounds of the ratio within a round.
+    """
     sizes, model, recording = inputs.sizes, inputs.model, inputs.recording
-    rows = []
-    for count in PARTICLE_COUNTS:
-        # Fewer steps at 100k keep the full bench short; the median is still over many.
-        steps = int(sizes["pf_steps"]) if count <= 10_000 else max(3, int(sizes["pf_steps"]) // 2)
-        estimator = ParticleFilter(model, particle_count=count, resample_threshold=1.0)
-        times = time_filter_steps(estimator, recording, inputs.prior(), steps)
-        rows.append(
-            {
-                "particles": count,
-                "predict_ms": 1e3 * times["predict"].wall,
-                "update_ms": 1e3 * times["update"].wall,
-                "step_ms": 1e3 * times["step"].wall,
-                "step_cpu_ms": 1e3 * times["step"].cpu,
-                "us_per_particle": 1e6 * times["step"].wall / count,
-                "resampled_every_step": bool(estimator.counters["resamples"] == times["updates"]),
-            }
+    rounds: dict[int, list[dict[str, Any]]] = {count: [] for count in PARTICLE_COUNTS}
+    resampled = dict.fromkeys(PARTICLE_COUNTS, True)
+    for _ in range(PARTICLE_ROUNDS):
+        for count in PARTICLE_COUNTS:
+            # Fewer steps at 100k keep the full bench short; the median is still over many.
+            steps = int(sizes["pf_steps"]) if count <= 10_000 else max(3, int(sizes["pf_steps"]) // 2)
+            estimator = ParticleFilter(model, particle_count=count, resample_threshold=1.0)
+            times = time_filter_steps(estimator, recording, inputs.prior(), max(2, -(-steps // PARTICLE_ROUNDS)))
+            rounds[count].append(times)
+            resampled[count] = resampled[count] and bool(estimator.counters["resamples"] == times["updates"])
+
+    def over_rounds(count: int, part: str, clock: str) -> float:
+        return float(np.median([getattr(times[part], clock) for times in rounds[count]]))
+
+    def growth(clock: str) -> float:
+        return float(
+            np.median(
+                [
+                    getattr(large["step"], clock) / getattr(small["step"], clock)
+                    for small, large in zip(rounds[10_000], rounds[100_000], strict=True)
+                ]
+            )
         )
+
+    rows = [
+        {
+            "particles": count,
+            "predict_ms": 1e3 * over_rounds(count, "predict", "wall"),
+            "update_ms": 1e3 * over_rounds(count, "update", "wall"),
+            "step_ms": 1e3 * over_rounds(count, "step", "wall"),
+            "step_cpu_ms": 1e3 * over_rounds(count, "step", "cpu"),
+            "us_per_particle": 1e6 * over_rounds(count, "step", "wall") / count,
+            "resampled_every_step": resampled[count],
+        }
+        for count in PARTICLE_COUNTS
+    ]
     step = {row["particles"]: row for row in rows}
     summary = {
         "step_10k_ms": step[10_000]["step_ms"],
-        "growth_100k_over_10k": step[100_000]["step_ms"] / step[10_000]["step_ms"],
+        "growth_100k_over_10k": growth("wall"),
         "step_10k_cpu_ms": step[10_000]["step_cpu_ms"],
-        "growth_100k_over_10k_cpu": step[100_000]["step_cpu_ms"] / step[10_000]["step_cpu_ms"],
+        "growth_100k_over_10k_cpu": growth("cpu"),
     }
     return {
         "title": "2. Particle-filter step, pf (predict + update + forced resample)",
