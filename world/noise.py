@@ -16,16 +16,60 @@ cannot) can be measured rather than argued.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
+import numba
 import numpy as np
 from scipy import special, stats
 
 from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def gaussian_log_density(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
+    """``log N(reading; expected, sigma^2)`` with ``log_sigma = math.log(sigma)``: the one Gaussian range formula.
+
+    :meth:`GaussianRangeNoise.logpdf` applies it elementwise and the fused
+    cast-and-score kernel of :mod:`filter_zoo.world.raycast` per beam, so both
+    give the same bits.
+    """
+    z = (reading - expected) / sigma
+    return -0.5 * z * z - log_sigma - _LOG_SQRT_2PI
+
+
+@functools.cache
+def _gaussian_log_density_ufunc() -> np.ufunc:
+    """:func:`gaussian_log_density` as a numpy ufunc (broadcasting), built on first use.
+
+    Built lazily because an eagerly compiled ufunc is loaded at import, which
+    every process importing this module would pay for.
+    """
+
+    def density(reading: float, expected: float, sigma: float, log_sigma: float) -> float:
+        return gaussian_log_density(reading, expected, sigma, log_sigma)
+
+    return numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True, nopython=True)(density)
+
+
+def require_fields(
+    owner: object,
+    prefix: str,
+    names: tuple[str, ...],
+    check: Callable[[str, Any], None] = require_non_negative,
+) -> None:
+    """Apply ``check`` (default :func:`~filter_zoo.world.validation.require_non_negative`) to each named field.
+
+    Errors name the field as ``prefix.name`` (``noise.z_hit``,
+    ``odometry.speed_floor``): the one validation loop of the noise models.
+    """
+    for name in names:
+        check(f"{prefix}.{name}", getattr(owner, name))
 
 
 @runtime_checkable
@@ -57,8 +101,9 @@ class GaussianRangeNoise:
         return true_ranges + self.sigma * rng.standard_normal(true_ranges.shape)
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
-        z = (np.asarray(readings, dtype=float) - expected) / self.sigma
-        return -0.5 * z * z - math.log(self.sigma) - _LOG_SQRT_2PI
+        return _gaussian_log_density_ufunc()(
+            np.asarray(readings, dtype=float), np.asarray(expected, dtype=float), self.sigma, math.log(self.sigma)
+        )
 
     @property
     def variance(self) -> float:
@@ -125,8 +170,7 @@ class BeamMixtureNoise:
     max_range: float = 3.5
 
     def __post_init__(self) -> None:
-        for name in ("z_hit", "z_short", "z_max", "z_rand"):
-            require_probability(f"noise.{name}", getattr(self, name))
+        require_fields(self, "noise", ("z_hit", "z_short", "z_max", "z_rand"), require_probability)
         if self.z_hit + self.z_short + self.z_max + self.z_rand <= 0:
             raise ValueError("noise mixture weights z_hit + z_short + z_max + z_rand must be > 0")
         require_positive("noise.sigma_hit", self.sigma_hit)
@@ -214,8 +258,7 @@ class OdometryNoise:
     turn_floor: float = 0.005
 
     def __post_init__(self) -> None:
-        for name in ("speed_fraction", "turn_fraction", "speed_floor", "turn_floor"):
-            require_non_negative(f"odometry.{name}", getattr(self, name))
+        require_fields(self, "odometry", ("speed_fraction", "turn_fraction", "speed_floor", "turn_floor"))
 
     def std(self, u: float | np.ndarray, w: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Standard deviations ``(std_u, std_w)`` for the given speeds."""
@@ -232,10 +275,17 @@ class OdometryNoise:
     def sample(
         self, u: float | np.ndarray, w: float | np.ndarray, rng: np.random.Generator, size: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Noisy copies of ``(u, w)``; ``size`` draws that many for scalar inputs."""
+        """Noisy copies of ``(u, w)``; ``size`` draws that many for scalar inputs.
+
+        One generator call draws both: the ``u`` noise is the first ``shape``
+        standard normals of the stream and the ``w`` noise the next, as two
+        calls would draw them. They are scaled and shifted in place (the
+        same roundings as ``u + std_u * z``), so no other array is made.
+        """
         std_u, std_w = self.std(u, w)
         shape = np.broadcast_shapes(np.shape(u), np.shape(w)) if size is None else (size,)
-        return (
-            u + std_u * rng.standard_normal(shape),
-            w + std_w * rng.standard_normal(shape),
-        )
+        standard = rng.standard_normal((2, *shape))
+        for row, value, std in ((standard[0, ...], u, std_u), (standard[1, ...], w, std_w)):
+            row *= std
+            row += value
+        return standard[0], standard[1]

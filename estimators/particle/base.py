@@ -7,15 +7,16 @@ nor overflow. Everything is vectorised over particles and beams.
 Cost (measured by ``filter-zoo bench``): three things keep a step linear in
 the particle count and cheap per particle.
 
-* Motion and the scan likelihood are computed in blocks of
-  :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` particles (each block
-  fully vectorised; the unicycle motion model blocks its own step), so the
-  temporaries of the unicycle step, of casting and of scoring stay in a core's
-  L2 cache; unblocked, 100,000 particles stream megabyte arrays through memory
-  at every operation, which makes motion and scoring markedly slower
-  (``filter-zoo bench`` times the blocked version).
-  The odometry noise is still drawn for all particles at once, so the random
-  stream, and every result, is the same as unblocked.
+* Motion and the scan likelihood are compiled passes without (N, B)
+  temporaries: the unicycle step is one numba loop
+  (:func:`~filter_zoo.estimators.models.move_particles`) fed by one
+  generator call for all particles' odometry noise, and the beam model on
+  the arena casts and scores each pose in one kernel
+  (:func:`~filter_zoo.world.raycast.gaussian_scan_log_likelihood_kernel`).
+  Scan likelihoods are asked for in blocks of
+  :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` particles, so the
+  temporaries of models that make them (other maps and noises) stay in a
+  core's L2 cache; blocking changes no result.
 * Weights are ``exp(log_weights)`` with every result below the smallest normal
   double (``log w < log(tiny) = -708.4``) set to exactly 0: numpy's ``exp``
   takes about 100 times longer for a subnormal result than for a normal one,
@@ -43,6 +44,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from filter_zoo.estimators.interface import Estimate, Estimator, Particles
@@ -57,6 +59,15 @@ LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
 #: Largest |x| or |y| (m) a predicted particle may reach: squared residuals of
 #: such positions (<= (2e150)^2 = 4e300) and their weighted sums stay finite.
 POSITION_LIMIT = 1e150
+
+
+@numba.njit(cache=True, nogil=True)
+def poses_within(poses: np.ndarray, limit: float) -> bool:
+    """Whether every pose (N, 3) is finite with ``|x|, |y| < limit``: one compiled pass, stopping at the first failure."""
+    for i in range(poses.shape[0]):
+        if not (math.isfinite(poses[i, 2]) and abs(poses[i, 0]) < limit and abs(poses[i, 1]) < limit):
+            return False
+    return True
 
 
 def exp_weights(log_weights: np.ndarray) -> np.ndarray:
@@ -165,9 +176,13 @@ class ParticleEstimator(Estimator):
     @property
     def weights(self) -> np.ndarray:
         """Normalised weights (N,) (a fresh array): :func:`exp_weights` of the log-weights."""
+        return self._current_weights().copy()
+
+    def _current_weights(self) -> np.ndarray:
+        """The cached :func:`exp_weights` of the log-weights itself, not a copy: for reading only."""
         if self._cached_weights is None:
             self._cached_weights = exp_weights(self._log_weights)
-        return self._cached_weights.copy()
+        return self._cached_weights
 
     @property
     def particles(self) -> Particles | None:
@@ -200,9 +215,7 @@ class ParticleEstimator(Estimator):
         self.poses = state[0]
 
     def _motion_is_finite(self) -> bool:
-        poses = self.poses
-        with np.errstate(invalid="ignore"):
-            return bool(np.isfinite(poses).all() and np.abs(poses[:, :2]).max() < POSITION_LIMIT)
+        return poses_within(self.poses, POSITION_LIMIT)
 
     def _sample_motion(self, u: float, w: float, dt: float) -> None:
         """Move every particle by its own draw of the model's motion model (the sample motion model).
@@ -288,12 +301,12 @@ class ParticleEstimator(Estimator):
 
     # ----------------------------------------------------------- outputs
     def _estimate(self) -> Estimate:
-        mean, cov = weighted_pose_moments(self.poses, self.weights)
+        mean, cov = weighted_pose_moments(self.poses, self._current_weights())
         return Estimate(mean, cov)
 
     def diagnostics(self) -> dict[str, float]:
         """Counters plus the particle count and the effective sample size of the current weights."""
         info = super().diagnostics()
         info["particles"] = self.particle_total
-        info["effective_sample_size"] = effective_sample_size(self.weights)
+        info["effective_sample_size"] = effective_sample_size(self._current_weights())
         return info
