@@ -7,19 +7,20 @@ mixture), a tight and a uniform start belief (the uniform one exercises the
 wide set, tempering and shedding), resampling at every step, and more
 particles than one :data:`~filter_zoo.estimators.models.PARTICLE_BLOCK` (the
 blocked motion and scoring). It was written by :func:`reference_runs` on the
-code before the speed-up (``python tests/test_particle_equivalence.py
---write``); the test checks the current code against it to 1e-12, so a
-faster implementation must consume the same random stream and compute the
-same weights, particle for particle.
+code before the speed-up, in the pinned arithmetic of
+:mod:`pinned_references` (``python tests/pinned_references.py write
+test_particle_equivalence``); the test checks the current code against it to
+1e-12 in the same arithmetic, so a faster implementation must consume the
+same random stream and compute the same weights, particle for particle.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from pinned_references import needs_pinned_arithmetic, pinned_runs
 
 from filter_zoo.estimators import registry
 from filter_zoo.estimators.model import Model
@@ -95,9 +96,10 @@ def _flat(estimator: object) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def runs() -> dict[str, np.ndarray]:
-    return reference_runs()
+    return pinned_runs("test_particle_equivalence")
 
 
+@needs_pinned_arithmetic
 @pytest.mark.parametrize("case", CASES, ids=_key)
 def test_particle_filter_estimates_equal_the_reference(runs: dict[str, np.ndarray], case: tuple) -> None:
     reference = np.load(REFERENCE)
@@ -150,8 +152,3 @@ def test_odometry_noise_draws_u_then_w_from_one_stream() -> None:
     np.testing.assert_array_equal(noisy_w, -0.5 + std_w * standard[500:])
     scalar_u, scalar_w = noise.sample(0.3, -0.5, np.random.default_rng(8))
     assert (scalar_u, scalar_w) == (0.3 + std_u * standard[0], -0.5 + std_w * standard[1])
-
-
-if __name__ == "__main__" and "--write" in sys.argv:
-    np.savez_compressed(REFERENCE, **reference_runs())
-    print(f"wrote {REFERENCE}")
