@@ -104,6 +104,13 @@ CENSORING_SIGMAS = 3.0
 # overflow and floating-point errors; scipy raises ValueError on non-finite input).
 _STEP_FAILURES = (np.linalg.LinAlgError, ValueError, ArithmeticError)
 
+
+@np.errstate(over="ignore", invalid="ignore", divide="ignore")
+def _quietly(action: Callable[[], Any]) -> Any:
+    """``action()`` with floating-point warnings silenced (one errstate built once, not one per step)."""
+    return action()
+
+
 _COUNTERS = (
     "updates",
     "beams_used",
@@ -144,7 +151,9 @@ class GaussianEstimator(Estimator):
     """Base of the Gaussian filters (see the module docstring for what it does).
 
     Subclasses implement ``_initialise``, ``_state``, ``_set_state``,
-    ``_propagate``, ``_predicted_measurement`` and ``_correct``. A subclass
+    ``_propagate``, and ``_predicted_measurement`` and ``_correct`` (which the
+    default ``_select_and_correct`` gates with) or ``_select_and_correct``
+    itself (the EKF, whose gating is one compiled call). A subclass
     with parameters of its own lists them before these three in its
     constructor, stores them, and extends ``_parameter_constraints``.
 
@@ -257,31 +266,39 @@ class GaussianEstimator(Estimator):
         def step() -> tuple[int, ...]:
             # Runs under _guarded's errstate: comparisons with inf or NaN only give
             # False, and every such beam is left out by select_beams anyway.
-            predicted, variance, discontinuous = self._predicted_measurement()
-            readings = np.asarray(ranges, dtype=float)
-            passed = np.empty(len(readings), dtype=bool)
-            # Usable beams (finite, continuous), minus those near max range (the sensor
-            # censors there: a finite reading is biased short), minus those failing the
-            # per-beam chi-square(1) gate nu_b^2 <= gate S_bb on nu_b = z_b - h_b(x).
-            counts = select_beams(
-                np.asarray(predicted, dtype=float),
-                np.asarray(variance, dtype=float),
-                np.asarray(discontinuous, dtype=bool),
-                readings,
-                self._max_range,
-                CENSORING_SIGMAS,
-                self.gate_threshold,
-                passed,
-            )
-            if counts[-1]:
-                self._correct(ranges, passed)
-            return counts
+            return self._select_and_correct(np.asarray(ranges, dtype=float))
 
         counts = self._guarded(step, snapshot)
         if counts is not None:
             for name, count in zip(COUNT_NAMES, counts, strict=True):
                 self.counters[name] += count
         self._finish_step(snapshot, self.truncate)
+
+    def _select_and_correct(self, readings: np.ndarray) -> tuple[int, ...]:
+        """Choose the beams this update uses and correct with them; return the counts in ``COUNT_NAMES`` order.
+
+        Usable beams (finite, continuous), minus those near max range (the sensor
+        censors there: a finite reading is biased short), minus those failing the
+        per-beam chi-square(1) gate ``nu_b^2 <= gate S_bb`` on ``nu_b = z_b - h_b(x)``
+        (:func:`~filter_zoo.estimators.gaussian.safety.select_beams`), from
+        :meth:`_predicted_measurement`; then :meth:`_correct` with those beams.
+        The EKF overrides this with one compiled call for its linearisation.
+        """
+        predicted, variance, discontinuous = self._predicted_measurement()
+        passed = np.empty(len(readings), dtype=bool)
+        counts = select_beams(
+            np.asarray(predicted, dtype=float),
+            np.asarray(variance, dtype=float),
+            np.asarray(discontinuous, dtype=bool),
+            readings,
+            self._max_range,
+            CENSORING_SIGMAS,
+            self.gate_threshold,
+            passed,
+        )
+        if counts[-1]:
+            self._correct(readings, passed)
+        return counts
 
     def _process_noise(self, mean: np.ndarray, u: float, w: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Motion Jacobian ``F`` and ``Q = G M G^T`` at ``mean`` (:func:`~filter_zoo.estimators.gaussian.poses.process_noise`)."""
@@ -303,8 +320,7 @@ class GaussianEstimator(Estimator):
         """
         for retry in (False, True):
             try:
-                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                    return action()
+                return _quietly(action)
             except _STEP_FAILURES:
                 self._restore(snapshot)
             if retry:
@@ -319,18 +335,15 @@ class GaussianEstimator(Estimator):
 
     def _finish_step(self, snapshot: Any, truncate: bool) -> None:
         """Wrap, check, repair and (optionally) truncate the belief after a step."""
-        mean, cov = self._state()
-        finite, symmetric, factorisable, inactive = self._check_belief(mean, cov)
+        finite, mean, cov, factorisable, inactive = self._check_belief(*self._state())
         if not finite:
             self._restore(snapshot)
             self.counters["recoveries"] += 1
             self.counters["failed_steps"] += 1
-            mean, cov = self._state()
-            finite, symmetric, factorisable, inactive = self._check_belief(mean, cov)
-        mean = np.array(mean, dtype=float)
+            finite, mean, cov, factorisable, inactive = self._check_belief(*self._state())
+        # mean and cov are new arrays (a copy and the symmetrised covariance): safe to change and hand over.
         if not -np.pi < mean[2] <= np.pi:
             mean[2] = wrap_angle(mean[2])
-        cov = symmetric
         if not factorisable:
             cov, repaired = repair_covariance(cov)
             self.counters["recoveries"] += int(repaired)
@@ -347,7 +360,7 @@ class GaussianEstimator(Estimator):
             self._restore(snapshot)
             self.counters["failed_steps"] += 1
 
-    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, bool, bool]:
+    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, np.ndarray, bool, bool]:
         """:func:`~filter_zoo.estimators.gaussian.safety.check_belief` against this arena."""
         return check_belief(
             np.ascontiguousarray(mean, dtype=float),
@@ -394,14 +407,15 @@ class GaussianEstimator(Estimator):
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         """Motion step; ``F`` and ``Q`` are the motion Jacobian and process noise at the mean."""
 
-    @abc.abstractmethod
     def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Predicted measurement (B,), innovation variance ``S_bb`` (B,) (noise included), discontinuous (B,).
 
         A component is ``inf`` (unusable) where any point the filter evaluates
         sees nothing within max range; ``discontinuous`` marks beams whose
         points straddle a jump of the measurement function (left out too).
+        Needed by the default :meth:`_select_and_correct`.
         """
+        raise NotImplementedError(f"{type(self).__name__} overrides neither _select_and_correct nor this")
 
     def _batched_measurement(
         self,
@@ -432,6 +446,6 @@ class GaussianEstimator(Estimator):
         self._batched_moments = (kept, np.ravel(mean), S)
         return predicted, variance, discontinuous
 
-    @abc.abstractmethod
     def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
-        """filterpy update with the readings where ``kept`` (B,) is True."""
+        """filterpy update with the readings where ``kept`` (B,) is True (for the default :meth:`_select_and_correct`)."""
+        raise NotImplementedError(f"{type(self).__name__} overrides neither _select_and_correct nor this")

@@ -31,9 +31,9 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
-from filter_zoo.estimators.gaussian.measurement import expected_and_continuity, linearise
-from filter_zoo.estimators.gaussian.safety import linearised_moments, probe_points
+from filter_zoo.estimators.gaussian.base import CENSORING_SIGMAS, GaussianEstimator, shares_safety_parameters
+from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
+from filter_zoo.estimators.gaussian.safety import probe_points, select_linearised_beams
 from filter_zoo.estimators.models import MotionModel, UnicycleMotionModel
 
 #: The continuity probes' distance from the mean, in standard deviations along each Cholesky direction.
@@ -69,48 +69,59 @@ class ExtendedKalman(GaussianEstimator):
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter = UnicycleExtendedKalmanFilter(dim_x=3, dim_z=len(self.measurement.variance))
         self.filter.motion = self.model.motion_model
+        # The arena: one compiled cast gives the linearisation and the surface at every probe.
+        self._casts_surfaces = bool(getattr(self.measurement, "casts_surfaces", False))
         self._set_state(mean, cov)
-        self._linearisation: tuple[np.ndarray, np.ndarray] | None = None
 
+    # filterpy's EKF replaces x and P by new arrays at every predict and update and
+    # never writes into them, and neither does anything here: the snapshot can be
+    # the arrays themselves, and _set_state can keep the (new) arrays it is given.
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.filter.x, self.filter.P
 
+    def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.filter.x, self.filter.P
+
     def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
-        self.filter.x = np.array(mean, dtype=float)
-        self.filter.P = np.array(cov, dtype=float)
+        self.filter.x = np.asarray(mean, dtype=float)
+        self.filter.P = np.asarray(cov, dtype=float)
 
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.F = F
         self.filter.Q = Q
         self.filter.predict(u=(u, w, dt))
 
-    def _predicted_measurement(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _select_and_correct(self, readings: np.ndarray) -> tuple[int, ...]:
+        x, P = self.filter.x, self.filter.P
         # The linearisation is only trusted where the range is continuous over the
         # belief: probe it at the mean +- sqrt(3) standard deviations along each
         # Cholesky direction (the points an unscented transform would use).
-        probes, factorised = probe_points(self.filter.x, self.filter.P, _PROBE_SCALE)
+        probes, factorised = probe_points(x, P, _PROBE_SCALE)
         if not factorised:
             raise np.linalg.LinAlgError("the covariance is not positive definite")
-        if getattr(self.measurement, "casts_surfaces", False):
-            # The arena: one compiled cast gives the linearisation and the surface at every probe.
-            expected, H, surface = linearise(self.measurement, probes)
-            # S_bb = H_b P H_b^T + R_b, the innovation variance of each beam alone.
-            variance, discontinuous = linearised_moments(expected, H, self.filter.P, self.measurement.variance, surface)
+        if self._casts_surfaces:
+            expected, H, surface = self.measurement.expected_jacobian_and_surfaces(probes)
         else:
-            # Any other map or model: continuity from the probes' expected readings.
-            expected, H = self.measurement.expected_and_jacobian(self.filter.x)
-            variance = np.einsum("bi,ij,bj->b", H, self.filter.P, H) + self.measurement.variance
+            # Any other map or model: continuity from the probes' expected readings; a
+            # discontinuous beam is one whose surface "changes" at some probe.
+            expected, H = self.measurement.expected_and_jacobian(x)
+            expected, H = np.asarray(expected, dtype=float), np.asarray(H, dtype=float)
             _, continuous = expected_and_continuity(self.measurement, probes, corners_continuous=False)
-            discontinuous = ~continuous & np.isfinite(expected)
-        self._linearisation = (expected, H)
-        return expected, variance, discontinuous
-
-    def _correct(self, readings: np.ndarray, kept: np.ndarray) -> None:
-        assert self._linearisation is not None, "_predicted_measurement runs before _correct"
-        expected, H = self._linearisation
-        self.filter.update(
-            readings[kept],
-            HJacobian=lambda x: H[kept],
-            Hx=lambda x: expected[kept],
-            R=np.diag(self.measurement.variance[kept]),
+            surface = np.zeros((2, len(expected)), dtype=np.int64)
+            surface[1] = ~np.asarray(continuous, dtype=bool)
+        # Per-beam S_bb = H_b P H_b^T + R_b, the rules of select_beams, and the kept
+        # beams' z, h, H and R, in one compiled call.
+        counts, z, h, H, R = select_linearised_beams(
+            expected,
+            H,
+            P,
+            self.measurement.variance,
+            surface,
+            readings,
+            self._max_range,
+            CENSORING_SIGMAS,
+            self.gate_threshold,
         )
+        if counts[-1]:
+            self.filter.update(z, HJacobian=lambda x: H, Hx=lambda x: h, R=R)
+        return counts

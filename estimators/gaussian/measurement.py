@@ -37,6 +37,7 @@ import numpy as np
 from filter_zoo.estimators.model import Model
 from filter_zoo.world.arena import Arena
 from filter_zoo.world.maps.protocol import DifferentiableMap
+from filter_zoo.world.raycast import cast_kernel
 
 
 class MeasurementModel(Protocol):
@@ -64,27 +65,6 @@ def expected_and_continuity(
     if both is not None:
         return both(states, corners_continuous)
     return measurement.expected(states), np.ones(len(measurement.variance), dtype=bool)
-
-
-def linearise(measurement: MeasurementModel, probes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The EKF's linearisation at ``probes[0]`` (the mean) and which surface each beam sees at every probe.
-
-    ``measurement.expected_jacobian_and_surfaces(probes)`` if it has one (one
-    ray cast for all probes), else ``measurement.expected_and_jacobian`` at the
-    mean with every probe seeing the same surface (a model without
-    discontinuities).
-
-    Returns
-    -------
-    expected : numpy.ndarray, shape (B,)
-    H : numpy.ndarray, shape (B, 3)
-    surface : numpy.ndarray of int, shape (M, B)
-    """
-    both = getattr(measurement, "expected_jacobian_and_surfaces", None)
-    if both is not None:
-        return both(probes)
-    expected, H = measurement.expected_and_jacobian(probes[0])
-    return expected, H, np.zeros((1, len(measurement.variance)), dtype=np.int64)
 
 
 def noise_variance(model: Model) -> float:
@@ -137,6 +117,17 @@ class RangeMeasurement:
         self.max_range = float(source.range_max)
         self._variance = np.full(len(self.beams), noise_variance(model))
         self._all_beams = np.array_equal(self.beams, np.arange(model.rangefinder.beam_count))
+        if isinstance(self.arena, Arena):
+            # The arena is frozen, so the EKF's caster inputs are built once here: Arena.cast_jacobian
+            # rebuilds them (cylinder array, beam cosines and sines) at every call, which costs
+            # more than the cast of the EKF's seven probes itself.
+            angles = np.asarray(self.angles, dtype=float).reshape(-1)
+            self._cast_inputs = (
+                np.cos(angles),
+                np.sin(angles),
+                np.array(self.arena.bounds, dtype=float),
+                np.ascontiguousarray(self.arena.cylinder_array, dtype=float),
+            )
 
     def targets(self, readings: np.ndarray) -> np.ndarray:
         """The observed components (B',) of a full scan (B,): the scored beams' readings."""
@@ -190,8 +181,13 @@ class RangeMeasurement:
         :meth:`filter_zoo.world.arena.Arena.cast` for the surface numbers); only
         where :attr:`casts_surfaces`.
         """
-        assert self.arena is not None  # casts_surfaces: the arena
-        ranges, jacobian, surface = self.arena.cast_jacobian(probes, self.angles, self.max_range)
+        # Arena.cast_jacobian's compiled cast, with its inputs prepared once (see __init__).
+        probes = np.ascontiguousarray(probes, dtype=float)
+        count, beams = probes.shape[0], len(self.angles)
+        ranges = np.empty((count, beams))
+        surface = np.empty((count, beams), dtype=np.int64)
+        jacobian = np.empty((count, beams, 3))
+        cast_kernel(probes, *self._cast_inputs, self.max_range, ranges, surface, jacobian)
         return ranges[0], jacobian[0], surface
 
     def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,10 +8,14 @@ group is one numba call (compiled once, cached on disk):
   beams, and the counts of each reason to leave a beam out;
 * :func:`linearised_moments`: the EKF's per-beam innovation variance
   ``H_b P H_b^T + R_b`` and which beams hit another surface at some probe;
+* :func:`select_linearised_beams`: the EKF's whole beam selection, that is
+  :func:`linearised_moments`, :func:`select_beams` and :func:`kept_beams`
+  (the readings, predictions, Jacobian rows and noise ``R`` of the beams its
+  update uses, compacted) in one call;
 * :func:`probe_points`: the EKF's probes, the mean and +-sqrt(3) standard
   deviations along each Cholesky direction;
-* :func:`check_belief`: after every step, whether the belief is finite, its
-  symmetrised covariance, whether that factorises, and whether no arena
+* :func:`check_belief`: after every step, whether the belief is finite, a
+  copy of its mean, its symmetrised covariance, whether that factorises, and whether no arena
   constraint can touch it (so truncation would leave it unchanged).
 
 The rules themselves are documented where they are applied, in
@@ -114,6 +118,75 @@ def linearised_moments(
 
 
 @numba.njit(cache=True, nogil=True)
+def kept_beams(
+    passed: np.ndarray, readings: np.ndarray, expected: np.ndarray, H: np.ndarray, noise: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``readings[passed]``, ``expected[passed]``, ``H[passed]`` and ``diag(noise[passed])`` in one call.
+
+    Parameters
+    ----------
+    passed : bool array, shape (B,)
+    readings, expected, noise : float arrays, shape (B,)
+    H : float array, shape (B, n)
+
+    Returns
+    -------
+    z, h : float arrays, shape (K,)
+    H_kept : float array, shape (K, n)
+    R : float array, shape (K, K)
+        ``K`` is the number of beams passed.
+    """
+    beams, n = H.shape
+    count = 0
+    for b in range(beams):
+        count += passed[b]
+    z = np.empty(count)
+    h = np.empty(count)
+    H_kept = np.empty((count, n))
+    R = np.zeros((count, count))
+    k = 0
+    for b in range(beams):
+        if passed[b]:
+            z[k] = readings[b]
+            h[k] = expected[b]
+            for i in range(n):
+                H_kept[k, i] = H[b, i]
+            R[k, k] = noise[b]
+            k += 1
+    return z, h, H_kept, R
+
+
+@numba.njit(cache=True, nogil=True)
+def select_linearised_beams(
+    expected: np.ndarray,
+    H: np.ndarray,
+    P: np.ndarray,
+    noise: np.ndarray,
+    surface: np.ndarray,
+    readings: np.ndarray,
+    max_range: float,
+    censoring_sigmas: float,
+    gate: float,
+) -> tuple[tuple[int, int, int, int, int], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The EKF's beam selection: :func:`linearised_moments`, then :func:`select_beams`, then :func:`kept_beams`.
+
+    Parameters are those of the three (``expected`` is the prediction).
+
+    Returns
+    -------
+    counts : tuple of int
+        In :data:`COUNT_NAMES` order.
+    z, h, H_kept, R : float arrays, shapes (K,), (K,), (K, n), (K, K)
+        Readings, predictions, Jacobian rows and noise covariance of the ``K`` beams the update uses.
+    """
+    variance, discontinuous = linearised_moments(expected, H, P, noise, surface)
+    passed = np.empty(readings.shape[0], dtype=np.bool_)
+    counts = select_beams(expected, variance, discontinuous, readings, max_range, censoring_sigmas, gate, passed)
+    z, h, H_kept, R = kept_beams(passed, readings, expected, H, noise)
+    return counts, z, h, H_kept, R
+
+
+@numba.njit(cache=True, nogil=True)
 def lower_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
     """Lower ``L`` with ``L L^T = A`` (only the lower triangle is read) and whether ``A`` factorised.
 
@@ -165,7 +238,7 @@ def check_belief(
     cylinders: np.ndarray,
     inactive_distance: float,
     cylinder_reach: float,
-) -> tuple[bool, np.ndarray, bool, bool]:
+) -> tuple[bool, np.ndarray, np.ndarray, bool, bool]:
     """What the end of every step needs to know about ``N(mean, cov)``.
 
     Parameters
@@ -185,6 +258,8 @@ def check_belief(
     -------
     finite : bool
         Every entry of ``mean`` and ``cov`` is finite (if not, nothing else is computed).
+    mean_copy : float array, shape (n,)
+        A copy of ``mean`` (for the caller to wrap and keep).
     symmetric : float array, shape (n, n)
         ``(cov + cov^T) / 2``.
     factorisable : bool
@@ -195,13 +270,15 @@ def check_belief(
         ``False`` also when unsure (the mean exactly on a cylinder's centre).
     """
     n = mean.shape[0]
+    mean_copy = np.empty(n)
     symmetric = np.empty((n, n))
     for i in range(n):
         if not math.isfinite(mean[i]):
-            return False, symmetric, False, False
+            return False, mean_copy, symmetric, False, False
+        mean_copy[i] = mean[i]
         for j in range(n):
             if not math.isfinite(cov[i, j]):
-                return False, symmetric, False, False
+                return False, mean_copy, symmetric, False, False
     for i in range(n):
         for j in range(n):
             symmetric[i, j] = 0.5 * (cov[i, j] + cov[j, i])
@@ -220,7 +297,7 @@ def check_belief(
         offset_x, offset_y = mean[0] - cylinders[c, 0], mean[1] - cylinders[c, 1]
         gap = math.hypot(offset_x, offset_y)
         if not gap > 0.0:
-            return True, symmetric, factorisable, False
+            return True, mean_copy, symmetric, factorisable, False
         outward_x, outward_y = offset_x / gap, offset_y / gap
         spread_squared = (
             outward_x * outward_x * symmetric[0, 0]
@@ -231,4 +308,4 @@ def check_belief(
         clearance = cylinders[c, 2]
         if gap < clearance or gap - cylinder_reach * spread < clearance:
             inactive = False
-    return True, symmetric, factorisable, inactive
+    return True, mean_copy, symmetric, factorisable, inactive
