@@ -270,8 +270,10 @@ class GaussianEstimator(Estimator):
 
         counts = self._guarded(step, snapshot)
         if counts is not None:
+            counters = self.counters
             for name, count in zip(COUNT_NAMES, counts, strict=True):
-                self.counters[name] += count
+                if count:  # most reasons count nothing in a step
+                    counters[name] += count
         self._finish_step(snapshot, self.truncate)
 
     def _select_and_correct(self, readings: np.ndarray) -> tuple[int, ...]:
@@ -335,14 +337,18 @@ class GaussianEstimator(Estimator):
 
     def _finish_step(self, snapshot: Any, truncate: bool) -> None:
         """Wrap, check, repair and (optionally) truncate the belief after a step."""
-        finite, mean, cov, factorisable, inactive = self._check_belief(*self._state())
+        mean, cov = self._state()
+        finite, cov, factorisable, inactive = self._check_belief(mean, cov)
         if not finite:
             self._restore(snapshot)
             self.counters["recoveries"] += 1
             self.counters["failed_steps"] += 1
-            finite, mean, cov, factorisable, inactive = self._check_belief(*self._state())
-        # mean and cov are new arrays (a copy and the symmetrised covariance): safe to change and hand over.
+            mean, cov = self._state()
+            finite, cov, factorisable, inactive = self._check_belief(mean, cov)
+        # cov is new (the symmetrised copy); mean is copied only to be wrapped: nothing
+        # here writes into the filter's arrays, and _set_state copies or keeps new ones.
         if not -np.pi < mean[2] <= np.pi:
+            mean = np.array(mean, dtype=float)
             mean[2] = wrap_angle(mean[2])
         if not factorisable:
             cov, repaired = repair_covariance(cov)
@@ -360,7 +366,7 @@ class GaussianEstimator(Estimator):
             self._restore(snapshot)
             self.counters["failed_steps"] += 1
 
-    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, np.ndarray, bool, bool]:
+    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, bool, bool]:
         """:func:`~filter_zoo.estimators.gaussian.safety.check_belief` against this arena."""
         return check_belief(
             np.ascontiguousarray(mean, dtype=float),

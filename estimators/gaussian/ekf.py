@@ -28,12 +28,15 @@ in ``beams_discontinuous``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from filter_zoo.estimators.gaussian.base import CENSORING_SIGMAS, GaussianEstimator, shares_safety_parameters
 from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
-from filter_zoo.estimators.gaussian.safety import probe_points, select_linearised_beams
+from filter_zoo.estimators.gaussian.safety import check_belief, probe_points, select_linearised_beams, unpack_kept_beams
+from filter_zoo.estimators.gaussian.truncation import CYLINDER_SIGMA_REACH, INACTIVE_DISTANCE
 from filter_zoo.estimators.models import MotionModel, UnicycleMotionModel
 
 #: The continuity probes' distance from the mean, in standard deviations along each Cholesky direction.
@@ -71,13 +74,31 @@ class ExtendedKalman(GaussianEstimator):
         self.filter.motion = self.model.motion_model
         # The arena: one compiled cast gives the linearisation and the surface at every probe.
         self._casts_surfaces = bool(getattr(self.measurement, "casts_surfaces", False))
+        # The probes of each update, in one buffer: the measurement model reads them and lets go.
+        self._probes = np.empty((2 * len(mean) + 1, len(mean)))
         self._set_state(mean, cov)
 
     # filterpy's EKF replaces x and P by new arrays at every predict and update and
-    # never writes into them, and neither does anything here: the snapshot can be
-    # the arrays themselves, and _set_state can keep the (new) arrays it is given.
+    # never writes into them; here only the end-of-step check writes into P (its
+    # symmetrisation, which no one else holds but the snapshot, taken at the step's
+    # start and used to restore only a belief that check found not finite). So the
+    # snapshot can be the arrays themselves, and _set_state can keep the arrays it is given.
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.filter.x, self.filter.P
+
+    def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, bool, bool]:
+        # Symmetrised in place (a new array costs more than the check itself, see check_belief);
+        # P is a float64 array of filterpy's or _set_state's, so this converts nothing.
+        cov = np.ascontiguousarray(cov, dtype=float)
+        return check_belief(
+            np.ascontiguousarray(mean, dtype=float),
+            cov,
+            self._wall_bounds,
+            self._cylinders,
+            INACTIVE_DISTANCE,
+            CYLINDER_SIGMA_REACH,
+            cov,
+        )
 
     def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
         return self.filter.x, self.filter.P
@@ -96,11 +117,13 @@ class ExtendedKalman(GaussianEstimator):
         # The linearisation is only trusted where the range is continuous over the
         # belief: probe it at the mean +- sqrt(3) standard deviations along each
         # Cholesky direction (the points an unscented transform would use).
-        probes, factorised = probe_points(x, P, _PROBE_SCALE)
+        probes, factorised = probe_points(x, P, _PROBE_SCALE, self._probes)
         if not factorised:
             raise np.linalg.LinAlgError("the covariance is not positive definite")
         if self._casts_surfaces:
-            expected, H, surface = self.measurement.expected_jacobian_and_surfaces(probes)
+            # A RangeMeasurement on the arena (looked up each time: the bench's split times it).
+            arena_measurement: Any = self.measurement
+            expected, H, surface = arena_measurement.expected_jacobian_and_surfaces(probes)
         else:
             # Any other map or model: continuity from the probes' expected readings; a
             # discontinuous beam is one whose surface "changes" at some probe.
@@ -111,7 +134,7 @@ class ExtendedKalman(GaussianEstimator):
             surface[1] = ~np.asarray(continuous, dtype=bool)
         # Per-beam S_bb = H_b P H_b^T + R_b, the rules of select_beams, and the kept
         # beams' z, h, H and R, in one compiled call.
-        counts, z, h, H, R = select_linearised_beams(
+        counts, packed = select_linearised_beams(
             expected,
             H,
             P,
@@ -123,5 +146,6 @@ class ExtendedKalman(GaussianEstimator):
             self.gate_threshold,
         )
         if counts[-1]:
+            z, h, H, R = unpack_kept_beams(packed, counts[-1], H.shape[1])
             self.filter.update(z, HJacobian=lambda x: H, Hx=lambda x: h, R=R)
         return counts

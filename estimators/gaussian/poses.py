@@ -6,11 +6,11 @@ point sets meaningful across the +-pi seam, vectorised over points.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from filter_zoo.estimators.model import Model
 from filter_zoo.estimators.models import MotionModel, UnicycleMotionModel
-from filter_zoo.estimators.statistics import symmetrise
 from filter_zoo.world.kinematics import wrap_angle
 
 _UNICYCLE = UnicycleMotionModel()
@@ -84,4 +84,19 @@ def process_noise(model: Model, mean: np.ndarray, u: float, w: float, dt: float)
     motion = model.motion_model
     F, G = motion.jacobians(mean, u, w, dt)
     M = motion.input_covariance(u, w, dt)
-    return F, symmetrise(G @ M @ G.T)
+    # The products stay numpy's (BLAS's rounding, which the filters' results depend on).
+    return F, symmetric_part(G @ M @ G.T)
+
+
+@numba.njit(cache=True, nogil=True)
+def symmetric_part(A: np.ndarray) -> np.ndarray:
+    """``(A + A^T) / 2`` of a square ``A`` (n, n), bit for bit as :func:`~filter_zoo.estimators.statistics.symmetrise`.
+
+    Compiled because the two numpy calls cost about 1.5 us on a 3x3, every predict.
+    """
+    n = A.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 0.5 * (A[i, j] + A[j, i])
+    return out

@@ -14,8 +14,8 @@ group is one numba call (compiled once, cached on disk):
   update uses, compacted) in one call;
 * :func:`probe_points`: the EKF's probes, the mean and +-sqrt(3) standard
   deviations along each Cholesky direction;
-* :func:`check_belief`: after every step, whether the belief is finite, a
-  copy of its mean, its symmetrised covariance, whether that factorises, and whether no arena
+* :func:`check_belief`: after every step, whether the belief is finite, its
+  symmetrised covariance, whether that factorises, and whether no arena
   constraint can touch it (so truncation would leave it unchanged).
 
 The rules themselves are documented where they are applied, in
@@ -120,8 +120,11 @@ def linearised_moments(
 @numba.njit(cache=True, nogil=True)
 def kept_beams(
     passed: np.ndarray, readings: np.ndarray, expected: np.ndarray, H: np.ndarray, noise: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``readings[passed]``, ``expected[passed]``, ``H[passed]`` and ``diag(noise[passed])`` in one call.
+) -> np.ndarray:
+    """``readings[passed]``, ``expected[passed]``, ``H[passed]`` and ``diag(noise[passed])``, packed in one array.
+
+    One array, not four: numba boxes each array it returns for about as long
+    as the rest of this call takes. :func:`unpack_kept_beams` takes them apart.
 
     Parameters
     ----------
@@ -131,29 +134,46 @@ def kept_beams(
 
     Returns
     -------
-    z, h : float arrays, shape (K,)
-    H_kept : float array, shape (K, n)
-    R : float array, shape (K, K)
-        ``K`` is the number of beams passed.
+    float array, shape (K (2 + n + K),)
+        ``z`` (K,), ``h`` (K,), ``H_kept`` (K, n) and ``R`` (K, K), each C-ordered,
+        one after the other; ``K`` is the number of beams passed.
     """
     beams, n = H.shape
     count = 0
     for b in range(beams):
         count += passed[b]
-    z = np.empty(count)
-    h = np.empty(count)
-    H_kept = np.empty((count, n))
-    R = np.zeros((count, count))
+    packed = np.zeros(count * (2 + n + count))
+    start_H, start_R = 2 * count, (2 + n) * count
     k = 0
     for b in range(beams):
         if passed[b]:
-            z[k] = readings[b]
-            h[k] = expected[b]
+            packed[k] = readings[b]
+            packed[count + k] = expected[b]
             for i in range(n):
-                H_kept[k, i] = H[b, i]
-            R[k, k] = noise[b]
+                packed[start_H + k * n + i] = H[b, i]
+            packed[start_R + k * count + k] = noise[b]
             k += 1
-    return z, h, H_kept, R
+    return packed
+
+
+def unpack_kept_beams(packed: np.ndarray, count: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``z`` (K,), ``h`` (K,), ``H`` (K, n) and ``R`` (K, K) from :func:`kept_beams`' packed array, as views.
+
+    Parameters
+    ----------
+    packed : float array, shape (K (2 + n + K),)
+    count : int
+        ``K``, the number of beams kept.
+    n : int
+        The state dimension.
+    """
+    start_H, start_R = 2 * count, (2 + n) * count
+    return (
+        packed[:count],
+        packed[count:start_H],
+        packed[start_H:start_R].reshape(count, n),
+        packed[start_R:].reshape(count, count),
+    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -167,7 +187,7 @@ def select_linearised_beams(
     max_range: float,
     censoring_sigmas: float,
     gate: float,
-) -> tuple[tuple[int, int, int, int, int], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[tuple[int, int, int, int, int], np.ndarray]:
     """The EKF's beam selection: :func:`linearised_moments`, then :func:`select_beams`, then :func:`kept_beams`.
 
     Parameters are those of the three (``expected`` is the prediction).
@@ -175,15 +195,15 @@ def select_linearised_beams(
     Returns
     -------
     counts : tuple of int
-        In :data:`COUNT_NAMES` order.
-    z, h, H_kept, R : float arrays, shapes (K,), (K,), (K, n), (K, K)
-        Readings, predictions, Jacobian rows and noise covariance of the ``K`` beams the update uses.
+        In :data:`COUNT_NAMES` order (the last, ``K``, is the number of beams used).
+    packed : float array
+        Readings, predictions, Jacobian rows and noise covariance of the ``K``
+        beams the update uses (:func:`unpack_kept_beams`).
     """
     variance, discontinuous = linearised_moments(expected, H, P, noise, surface)
     passed = np.empty(readings.shape[0], dtype=np.bool_)
     counts = select_beams(expected, variance, discontinuous, readings, max_range, censoring_sigmas, gate, passed)
-    z, h, H_kept, R = kept_beams(passed, readings, expected, H, noise)
-    return counts, z, h, H_kept, R
+    return counts, kept_beams(passed, readings, expected, H, noise)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -212,13 +232,20 @@ def lower_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 @numba.njit(cache=True, nogil=True)
-def probe_points(mean: np.ndarray, P: np.ndarray, scale: float) -> tuple[np.ndarray, bool]:
+def probe_points(
+    mean: np.ndarray, P: np.ndarray, scale: float, out: np.ndarray | None = None
+) -> tuple[np.ndarray, bool]:
     """``mean``, then ``mean + scale L_k`` and ``mean - scale L_k`` for each column ``L_k`` of ``P``'s Cholesky factor.
 
-    Returns the (2n + 1, n) points and whether ``P`` factorised (if not, the points are not filled).
+    Returns the (2n + 1, n) points (written into ``out`` if given: a new array
+    costs about a microsecond of numba boxing) and whether ``P`` factorised
+    (if not, the points are not filled).
     """
     n = mean.shape[0]
-    points = np.empty((2 * n + 1, n))
+    if out is None:
+        points = np.empty((2 * n + 1, n))
+    else:
+        points = out
     L, ok = lower_cholesky(P)
     if not ok:
         return points, False
@@ -238,7 +265,8 @@ def check_belief(
     cylinders: np.ndarray,
     inactive_distance: float,
     cylinder_reach: float,
-) -> tuple[bool, np.ndarray, np.ndarray, bool, bool]:
+    out: np.ndarray | None = None,
+) -> tuple[bool, np.ndarray, bool, bool]:
     """What the end of every step needs to know about ``N(mean, cov)``.
 
     Parameters
@@ -253,15 +281,18 @@ def check_belief(
     inactive_distance, cylinder_reach : float
         Standard deviations beyond which a wall, and within which a cylinder,
         counts (see :mod:`filter_zoo.estimators.gaussian.truncation`).
+    out : float array, shape (n, n), optional
+        Where to write the symmetrised covariance (``cov`` itself is allowed:
+        each pair is read before it is written); a new array if not given.
+        Returning a new array costs about a microsecond of numba boxing.
 
     Returns
     -------
     finite : bool
-        Every entry of ``mean`` and ``cov`` is finite (if not, nothing else is computed).
-    mean_copy : float array, shape (n,)
-        A copy of ``mean`` (for the caller to wrap and keep).
+        Every entry of ``mean`` and ``cov`` is finite (if not, nothing else is
+        computed and nothing is written).
     symmetric : float array, shape (n, n)
-        ``(cov + cov^T) / 2``.
+        ``(cov + cov^T) / 2`` (``out`` if given).
     factorisable : bool
         Whether ``symmetric`` has a Cholesky factor.
     inactive : bool
@@ -270,18 +301,22 @@ def check_belief(
         ``False`` also when unsure (the mean exactly on a cylinder's centre).
     """
     n = mean.shape[0]
-    mean_copy = np.empty(n)
-    symmetric = np.empty((n, n))
+    if out is None:
+        symmetric = np.empty((n, n))
+    else:
+        symmetric = out
     for i in range(n):
         if not math.isfinite(mean[i]):
-            return False, mean_copy, symmetric, False, False
-        mean_copy[i] = mean[i]
+            return False, symmetric, False, False
         for j in range(n):
             if not math.isfinite(cov[i, j]):
-                return False, mean_copy, symmetric, False, False
+                return False, symmetric, False, False
     for i in range(n):
-        for j in range(n):
-            symmetric[i, j] = 0.5 * (cov[i, j] + cov[j, i])
+        for j in range(i, n):
+            # Both entries from one sum (addition commutes), so out may be cov.
+            value = 0.5 * (cov[i, j] + cov[j, i])
+            symmetric[i, j] = value
+            symmetric[j, i] = value
     _, factorisable = lower_cholesky(symmetric)
     inactive = True
     for wall in range(4):
@@ -297,7 +332,7 @@ def check_belief(
         offset_x, offset_y = mean[0] - cylinders[c, 0], mean[1] - cylinders[c, 1]
         gap = math.hypot(offset_x, offset_y)
         if not gap > 0.0:
-            return True, mean_copy, symmetric, factorisable, False
+            return True, symmetric, factorisable, False
         outward_x, outward_y = offset_x / gap, offset_y / gap
         spread_squared = (
             outward_x * outward_x * symmetric[0, 0]
@@ -308,4 +343,4 @@ def check_belief(
         clearance = cylinders[c, 2]
         if gap < clearance or gap - cylinder_reach * spread < clearance:
             inactive = False
-    return True, mean_copy, symmetric, factorisable, inactive
+    return True, symmetric, factorisable, inactive
