@@ -92,7 +92,7 @@ def process_noise(model: Model, mean: np.ndarray, u: float, w: float, dt: float)
 def symmetric_part(A: np.ndarray) -> np.ndarray:
     """``(A + A^T) / 2`` of a square ``A`` (n, n), bit for bit as :func:`~filter_zoo.estimators.statistics.symmetrise`.
 
-    Compiled because the two numpy calls cost about 1.5 us on a 3x3, every predict.
+    Compiled because two numpy calls on a 3x3 cost more than the arithmetic, every predict.
     """
     n = A.shape[0]
     out = np.empty((n, n))

@@ -238,7 +238,7 @@ def probe_points(
     """``mean``, then ``mean + scale L_k`` and ``mean - scale L_k`` for each column ``L_k`` of ``P``'s Cholesky factor.
 
     Returns the (2n + 1, n) points (written into ``out`` if given: a new array
-    costs about a microsecond of numba boxing) and whether ``P`` factorised
+    costs numba's boxing, about as much as the rest of the call) and whether ``P`` factorised
     (if not, the points are not filled).
     """
     n = mean.shape[0]
@@ -284,7 +284,7 @@ def check_belief(
     out : float array, shape (n, n), optional
         Where to write the symmetrised covariance (``cov`` itself is allowed:
         each pair is read before it is written); a new array if not given.
-        Returning a new array costs about a microsecond of numba boxing.
+        A new array costs numba's boxing, about as much as the check itself.
 
     Returns
     -------
