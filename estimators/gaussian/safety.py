@@ -8,6 +8,10 @@ group is one numba call (compiled once, cached on disk):
   beams, and the counts of each reason to leave a beam out;
 * :func:`linearised_moments`: the EKF's per-beam innovation variance
   ``H_b P H_b^T + R_b`` and which beams hit another surface at some probe;
+* :func:`select_linearised_beams`: the EKF's whole beam selection, that is
+  :func:`linearised_moments`, :func:`select_beams` and :func:`kept_beams`
+  (the readings, predictions, Jacobian rows and noise ``R`` of the beams its
+  update uses, compacted) in one call;
 * :func:`probe_points`: the EKF's probes, the mean and +-sqrt(3) standard
   deviations along each Cholesky direction;
 * :func:`check_belief`: after every step, whether the belief is finite, its
@@ -114,6 +118,95 @@ def linearised_moments(
 
 
 @numba.njit(cache=True, nogil=True)
+def kept_beams(
+    passed: np.ndarray, readings: np.ndarray, expected: np.ndarray, H: np.ndarray, noise: np.ndarray
+) -> np.ndarray:
+    """``readings[passed]``, ``expected[passed]``, ``H[passed]`` and ``diag(noise[passed])``, packed in one array.
+
+    One array, not four: numba boxes each array it returns for about as long
+    as the rest of this call takes. :func:`unpack_kept_beams` takes them apart.
+
+    Parameters
+    ----------
+    passed : bool array, shape (B,)
+    readings, expected, noise : float arrays, shape (B,)
+    H : float array, shape (B, n)
+
+    Returns
+    -------
+    float array, shape (K (2 + n + K),)
+        ``z`` (K,), ``h`` (K,), ``H_kept`` (K, n) and ``R`` (K, K), each C-ordered,
+        one after the other; ``K`` is the number of beams passed.
+    """
+    beams, n = H.shape
+    count = 0
+    for b in range(beams):
+        count += passed[b]
+    packed = np.zeros(count * (2 + n + count))
+    start_H, start_R = 2 * count, (2 + n) * count
+    k = 0
+    for b in range(beams):
+        if passed[b]:
+            packed[k] = readings[b]
+            packed[count + k] = expected[b]
+            for i in range(n):
+                packed[start_H + k * n + i] = H[b, i]
+            packed[start_R + k * count + k] = noise[b]
+            k += 1
+    return packed
+
+
+def unpack_kept_beams(packed: np.ndarray, count: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``z`` (K,), ``h`` (K,), ``H`` (K, n) and ``R`` (K, K) from :func:`kept_beams`' packed array, as views.
+
+    Parameters
+    ----------
+    packed : float array, shape (K (2 + n + K),)
+    count : int
+        ``K``, the number of beams kept.
+    n : int
+        The state dimension.
+    """
+    start_H, start_R = 2 * count, (2 + n) * count
+    return (
+        packed[:count],
+        packed[count:start_H],
+        packed[start_H:start_R].reshape(count, n),
+        packed[start_R:].reshape(count, count),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def select_linearised_beams(
+    expected: np.ndarray,
+    H: np.ndarray,
+    P: np.ndarray,
+    noise: np.ndarray,
+    surface: np.ndarray,
+    readings: np.ndarray,
+    max_range: float,
+    censoring_sigmas: float,
+    gate: float,
+) -> tuple[tuple[int, int, int, int, int], np.ndarray]:
+    """The EKF's beam selection: :func:`linearised_moments`, then :func:`select_beams`, then :func:`kept_beams`.
+
+    Parameters are those of the three (``expected`` is the prediction).
+
+    Returns
+    -------
+    counts : tuple of int
+        In :data:`COUNT_NAMES` order (the last, ``K``, is the number of beams used).
+    packed : float array
+        Readings, predictions, Jacobian rows and noise covariance of the ``K``
+        beams the update uses (:func:`unpack_kept_beams`).
+    """
+    variance, discontinuous = linearised_moments(expected, H, P, noise, surface)
+    passed = np.empty(readings.shape[0], dtype=np.bool_)
+    counts = select_beams(expected, variance, discontinuous, readings, max_range, censoring_sigmas, gate, passed)
+    return counts, kept_beams(passed, readings, expected, H, noise)
+
+
+@numba.njit(cache=True, nogil=True)
 def lower_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
     """Lower ``L`` with ``L L^T = A`` (only the lower triangle is read) and whether ``A`` factorised.
 
@@ -139,13 +232,20 @@ def lower_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 @numba.njit(cache=True, nogil=True)
-def probe_points(mean: np.ndarray, P: np.ndarray, scale: float) -> tuple[np.ndarray, bool]:
+def probe_points(
+    mean: np.ndarray, P: np.ndarray, scale: float, out: np.ndarray | None = None
+) -> tuple[np.ndarray, bool]:
     """``mean``, then ``mean + scale L_k`` and ``mean - scale L_k`` for each column ``L_k`` of ``P``'s Cholesky factor.
 
-    Returns the (2n + 1, n) points and whether ``P`` factorised (if not, the points are not filled).
+    Returns the (2n + 1, n) points (written into ``out`` if given: a new array
+    costs numba's boxing, about as much as the rest of the call) and whether ``P`` factorised
+    (if not, the points are not filled).
     """
     n = mean.shape[0]
-    points = np.empty((2 * n + 1, n))
+    if out is None:
+        points = np.empty((2 * n + 1, n))
+    else:
+        points = out
     L, ok = lower_cholesky(P)
     if not ok:
         return points, False
@@ -165,6 +265,7 @@ def check_belief(
     cylinders: np.ndarray,
     inactive_distance: float,
     cylinder_reach: float,
+    out: np.ndarray | None = None,
 ) -> tuple[bool, np.ndarray, bool, bool]:
     """What the end of every step needs to know about ``N(mean, cov)``.
 
@@ -180,13 +281,18 @@ def check_belief(
     inactive_distance, cylinder_reach : float
         Standard deviations beyond which a wall, and within which a cylinder,
         counts (see :mod:`filter_zoo.estimators.gaussian.truncation`).
+    out : float array, shape (n, n), optional
+        Where to write the symmetrised covariance (``cov`` itself is allowed:
+        each pair is read before it is written); a new array if not given.
+        A new array costs numba's boxing, about as much as the check itself.
 
     Returns
     -------
     finite : bool
-        Every entry of ``mean`` and ``cov`` is finite (if not, nothing else is computed).
+        Every entry of ``mean`` and ``cov`` is finite (if not, nothing else is
+        computed and nothing is written).
     symmetric : float array, shape (n, n)
-        ``(cov + cov^T) / 2``.
+        ``(cov + cov^T) / 2`` (``out`` if given).
     factorisable : bool
         Whether ``symmetric`` has a Cholesky factor.
     inactive : bool
@@ -195,7 +301,10 @@ def check_belief(
         ``False`` also when unsure (the mean exactly on a cylinder's centre).
     """
     n = mean.shape[0]
-    symmetric = np.empty((n, n))
+    if out is None:
+        symmetric = np.empty((n, n))
+    else:
+        symmetric = out
     for i in range(n):
         if not math.isfinite(mean[i]):
             return False, symmetric, False, False
@@ -203,8 +312,11 @@ def check_belief(
             if not math.isfinite(cov[i, j]):
                 return False, symmetric, False, False
     for i in range(n):
-        for j in range(n):
-            symmetric[i, j] = 0.5 * (cov[i, j] + cov[j, i])
+        for j in range(i, n):
+            # Both entries from one sum (addition commutes), so out may be cov.
+            value = 0.5 * (cov[i, j] + cov[j, i])
+            symmetric[i, j] = value
+            symmetric[j, i] = value
     _, factorisable = lower_cholesky(symmetric)
     inactive = True
     for wall in range(4):
