@@ -159,9 +159,9 @@ def test_both_casters_agree_on_walls_and_surfaces(quick_run: tuple[int, str, dic
 
 def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict]) -> None:
     targets = quick_run[2]["targets"]
-    # 14 for the arena's casters, the filters and the sweeps; 4 for the grid casters (rays/s and speed-up, two
-    # casters); 1 for the log import.
-    assert len(targets) == 19
+    # 15 for the arena's casters, the filters and the sweeps (the default report's sweep among them); 4 for the
+    # grid casters (rays/s and speed-up, two casters); 1 for the log import.
+    assert len(targets) == 20
     for target in targets:
         assert set(target) == {"target", "measured", "bound", "met", "measured_cpu", "met_cpu"}
         assert isinstance(target["met"], bool) and isinstance(target["met_cpu"], bool)

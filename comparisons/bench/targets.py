@@ -120,6 +120,16 @@ TARGETS: tuple[Target, ...] = (
     _same_on_both_clocks(
         "72-trial sweep trials per minute, 2 workers", "sweep_scaling", "trials_per_min_72", ">=", 312.0
     ),
+    # Twice the default report's sweep as the code ran it when these targets were set (commit 5ae80e5: its
+    # plan of 44 trials at one run per scenario, 2 workers): 239 trials/min, in two runs on an idle 2-core
+    # AMD EPYC VM (11.0 s each).
+    _same_on_both_clocks(
+        "default report's sweep trials per minute, 2 workers",
+        "sweep_scaling",
+        "trials_per_min_default_report",
+        ">=",
+        478.0,
+    ),
     # The grid casters on the office grid (400 x 400 at 5 cm, 3.5 m, particle-filter pattern, one thread).
     *(
         target
