@@ -70,7 +70,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from filter_zoo.comparisons.bound import average_bound, inverse_information
 from filter_zoo.comparisons.environment import package_versions
@@ -81,6 +80,7 @@ from filter_zoo.comparisons.executors import (
     start_method,
     stop_workers,
 )
+from filter_zoo.comparisons.progress import ProgressBar
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore, dumps
 from filter_zoo.comparisons.trials import EstimatorConfig, failed_trial
@@ -366,7 +366,9 @@ def _run_locked(
     # Each new recording's share of its scenario's bound, computed by the worker that simulated it.
     shares: dict[tuple[str, int], tuple[np.ndarray, np.ndarray | None]] = {}
     try:
-        with tqdm(total=total, desc="trials", unit="trial", disable=None if progress is None else not progress) as bar:
+        with ProgressBar(
+            total=total, desc="trials", unit="trial", disable=None if progress is None else not progress
+        ) as bar:
 
             def submit_trials(name: str, run: int, recording: Recording) -> None:
                 for estimator in pending[(name, run)]:

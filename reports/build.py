@@ -59,8 +59,7 @@ def build_report(
     pathlib.Path
         The ``index.html`` written.
     """
-    from tqdm import tqdm
-
+    from filter_zoo.comparisons.progress import ProgressBar
     from filter_zoo.reports.figures import FigureWriter
 
     out = Path(out)
@@ -70,7 +69,7 @@ def build_report(
         print(f"filter-zoo: warning: {line}", file=sys.stderr)
     files = [context.export_trials_csv().name]
     sections = []
-    with tqdm(
+    with ProgressBar(
         SECTIONS, desc="report", unit="section", disable=None if progress is None else not progress, leave=False
     ) as bar:
         for number, spec in enumerate(bar, start=1):

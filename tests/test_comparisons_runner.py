@@ -327,3 +327,17 @@ def test_a_forked_pool_is_started_before_it_is_returned(monkeypatch):
         assert os.getpid() not in pids and pids <= set(executor._processes)
     finally:
         close()
+
+
+def test_progress_bars_start_no_thread_so_the_next_sweep_can_fork():
+    """tqdm's monitor thread, started even by a disabled bar and never stopped, would force spawned workers."""
+    import io
+
+    from filter_zoo.comparisons.progress import ProgressBar
+
+    before = {thread.ident for thread in threading.enumerate()}
+    with ProgressBar(total=2, disable=True) as bar:
+        bar.update()
+    with ProgressBar(total=2, file=io.StringIO()) as bar:
+        bar.update(2)
+    assert {thread.ident for thread in threading.enumerate()} == before
