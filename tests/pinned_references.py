@@ -37,6 +37,12 @@ needs_pinned_arithmetic = pytest.mark.skipif(
 )
 
 
+def flat_estimate(estimator: object) -> np.ndarray:
+    """An estimator's mean and covariance as one row (12,), as the reference files store each step."""
+    estimate = estimator.estimate()  # type: ignore[attr-defined]
+    return np.concatenate((estimate.mean, estimate.cov.ravel()))
+
+
 def _call(module: str, out: Path) -> None:
     code = (
         "import importlib, sys; import numpy as np; sys.path.insert(0, sys.argv[1]); "

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pinned_references import needs_pinned_arithmetic, pinned_runs
+from pinned_references import flat_estimate, needs_pinned_arithmetic, pinned_runs
 
 from filter_zoo.estimators import registry
 from filter_zoo.estimators.model import Model
@@ -78,20 +78,15 @@ def reference_runs() -> dict[str, np.ndarray]:
         estimator = registry.make(name, model, **params)
         estimator.reset(prior, np.random.default_rng(SEED + 1))
         estimator.update(recording.ranges[0])
-        states = [_flat(estimator)]
+        states = [flat_estimate(estimator)]
         for k in range(recording.steps):
             estimator.predict(float(recording.odometry[k, 0]), float(recording.odometry[k, 1]), float(intervals[k]))
             estimator.update(recording.ranges[k + 1])
-            states.append(_flat(estimator))
+            states.append(flat_estimate(estimator))
         out[_key(case)] = np.array(states)
         counters = estimator.diagnostics()
         out[f"{_key(case)}-counters"] = np.array([float(counters[c]) for c in sorted(counters)])
     return out
-
-
-def _flat(estimator: object) -> np.ndarray:
-    estimate = estimator.estimate()  # type: ignore[attr-defined]
-    return np.concatenate((estimate.mean, estimate.cov.ravel()))
 
 
 @pytest.fixture(scope="module")

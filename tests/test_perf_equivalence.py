@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pinned_references import needs_pinned_arithmetic, pinned_runs
+from pinned_references import flat_estimate, needs_pinned_arithmetic, pinned_runs
 
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
@@ -54,11 +54,11 @@ def reference_runs() -> dict[str, np.ndarray]:
                     estimator = estimator_class(model, truncate_after_predict=after_predict)
                     estimator.reset(prior, np.random.default_rng(seed + 100))
                     estimator.update(recording.ranges[0])
-                    states = [_flat(estimator)]
+                    states = [flat_estimate(estimator)]
                     for k in range(recording.steps):
                         estimator.predict(*recording.odometry[k], recording.dt)
                         estimator.update(recording.ranges[k + 1])
-                        states.append(_flat(estimator))
+                        states.append(flat_estimate(estimator))
                     key = f"{name}-{seed}-{spread_name}-{int(after_predict)}"
                     out[key] = np.array(states)
                     counters = estimator.diagnostics()
@@ -67,11 +67,6 @@ def reference_runs() -> dict[str, np.ndarray]:
                     assert counters.pop("truncation_unavailable", 0) == 0
                     out[f"{key}-counters"] = np.array([float(counters[c]) for c in sorted(counters)])
     return out
-
-
-def _flat(estimator: object) -> np.ndarray:
-    estimate = estimator.estimate()  # type: ignore[attr-defined]
-    return np.concatenate((estimate.mean, estimate.cov.ravel()))
 
 
 @pytest.fixture(scope="module")
