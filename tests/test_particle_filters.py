@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from filter_zoo.estimators import GaussianPrior, Model, UniformPrior, make
-from filter_zoo.estimators.particle.amcl import AdaptiveMonteCarloLocalization, kld_bound
+from filter_zoo.estimators.particle.amcl import AdaptiveMonteCarloLocalization, kld_bound, occupied_bins
 from filter_zoo.estimators.particle.resampling import effective_sample_size
 from filter_zoo.estimators.particle.seed import SeedParticleFilter, replace_unlikely, replacement_threshold
 from filter_zoo.estimators.particle.sir import ParticleFilter, tempering_exponent
@@ -465,6 +465,21 @@ def test_constructors_store_parameters_and_clone():
 
 
 # ---------------------------------------------------------------- amcl
+@pytest.mark.parametrize("spread", [0.05, 0.6, 5.0])
+def test_occupied_bins_counts_distinct_bins_of_each_prefix_either_way(spread):
+    """The dense table and the sort give the same counts, and both equal a brute-force set of bin keys."""
+    rng = np.random.default_rng(int(spread * 100))
+    poses = rng.normal([0.3, -0.2, 3.0], [spread, spread, 3 * spread], (3000, 3))
+    bin_size = np.array([0.5, 0.5, np.radians(10.0)])
+    dense = occupied_bins(poses, bin_size)
+    sorted_keys = occupied_bins(poses, bin_size, max_bins=1)  # forces the numpy.unique path
+    keys = [tuple(key) for key in np.floor(poses / bin_size).astype(np.int64)]
+    brute = np.array([len(set(keys[: i + 1])) for i in range(0, len(keys), 97)])
+    np.testing.assert_array_equal(dense, sorted_keys)
+    np.testing.assert_array_equal(dense[::97], brute)
+    assert dense[0] == 1 and np.all(np.diff(dense) >= 0)
+
+
 @pytest.mark.parametrize("k", [2, 3, 5, 10, 50, 500, 3000])
 def test_kld_bound_is_the_chi_square_quantile_over_two_epsilon(k):
     # Wilson-Hilferty approximates chi2.ppf(0.99, k - 1) to well under 1 % for every k >= 2.

@@ -156,3 +156,26 @@ def test_trigger_resamples_only_below_threshold():
         EffectiveSampleSizeTrigger(threshold=1.5)
     with pytest.raises(ValueError, match="resampler"):
         EffectiveSampleSizeTrigger("fancy")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_both_compiled_searches_give_numpy_searchsorted_right(seed):
+    """The resuming search (sorted positions) and the bucketed one (any order) are searchsorted(side="right")."""
+    from filter_zoo.estimators.particle.resampling import _normalised_cumulative, _select, _select_unsorted
+
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(1, 3000))
+    weights = rng.random(count) ** 8  # heavy tails: most buckets empty or crowded
+    weights[rng.random(count) < 0.3] = 0.0  # zero-weight runs, whose cumulative entries repeat
+    weights[0] += 1e-3
+    cumulative = _normalised_cumulative(weights)
+    # Uniforms, every bucket edge b / N and its neighbours, the cumulative values themselves, 0 and 1^-.
+    edges = np.arange(count) / count
+    positions = np.concatenate(
+        [rng.random(5000), edges, np.nextafter(edges, 0.0), np.nextafter(edges, 1.0), cumulative[:-1], [0.0]]
+    )
+    positions = positions[(positions >= 0.0) & (positions < 1.0)]
+    expected = np.searchsorted(cumulative, positions, side="right")
+    np.testing.assert_array_equal(_select_unsorted(cumulative, positions), expected)
+    np.testing.assert_array_equal(_select(cumulative, np.sort(positions)), np.sort(expected))
+    assert weights[expected].min() > 0.0

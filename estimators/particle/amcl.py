@@ -18,9 +18,9 @@
   is the number of occupied 0.5 m x 0.5 m x 10 degree histogram bins, clamped
   to ``[min_particles, max_particles]``; a single occupied bin asks for
   ``max_particles``, as in amcl (see :func:`kld_bound`). Here the sequential loop is evaluated
-  for every prefix at once: ``max_particles`` candidates are drawn, the first
-  occurrence of each bin key (``np.unique``) gives ``k`` for every prefix by a
-  cumulative sum, and the first prefix over its bound is kept. ``z`` is the
+  for every prefix at once: ``max_particles`` candidates are drawn, one pass
+  over them counts ``k`` for every prefix (:func:`occupied_bins`), and the first
+  prefix over its bound is kept. ``z`` is the
   upper ``kld_z`` standard normal quantile, ``scipy.stats.norm.ppf(kld_z)``
   (Fox's ``z_{1-delta}``); ROS amcl feeds ``kld_z = 0.99`` into the formula as
   ``z`` itself, i.e. a confidence of about 84 %, and so keeps fewer particles.
@@ -39,6 +39,7 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 from scipy import stats
 
@@ -74,6 +75,61 @@ def kld_bound(occupied_bins: np.ndarray, kld_err: float, z: float) -> np.ndarray
     b = 2.0 / (9.0 * degrees)
     bound = np.ceil(degrees / (2.0 * kld_err) * (1.0 - b + np.sqrt(b) * z) ** 3)
     return np.where(k > 1, bound, np.inf)
+
+
+#: Largest histogram (bins in the box the candidates span) counted in a dense table; larger ones are sorted.
+DENSE_HISTOGRAM_BINS = 1 << 22
+
+
+@numba.njit(cache=True, nogil=True)
+def _dense_occupied_bins(poses: np.ndarray, bin_size: np.ndarray, max_bins: int, occupied: np.ndarray) -> bool:
+    # occupied[i] = distinct bins among poses[:i + 1], marking bins in a table over the candidates' box;
+    # False (occupied untouched) when that box has more than max_bins bins.
+    count = poses.shape[0]
+    keys = np.empty((count, 3), dtype=np.int64)
+    low = np.empty(3, dtype=np.int64)
+    high = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        for i in range(count):
+            key = np.int64(math.floor(poses[i, d] / bin_size[d]))
+            keys[i, d] = key
+            if i == 0 or key < low[d]:
+                low[d] = key
+            if i == 0 or key > high[d]:
+                high[d] = key
+    span_y, span_heading = high[1] - low[1] + 1, high[2] - low[2] + 1
+    if (high[0] - low[0] + 1) * span_y * span_heading > max_bins:
+        return False
+    seen = np.zeros((high[0] - low[0] + 1) * span_y * span_heading, dtype=np.bool_)
+    distinct = 0
+    for i in range(count):
+        flat = ((keys[i, 0] - low[0]) * span_y + keys[i, 1] - low[1]) * span_heading + keys[i, 2] - low[2]
+        if not seen[flat]:
+            seen[flat] = True
+            distinct += 1
+        occupied[i] = distinct
+    return True
+
+
+def occupied_bins(poses: np.ndarray, bin_size: np.ndarray, max_bins: int = DENSE_HISTOGRAM_BINS) -> np.ndarray:
+    """Occupied histogram bins among each prefix of ``poses`` (N, 3): ``k`` (N,) int64, non-decreasing.
+
+    A dense table over the box the poses span when it has at most
+    ``max_bins`` bins, one pass; otherwise the first occurrence of each bin
+    key from a sort (``numpy.unique``). Both give the same counts.
+    """
+    poses = np.ascontiguousarray(poses, dtype=float)
+    occupied = np.empty(poses.shape[0], dtype=np.int64)
+    if _dense_occupied_bins(poses, np.asarray(bin_size, dtype=float), int(max_bins), occupied):
+        return occupied
+    keys = np.floor(poses / bin_size).astype(np.int64)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    _, first = np.unique(flat, return_index=True)
+    is_new_bin = np.zeros(len(flat), dtype=bool)
+    is_new_bin[first] = True
+    return np.cumsum(is_new_bin)
 
 
 class AdaptiveMonteCarloLocalization(ParticleEstimator):
@@ -199,16 +255,9 @@ class AdaptiveMonteCarloLocalization(ParticleEstimator):
 
     def _kld_count(self, poses: np.ndarray) -> int:
         """How many of the candidate ``poses`` (in draw order) KLD-sampling keeps."""
-        keys = np.floor(poses / self._bin_size).astype(np.int64)
-        keys -= keys.min(axis=0)
-        span = keys.max(axis=0) + 1
-        flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
-        _, first = np.unique(flat, return_index=True)
-        is_new_bin = np.zeros(len(flat), dtype=bool)
-        is_new_bin[first] = True
-        occupied = np.cumsum(is_new_bin)
+        occupied = occupied_bins(poses, self._bin_size)
         limit = np.clip(kld_bound(occupied, self.kld_err, self._z), self.min_particles, self.max_particles)
         # amcl's loop adds a particle, then stops once the count exceeds the limit.
-        drawn = np.arange(1, len(flat) + 1)
+        drawn = np.arange(1, len(occupied) + 1)
         over = np.flatnonzero(drawn > limit)
-        return int(drawn[over[0]]) if over.size else len(flat)
+        return int(drawn[over[0]]) if over.size else len(occupied)

@@ -18,8 +18,9 @@ weights is one compiled search (:func:`_select`, numba) that resumes where
 the previous position's ended: systematic and stratified positions come out
 sorted, so each costs O(1) instead of the full binary search
 ``numpy.searchsorted`` makes (about 20 ns a position here, which was half the
-cost of systematic resampling); multinomial positions cost what
-``searchsorted``'s do.
+cost of systematic resampling); multinomial positions, in no order, are
+located through buckets of equal width in ``[0, 1)``, each bisected over the
+few particles it holds.
 
 :class:`EffectiveSampleSizeTrigger` wraps any scheme so that it only resamples
 when the effective sample size falls below a fraction of the particle count,
@@ -147,6 +148,46 @@ def _select(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return indices
 
 
+@numba.njit(cache=True, nogil=True)
+def _select_unsorted_kernel(cumulative: np.ndarray, positions: np.ndarray, indices: np.ndarray) -> None:
+    # indices[i] = first j with cumulative[j] > positions[i], for positions in any order. Bucket b of
+    # [0, 1) starts at first[b], the first j with cumulative[j] > b / B (one merge pass), so each position
+    # is bisected within its bucket's few particles instead of all of them.
+    total = cumulative.shape[0]
+    buckets = total
+    first = np.empty(buckets + 1, dtype=np.intp)
+    j = 0
+    for b in range(buckets):
+        edge = b / buckets
+        while j < total and cumulative[j] <= edge:
+            j += 1
+        first[b] = j
+    first[buckets] = total
+    for i in range(positions.shape[0]):
+        position = positions[i]
+        b = min(max(int(position * buckets), 0), buckets - 1)
+        # Rounding of position * B may name a neighbour: step to the bucket whose edges hold the position.
+        if b > 0 and position < b / buckets:
+            b -= 1
+        elif b < buckets - 1 and position >= (b + 1) / buckets:
+            b += 1
+        low, high = first[b], first[b + 1]
+        while low < high:
+            middle = (low + high) >> 1
+            if cumulative[middle] <= position:
+                low = middle + 1
+            else:
+                high = middle
+        indices[i] = low
+
+
+def _select_unsorted(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """:func:`_select` for positions in no particular order (multinomial's): the same indices, bucketed."""
+    indices = np.empty(positions.shape[0], dtype=np.intp)
+    _select_unsorted_kernel(cumulative, np.ascontiguousarray(positions, dtype=float), indices)
+    return indices
+
+
 def multinomial(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
     """Independent draws in proportion to weight (roulette wheel).
 
@@ -166,7 +207,7 @@ def multinomial(weights: np.ndarray, rng: np.random.Generator, count: int | None
     """
     require_generator("rng", rng)
     cumulative = _normalised_cumulative(weights)
-    return _select(cumulative, rng.random(_count(cumulative, count)))
+    return _select_unsorted(cumulative, rng.random(_count(cumulative, count)))
 
 
 def stratified(weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray:
@@ -210,7 +251,7 @@ def residual(weights: np.ndarray, rng: np.random.Generator, count: int | None = 
     if remaining == 0:
         return deterministic
     fractional = np.maximum(scaled - copies, 0.0)
-    drawn = _select(_normalised_cumulative(fractional), rng.random(remaining))
+    drawn = _select_unsorted(_normalised_cumulative(fractional), rng.random(remaining))
     return np.concatenate((deterministic, drawn))
 
 
