@@ -68,6 +68,16 @@ def pinned_runs(module: str) -> dict[str, np.ndarray]:
             return {key: data[key] for key in data.files}
 
 
+def pinned_runs_fixture(module: str):  # noqa: ANN201 - a pytest fixture object
+    """A module-scoped pytest fixture holding :func:`pinned_runs` of ``module`` (computed once per module)."""
+
+    @pytest.fixture(scope="module")
+    def runs() -> dict[str, np.ndarray]:
+        return pinned_runs(module)
+
+    return runs
+
+
 if __name__ == "__main__":
     if len(sys.argv) != 3 or sys.argv[1] != "write":
         raise SystemExit("usage: python tests/pinned_references.py write MODULE")

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from office_world import office_model
-from pinned_references import needs_pinned_arithmetic, pinned_runs
+from pinned_references import needs_pinned_arithmetic, pinned_runs_fixture
 from scipy import stats
 
 from filter_zoo.estimators import registry
@@ -70,9 +70,7 @@ def reference_runs() -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.fixture(scope="module")
-def model_runs() -> dict[str, np.ndarray]:
-    return pinned_runs("test_models")
+model_runs = pinned_runs_fixture("test_models")
 
 
 @needs_pinned_arithmetic

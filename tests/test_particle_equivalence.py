@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pinned_references import flat_estimate, needs_pinned_arithmetic, pinned_runs
+from pinned_references import flat_estimate, needs_pinned_arithmetic, pinned_runs_fixture
 
 from filter_zoo.estimators import registry
 from filter_zoo.estimators.model import Model
@@ -89,9 +89,7 @@ def reference_runs() -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.fixture(scope="module")
-def runs() -> dict[str, np.ndarray]:
-    return pinned_runs("test_particle_equivalence")
+runs = pinned_runs_fixture("test_particle_equivalence")
 
 
 @needs_pinned_arithmetic

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pinned_references import flat_estimate, needs_pinned_arithmetic, pinned_runs
+from pinned_references import flat_estimate, needs_pinned_arithmetic, pinned_runs_fixture
 
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
@@ -69,9 +69,7 @@ def reference_runs() -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.fixture(scope="module")
-def runs() -> dict[str, np.ndarray]:
-    return pinned_runs("test_perf_equivalence")
+runs = pinned_runs_fixture("test_perf_equivalence")
 
 
 @needs_pinned_arithmetic

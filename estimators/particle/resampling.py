@@ -106,6 +106,13 @@ def _locate(cumulative: np.ndarray, position: float, particle: int) -> int:
             bound = low + step
             step *= 2
         high = bound if bound < total else total
+    return _bisect(cumulative, position, low, high)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _bisect(cumulative: np.ndarray, position: float, low: int, high: int) -> int:
+    # The first j in [low, high] with cumulative[j] > position, given that every j < low has
+    # cumulative[j] <= position and high is len(cumulative) or has cumulative[high] > position.
     while low < high:
         middle = (low + high) >> 1
         if cumulative[middle] <= position:
@@ -171,14 +178,7 @@ def _select_unsorted_kernel(cumulative: np.ndarray, positions: np.ndarray, indic
             b -= 1
         elif b < buckets - 1 and position >= (b + 1) / buckets:
             b += 1
-        low, high = first[b], first[b + 1]
-        while low < high:
-            middle = (low + high) >> 1
-            if cumulative[middle] <= position:
-                low = middle + 1
-            else:
-                high = middle
-        indices[i] = low
+        indices[i] = _bisect(cumulative, position, first[b], first[b + 1])
 
 
 def _select_unsorted(cumulative: np.ndarray, positions: np.ndarray) -> np.ndarray:
