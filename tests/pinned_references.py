@@ -68,7 +68,7 @@ def pinned_runs(module: str) -> dict[str, np.ndarray]:
             return {key: data[key] for key in data.files}
 
 
-def pinned_runs_fixture(module: str):  # noqa: ANN201 - a pytest fixture object
+def pinned_runs_fixture(module: str):
     """A module-scoped pytest fixture holding :func:`pinned_runs` of ``module`` (computed once per module)."""
 
     @pytest.fixture(scope="module")
