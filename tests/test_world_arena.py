@@ -239,3 +239,13 @@ def test_bad_arena_names_the_field(make, field):
 def test_cast_rejects_bad_poses():
     with pytest.raises(ValueError, match="poses"):
         Arena().cast(np.zeros((4, 2)), ANGLES, 3.5)
+
+
+def test_kernel_geometry_is_the_arenas_bounds_and_cylinders_built_once_and_read_only():
+    arena = Arena(centre=(1.0, -2.0), cylinders=(Cylinder(1.5, -1.0, 0.3), Cylinder(0.0, -2.5, 0.2)))
+    bounds, cylinders = arena.kernel_geometry
+    np.testing.assert_array_equal(bounds, arena.bounds)
+    np.testing.assert_array_equal(cylinders, arena.cylinder_array)
+    assert arena.kernel_geometry[0] is bounds  # cached
+    assert not bounds.flags.writeable and not cylinders.flags.writeable
+    assert Arena(cylinders=()).kernel_geometry[1].shape == (0, 3)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -123,6 +124,19 @@ class Arena:
         if not self.cylinders:
             return np.zeros((0, 3))
         return np.array([(c.x, c.y, c.radius) for c in self.cylinders], dtype=float)
+
+    @cached_property
+    def kernel_geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """The caster's inputs, built once (the arena is frozen): wall bounds (4,) and cylinders (C, 3), read-only.
+
+        Rebuilding them from the dataclass fields cost more than casting a
+        Kalman filter's few probe rays, at every call.
+        """
+        bounds = np.array(self.bounds, dtype=float)
+        cylinders = np.ascontiguousarray(self.cylinder_array, dtype=float)
+        bounds.setflags(write=False)
+        cylinders.setflags(write=False)
+        return bounds, cylinders
 
     def translated(self, dx: float, dy: float) -> Arena:
         """The same arena moved by ``(dx, dy)``, cylinders included."""
@@ -334,8 +348,7 @@ class Arena:
             poses,
             np.cos(angles),
             np.sin(angles),
-            np.array(self.bounds),
-            np.ascontiguousarray(self.cylinder_array),
+            *self.kernel_geometry,
             float(max_range),
             ranges,
             surface,

@@ -91,9 +91,7 @@ class BeamModel:
         if not (isinstance(self.world_map, Arena) and isinstance(self.noise, GaussianRangeNoise)):
             return None
         angles = np.asarray(self.beam_angles, dtype=float)
-        bounds = np.array(self.world_map.bounds, dtype=float)
-        cylinders = np.ascontiguousarray(self.world_map.cylinder_array)
-        return float(self.noise.sigma), (np.cos(angles), np.sin(angles), bounds, cylinders)
+        return float(self.noise.sigma), (np.cos(angles), np.sin(angles), *self.world_map.kernel_geometry)
 
     def expected(self, poses: np.ndarray) -> np.ndarray:
         """Noise-free readings (N, B') from poses (N, 3); ``inf`` for no return."""

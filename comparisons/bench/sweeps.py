@@ -94,10 +94,10 @@ def default_report_sweep(workers: int, quick: bool) -> tuple[int, Timing]:
     ]
     with tempfile.TemporaryDirectory(prefix="filter-zoo-bench-") as directory:
         start_wall, start_cpu = time.perf_counter(), total_cpu()
+        out = os.path.join(directory, "out")
         executor, close = runner.make_executor(workers)
         try:
             for scenarios, configs in passes:
-                out = os.path.join(directory, "out")
                 runner.run_sweep(scenarios, configs, 1, DEFAULT_SEED, out, executor=executor, progress=False)
         finally:
             close()

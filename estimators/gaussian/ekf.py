@@ -100,8 +100,7 @@ class ExtendedKalman(GaussianEstimator):
             cov,
         )
 
-    def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.filter.x, self.filter.P
+    _snapshot = _state
 
     def _set_state(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.filter.x = np.asarray(mean, dtype=float)

@@ -118,16 +118,11 @@ class RangeMeasurement:
         self._variance = np.full(len(self.beams), noise_variance(model))
         self._all_beams = np.array_equal(self.beams, np.arange(model.rangefinder.beam_count))
         if isinstance(self.arena, Arena):
-            # The arena is frozen, so the EKF's caster inputs are built once here: Arena.cast_jacobian
-            # rebuilds them (cylinder array, beam cosines and sines) at every call, which costs
-            # more than the cast of the EKF's seven probes itself.
+            # The EKF's caster inputs, built once: the beam cosines and sines here, the arena's
+            # geometry by the arena (Arena.cast would redo the trigonometry at every call, which costs
+            # about what casting the EKF's seven probes does).
             angles = np.asarray(self.angles, dtype=float).reshape(-1)
-            self._cast_inputs = (
-                np.cos(angles),
-                np.sin(angles),
-                np.array(self.arena.bounds, dtype=float),
-                np.ascontiguousarray(self.arena.cylinder_array, dtype=float),
-            )
+            self._cast_inputs = (np.cos(angles), np.sin(angles), *self.arena.kernel_geometry)
 
     def targets(self, readings: np.ndarray) -> np.ndarray:
         """The observed components (B',) of a full scan (B,): the scored beams' readings."""
