@@ -224,3 +224,30 @@ def test_trial_results_keep_what_a_report_needs_without_importing(tmp_path: Path
     assert meta["info"]["params"] == {"particle_count": 100}
     assert isinstance(store.trial("tracking", PF, 0), TrialResult)
     assert isinstance(store.recording("tracking", 0), Recording)
+
+
+def test_a_forked_child_does_not_keep_the_results_lock(tmp_path):
+    """A sweep's forked workers drop their copy of the lock, so a killed sweep's lock dies with the sweep."""
+    import os
+    import signal
+
+    from filter_zoo.comparisons.store import ResultsStore
+
+    store = ResultsStore(tmp_path / "results")
+    ready, started = os.pipe()
+    with store.lock():
+        child = os.fork()
+        if child == 0:  # the child says it runs (its fork handlers have run), then idles until killed
+            os.write(started, b"x")
+            signal.pause()
+            os._exit(0)
+    assert os.read(ready, 1) == b"x"
+    os.close(ready)
+    os.close(started)
+    # The parent has released the lock while the child lives on: another holder must get it.
+    try:
+        with ResultsStore(tmp_path / "results").lock():
+            pass
+    finally:
+        os.kill(child, signal.SIGKILL)
+        os.waitpid(child, 0)

@@ -2,7 +2,10 @@
 
 The lock is ``fcntl.flock`` on ``DIR/.lock``, a file holding the holder's pid
 and host. The kernel releases it when its holder dies, however it dies, so a
-lock left by a dead process is simply taken over.
+lock left by a dead process is simply taken over. A ``flock`` belongs to the
+open file, which a forked child (a sweep's worker) shares; so children drop
+their copy at once (:func:`os.register_at_fork`), or a killed sweep's lock
+would outlive it until its last worker had exited.
 """
 
 from __future__ import annotations
@@ -17,6 +20,27 @@ from pathlib import Path
 
 #: The write lock of a results directory (see :meth:`~filter_zoo.comparisons.store.ResultsStore.lock`).
 LOCK_NAME = ".lock"
+#: Descriptors of the locks this process holds: a forked child closes them (see the module docstring).
+_HELD: set[int] = set()
+
+
+def _close_held_in_child() -> None:
+    # Point each descriptor at /dev/null rather than closing it: the child's copy of the lock's file
+    # object still owns the number and closes it at exit, which must not hit a file the child opened since.
+    if not _HELD:
+        return
+    null = os.open(os.devnull, os.O_RDWR)
+    try:
+        for descriptor in _HELD:
+            with contextlib.suppress(OSError):
+                os.dup2(null, descriptor)
+    finally:
+        os.close(null)
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_held_in_child)
 
 
 @contextlib.contextmanager
@@ -44,8 +68,10 @@ def hold_lock(directory: Path) -> Iterator[None]:
         handle.truncate()
         handle.write(f"pid {os.getpid()} on host {socket.gethostname()}\n".encode())
         handle.flush()
+        _HELD.add(handle.fileno())
         yield
     finally:
+        _HELD.discard(handle.fileno())
         handle.close()
 
 
