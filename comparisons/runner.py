@@ -25,6 +25,13 @@ needed and a sweep killed at any moment loses only the trials in flight.
 Results do not depend on the executor: the same root seed gives bit-identical
 estimates serially, on processes or on Dask (timings of course differ).
 
+Passes (:func:`run_passes`). A sweep may be several :class:`SweepPass` es (the
+report's main, frontier and world passes, or a sequential look's scenarios),
+submitted together: a scenario in two passes is simulated once per run, and
+recordings go to the workers in decreasing order of :func:`expected_work`, so
+no pass waits for the last trial of another and the longest trials do not
+start last. The order changes no result.
+
 Workers die with their parent: each process-pool worker asks the kernel for
 ``SIGKILL`` when the sweep dies (``prctl(PR_SET_PDEATHSIG)`` on Linux) and
 watches its parent pid as the portable fallback, so killing a sweep, even
@@ -58,9 +65,6 @@ with only what a trial needs.
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import math
 import os
 import sys
 from collections.abc import Iterable, Sequence
@@ -72,7 +76,6 @@ from typing import Any
 import numpy as np
 
 from filter_zoo.comparisons.bound import average_bound, inverse_information
-from filter_zoo.comparisons.environment import package_versions
 from filter_zoo.comparisons.executors import (
     SerialExecutor,
     make_executor,
@@ -82,7 +85,15 @@ from filter_zoo.comparisons.executors import (
 )
 from filter_zoo.comparisons.progress import ProgressBar
 from filter_zoo.comparisons.scenarios import Scenario
-from filter_zoo.comparisons.store import ResultsStore, dumps
+from filter_zoo.comparisons.store import ResultsStore
+from filter_zoo.comparisons.sweep_request import (
+    MAX_RUNS,
+    Sweep,
+    SweepPass,
+    check_scenario,
+    checked_sweep,
+    merged_config,
+)
 from filter_zoo.comparisons.trials import EstimatorConfig, failed_trial
 from filter_zoo.comparisons.workers import (
     BOUND_ERRORS,
@@ -90,21 +101,14 @@ from filter_zoo.comparisons.workers import (
     WORLD_STREAM,
     die_with_parent,
     estimator_seed,
-    estimator_tags,
     simulate_task,
     stable_key,
     trial_task,
     worker_start_up,
     world_seed,
 )
-from filter_zoo.world.kinematics import unicycle_jacobians
 from filter_zoo.world.recording import Recording
-from filter_zoo.world.simulation import MAX_STEPS
 
-#: Most runs per scenario a sweep accepts: each run stores a recording and one trial file per estimator
-#: (tens to a few hundred kB each for the built-in 60 s scenarios), so 100 000 runs of one estimator
-#: already take tens of GB.
-MAX_RUNS = 100_000
 PROGRAM = "filter-zoo"
 #: Re-exported from :mod:`filter_zoo.comparisons.workers`, where the workers' functions live.
 __all__ = [
@@ -112,12 +116,15 @@ __all__ = [
     "MAX_RUNS",
     "WORLD_STREAM",
     "SerialExecutor",
+    "SweepPass",
     "check_scenario",
     "die_with_parent",
     "estimator_seed",
+    "expected_work",
     "make_executor",
-    "start_method",
+    "run_passes",
     "run_sweep",
+    "start_method",
     "simulate_task",
     "stable_key",
     "trial_task",
@@ -127,126 +134,41 @@ __all__ = [
 ]
 
 
-# ---------------------------------------------------------------- configuration
-@dataclasses.dataclass(frozen=True)
-class _Sweep:
-    """A checked request of :func:`run_sweep`: what to run, and the command line to record."""
-
-    scenarios: Sequence[Scenario]
-    estimators: Sequence[EstimatorConfig]
-    runs: int
-    root_seed: int
-    command: Sequence[str] | None
-
-
-def _merged_config(store: ResultsStore, sweep: _Sweep) -> dict[str, Any]:
-    scenarios, estimators, runs, root_seed, command = (
-        sweep.scenarios,
-        sweep.estimators,
-        sweep.runs,
-        sweep.root_seed,
-        sweep.command,
-    )
-    existing = store.config()
-    if existing and existing.get("root_seed") != root_seed:
-        raise ValueError(
-            f"results in {str(store.path)!r} were made with seed {existing.get('root_seed')}, not {root_seed}; "
-            "use the same seed or another output directory"
-        )
-    stored_scenarios = dict(existing.get("scenarios", {}))
-    for scenario in scenarios:
-        tables = _plain(scenario.to_dict())
-        if scenario.name in stored_scenarios and stored_scenarios[scenario.name] != tables:
-            raise ValueError(
-                f"scenario {scenario.name!r} in {str(store.path)!r} was defined differently; "
-                "rename it or use another output directory"
-            )
-        stored_scenarios[scenario.name] = tables
-    stored_estimators = dict(existing.get("estimators", {}))
-    for estimator in estimators:
-        entry = _plain({**estimator.to_dict(), "tags": estimator_tags(estimator.name)})
-        stored = stored_estimators.get(estimator.label)
-        if stored is not None and stored.get("spec", stored) != entry["spec"]:
-            raise ValueError(f"estimator label {estimator.label!r} in {str(store.path)!r} had other parameters")
-        # The first spelling stays on record; another spelling of the same spec is the same estimator.
-        # Fields an older record lacks (its tags) are filled in.
-        stored_estimators[estimator.label] = {**entry, **(stored or {})}
-    return {
-        "format": 1,
-        "root_seed": root_seed,
-        "runs": max(int(runs), int(existing.get("runs", 0))),
-        "scenarios": stored_scenarios,
-        "estimators": stored_estimators,
-        "spawn_keys": {
-            "world": [WORLD_STREAM, "key(scenario)", "run"],
-            "estimator": [ESTIMATOR_STREAM, "key(scenario)", "run", "key(label)"],
-            "key": "first 4 bytes of sha256(name.encode('utf-8')), big-endian",
-            "scenario_keys": {name: stable_key(name) for name in stored_scenarios},
-            "estimator_keys": {label: stable_key(label) for label in stored_estimators},
-        },
-        "command": list(command) if command is not None else list(sys.argv),
-        "versions": package_versions(),
-    }
-
-
-def _plain(data: Any) -> Any:
-    """What JSON would give back (so a stored and a fresh configuration compare equal)."""
-    return json.loads(dumps(data))
-
-
-# ---------------------------------------------------------------- checks before any trial
-def check_scenario(scenario: Scenario) -> None:
-    """Refuse, before any work, a scenario whose runs cannot succeed.
-
-    Checks what :func:`filter_zoo.world.simulation.simulate` would refuse on
-    every run (a fixed start or kidnap pose that is not valid in the arena, a
-    Gaussian start with no valid pose within its draw's attempts,
-    more than :data:`~filter_zoo.world.simulation.MAX_STEPS` steps) and a
-    controller whose commands overflow the bound's arithmetic (the process
-    noise ``G M G^T`` at its top speed and turn rate, summed over the run,
-    must be finite).
-
-    Raises
-    ------
-    ValueError
-        Naming the scenario, the field and the value.
-    """
-    where = f"scenario {scenario.name!r}"
-    steps = int(math.floor(scenario.duration / scenario.dt + 1e-9))
-    if steps > MAX_STEPS:
-        raise ValueError(
-            f"{where}: duration must be at most {MAX_STEPS} control periods ({MAX_STEPS * scenario.dt:g} s "
-            f"at dt={scenario.dt}), got {scenario.duration!r}"
-        )
-    try:
-        # A fixed start is checked exactly; a Gaussian one must give a valid pose within the draw's attempts.
-        scenario.start.draw(scenario.arena, np.random.default_rng(0))
-    except ValueError as error:
-        raise ValueError(f"{where}: {error}") from None
-    if scenario.kidnap_pose is not None and not scenario.arena.is_valid(np.array(scenario.kidnap_pose)):
-        raise ValueError(f"{where}: kidnap_pose {scenario.kidnap_pose} is outside the walls or inside an obstacle")
-    for speed_key, turn_key in (("u", "w"), ("u_max", "w_max")):
-        if hasattr(scenario.controller, speed_key):
-            u, w = float(getattr(scenario.controller, speed_key)), float(getattr(scenario.controller, turn_key))
-            try:
-                with np.errstate(all="ignore"):
-                    _, G = unicycle_jacobians(np.zeros(3), u, w, scenario.dt)
-                    process = G @ scenario.odometry_noise.covariance(u, w) @ G.T * steps
-                    overflows = not (np.isfinite(process).all() and math.isfinite(abs(u) * scenario.duration))
-            except OverflowError:
-                overflows = True
-            if overflows:
-                raise ValueError(
-                    f"{where}: controller.{speed_key}={u!r}, controller.{turn_key}={w!r} overflow over "
-                    f"{scenario.duration} s; use physical speeds"
-                )
-
-
 # ---------------------------------------------------------------- the sweep
 def run_sweep(
     scenarios: Sequence[Scenario],
     estimators: Sequence[EstimatorConfig],
     runs: int,
+    root_seed: int,
+    out: str | os.PathLike,
+    **options: Any,
+) -> ResultsStore:
+    """Run every missing trial of ``scenarios x estimators x range(runs)`` into ``out``.
+
+    One :class:`SweepPass` of :func:`run_passes`, which documents ``options``.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    estimators : sequence of EstimatorConfig
+        Labels must be distinct.
+    runs : int
+        Runs per scenario (>= 1).
+    root_seed : int
+        The root of every stream (>= 0).
+    out : path
+        The results directory (:class:`~filter_zoo.comparisons.store.ResultsStore`).
+
+    Returns
+    -------
+    ResultsStore
+        With ``summary.csv`` and the bounds regenerated.
+    """
+    return run_passes([SweepPass(scenarios, estimators, runs)], root_seed, out, **options)
+
+
+def run_passes(
+    passes: Sequence[SweepPass],
     root_seed: int,
     out: str | os.PathLike,
     *,
@@ -257,15 +179,17 @@ def run_sweep(
     command: Sequence[str] | None = None,
     retry_failed: bool = False,
 ) -> ResultsStore:
-    """Run every missing trial of ``scenarios x estimators x range(runs)`` into ``out``.
+    """Run every missing trial of every pass into ``out``, all passes' work on the workers at once.
+
+    A scenario in several passes is simulated once per run, for all of their
+    estimators. Recordings are simulated in decreasing order of the work they
+    bring (steps x beams x trials, :func:`expected_work`), so the longest
+    trials do not start last while the other workers idle.
 
     Parameters
     ----------
-    scenarios : sequence of Scenario
-    estimators : sequence of EstimatorConfig
-        Labels must be distinct.
-    runs : int
-        Runs per scenario (>= 1).
+    passes : sequence of SweepPass
+        Checked by :func:`~filter_zoo.comparisons.sweep_request.checked_sweep` before any work.
     root_seed : int
         The root of every stream (>= 0).
     out : path
@@ -288,52 +212,35 @@ def run_sweep(
     ResultsStore
         With ``summary.csv`` and the bounds regenerated.
     """
-    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_RUNS:
-        raise ValueError(f"runs must be an integer in [1, {MAX_RUNS}], got {runs!r}")
-    if isinstance(root_seed, bool) or not isinstance(root_seed, (int, np.integer)) or root_seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {root_seed!r}")
-    root_seed = int(root_seed)
-    if not scenarios:
-        raise ValueError("scenarios must name at least one scenario")
-    if not estimators:
-        raise ValueError("estimators must name at least one estimator")
-    # One estimator under two spellings (defaults given or not, parameters reordered) has one default
-    # label and runs once; explicitly different labels are kept apart on purpose.
-    unique: dict[tuple[str, str], EstimatorConfig] = {}
-    for estimator in estimators:
-        unique.setdefault((estimator.spec, estimator.label), estimator)
-    estimators = list(unique.values())
-    labels = [estimator.label for estimator in estimators]
-    duplicated = sorted({label for label in labels if labels.count(label) > 1})
-    if duplicated:
-        raise ValueError(f"estimator labels must be distinct, got {duplicated[0]!r} more than once")
-    names = [scenario.name for scenario in scenarios]
-    if len(set(names)) != len(names):
-        raise ValueError(f"scenario names must be distinct, got {names}")
-    for scenario in scenarios:
-        check_scenario(scenario)
-        model = scenario.model()
-        for estimator in estimators:
-            estimator.check(model)
+    sweep = checked_sweep(passes, root_seed, command)
     store = ResultsStore(out)
     store.check_writable()
-    sweep = _Sweep(scenarios, estimators, int(runs), root_seed, command)
     with store.lock(), sigterm_as_interrupt():
         _run_locked(store, sweep, retry_failed, executor, workers, scheduler, progress)
     return store
 
 
+def expected_work(scenario: Scenario, trials: int) -> float:
+    """What simulating one recording of ``scenario`` and running ``trials`` trials on it roughly costs.
+
+    Steps x beams x (1 + trials): the simulator casts every beam at every
+    step, and an estimator's step grows with the beams it reads. Only the
+    order of the sweep's work depends on it, never a result.
+    """
+    return scenario.duration / scenario.dt * scenario.rangefinder.beam_count * (1 + trials)
+
+
 def _run_locked(
     store: ResultsStore,
-    sweep: _Sweep,
+    sweep: Sweep,
     retry_failed: bool,
     executor: Executor | None,
     workers: int | None,
     scheduler: str | None,
     progress: bool | None,
 ) -> None:
-    scenarios, estimators, runs, root_seed = sweep.scenarios, sweep.estimators, sweep.runs, sweep.root_seed
-    store.write_config(_merged_config(store, sweep))
+    root_seed = sweep.root_seed
+    store.write_config(merged_config(store, sweep))
     # Only the lock holder gets here, so these temporaries are a dead sweep's, never a live one's.
     _remove_stale_temporaries(store.path)
     for line in store.quarantine_damaged():
@@ -342,18 +249,23 @@ def _run_locked(
     done = store.finished()
     if retry_failed:
         done = {key for key in done if store.trial_meta(*key)["status"] == "ok"}
-    pending: dict[tuple[str, int], list[EstimatorConfig]] = {}
+    # (scenario, run) -> its estimators still to run, by label (two passes may share a scenario).
+    wanted: dict[tuple[str, int], dict[str, EstimatorConfig]] = {}
     stored_runs = {(name, run) for name, _, run in store.finished()}
-    for scenario in scenarios:
-        for run in range(int(runs)):
-            todo = [e for e in estimators if (scenario.name, e.label, run) not in done]
-            if todo:
-                pending[(scenario.name, run)] = todo
-            elif (scenario.name, run) in stored_runs and not store.has_recording(scenario.name, run):
-                # Its trials are kept but its recording was quarantined: simulate it again (same seed, same
-                # bytes) so the bound still covers every run the trials cover.
-                pending[(scenario.name, run)] = []
-    by_name = {scenario.name: scenario for scenario in scenarios}
+    for sweep_pass in sweep.passes:
+        for scenario in sweep_pass.scenarios:
+            for run in range(sweep_pass.runs):
+                todo = {e.label: e for e in sweep_pass.estimators if (scenario.name, e.label, run) not in done}
+                if todo:
+                    wanted.setdefault((scenario.name, run), {}).update(todo)
+                elif (scenario.name, run) in stored_runs and not store.has_recording(scenario.name, run):
+                    # Its trials are kept but its recording was quarantined: simulate it again (same seed, same
+                    # bytes) so the bound still covers every run the trials cover.
+                    wanted.setdefault((scenario.name, run), {})
+    by_name = {scenario.name: scenario for scenario in sweep.scenarios}
+    # Most work first; ties keep the passes' order (sorted is stable).
+    order = sorted(wanted, key=lambda key: -expected_work(by_name[key[0]], len(wanted[key])))
+    pending = {key: list(wanted[key].values()) for key in order}
     total = sum(len(todo) for todo in pending.values())
 
     def close() -> None:
@@ -414,7 +326,7 @@ def _run_locked(
     finally:
         close()
 
-    for line in update_bounds(store, scenarios, shares):
+    for line in update_bounds(store, sweep.scenarios, shares):
         print(f"{PROGRAM}: warning: {line}", file=sys.stderr)
     store.write_summary()
 

@@ -31,7 +31,7 @@ The procedure is independent of the CLI: ``run_trials`` is any callable that
 takes ``{scenario: (runs, labels)}`` and returns the trial table (one row per
 trial, as :meth:`~filter_zoo.comparisons.store.ResultsStore.summary` gives it)
 holding at least runs ``0 .. runs - 1`` of those labels. :func:`sweep_runner`
-builds one from :func:`~filter_zoo.comparisons.runner.run_sweep` (which
+builds one from :func:`~filter_zoo.comparisons.runner.run_passes` (which
 resumes, so every look only runs the new trials). With a deterministic
 ``run_trials`` and the same ``seed`` a re-run takes the same looks and
 reaches the same verdicts, unless the wall-clock limit cuts it short.
@@ -49,7 +49,7 @@ from typing import Any
 import pandas as pd
 
 from filter_zoo.comparisons.metrics import MIN_VALUES_FOR_INTERVAL
-from filter_zoo.comparisons.runner import run_sweep
+from filter_zoo.comparisons.runner import SweepPass, run_passes
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.trials import EstimatorConfig
@@ -300,7 +300,9 @@ def sweep_runner(
     root_seed: int,
     **sweep_options: Any,
 ) -> TrialRunner:
-    """A ``run_trials`` callable over :func:`~filter_zoo.comparisons.runner.run_sweep` into ``out``.
+    """A ``run_trials`` callable over :func:`~filter_zoo.comparisons.runner.run_passes` into ``out``.
+
+    Each call runs every requested scenario's runs as one sweep (one pass per scenario).
 
     Parameters
     ----------
@@ -312,17 +314,22 @@ def sweep_runner(
         By label.
     root_seed : int
     **sweep_options
-        Passed to ``run_sweep`` (``workers``, ``progress``, ...).
+        Passed to ``run_passes`` (``workers``, ``progress``, ...).
     """
 
     def run(requests: Mapping[str, tuple[int, tuple[str, ...]]]) -> pd.DataFrame:
-        for name, (runs, labels) in requests.items():
+        for name, (_, labels) in requests.items():
             if name not in scenarios:
                 raise ValueError(f"scenario {name!r} is not one of {sorted(scenarios)}")
             unknown = [label for label in labels if label not in estimators]
             if unknown:
                 raise ValueError(f"estimator {unknown[0]!r} is not one of {sorted(estimators)}")
-            run_sweep([scenarios[name]], [estimators[label] for label in labels], runs, root_seed, out, **sweep_options)
+        passes = [
+            SweepPass([scenarios[name]], [estimators[label] for label in labels], runs)
+            for name, (runs, labels) in requests.items()
+        ]
+        if passes:
+            run_passes(passes, root_seed, out, **sweep_options)
         return ResultsStore(out).summary()
 
     return run

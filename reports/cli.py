@@ -55,7 +55,6 @@ from filter_zoo.reports.arguments import (
 )
 from filter_zoo.reports.log_commands import add_log_commands
 from filter_zoo.reports.sweep_commands import (
-    SweepPass,
     add_exercises,
     add_report,
     add_run,
@@ -70,7 +69,6 @@ __all__ = [
     "PROGRAM",
     "USAGE_ERROR",
     "CommandError",
-    "SweepPass",
     "argument_type",
     "build_parser",
     "chosen_scenarios",

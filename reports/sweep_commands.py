@@ -45,12 +45,8 @@ _HEADLINE = (
 )
 
 
-#: One pass of a sweep: its scenarios and estimators.
-SweepPass = tuple[Sequence[Scenario], Sequence[EstimatorConfig]]
-
-
 def run_passes(
-    passes: Sequence[SweepPass],
+    passes: Sequence[tuple[Sequence[Scenario], Sequence[EstimatorConfig]]],
     runs: int,
     root_seed: int,
     out: str | Path,
@@ -61,44 +57,41 @@ def run_passes(
     retry_failed: bool = False,
     announce: bool = False,
 ) -> Any:
-    """Run every pass into one results directory on one executor; returns the :class:`ResultsStore`.
+    """Run every ``(scenarios, estimators)`` pass at ``runs`` runs into one results directory, as one sweep.
+
+    Returns the :class:`ResultsStore`.
 
     Every estimator is built on every scenario of its pass first, so unknown
     names or bad parameters fail before any work (and before anything is
-    written). One worker pool serves all passes: starting spawned workers
-    (imports, JIT) costs seconds each time. ``announce`` prints each pass on
-    stderr as it starts.
+    written). The passes' trials share the workers
+    (:func:`~filter_zoo.comparisons.runner.run_passes`): no pass waits for
+    the last trial of the one before. ``announce`` prints the passes on
+    stderr before they start.
     """
-    from filter_zoo.comparisons.runner import make_executor, run_sweep
+    from filter_zoo.comparisons.runner import SweepPass
+    from filter_zoo.comparisons.runner import run_passes as run_all
 
     for scenarios, configs in passes:
         for config in configs:
             for scenario in scenarios:
                 config.build(scenario.model())
-    store = None
-    executor, close = make_executor(workers, scheduler)
-    try:
+    if announce:
         for scenarios, configs in passes:
-            if announce:
-                print(
-                    f"{PROGRAM}: running {', '.join(s.name for s in scenarios)} x {len(configs)} estimators x "
-                    f"{runs} runs into {out}",
-                    file=sys.stderr,
-                    flush=True,
-                )
-            store = run_sweep(
-                scenarios,
-                configs,
-                runs,
-                root_seed,
-                out,
-                executor=executor,
-                command=command,
-                retry_failed=retry_failed,
+            print(
+                f"{PROGRAM}: running {', '.join(s.name for s in scenarios)} x {len(configs)} estimators x "
+                f"{runs} runs into {out}",
+                file=sys.stderr,
+                flush=True,
             )
-    finally:
-        close()
-    return store
+    return run_all(
+        [SweepPass(scenarios, configs, runs) for scenarios, configs in passes],
+        root_seed,
+        out,
+        workers=workers,
+        scheduler=scheduler,
+        command=command,
+        retry_failed=retry_failed,
+    )
 
 
 def handle_run(args: argparse.Namespace) -> int:

@@ -79,30 +79,25 @@ def default_report_sweep(workers: int, quick: bool) -> tuple[int, Timing]:
     """Run the default report's sweep at one run per scenario into a fresh directory: its trial count and time.
 
     Every pass of :func:`~filter_zoo.comparisons.sweep_plan.sweep_plan` (the
-    ``--quick`` plan, shortened to :data:`QUICK_SECONDS`, with ``quick``) on
-    one pool, as ``filter-zoo report`` runs them. The report's first batch
+    ``--quick`` plan, shortened to :data:`QUICK_SECONDS`, with ``quick``) as
+    one sweep, as ``filter-zoo report`` runs them. The report's first batch
     runs more runs of the same trials, so one run gives its trials per minute
     in a fraction of the time.
     """
     plan = sweep_plan(None, None, 1, quick)
     passes = [
-        (
+        runner.SweepPass(
             [get_scenario(name).with_duration(QUICK_SECONDS) if quick else get_scenario(name) for name in names],
             split_estimators(text),
+            1,
         )
         for names, text in plan.passes
     ]
     with tempfile.TemporaryDirectory(prefix="filter-zoo-bench-") as directory:
         start_wall, start_cpu = time.perf_counter(), total_cpu()
-        out = os.path.join(directory, "out")
-        executor, close = runner.make_executor(workers)
-        try:
-            for scenarios, configs in passes:
-                runner.run_sweep(scenarios, configs, 1, DEFAULT_SEED, out, executor=executor, progress=False)
-        finally:
-            close()
+        runner.run_passes(passes, DEFAULT_SEED, os.path.join(directory, "out"), workers=workers, progress=False)
         spent = Timing(time.perf_counter() - start_wall, total_cpu() - start_cpu)
-    return sum(len(scenarios) * len(configs) for scenarios, configs in passes), spent
+    return sum(len(p.scenarios) * len(p.estimators) for p in passes), spent
 
 
 @contextlib.contextmanager
