@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -52,6 +53,35 @@ def test_log_likelihood_is_amcls_mixture_per_beam():
         model.log_likelihood(np.array([[0.55, 1.05, 0.0], [1.0, 1.0, 2.0]]), np.array([3.5])).tolist()
         == [math.log(0.05)] * 2
     )
+
+
+def per_beam_definition(model: LikelihoodFieldModel, poses: np.ndarray, readings: np.ndarray) -> np.ndarray:
+    """The module docstring's score, with numpy: ``log p`` of every beam's distance, summed over the beams."""
+    distances = model.distances(poses, readings)
+    _, density = model._beam_terms(distances)
+    with np.errstate(invalid="ignore"):
+        per_beam = np.where(
+            np.isnan(distances), math.log(model.z_max), np.log(np.where(np.isnan(distances), 1, density))
+        )
+    return per_beam.sum(axis=1)
+
+
+@pytest.mark.parametrize("max_beams", [5, 60, 200, 360])
+def test_nearest_scores_are_the_per_beam_definition_bit_for_bit(office, max_beams):
+    # The nearest-cell score looks ``log p`` up per cell; poses near and
+    # beyond the grid's edges (end points off the grid) and readings without an end point included.
+    lidar = dataclasses.replace(lds_360(), max_beams=max_beams)
+    model = LikelihoodFieldModel(office, lidar)
+    rng = np.random.default_rng(11)
+    low, high = office.origin, office.origin + office.resolution * np.array(office.cells.shape[::-1])
+    poses = np.column_stack((rng.uniform(low[0] - 1, high[0] + 1, 3000), rng.uniform(low[1] - 1, high[1] + 1, 3000)))
+    poses = np.column_stack((poses, rng.uniform(-np.pi, np.pi, 3000)))
+    for _ in range(3):
+        readings = rng.uniform(0.0, 4.0, 360)
+        readings[rng.random(360) < 0.1] = np.inf
+        readings[rng.random(360) < 0.05] = np.nan
+        scores = model.log_likelihood(poses, readings)
+        np.testing.assert_array_equal(scores.view(np.int64), per_beam_definition(model, poses, readings).view(np.int64))
 
 
 def test_the_true_pose_scores_higher_than_displaced_ones(office):

@@ -122,6 +122,54 @@ def _endpoint_distances(
                 jacobian[n, b, 2] = 0.0
 
 
+@numba.njit(cache=True, nogil=True)
+def _nearest_log_densities(
+    poses: np.ndarray,
+    readings: np.ndarray,
+    beam_angles: np.ndarray,
+    log_density: np.ndarray,
+    x0: float,
+    y0: float,
+    resolution: float,
+    off_grid: float,
+    missing: float,
+    out: np.ndarray,
+) -> None:
+    """Fill ``out`` (N, B) with each beam's ``log p``, read at its end point's cell.
+
+    ``log_density`` (H, W) is ``log p(r)`` at each cell's distance, ``off_grid``
+    its value at the cap, ``missing`` the term of a reading without an end
+    point (NaN in ``readings`` (N, B)). End points are placed exactly as
+    :func:`_endpoint_distances` places them, so each term has the bits numpy's
+    ``log p`` of that function's distance has.
+    """
+    height, width = log_density.shape
+    inv_res = 1.0 / resolution
+    for n in range(poses.shape[0]):
+        x = poses[n, 0]
+        y = poses[n, 1]
+        for b in range(beam_angles.shape[0]):
+            r = readings[n, b]
+            if r != r:
+                out[n, b] = missing
+                continue
+            phi = poses[n, 2] + beam_angles[b]
+            gx = (x + r * math.cos(phi) - x0) * inv_res
+            gy = (y + r * math.sin(phi) - y0) * inv_res
+            if gx < 0.0 or gy < 0.0 or gx >= width or gy >= height:
+                out[n, b] = off_grid
+            else:
+                out[n, b] = log_density[int(gy), int(gx)]
+
+
+def _checked_poses(poses: np.ndarray) -> np.ndarray:
+    """``poses`` as a contiguous float (N, 3) array."""
+    checked = np.ascontiguousarray(np.atleast_2d(np.asarray(poses, dtype=float)))
+    if checked.ndim != 2 or checked.shape[1] != 3:
+        raise ValueError(f"poses must have shape (N, 3), got {np.shape(poses)}")
+    return checked
+
+
 @dataclass(frozen=True, eq=False)
 class LikelihoodFieldModel:
     """amcl's likelihood field on one grid and lidar (see the module docstring).
@@ -189,17 +237,32 @@ class LikelihoodFieldModel:
         """Angles of the scored beams, shape (B',)."""
         return self.lidar.angles[self.beams]
 
+    @cached_property
+    def _log_densities(self) -> tuple[np.ndarray, float, float]:
+        """``log p`` at every cell's distance (H, W), at the cap (off the grid), and of a missing reading.
+
+        Computed once with the same numpy operations :meth:`log_likelihood`
+        would apply beam by beam, so reading a cell gives the same bits.
+        """
+        _, density = self._beam_terms(np.append(self.field.ravel(), float(self.laser_likelihood_max_dist)))
+        with np.errstate(divide="ignore"):
+            log_density = np.log(density)
+        missing = math.log(self.z_max) if self.z_max > 0 else -math.inf
+        cells = log_density[:-1].reshape(self.field.shape)
+        cells.setflags(write=False)
+        return cells, float(log_density[-1]), missing
+
     def _usable(self, readings: np.ndarray, count: int) -> np.ndarray:
-        """The scored beams' readings broadcast to (N, B'), NaN where a reading has no end point."""
+        """The scored beams' readings broadcast to (N, B') (read-only), NaN where a reading has no end point."""
         readings = np.asarray(readings, dtype=float)
         if readings.shape[-1] != self.lidar.beam_count:
             raise ValueError(
                 f"readings must have {self.lidar.beam_count} beams (the lidar's), got shape {readings.shape}"
             )
-        chosen = np.broadcast_to(readings[..., self.beams], (count, self.beams.size))
+        chosen = readings[..., self.beams]
         with np.errstate(invalid="ignore"):
             usable = np.isfinite(chosen) & (chosen >= self.lidar.range_min) & (chosen < self.lidar.range_max)
-        return np.ascontiguousarray(np.where(usable, chosen, np.nan))
+        return np.broadcast_to(np.where(usable, chosen, np.nan), (count, self.beams.size))
 
     def distances(
         self, poses: np.ndarray, readings: np.ndarray, jacobian: bool = False
@@ -226,10 +289,8 @@ class LikelihoodFieldModel:
     def _distances(self, poses: np.ndarray, readings: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         if jacobian and self.interpolation != "bilinear":
             raise ValueError("the distance field is piecewise constant with interpolation='nearest'; use 'bilinear'")
-        poses = np.ascontiguousarray(np.atleast_2d(np.asarray(poses, dtype=float)))
-        if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"poses must have shape (N, 3), got {np.shape(poses)}")
-        usable = self._usable(readings, poses.shape[0])
+        poses = _checked_poses(poses)
+        usable = np.ascontiguousarray(self._usable(readings, poses.shape[0]))
         out = np.empty(usable.shape)
         derivatives = np.zeros((*usable.shape, 3) if jacobian else (0, 0, 3))
         grid = self.grid
@@ -254,6 +315,25 @@ class LikelihoodFieldModel:
 
     def log_likelihood(self, poses: np.ndarray, readings: np.ndarray) -> np.ndarray:
         """Log-likelihood of one scan from each pose, shape (N,) (see the module docstring)."""
+        if self.interpolation == "nearest":
+            # amcl's reading: ``log p`` depends on the cell alone, so it is looked up, not recomputed per beam.
+            poses = _checked_poses(poses)
+            cells, off_grid, missing = self._log_densities
+            usable = self._usable(readings, poses.shape[0])
+            per_beam = np.empty(usable.shape)
+            _nearest_log_densities(
+                poses,
+                usable,
+                np.ascontiguousarray(self.beam_angles),
+                cells,
+                self.grid.origin[0],
+                self.grid.origin[1],
+                self.grid.resolution,
+                off_grid,
+                missing,
+                per_beam,
+            )
+            return per_beam.sum(axis=1)
         distances, _ = self._distances(poses, readings, jacobian=False)
         _, density = self._beam_terms(distances)
         with np.errstate(divide="ignore"):
