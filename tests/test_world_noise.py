@@ -151,3 +151,21 @@ def test_odometry_noise_per_element_arrays():
 def test_bad_noise_names_the_field(make, field):
     with pytest.raises(ValueError, match=field.replace("+", r"\+")):
         make()
+
+
+@pytest.mark.parametrize("sigma, dof", [(0.05, 3.0), (0.08, 4.0), (1.3, 0.7), (0.02, 250.0)])
+def test_student_t_logpdf_is_scipys_bit_for_bit(sigma, dof):
+    # The hot path skips scipy's argument handling; its values must stay scipy's, NaN and infinities included.
+    rng = np.random.default_rng(5)
+    expected = rng.uniform(0.1, 3.5, (400, 5))
+    readings = expected + sigma * rng.standard_t(dof, expected.shape) * rng.choice([1.0, 30.0], expected.shape)
+    readings[0, :3] = [np.nan, np.inf, -np.inf]
+    expected[1, :2] = [np.inf, np.nan]
+    noise = StudentTRangeNoise(sigma=sigma, dof=dof)
+    with np.errstate(invalid="ignore"):
+        reference = stats.t.logpdf(readings, df=dof, loc=expected, scale=sigma)
+    ours = noise.logpdf(readings, expected)
+    assert ours.shape == reference.shape
+    np.testing.assert_array_equal(ours.view(np.int64), reference.view(np.int64))
+    assert np.isnan(ours[0, 0]) and np.isneginf(ours[0, 1]) and np.isneginf(ours[1, 0]) and np.isnan(ours[1, 1])
+    assert float(noise.logpdf(1.0, 1.0)) == float(stats.t.logpdf(1.0, df=dof, loc=1.0, scale=sigma))

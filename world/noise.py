@@ -24,7 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numba
 import numpy as np
-from scipy import special, stats
+from scipy import special
 
 from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
 
@@ -135,7 +135,21 @@ class StudentTRangeNoise:
         return true_ranges + self.sigma * rng.standard_t(self.dof, size=true_ranges.shape)
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
-        return stats.t.logpdf(np.asarray(readings, dtype=float), df=self.dof, loc=expected, scale=self.sigma)
+        """``scipy.stats.t.logpdf(readings, dof, loc=expected, scale=sigma)``, bit for bit.
+
+        The same operations as scipy 1.17's ``t._logpdf`` on the standardised
+        reading, ``log poch(df/2, 1/2) - (log df + log pi)/2 - (df + 1)/2
+        log1p(z^2/df) - log sigma``, without scipy's per-call argument handling,
+        which cost a particle filter more than the density itself. NaN stays
+        NaN and an infinite ``z`` gives ``-inf``, as scipy.
+        """
+        df = np.float64(self.dof)
+        constant = np.log(special.poch(0.5 * df, 0.5)) - 0.5 * (np.log(df) + np.log(np.pi))
+        with np.errstate(invalid="ignore"):
+            standardised = (np.asarray(readings, dtype=float) - np.asarray(expected, dtype=float)) / self.sigma
+            return (constant - (df + 1) / 2 * np.log1p(standardised * standardised / df)) - np.log(
+                np.float64(self.sigma)
+            )
 
     @property
     def variance(self) -> float:
