@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from filterpy.kalman import (
+    EnsembleKalmanFilter,
     KalmanFilter,
     MerweScaledSigmaPoints,
     UnscentedKalmanFilter,
@@ -16,7 +17,8 @@ from scipy import stats
 from filter_zoo.estimators import registry
 from filter_zoo.estimators.gaussian.ckf import CubatureKalman
 from filter_zoo.estimators.gaussian.ekf import ExtendedKalman
-from filter_zoo.estimators.gaussian.enkf import EnsembleKalman
+from filter_zoo.estimators.gaussian.enkf import EnsembleKalman, GeneratorEnsembleKalmanFilter
+from filter_zoo.estimators.gaussian.filterpy_tools import with_globals
 from filter_zoo.estimators.gaussian.linalg import cholesky_factor
 from filter_zoo.estimators.gaussian.measurement import (
     BatchCache,
@@ -144,6 +146,51 @@ def test_batch_cache_serves_points_from_one_evaluation() -> None:
     np.testing.assert_array_equal(cache(points[1]), [6.0, 10.0])
     np.testing.assert_array_equal(cache(np.array([100.0, 0.0, 1.0])), [200.0, 2.0])
     assert calls == [4, 1] and cache.misses == 1
+    # The whole batch at once: the primed outputs for the primed points, else one evaluation.
+    np.testing.assert_array_equal(cache.batch(points), (points * 2.0)[:, [0, 2]])
+    np.testing.assert_array_equal(cache.batch(points + 1.0), ((points + 1.0) * 2.0)[:, [0, 2]])
+    assert calls == [4, 1, 4] and cache.misses == 2
+
+
+def test_ensemble_steps_are_filterpys_bit_for_bit() -> None:
+    # filterpy's EnKF loops over members; ours runs the same equations on the whole ensemble. With the
+    # same draws (one generator each, same seed) every attribute must have the same bits, step by step.
+    landmarks = np.array([[0.0, 0.0], [4.0, 0.5], [1.0, 3.0], [3.0, 3.5], [-1.0, 2.0]])
+
+    def ranges(states: np.ndarray) -> np.ndarray:
+        return np.hypot(*(np.atleast_2d(states)[:, None, :2] - landmarks).transpose(2, 0, 1))
+
+    def move(states: np.ndarray, dt: float) -> np.ndarray:
+        states = np.atleast_2d(states)
+        return states + dt * np.column_stack((np.cos(states[:, 2]), np.sin(states[:, 2]), np.full(len(states), 0.3)))
+
+    x, P = np.array([1.0, 1.0, 0.2]), np.diag([0.3, 0.2, 0.1])
+    ours = GeneratorEnsembleKalmanFilter(x, P, 5, 0.1, 50, ranges, move, rng=np.random.default_rng(4))
+    reference = EnsembleKalmanFilter(x, P, 5, 0.1, 50, lambda s: ranges(s)[0], lambda s, dt: move(s, dt)[0])
+    generator = np.random.default_rng(4)
+
+    def draw(mean, cov, size):  # type: ignore[no-untyped-def]
+        return generator.multivariate_normal(mean, cov, size, method="eigh")
+
+    for name in ("initialize", "predict", "update"):
+        setattr(
+            reference,
+            name,
+            with_globals(getattr(EnsembleKalmanFilter, name), multivariate_normal=draw).__get__(reference),
+        )
+    reference.initialize(x, P)
+    for filter_ in (ours, reference):
+        filter_.Q = np.diag([0.01, 0.01, 0.005])
+    truth = np.array([1.1, 0.9, 0.25])
+    rng = np.random.default_rng(5)
+    for step in range(15):
+        truth = move(truth, 0.1)[0]
+        z = ranges(truth)[0] + rng.normal(0.0, 0.1, 5)
+        for filter_ in (ours, reference):
+            filter_.predict()
+            filter_.update(z, R=np.eye(5) * 0.01)
+        for name in ("sigmas", "x", "P", "K", "S", "SI", "x_prior", "P_prior", "x_post", "P_post"):
+            np.testing.assert_array_equal(getattr(ours, name), getattr(reference, name), err_msg=f"{name}, step {step}")
 
 
 # ----------------------------------------------------------------- linear-Gaussian toy model

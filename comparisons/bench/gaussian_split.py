@@ -5,7 +5,8 @@ instance only, the calls that make it up:
 
 * ``filterpy``: the filterpy filter's ``predict`` and ``update`` (their
   motion function and, for the sigma-point filters, the per-point table
-  look-ups included);
+  look-ups included; the EnKF's are filterpy's equations on the whole
+  ensemble at once, :class:`~filter_zoo.estimators.gaussian.enkf.GeneratorEnsembleKalmanFilter`);
 * ``process_noise``: ``F`` and ``Q = G M G^T`` at the mean (the bare filterpy
   baseline pays this too);
 * ``measurement``: every call of the measurement model outside filterpy (the

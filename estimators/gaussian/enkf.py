@@ -9,10 +9,10 @@ and range noise are zero-mean Gaussian with the model's assumed spreads
 Randomness. filterpy imports ``numpy.random.multivariate_normal`` into its
 module and draws the initial ensemble, the process noise and the observation
 perturbations from numpy's global generator. :class:`GeneratorEnsembleKalmanFilter`
-runs filterpy's own ``initialize``, ``predict`` and ``update`` rebound (per
-instance, :func:`~filter_zoo.estimators.gaussian.filterpy_tools.with_globals`) so that name is the
+runs filterpy's own ``initialize`` rebound (per instance,
+:func:`~filter_zoo.estimators.gaussian.filterpy_tools.with_globals`) so that name is the
 instance's ``numpy.random.Generator.multivariate_normal`` (the one given to
-``reset``). Runs are reproducible, two filters never share a stream, and
+``reset``), and its ensemble-wide ``predict`` and ``update`` draw from it too. Runs are reproducible, two filters never share a stream, and
 filterpy's module is left untouched (safe under threads).
 
 Headings. Members keep continuous headings
@@ -20,9 +20,11 @@ Headings. Members keep continuous headings
 within pi of their circular mean after every step, so filterpy's plain means
 and differences are the circular ones.
 
-Speed. filterpy calls ``fx`` and ``hx`` per member; both are served from one
-vectorised evaluation of the whole ensemble
-(:class:`~filter_zoo.estimators.gaussian.measurement.BatchCache`).
+Speed. filterpy's ``predict`` and ``update`` loop over the members in Python
+(``fx``, ``hx`` and the gain's correction, once per member);
+:class:`GeneratorEnsembleKalmanFilter` runs the same equations on the whole
+ensemble at once, and ``hx`` reads the casts already made for the gate
+(:meth:`~filter_zoo.estimators.gaussian.measurement.BatchCache.batch`).
 
 The belief reported is the ensemble's sample mean and covariance (``N - 1``
 normalisation). Truncation and covariance repair act on that Gaussian and
@@ -34,10 +36,12 @@ per-member projection onto the free space.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Any, ClassVar
 
 import numpy as np
+from filterpy.common import outer_product_sum
 from filterpy.kalman import EnsembleKalmanFilter
 
 from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
@@ -56,22 +60,74 @@ MIN_ENSEMBLE_SIZE = 4
 
 
 class GeneratorEnsembleKalmanFilter(EnsembleKalmanFilter):
-    """filterpy's EnKF drawing from a given ``numpy.random.Generator``.
+    """filterpy's EnKF drawing from a given ``numpy.random.Generator``, stepping the whole ensemble at once.
 
-    Parameters are filterpy's, plus ``rng``. ``update`` accepts a ``z`` of
-    any length (the step's kept beams) with an ``R`` of that size.
+    Parameters are filterpy's, plus ``rng``, except that ``fx(sigmas, dt)`` and
+    ``hx(sigmas)`` take the whole ensemble, (N, dim_x) -> (N, dim_x) and
+    (N, dim_z). filterpy's ``predict`` and ``update`` call them once per member
+    and add the gain's correction member by member, Python loops that cost
+    more than the filter's algebra (three quarters of an update at 100
+    members); here those loops are array operations. Everything else is
+    filterpy's: its ``initialize``, the equations below in its order, its
+    attributes (``x``, ``P``, ``S``, ``SI``, ``K``, the prior and posterior
+    copies) and the same draws from ``multivariate_normal`` in the same order.
+    ``update`` accepts a ``z`` of any length (the step's kept beams) with an
+    ``R`` of that size.
     """
+
+    sigmas: np.ndarray
 
     def __init__(self, x, P, dim_z, dt, N, hx, fx, rng: np.random.Generator) -> None:  # noqa: N803 - filterpy's names
         self.rng = rng
-        for name in ("initialize", "predict", "update"):
-            method = with_globals(getattr(EnsembleKalmanFilter, name), multivariate_normal=self._multivariate_normal)
-            setattr(self, name, method.__get__(self))
+        self.initialize = with_globals(
+            EnsembleKalmanFilter.initialize, multivariate_normal=self._multivariate_normal
+        ).__get__(self)
         super().__init__(x, P, dim_z, dt, N, hx, fx)
 
     def _multivariate_normal(self, mean: np.ndarray, cov: np.ndarray, size: int) -> np.ndarray:
         # eigh handles the rank-2 process noise G M G^T, which Cholesky would reject.
         return self.rng.multivariate_normal(mean, cov, size, method="eigh")
+
+    def predict(self) -> None:
+        """Forecast: ``sigma_i <- fx(sigma_i) + e_i``, ``e_i ~ N(0, Q)``; ``x``, ``P`` the ensemble's moments."""
+        N = self.N  # noqa: N806 - filterpy's name
+        members: np.ndarray = np.array(self.fx(self.sigmas, self.dt), dtype=np.float64)
+        members += self._multivariate_normal(self._mean, self.Q, N)
+        self.sigmas = members
+        self.x = np.mean(members, axis=0)
+        self.P = outer_product_sum(members - self.x) / (N - 1)
+        self.x_prior = np.copy(self.x)
+        self.P_prior = np.copy(self.P)
+
+    def update(self, z: np.ndarray | None, R: np.ndarray | float | None = None) -> None:  # noqa: N803 - filterpy's
+        """Analysis with perturbed observations (Evensen): ``sigma_i += K (z + e_i - h(sigma_i))``, ``e_i ~ N(0, R)``."""
+        if z is None:
+            self.z = np.array([[None] * self.dim_z]).T
+            self.x_post = self.x.copy()
+            self.P_post = self.P.copy()
+            return
+        noise: np.ndarray = np.asarray(self.R if R is None else R, dtype=np.float64)
+        if noise.ndim == 0:
+            noise = np.eye(self.dim_z) * noise
+        N = self.N  # noqa: N806 - filterpy's name
+        members: np.ndarray = self.sigmas
+        # C order, as filterpy's row-by-row fill: numpy's mean over members sums in memory order.
+        sigmas_h = np.ascontiguousarray(self.hx(members), dtype=np.float64).reshape(N, len(z))
+        z_mean = np.mean(sigmas_h, axis=0)
+        # Innovation covariance S = P_zz and cross covariance P_xz, both over N - 1.
+        P_zz = outer_product_sum(sigmas_h - z_mean) / (N - 1) + noise  # noqa: N806
+        P_xz = outer_product_sum(members - self.x, sigmas_h - z_mean) / (N - 1)  # noqa: N806
+        self.S = P_zz
+        self.SI = self.inv(self.S)
+        self.K = np.dot(P_xz, self.SI)
+        e_r = self._multivariate_normal(self._mean_z, noise, N)
+        # One gemv per member, as filterpy's dot(K, .) in its loop: a stacked matrix-vector product.
+        members += np.matmul(self.K, (z + e_r - sigmas_h)[..., None])[..., 0]
+        self.x = np.mean(members, axis=0)
+        self.P = self.P - np.dot(np.dot(self.K, self.S), self.K.T)
+        self.z = copy.deepcopy(z)
+        self.x_post = self.x.copy()
+        self.P_post = self.P.copy()
 
 
 def _affine_remap(
@@ -142,15 +198,15 @@ class EnsembleKalman(GaussianEstimator):
     # ----------------------------------------------------------- state
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:
         self.cache = BatchCache(self.measurement.expected)
-        self.motion = BatchCache(lambda poses: poses)
+        self._motion: tuple[float, float] = (0.0, 0.0)
         self.filter = GeneratorEnsembleKalmanFilter(
             x=mean,
             P=cov,
             dim_z=len(self.measurement.variance),
             dt=1.0,
             N=int(self.ensemble_size),
-            hx=self.cache,
-            fx=self.motion,
+            hx=self.cache.batch,
+            fx=self._move_members,
             rng=self.rng,
         )
         self._recentre()
@@ -199,10 +255,13 @@ class EnsembleKalman(GaussianEstimator):
         self.filter.P = cov.copy()
 
     # ----------------------------------------------------------- steps
+    def _move_members(self, members: np.ndarray, dt: float) -> np.ndarray:
+        u, w = self._motion
+        return propagate_poses(members, u, w, dt, self.model.motion_model)
+
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.Q = Q
-        self.motion.batch_function = lambda poses: propagate_poses(poses, u, w, dt, self.model.motion_model)
-        self.motion.prime(self.filter.sigmas)
+        self._motion = (u, w)
         self.filter.dt = dt
         self.filter.predict()
         if self.inflation != 1.0:

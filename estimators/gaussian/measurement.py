@@ -200,9 +200,11 @@ class BatchCache:
     filterpy's sigma-point and ensemble filters call ``hx(point)`` (or
     ``fx(point)``) once per point in a Python loop. Priming the cache with the
     batch they are about to loop over evaluates ``batch_function`` once, and
-    each per-point call becomes a dictionary look-up on the point's bytes. A
-    point not in the table (never expected) is evaluated on its own, so the
-    result is always correct; ``misses`` counts those.
+    each per-point call becomes a dictionary look-up on the point's bytes
+    (the table is built on the first such call). A filter that steps the
+    whole batch at once asks :meth:`batch` instead. A point not in the table
+    (never expected) is evaluated on its own, so the result is always
+    correct; ``misses`` counts those.
 
     Parameters
     ----------
@@ -211,7 +213,8 @@ class BatchCache:
 
     def __init__(self, batch_function: Callable[[np.ndarray], np.ndarray]) -> None:
         self.batch_function = batch_function
-        self.table: dict[bytes, int] = {}
+        self._table: dict[bytes, int] | None = {}
+        self.points = np.zeros((0, 0))
         self.outputs = np.zeros((0, 0))
         self.columns: np.ndarray | slice = slice(None)
         self.misses = 0
@@ -222,13 +225,29 @@ class BatchCache:
         if outputs is None:
             outputs = self.batch_function(points)
         self.outputs = np.asarray(outputs, dtype=float)
-        self.table = {row.tobytes(): index for index, row in enumerate(points)}
+        self.points = points
+        self._table = None
         self.columns = slice(None)
         return self.outputs
+
+    @property
+    def table(self) -> dict[bytes, int]:
+        """Row index of each primed point, by the point's bytes."""
+        if self._table is None:
+            self._table = {row.tobytes(): index for index, row in enumerate(self.points)}
+        return self._table
 
     def select(self, columns: np.ndarray | slice) -> None:
         """Make per-point calls return only these output columns (the beams kept this step)."""
         self.columns = columns
+
+    def batch(self, points: np.ndarray) -> np.ndarray:
+        """The outputs (N, M) for all ``points`` (N, D): the primed table if they are its points, else evaluated."""
+        points = np.ascontiguousarray(points, dtype=float)
+        if points.shape == self.points.shape and np.array_equal(points, self.points):
+            return self.outputs[:, self.columns]
+        self.misses += 1
+        return np.asarray(self.batch_function(points), dtype=float)[:, self.columns]
 
     def __call__(self, point: np.ndarray, *args: object, **kwargs: object) -> np.ndarray:
         """The output for one point (extra arguments, such as filterpy's ``dt``, are ignored)."""
