@@ -155,3 +155,25 @@ def test_decisive_runs_is_where_the_smallest_exact_p_value_drops_below_the_level
         assert 2 / 2**n < level <= 2 / 2 ** (n - 1)
         all_positive = np.arange(1.0, n + 1)
         assert paired.wilcoxon_p(all_positive) < level <= paired.wilcoxon_p(all_positive[:-1])
+
+
+def test_a_look_runs_every_requested_scenario_as_one_sweep(tmp_path, monkeypatch) -> None:
+    from filter_zoo.comparisons import sequential
+
+    scenarios = {
+        name: dataclasses.replace(SCENARIOS[name].with_duration(2.0), sensor="analytic")
+        for name in ("wide-belief", "tracking")
+    }
+    estimators = {"ekf": EstimatorConfig("ekf")}
+    calls = []
+    real = sequential.run_passes
+
+    def spy(passes, *args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append([(tuple(s.name for s in p.scenarios), p.runs) for p in passes])
+        return real(passes, *args, **kwargs)
+
+    monkeypatch.setattr(sequential, "run_passes", spy)
+    runner = sweep_runner(tmp_path, scenarios, estimators, root_seed=5, workers=1, progress=False)
+    table = runner({"wide-belief": (2, ("ekf",)), "tracking": (1, ("ekf",))})
+    assert calls == [[(("wide-belief",), 2), (("tracking",), 1)]]
+    assert sorted(zip(table["scenario"], table["run"])) == [("tracking", 0), ("wide-belief", 0), ("wide-belief", 1)]
