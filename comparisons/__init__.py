@@ -9,7 +9,9 @@ Modules (imported on demand, so ``import comparisons`` stays cheap):
 * :mod:`filter_zoo.comparisons.metrics`: per-step, per-trial and across-seed metrics;
 * :mod:`filter_zoo.comparisons.bound`: the posterior Cramer-Rao lower bound;
 * :mod:`filter_zoo.comparisons.runner`: sweeps over scenarios x estimators x runs
-  (:func:`~filter_zoo.comparisons.runner.run_sweep`);
+  (:func:`~filter_zoo.comparisons.runner.run_sweep`, or several passes as one sweep,
+  :func:`~filter_zoo.comparisons.runner.run_passes`); what a sweep is asked, checked and recorded is
+  :mod:`filter_zoo.comparisons.sweep_request`;
 * :mod:`filter_zoo.comparisons.store`: the results directory
   (:class:`~filter_zoo.comparisons.store.ResultsStore`);
 * :mod:`filter_zoo.comparisons.paired`: paired tests of two estimators on shared recordings;
