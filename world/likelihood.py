@@ -52,6 +52,18 @@ def _at(field: np.ndarray, i: int, j: int, cap: float) -> float:
     return cap
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _end_point(x: float, y: float, phi: float, r: float, x0: float, y0: float, inv_res: float) -> tuple:
+    """Grid coordinates (in cells, from the origin) of the end point of reading ``r`` at heading ``phi``, and cos, sin.
+
+    The one placement both kernels use, so a table read at an end point is
+    read at the cell the distance field would be.
+    """
+    cos_phi = math.cos(phi)
+    sin_phi = math.sin(phi)
+    return (x + r * cos_phi - x0) * inv_res, (y + r * sin_phi - y0) * inv_res, cos_phi, sin_phi
+
+
 @numba.njit(cache=True, nogil=True)
 def _endpoint_distances(
     poses: np.ndarray,
@@ -85,11 +97,7 @@ def _endpoint_distances(
             if r != r:
                 value = math.nan
             else:
-                phi = poses[n, 2] + beam_angles[b]
-                cos_phi = math.cos(phi)
-                sin_phi = math.sin(phi)
-                gx = (x + r * cos_phi - x0) * inv_res
-                gy = (y + r * sin_phi - y0) * inv_res
+                gx, gy, cos_phi, sin_phi = _end_point(x, y, poses[n, 2] + beam_angles[b], r, x0, y0, inv_res)
                 if not bilinear:
                     if gx < 0.0 or gy < 0.0 or gx >= width or gy >= height:
                         value = cap
@@ -153,9 +161,7 @@ def _nearest_log_densities(
             if r != r:
                 out[n, b] = missing
                 continue
-            phi = poses[n, 2] + beam_angles[b]
-            gx = (x + r * math.cos(phi) - x0) * inv_res
-            gy = (y + r * math.sin(phi) - y0) * inv_res
+            gx, gy, _, _ = _end_point(x, y, poses[n, 2] + beam_angles[b], r, x0, y0, inv_res)
             if gx < 0.0 or gy < 0.0 or gx >= width or gy >= height:
                 out[n, b] = off_grid
             else:
