@@ -625,3 +625,18 @@ def test_batched_unscented_transform_and_cross_covariance_match_filterpys_loops(
             rtol=1e-12,
             atol=1e-15,
         )
+
+
+def test_cubature_points_are_filterpys_with_lapacks_factor() -> None:
+    from filterpy.kalman.CubatureKalmanFilter import spherical_radial_sigmas
+
+    from filter_zoo.estimators.gaussian.ckf import _cubature_points
+
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        A = rng.normal(size=(3, 3))
+        P = A @ A.T + 1e-3 * np.eye(3)
+        x = rng.normal(size=(3, 1))
+        np.testing.assert_array_equal(_cubature_points(x, P), spherical_radial_sigmas(x, P))
+    with pytest.raises(np.linalg.LinAlgError):
+        _cubature_points(np.zeros((3, 1)), -np.eye(3))

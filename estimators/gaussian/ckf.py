@@ -29,9 +29,15 @@ from filterpy.kalman.CubatureKalmanFilter import ckf_transform, spherical_radial
 
 from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
 from filter_zoo.estimators.gaussian.filterpy_tools import with_globals
+from filter_zoo.estimators.gaussian.linalg import upper_cholesky
 from filter_zoo.estimators.gaussian.measurement import BatchCache
 from filter_zoo.estimators.gaussian.poses import propagate_poses
 from filter_zoo.estimators.models import MotionModel
+
+#: filterpy's cubature points, with the factor scipy's ``cholesky`` gives (upper ``U``) taken from LAPACK's
+#: ``potrf`` directly (:func:`~filter_zoo.estimators.gaussian.linalg.upper_cholesky`): the same bits without
+#: scipy's validation and dispatch, several microseconds per call at three calls per step.
+_cubature_points = with_globals(spherical_radial_sigmas, cholesky=upper_cholesky)
 
 
 class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
@@ -51,7 +57,7 @@ class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
 
     def predict(self, dt: float | None = None, fx_args: tuple = ()) -> None:
         dt = self._dt if dt is None else dt
-        points = spherical_radial_sigmas(np.asarray(self.x), np.asarray(self.P))
+        points = _cubature_points(np.asarray(self.x), np.asarray(self.P))
         self.sigmas_f = self.fx(points, dt, *fx_args)
         self.x, self.P = ckf_transform(self.sigmas_f, self.Q)
         self.x_prior = self.x.copy()
@@ -88,7 +94,7 @@ class CubatureKalman(GaussianEstimator):
         self.filter.P = self._factorisable(cov)
         # Redraw the cubature points from the belief as it now is: filterpy's
         # update would otherwise use the propagated points, which miss Q.
-        self.filter.sigmas_f = spherical_radial_sigmas(self.filter.x, self.filter.P)
+        self.filter.sigmas_f = _cubature_points(self.filter.x, self.filter.P)
 
     def _propagate(self, u: float, w: float, dt: float, F: np.ndarray, Q: np.ndarray) -> None:
         self.filter.Q = Q

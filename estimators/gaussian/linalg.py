@@ -37,6 +37,15 @@ def cholesky_factor(cov: np.ndarray, lower: bool = True) -> np.ndarray:
     return factor
 
 
+def upper_cholesky(A: np.ndarray) -> np.ndarray:
+    """Upper triangular ``U`` with ``U^T U = A``: what ``scipy.linalg.cholesky(A)``, filterpy's choice, returns.
+
+    :func:`cholesky_factor` with ``lower=False``, for filterpy's sigma-point
+    functions that take a square-root function or call scipy's by name.
+    """
+    return cholesky_factor(A, lower=False)
+
+
 def repair_covariance(cov: np.ndarray) -> tuple[np.ndarray, bool]:
     """Symmetrise ``cov``; if Cholesky fails, lift it to positive definite.
 

@@ -50,7 +50,7 @@ from filterpy.kalman import (
 )
 
 from filter_zoo.estimators.gaussian.base import GaussianEstimator, shares_safety_parameters
-from filter_zoo.estimators.gaussian.linalg import cholesky_factor
+from filter_zoo.estimators.gaussian.linalg import upper_cholesky
 from filter_zoo.estimators.gaussian.measurement import BatchCache
 from filter_zoo.estimators.gaussian.poses import pose_add, pose_mean, pose_residual
 from filter_zoo.estimators.model import Model
@@ -107,7 +107,7 @@ class PoseSigmaPoints(MerweScaledSigmaPoints):
     """
 
     def __init__(self, alpha: float, beta: float, kappa: float) -> None:
-        super().__init__(3, alpha, beta, kappa, sqrt_method=_upper_cholesky, subtract=pose_residual)
+        super().__init__(3, alpha, beta, kappa, sqrt_method=upper_cholesky, subtract=pose_residual)
 
     def sigma_points(self, x: np.ndarray, P: np.ndarray) -> np.ndarray:
         """Sigma points (2n + 1, n): ``chi_0 = x``, ``chi_k = x + U_k``, ``chi_{n+k} = x - U_k``."""
@@ -117,11 +117,6 @@ class PoseSigmaPoints(MerweScaledSigmaPoints):
         sigmas = self.subtract(x, np.concatenate((np.zeros((1, self.n)), -U, U)))
         sigmas[0] = x  # unwrapped, as filterpy leaves it
         return sigmas
-
-
-def _upper_cholesky(A: np.ndarray) -> np.ndarray:
-    """Upper triangular ``U`` with ``U^T U = A`` (what filterpy's default, scipy's ``cholesky``, returns)."""
-    return cholesky_factor(A, lower=False)
 
 
 class UnicycleUnscentedKalmanFilter(UnscentedKalmanFilter):
