@@ -110,7 +110,7 @@ def checked_sweep(passes: Sequence[SweepPass], root_seed: int, command: Sequence
         unique: dict[tuple[str, str], EstimatorConfig] = {}
         for estimator in sweep_pass.estimators:
             unique.setdefault((estimator.spec, estimator.label), estimator)
-        labels = [estimator.label for _, estimator in unique.items()]
+        labels = [estimator.label for estimator in unique.values()]
         duplicated = sorted({label for label in labels if labels.count(label) > 1})
         if duplicated:
             raise ValueError(f"estimator labels must be distinct, got {duplicated[0]!r} more than once")
