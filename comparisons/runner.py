@@ -124,13 +124,13 @@ __all__ = [
     "make_executor",
     "run_passes",
     "run_sweep",
-    "start_method",
     "simulate_task",
     "stable_key",
+    "start_method",
     "trial_task",
     "update_bounds",
-    "world_seed",
     "worker_start_up",
+    "world_seed",
 ]
 
 

@@ -59,6 +59,8 @@ class Sweep:
     passes: tuple[SweepPass, ...]
     root_seed: int
     command: Sequence[str] | None
+    #: Each scenario's definition as ``sweep.json`` stores it, by name.
+    definitions: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def scenarios(self) -> list[Scenario]:
@@ -129,7 +131,7 @@ def checked_sweep(passes: Sequence[SweepPass], root_seed: int, command: Sequence
             if estimators.setdefault(estimator.label, estimator.spec) != estimator.spec:
                 raise ValueError(f"estimator label {estimator.label!r} has other parameters in two passes of one sweep")
         checked.append(SweepPass(list(sweep_pass.scenarios), list(unique.values()), int(sweep_pass.runs)))
-    return Sweep(tuple(checked), int(root_seed), command)
+    return Sweep(tuple(checked), int(root_seed), command, scenarios)
 
 
 def merged_config(store: ResultsStore, sweep: Sweep) -> dict[str, Any]:
@@ -149,7 +151,7 @@ def merged_config(store: ResultsStore, sweep: Sweep) -> dict[str, Any]:
         )
     stored_scenarios = dict(existing.get("scenarios", {}))
     for scenario in scenarios:
-        tables = _plain(scenario.to_dict())
+        tables = sweep.definitions.get(scenario.name) or _plain(scenario.to_dict())
         if scenario.name in stored_scenarios and stored_scenarios[scenario.name] != tables:
             raise ValueError(
                 f"scenario {scenario.name!r} in {str(store.path)!r} was defined differently; "
