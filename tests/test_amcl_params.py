@@ -228,6 +228,7 @@ def test_unknown_keys_are_refused_in_one_line_naming_them_all(tmp_path):
     [
         ("missing.yaml", None, "no such parameter file"),
         ("bad.yaml", "amcl: [1, 2\n", "not valid YAML"),
+        ("alias.yaml", "a: &x {kld_err: 0.1}\namcl: *x\n", "aliases .* are not allowed in an amcl parameter file"),
         ("other.yaml", "controller_server:\n  ros__parameters: {}\n", "no amcl node"),
         (
             "sub.launch",

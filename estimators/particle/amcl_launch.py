@@ -8,13 +8,15 @@ children. The node is looked for anywhere in the file (inside ``<group>`` too).
 What only ROS can evaluate is refused in one line naming it: ``$(...)``
 substitutions, ``<rosparam file=...>`` and ``<param from=...>`` (point
 ``params=`` at that YAML file instead). Files with a DTD are refused, so no
-entity is ever expanded.
+entity is ever expanded; YAML in them is read without aliases.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
 from typing import Any
+
+from filter_zoo.world.maps.map_server import load_yaml
 
 _PACKAGES = ("amcl", "nav2_amcl")
 
@@ -24,9 +26,7 @@ def _typed(text: str, kind: str | None, where: str) -> Any:
     if kind in ("str", "string"):
         return text
     if kind == "yaml":
-        import yaml
-
-        return yaml.safe_load(text)
+        return load_yaml(text, "a launch file's parameter")
     if kind == "bool" or (kind is None and text.strip().lower() in ("true", "false")):
         if text.strip().lower() not in ("true", "false"):
             raise ValueError(f"{where} must be true or false, got {text!r}")
@@ -78,7 +78,12 @@ def read_launch_parameters(text: str, source: str) -> tuple[str, dict[str, Any]]
         elif child.tag == "rosparam":
             if child.get("file") is not None:
                 raise ValueError(f"{source}: <rosparam file=...> is not followed; point params= at that file")
-            inline = yaml.safe_load(child.text or "") or {}
+            try:
+                inline = load_yaml(child.text or "", "a launch file's rosparam") or {}
+            except yaml.YAMLError as error:
+                raise ValueError(
+                    f"{source}: an inline <rosparam> is not valid YAML ({' '.join(str(error).split())})"
+                ) from None
             if not isinstance(inline, dict):
                 raise ValueError(f"{source}: an inline <rosparam> must be a YAML mapping")
             parameters.update(inline)

@@ -24,8 +24,9 @@ always shows the canonical names:
   line; ROS's plumbing (frames, topics, TF, rates, persistence:
   :data:`NOT_APPLYING`) is ignored with one warning listing them.
 
-YAML is read with ``yaml.safe_load`` (no object construction); files are at
-most :data:`MAX_FILE_BYTES`.
+YAML is read with PyYAML's safe loader without aliases
+(:func:`~filter_zoo.world.maps.map_server.load_yaml`: no object construction,
+no alias expansion); files are at most :data:`MAX_FILE_BYTES`.
 """
 
 from __future__ import annotations
@@ -292,8 +293,10 @@ def read_ros_parameters(path: str | Path) -> tuple[str, dict[str, Any]]:
 def _yaml_parameters(text: str, source: str) -> tuple[str, dict[str, Any]]:
     import yaml
 
+    from filter_zoo.world.maps.map_server import load_yaml
+
     try:
-        document = yaml.safe_load(text)
+        document = load_yaml(text, "an amcl parameter file")
     except yaml.YAMLError as error:
         raise ValueError(f"{source}: not valid YAML ({' '.join(str(error).split())})") from None
     if not isinstance(document, dict):
