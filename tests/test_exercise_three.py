@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from filter_zoo.comparisons import exercises
-from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExercise
+from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExerciseError
 from filter_zoo.comparisons.judging.intervals import wilson_interval
 from filter_zoo.comparisons.measures.metrics import trial_metrics
 
@@ -86,7 +86,7 @@ def test_stored_trials_read_back_without_simulating(stored, monkeypatch):
 
 
 def test_missing_trials_are_not_computed_when_reading(tmp_path):
-    with pytest.raises(MissingExercise, match="is not stored"):
+    with pytest.raises(MissingExerciseError, match="is not stored"):
         exercises.exercise_three(**SMALL, store=ExerciseStore(tmp_path), compute=False)
     assert not any((tmp_path / "exercises").rglob("*.npz")) if (tmp_path / "exercises").exists() else True
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from filter_zoo.comparisons import exercises as experiments
-from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExercise
+from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExerciseError
 from filter_zoo.reports.exercise_figures import exercise_one_figures
 from filter_zoo.world.kinematics import exercise_one_exact
 
@@ -213,6 +213,6 @@ def _no_simulation(*args, **kwargs):
 
 def test_reading_missing_exercises_computes_nothing(tmp_path):
     assert experiments.load_exercises(tmp_path) is None
-    with pytest.raises(MissingExercise, match="is not stored"):
+    with pytest.raises(MissingExerciseError, match="is not stored"):
         experiments.exercise_two(seeds=1, duration=2.0, store=ExerciseStore(tmp_path), compute=False)
     assert not (tmp_path / "exercises").exists()

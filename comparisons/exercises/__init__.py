@@ -63,7 +63,7 @@ from filter_zoo.comparisons.exercises.localisation import (
     localised,
     runs_to_separate,
 )
-from filter_zoo.comparisons.exercises.store import DamagedExercise, ExerciseStore, MissingExercise
+from filter_zoo.comparisons.exercises.store import DamagedExerciseError, ExerciseStore, MissingExerciseError
 from filter_zoo.comparisons.store import ResultsStore
 
 __all__ = [
@@ -94,8 +94,8 @@ __all__ = [
     "ExerciseThree",
     "ExerciseTwo",
     "IntegrationRun",
-    "DamagedExercise",
-    "MissingExercise",
+    "DamagedExerciseError",
+    "MissingExerciseError",
     "exercise_one",
     "exercise_settings",
     "exercise_three",
@@ -183,7 +183,7 @@ def read_exercises(results: str | Path) -> tuple[Exercises | None, list[str]]:
     store = ExerciseStore(results)
     try:
         settings = store.settings()
-    except DamagedExercise as error:
+    except DamagedExerciseError as error:
         return Exercises(None, None, None), [f"the exercises were skipped: {error}"]
     if settings is None:
         return None, []
@@ -197,7 +197,7 @@ def read_exercises(results: str | Path) -> tuple[Exercises | None, list[str]]:
             continue
         try:
             parts.append(read(**chosen, store=store, compute=False))
-        except (MissingExercise, DamagedExercise) as error:
+        except (MissingExerciseError, DamagedExerciseError) as error:
             parts.append(None)
             skipped.append(f"Exercise {number} was skipped: {error}")
         except (TypeError, ValueError) as error:  # settings.json names settings the exercise does not take

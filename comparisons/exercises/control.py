@@ -201,7 +201,7 @@ def exercise_two(
         Where runs are read from and written to.
     compute : bool
         ``False``: read only (a missing run raises
-        :class:`~filter_zoo.comparisons.exercises.store.MissingExercise`).
+        :class:`~filter_zoo.comparisons.exercises.store.MissingExerciseError`).
     """
     if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)) or seeds < 1:
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")

@@ -173,7 +173,7 @@ def exercise_one(
     1 Hz loop at ``loop_steps`` (where fixed steps under-sample the command,
     the case part (g) addresses) and on the continuous system at the largest
     continuous step. With ``compute=False`` nothing is computed: a run missing
-    from ``store`` raises :class:`~filter_zoo.comparisons.exercises.store.MissingExercise`.
+    from ``store`` raises :class:`~filter_zoo.comparisons.exercises.store.MissingExerciseError`.
     """
     methods: dict[str, Callable[[], Integrator]] = {
         "Euler": Euler,
@@ -234,7 +234,7 @@ def _stored_or_computed(
 ) -> dict[str, Any]:
     """The arrays of ``key`` from ``store``, else ``make()`` (written to ``store``) when ``compute``.
 
-    A damaged stored file raises :class:`~filter_zoo.comparisons.exercises.store.DamagedExercise`
+    A damaged stored file raises :class:`~filter_zoo.comparisons.exercises.store.DamagedExerciseError`
     when reading only, and is quarantined and computed again otherwise (:meth:`ExerciseStore.stored`).
     """
     if store is not None:

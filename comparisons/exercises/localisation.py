@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExercise
+from filter_zoo.comparisons.exercises.store import ExerciseStore, MissingExerciseError
 from filter_zoo.comparisons.judging.intervals import wilson_interval
 from filter_zoo.comparisons.judging.paired import PairedResult, compare_continuous, compare_flags
 from filter_zoo.comparisons.measures.metrics import DEFAULT_HOLD_FRACTION, convergence_time, position_errors
@@ -373,7 +373,7 @@ def exercise_three(
     store : ExerciseStore, optional
     compute : bool
         ``False``: read only (a missing trial raises
-        :class:`~filter_zoo.comparisons.exercises.store.MissingExercise`).
+        :class:`~filter_zoo.comparisons.exercises.store.MissingExerciseError`).
     workers : int or None
         Processes for the missing runs (1: in this process; ``None``: one per core).
     progress : callable, optional
@@ -428,7 +428,7 @@ def exercise_three(
         for run in range(arm.runs):
             key = keys[arm.name, run]
             if key not in loaded:
-                raise MissingExercise(f"exercise result {key!r} is not computed and there is no store")
+                raise MissingExerciseError(f"exercise result {key!r} is not computed and there is no store")
             trials[arm.name, run] = _trial(arm.name, run, loaded[key])
     return ExerciseThree(arms, trials, scenarios, settings)
 

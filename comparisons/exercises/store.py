@@ -18,7 +18,7 @@ Damaged files are handled as a sweep's trials are. Every file is read
 through a size cap (:data:`MAX_JSON_BYTES`, and
 :func:`~filter_zoo.world.files.open_npz`'s on arrays) and checked against
 what its exercise needs (keys, array shapes, and the seed and run its name
-says); anything wrong raises :class:`DamagedExercise`, one line naming the
+says); anything wrong raises :class:`DamagedExerciseError`, one line naming the
 file. A report skips what is damaged and says so; ``filter-zoo exercises``
 moves it to ``DIR/quarantine/exercises/`` and computes it again
 (:meth:`ExerciseStore.stored`).
@@ -49,11 +49,11 @@ Shape = tuple[int | str, ...]
 T = TypeVar("T")
 
 
-class MissingExercise(LookupError):
+class MissingExerciseError(LookupError):
     """A stored exercise run was asked for and is not in the results directory."""
 
 
-class DamagedExercise(ValueError):
+class DamagedExerciseError(ValueError):
     """A stored exercise file that cannot be used (unreadable, too large, malformed); the message names it."""
 
 
@@ -80,17 +80,17 @@ class ExerciseStore:
         """The file of ``key`` (``/`` in a key makes sub-folders)."""
         return self.path / f"{_file_name(key)}{suffix}"
 
-    def _missing(self, path: Path) -> MissingExercise:
-        return MissingExercise(f"exercise result {str(path)!r} is not stored")
+    def _missing(self, path: Path) -> MissingExerciseError:
+        return MissingExerciseError(f"exercise result {str(path)!r} is not stored")
 
-    def _damaged(self, path: Path, problem: str) -> DamagedExercise:
-        return DamagedExercise(f"exercise file {str(path)!r} is damaged: {problem}")
+    def _damaged(self, path: Path, problem: str) -> DamagedExerciseError:
+        return DamagedExerciseError(f"exercise file {str(path)!r} is damaged: {problem}")
 
     def stored(self, key: str, suffix: str, read: Callable[[], T], compute: bool) -> T | None:
         """``read()`` of the stored file of ``key``, or ``None`` when it is to be computed.
 
         With ``compute=False`` (a report) a missing file raises
-        :class:`MissingExercise` and a damaged one :class:`DamagedExercise`.
+        :class:`MissingExerciseError` and a damaged one :class:`DamagedExerciseError`.
         With ``compute=True`` a missing file gives ``None``, and so does a
         damaged one, after it is moved to ``quarantine/`` with a warning on
         stderr naming it.
@@ -102,7 +102,7 @@ class ExerciseStore:
             raise self._missing(path)
         try:
             return read()
-        except DamagedExercise as error:
+        except DamagedExerciseError as error:
             if not compute:
                 raise
             target = self.quarantine(path)
@@ -127,9 +127,9 @@ class ExerciseStore:
 
         Raises
         ------
-        MissingExercise
+        MissingExerciseError
             No such file.
-        DamagedExercise
+        DamagedExerciseError
             Larger than :data:`MAX_JSON_BYTES`, not UTF-8 JSON, not an object, or a required key missing.
         """
         path = self.file(key, ".json")
@@ -166,9 +166,9 @@ class ExerciseStore:
 
         Raises
         ------
-        MissingExercise
+        MissingExerciseError
             No such file.
-        DamagedExercise
+        DamagedExerciseError
             Unreadable, above :func:`~filter_zoo.world.files.open_npz`'s cap, or an array missing or malformed.
         """
         path = self.file(key, ".npz")
@@ -200,20 +200,20 @@ class ExerciseStore:
         return atomic_write(self.file(key, ".npz"), lambda stream: np.savez(stream, **arrays))
 
     def check(self, key: str, suffix: str, problem: str) -> None:
-        """Raise :class:`DamagedExercise` for the file of ``key`` if ``problem`` says anything is wrong with it."""
+        """Raise :class:`DamagedExerciseError` for the file of ``key`` if ``problem`` says anything is wrong with it."""
         if problem:
             raise self._damaged(self.file(key, suffix), problem)
 
     # ------------------------------------------------------------ recordings
     def read_recording(self, key: str) -> Recording:
-        """The recording of ``key`` (:class:`MissingExercise` if absent, :class:`DamagedExercise` if unreadable)."""
+        """The recording of ``key`` (:class:`MissingExerciseError` if absent, :class:`DamagedExerciseError` if unreadable)."""
         path = self.file(key, ".npz")
         if not path.is_file():
             raise self._missing(path)
         try:
             return Recording.load(path)
         except ValueError as error:  # its message names the file already
-            raise DamagedExercise(f"exercise {error}") from None
+            raise DamagedExerciseError(f"exercise {error}") from None
 
     def write_recording(self, key: str, recording: Recording) -> Path:
         """Write ``recording`` as the file of ``key`` (atomic, see :meth:`Recording.save`)."""
@@ -227,12 +227,12 @@ class ExerciseStore:
 
         Raises
         ------
-        DamagedExercise
+        DamagedExerciseError
             ``settings.json`` is unreadable, or its exercises are not tables.
         """
         try:
             data = self.read_json("settings", required=("exercise1", "exercise2"))
-        except MissingExercise:
+        except MissingExerciseError:
             return None
         for name in ("exercise1", "exercise2", "exercise3"):
             if name in data and not isinstance(data[name], dict):
@@ -244,7 +244,7 @@ class ExerciseStore:
         data = {"format": FORMAT, **settings}
         try:
             current = self.settings()
-        except DamagedExercise:
+        except DamagedExerciseError:
             current = None  # replaced just below
         if current == json.loads(dumps(data)):
             return self.file("settings", ".json")
