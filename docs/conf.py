@@ -13,8 +13,9 @@ matplotlib.use("Agg")
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "_ext"))
 
-import filter_zoo  # noqa: E402  (after the path and backend are set)
 import offline_inventories  # noqa: E402  (from _ext, on the path above)
+
+import filter_zoo  # noqa: E402  (after the path and backend are set)
 
 project = "filter-zoo"
 author = "filter-zoo contributors"
@@ -49,6 +50,9 @@ autosummary_imported_members = False
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_typehints = "none"  # numpydoc's Parameters sections already state the types
 autodoc_member_order = "bysource"
+# Methods that only override a library's (filterpy's predict, concurrent.futures' submit) keep their own
+# docstrings, not the library's, whose markup is not numpydoc.
+autodoc_inherit_docstrings = False
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False

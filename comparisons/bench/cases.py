@@ -26,10 +26,10 @@
    model and the safety layer (:mod:`filter_zoo.comparisons.measures.cost_split`).
 6. ``simulator``: closed-loop :func:`filter_zoo.world.simulation.simulate` steps per second
    with each sensor back end (scene construction included).
-7. ``sweep_scaling``: the sweeps of :data:`.sweeps.SWEEPS` with 1 and 2 workers:
+7. ``sweep_scaling``: the sweeps of :data:`filter_zoo.comparisons.bench.sweeps.SWEEPS` with 1 and 2 workers:
    wall and CPU time, speed-up, trials per minute, and the serial run's
    per-trial breakdown; then the default report's sweep (one run per
-   scenario) on 2 workers, for its trials per minute (:mod:`.sweeps`).
+   scenario) on 2 workers, for its trials per minute (:mod:`filter_zoo.comparisons.bench.sweeps`).
 """
 
 from __future__ import annotations

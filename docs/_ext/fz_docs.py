@@ -46,7 +46,88 @@ class KitChecks(Directive):
         return [_table(["check", "topic", "what it verifies"], rows, [30, 12, 58])]
 
 
+def _cell(value: Any) -> str:
+    """A bench value as the bench prints it: 4 significant digits, thousands separated, booleans as words."""
+    if isinstance(value, bool):
+        return "met" if value else "MISSED"
+    if isinstance(value, int):
+        return f"{value:,}"
+    if isinstance(value, float):
+        if value != value:  # NaN: the column does not apply to this row
+            return ""
+        if abs(value) >= 1e6 or (value != 0 and abs(value) < 1e-3):
+            return f"{value:.3e}"
+        return f"{value:,.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
+    return str(value)
+
+
+def _rows_table(rows: list[dict[str, Any]]) -> nodes.table:
+    """A table of ``rows`` (dicts), with the union of their keys as columns in first-seen order."""
+    columns: list[str] = []
+    for row in rows:
+        columns.extend(key for key in row if key not in columns)
+    cells = [[_cell(row.get(column, "")) for column in columns] for row in rows]
+    return _table([column.replace("_", " ") for column in columns], cells, [1] * len(columns))
+
+
+class BenchTables(Directive):
+    """``.. fz-bench:: FILE``: a ``filter-zoo bench --json`` file as its machine, targets and case tables."""
+
+    required_arguments = 1
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        """The machine and run, the targets table, then one table per bench case."""
+        import json
+        from pathlib import Path
+
+        env = self.state.document.settings.env
+        relative, path = env.relfn2path(self.arguments[0])
+        env.note_dependency(relative)
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        machine = data["machine"]
+        facts = [
+            ["file", Path(path).name],
+            ["run", f"{data.get('date', 'not recorded')}: {data.get('command', 'filter-zoo bench --json')}"],
+            ["quick", "yes" if data.get("quick") else "no"],
+            ["machine", f"{machine['cpu']}, {machine['usable_cores']} usable cores, {machine['platform']}"],
+            ["load average at the start (1 min)", _cell(float(machine["load_average_1min"]))],
+            ["threads", ", ".join(f"{key} {value}" for key, value in machine.get("threads", {}).items())],
+            ["versions", ", ".join(f"{key} {value}" for key, value in machine.get("versions", {}).items())],
+        ]
+        if data.get("note"):
+            facts.append(["note", data["note"]])
+        result: list[nodes.Node] = [_table(["", ""], facts, [25, 75])]
+        targets = nodes.section(ids=["bench-targets"])
+        targets += nodes.title(text="Targets")
+        targets += _rows_table(data["targets"])
+        result.append(targets)
+        for key, case in data["sections"].items():
+            section = nodes.section(ids=[f"bench-{key.replace('_', '-')}"])
+            section += nodes.title(text=case["title"])
+            section += _rows_table(case["rows"])
+            summary = case.get("summary") or {}
+            if summary:
+                section += nodes.paragraph(
+                    text="; ".join(f"{name} = {_cell(value)}" for name, value in summary.items())
+                )
+            result.append(section)
+        return result
+
+
+def _skip_type_aliases(app: Any, what: str, name: str, obj: Any, skip: bool, options: Any) -> bool | None:
+    """Leave module-level type aliases (``Shape = tuple[int | str, ...]``) out: they are read where used."""
+    import types
+    import typing
+
+    if what == "module" and isinstance(obj, (types.GenericAlias, typing._GenericAlias)):  # type: ignore[attr-defined]
+        return True
+    return None
+
+
 def setup(app: Any) -> dict[str, Any]:
-    """Register the directives."""
+    """Register the directives and the type-alias rule."""
+    app.connect("autodoc-skip-member", _skip_type_aliases)
     app.add_directive("fz-kit-checks", KitChecks)
+    app.add_directive("fz-bench", BenchTables)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -5,6 +5,7 @@ What it does, part by part, and where this implementation had to choose:
 (b) Particles start uniformly over the valid poses (inside the walls, clear of
     the cylinders). A Gaussian prior is also accepted (its draws, which may be
     invalid and then get zero weight at the first scan).
+
 (c) Motion: the reported step ``(u dt, w dt)`` is turned into the world frame
     with one heading shared by every particle, chosen by ``heading_source``:
 
@@ -48,6 +49,7 @@ What it does, part by part, and where this implementation had to choose:
     ``(motion_noise * |w| + turn_floor) * dt`` (rad), independent of the
     control period. The floors are the model's assumed odometry floors, so a
     robot at rest still has a little noise.
+
 (e) Weight = product of per-beam Gaussian likelihoods with standard deviation
     ``sigma``, computed afresh at every scan (the assignment *sets* the weight
     to the likelihood; it does not accumulate). ``inf`` readings are scored
@@ -62,6 +64,7 @@ What it does, part by part, and where this implementation had to choose:
     sample size is at most ``N eta^2 / (1 + eta^2)`` (``N/5`` for eta = 0.5).
     This is the assignment's rule taken literally, not an exception added
     here; the assignment gives no other rule for that case.
+
 (h) The assignment's proposed fix for the collapse near obstacles:
     ``soft_validity`` is the probability with which an invalid particle is
     merely penalised (weight multiplied by ``invalid_penalty``) instead of

@@ -56,7 +56,7 @@ from filter_zoo.estimators.tags import EstimatorTags
 
 #: ``log`` of the smallest normal double: weights below ``exp`` of it are zero.
 LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
-#: Largest |x| or |y| (m) a predicted particle may reach: squared residuals of
+#: Largest ``|x|`` or ``|y|`` (m) a predicted particle may reach: squared residuals of
 #: such positions (<= (2e150)^2 = 4e300) and their weighted sums stay finite.
 POSITION_LIMIT = 1e150
 
