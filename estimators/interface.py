@@ -79,7 +79,7 @@ class Particles:
 @numba.njit(cache=True, nogil=True)
 def _all_at_least_zero(values: np.ndarray) -> bool:
     """Whether every value is ``>= 0`` (so none is NaN): ``(values >= 0).all()`` in a tenth of its time."""
-    for value in values:
+    for value in values:  # noqa: SIM110  (a compiled loop that stops at the first failure, with no generator for numba to build)
         if not value >= 0.0:
             return False
     return True

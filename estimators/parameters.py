@@ -97,13 +97,13 @@ class Interval:
         number = float(value)
         if not math.isfinite(number):
             return False
-        if self.low is not None:
-            if number < self.low or (number == self.low and self.closed in ("right", "neither")):
-                return False
-        if self.high is not None:
-            if number > self.high or (number == self.high and self.closed in ("left", "neither")):
-                return False
-        return True
+        below = self.low is not None and (
+            number < self.low or (number == self.low and self.closed in ("right", "neither"))
+        )
+        above = self.high is not None and (
+            number > self.high or (number == self.high and self.closed in ("left", "neither"))
+        )
+        return not (below or above)
 
     def describe(self) -> str:
         """E.g. ``"an integer in [1, 1000000]"`` or ``"a finite number > 0"``."""

@@ -12,6 +12,8 @@ hypothesis's printed example.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
@@ -142,10 +144,7 @@ def test_estimator_interface_state_machine(name: str) -> None:
 def test_an_absurd_predict_never_makes_the_estimate_nan(name: str) -> None:
     estimator = estimators.make(name, MODEL, **PARAMS.get(name, {}))
     estimator.reset(UniformPrior(), np.random.default_rng(0))
-    with np.errstate(all="ignore"):
-        try:
-            estimator.predict(0.0, 5.0, 1e308)
-        except ValueError:
-            pass  # refusing it is as good as undoing it
+    with np.errstate(all="ignore"), contextlib.suppress(ValueError):  # refusing it is as good as undoing it
+        estimator.predict(0.0, 5.0, 1e308)
     estimate = estimator.estimate()
     assert np.isfinite(estimate.mean).all() and np.isfinite(estimate.cov).all()

@@ -155,9 +155,8 @@ def test_no_chatter_when_pybullet_is_first_imported():
     ],
 )
 def test_bad_queries_name_the_argument(call, field):
-    with Scene(Arena()) as scene:
-        with pytest.raises(ValueError, match=field):
-            call(scene)
+    with Scene(Arena()) as scene, pytest.raises(ValueError, match=field):
+        call(scene)
 
 
 @pytest.mark.parametrize(

@@ -80,10 +80,7 @@ def exercise_one_system(u: float = 1.0, perception_rate: float | None = None) ->
     """
 
     def derivative(t: float, state: np.ndarray) -> np.ndarray:
-        if perception_rate is None:
-            w = math.cos(t)
-        else:
-            w = math.cos(math.floor(t * perception_rate) / perception_rate)
+        w = math.cos(t) if perception_rate is None else math.cos(math.floor(t * perception_rate) / perception_rate)
         return unicycle_derivative(state, u, w)
 
     return derivative

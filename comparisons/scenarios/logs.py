@@ -402,7 +402,7 @@ def log_scenario_from_dict(data: Mapping[str, Any], folder: Path) -> LogScenario
         map_name=_relative_map(log.get("map", "tracking"), folder),
         laser_offset=None if offset is None else (float(offset[0]), float(offset[1]), float(offset[2])),
         strict=bool(log.get("strict", False)),
-        prior_pose=None if "pose" not in prior else prior["pose"],
+        prior_pose=prior.get("pose"),
         replay_map=replay_map,
         lidar_settings=tuple(sorted(lidar.items())),
         drift=_drift(log.get("drift", "auto")),

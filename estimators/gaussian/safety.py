@@ -242,10 +242,7 @@ def probe_points(
     (if not, the points are not filled).
     """
     n = mean.shape[0]
-    if out is None:
-        points = np.empty((2 * n + 1, n))
-    else:
-        points = out
+    points = np.empty((2 * n + 1, n)) if out is None else out
     L, ok = lower_cholesky(P)
     if not ok:
         return points, False
@@ -301,10 +298,7 @@ def check_belief(
         ``False`` also when unsure (the mean exactly on a cylinder's centre).
     """
     n = mean.shape[0]
-    if out is None:
-        symmetric = np.empty((n, n))
-    else:
-        symmetric = out
+    symmetric = np.empty((n, n)) if out is None else out
     for i in range(n):
         if not math.isfinite(mean[i]):
             return False, symmetric, False, False

@@ -99,10 +99,7 @@ def _endpoint_distances(
             else:
                 gx, gy, cos_phi, sin_phi = _end_point(x, y, poses[n, 2] + beam_angles[b], r, x0, y0, inv_res)
                 if not bilinear:
-                    if gx < 0.0 or gy < 0.0 or gx >= width or gy >= height:
-                        value = cap
-                    else:
-                        value = field[int(gy), int(gx)]
+                    value = cap if gx < 0.0 or gy < 0.0 or gx >= width or gy >= height else field[int(gy), int(gx)]
                 else:
                     # Bilinear between cell centres; beyond the outer centres the field is the cap.
                     u = gx - 0.5
