@@ -74,6 +74,7 @@ _MARKER = "filter_zoo_seed"
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
+    """Add ``--filter-zoo-seed``, the seed of the plugin's ``rng`` fixture."""
     group = parser.getgroup("filter-zoo")
     group.addoption(
         "--filter-zoo-seed",
@@ -85,6 +86,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    """Declare the plugin's seed marker."""
     config.addinivalue_line(
         "markers", f"{_MARKER}(seed): seed the filter-zoo 'rng' fixture for this test (an int >= 0)"
     )

@@ -104,6 +104,7 @@ class ReportData:
             return None
 
     def trial(self, scenario: str, label: str, run: int) -> Any:
+        """Trial ``run`` of ``label`` on ``scenario``, read once and then kept."""
         key = (scenario, label, int(run))
         if key not in self._trials:
             self._trials[key] = self.store.trial(scenario, label, int(run))
@@ -115,6 +116,7 @@ class ReportData:
         return bool(len(rows)) and bool(rows["lost"].notna().any())
 
     def ok_runs(self, scenario: str, label: str) -> list[int]:
+        """The runs of ``label`` on ``scenario`` that finished, in order."""
         rows = self.summary[
             (self.summary["scenario"] == scenario)
             & (self.summary["estimator"] == label)
@@ -145,10 +147,12 @@ class ReportData:
         return [(label, row) for label, row in rows if row is not None]
 
     def scenario_labels(self, scenario: str) -> list[str]:
+        """The estimator labels with results on ``scenario``, in the page's order."""
         present = set(self.summary.loc[self.summary["scenario"] == scenario, "estimator"])
         return [label for label in self.labels if label in present]
 
     def aggregate_row(self, scenario: str, label: str) -> pd.Series | None:
+        """The aggregate table's row of ``label`` on ``scenario``, or None."""
         rows = self.aggregate[(self.aggregate["scenario"] == scenario) & (self.aggregate["estimator"] == label)]
         return None if rows.empty else rows.iloc[0]
 

@@ -38,6 +38,7 @@ class Constant:
         require_finite("controller.w", self.w)
 
     def __call__(self, ranges: np.ndarray) -> tuple[float, float]:
+        """The constant command ``(u, w)``, whatever the ranges."""
         return float(self.u), float(self.w)
 
 

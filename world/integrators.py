@@ -34,7 +34,8 @@ class Integrator(Protocol):
         """Global order of accuracy."""
         ...
 
-    def step(self, f: Derivative, t: float, state: np.ndarray, dt: float) -> tuple[np.ndarray, int]: ...
+    def step(self, f: Derivative, t: float, state: np.ndarray, dt: float) -> tuple[np.ndarray, int]:
+        """One step of ``dt`` from ``(t, state)``: the new state and the derivative evaluations it took."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The posterior Cramer-Rao lower bound: how accurate could any estimator be?
+"""The posterior Cramer-Rao lower bound: how accurate any estimator could be.
 
 Tichavsky, Muravchik and Nehorai (1998), for a state with additive Gaussian
 process noise, propagate the Fisher information ``J`` as::

@@ -299,6 +299,7 @@ class LogScenario(Scenario):
         return with_drift(replay, drift, generator)
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``[log]`` table as a scenario file spells it."""
         log: dict[str, Any] = {
             "file": os.fspath(self.log),
             "scan": self.scan_topic,

@@ -1,4 +1,4 @@
-"""The results directory of a sweep: one file per trial, written atomically, and tables built from them.
+r"""The results directory of a sweep: one file per trial, written atomically, and tables built from them.
 
 Parts: :mod:`.directory` (:class:`ResultsStore`: where each file lives, the
 listings, skipping and quarantine), :mod:`.files` (portable names, JSON, trial
@@ -33,7 +33,7 @@ kernel drops a dead process's ``flock``).
 
 ``<label>`` is the estimator label (``pf[particle_count=2000]``) encoded by
 :func:`~filter_zoo.comparisons.store.names.file_name`: characters that are
-not portable in file names (``/ \\ : * ? " < > |``, control and non-ASCII
+not portable in file names (``/ \ : * ? " < > |``, control and non-ASCII
 ones) and ``%`` itself percent-encoded, so two labels never share a folder
 (``a/b`` is ``a%2Fb``, ``a_b`` stays ``a_b``); the exact label is inside each
 file and checked against its path. Folders written by earlier versions

@@ -61,6 +61,7 @@ class ResultsStore:
 
     # ------------------------------------------------------------ paths
     def recording_path(self, scenario: str, run: int) -> Path:
+        """Where run ``run``'s recording of ``scenario`` is stored."""
         return self.path / "recordings" / file_name(scenario) / f"run-{int(run)}.npz"
 
     def trial_path(self, scenario: str, label: str, run: int) -> Path:
@@ -72,14 +73,17 @@ class ResultsStore:
         return self.path / "trials" / legacy_name(scenario) / legacy_name(label) / f"run-{int(run)}.npz"
 
     def bound_path(self, scenario: str) -> Path:
+        """Where the Cramer-Rao bound of ``scenario`` is stored."""
         return self.path / "bounds" / f"{file_name(scenario)}.npz"
 
     @property
     def summary_path(self) -> Path:
+        """The per-trial table, ``DIR/summary.csv``."""
         return self.path / "summary.csv"
 
     @property
     def config_path(self) -> Path:
+        """The sweep's record, ``DIR/sweep.json``."""
         return self.path / "sweep.json"
 
     # ------------------------------------------------------------ sweep configuration
@@ -157,6 +161,7 @@ class ResultsStore:
 
     # ------------------------------------------------------------ recordings
     def has_recording(self, scenario: str, run: int) -> bool:
+        """Whether run ``run``'s recording of ``scenario`` is stored."""
         return self.recording_path(scenario, run).exists()
 
     def save_recording(self, scenario: str, run: int, recording: Recording) -> Path:
@@ -382,9 +387,11 @@ class ResultsStore:
 
     # ------------------------------------------------------------ bounds
     def save_bound(self, scenario: str, bound: Bound) -> Path:
+        """Store the bound of ``scenario``; returns the file written."""
         return write_bound(self.bound_path(scenario), bound)
 
     def has_bound(self, scenario: str) -> bool:
+        """Whether the bound of ``scenario`` is stored."""
         return self.bound_path(scenario).exists()
 
     def bound(self, scenario: str) -> Bound:

@@ -41,6 +41,7 @@ class SerialExecutor(Executor):
     """Runs each submitted call at once in this process (``workers=1``; easiest to debug)."""
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        """Run ``fn(*args, **kwargs)`` now; the future holds its result or its exception."""
         future: Future = Future()
         try:
             future.set_result(fn(*args, **kwargs))

@@ -351,6 +351,7 @@ class TruthFreeScorer:
         self.values = {name: np.full(rows, np.nan) for name in ("predictive_log_likelihood", "nis", "nis_dof")}
 
     def score(self, row: int, ranges: np.ndarray) -> None:
+        """Score step ``row``'s scan ``ranges`` (B,) against the estimator's predicted belief."""
         from filter_zoo.comparisons.measures.truth_free import normalised_innovation_squared, predictive_log_likelihood
 
         estimate, model = self.instance.estimate(), self.instance.model
@@ -362,6 +363,7 @@ class TruthFreeScorer:
             self.values["nis"][row], self.values["nis_dof"][row] = nis, dof
 
     def columns(self) -> dict[str, np.ndarray]:
+        """The scores so far, one array per column."""
         return self.values
 
 

@@ -22,6 +22,7 @@ from filter_zoo.estimators.priors import UniformPrior
 
 
 def require_estimate_object(label: str, name: str, estimate: Any, where: str) -> None:
+    """Raise the kit's failure unless ``estimate`` (``name`` of ``label``, at ``where``) is an ``Estimate``."""
     if not isinstance(estimate, Estimate):
         raise fail(
             label,
@@ -63,6 +64,7 @@ def require_estimate_object(label: str, name: str, estimate: Any, where: str) ->
 
 
 def require_covariance(label: str, name: str, cov: np.ndarray, where: str) -> None:
+    """Raise the kit's failure unless ``cov`` (3, 3) is symmetric and positive semi-definite (relative tolerance)."""
     scale = max(float(np.max(np.abs(cov))), 1e-12)
     asymmetry = float(np.max(np.abs(cov - cov.T)))
     if asymmetry > RELATIVE_TOLERANCE * scale:
@@ -85,6 +87,7 @@ def require_covariance(label: str, name: str, cov: np.ndarray, where: str) -> No
 
 
 def require_heading(label: str, name: str, theta: float, where: str) -> None:
+    """Raise the kit's failure unless the heading ``theta`` is in (-pi, pi]."""
     if not -math.pi < theta <= math.pi:
         raise fail(
             label,

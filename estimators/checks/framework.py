@@ -189,22 +189,26 @@ def conformance_check(function: Callable[[Subject, str, bool], None]) -> Callabl
 
 
 def quick_steps(quick: bool) -> int | None:
+    """The kit's step count for quick runs, or None (the whole recording)."""
     return QUICK_STEPS if quick else None
 
 
 def small_run(
     estimator: Estimator, quick: bool, seed: int = RUN_SEED, prior: Prior | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Means (T, 3) and covariances (T, 3, 3) of ``estimator`` replayed on the kit's small recording."""
     recording = small_recording(estimator.model)
     prior = tight_prior(recording.poses[0], 0.05, 0.05) if prior is None else prior
     return replay(estimator, recording, prior, np.random.default_rng(seed), steps=quick_steps(quick))
 
 
 def same(first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether two replays' means and covariances are bit for bit equal (NaN equal to NaN)."""
     return all(np.array_equal(a, b, equal_nan=True) for a, b in zip(first, second))
 
 
 def first_difference(first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndarray, np.ndarray]) -> str:
+    """Where two replays first differ: the step and what differs, for a failure message."""
     differs = ~np.all(np.isclose(first[0], second[0], rtol=0, atol=0, equal_nan=True), axis=1)
     differs |= ~np.all(np.isclose(first[1], second[1], rtol=0, atol=0, equal_nan=True), axis=(1, 2))
     step = int(np.argmax(differs))

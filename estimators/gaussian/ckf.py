@@ -56,6 +56,7 @@ class UnicycleCubatureKalmanFilter(CubatureKalmanFilter):
     P: np.ndarray
 
     def predict(self, dt: float | None = None, fx_args: tuple = ()) -> None:
+        """The cubature predict: the points propagated through ``fx`` in one call, then their mean and covariance plus ``Q``."""
         dt = self._dt if dt is None else dt
         points = _cubature_points(np.asarray(self.x), np.asarray(self.P))
         self.sigmas_f = self.fx(points, dt, *fx_args)

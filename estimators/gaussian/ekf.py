@@ -54,6 +54,7 @@ class UnicycleExtendedKalmanFilter(ExtendedKalmanFilter):
     x: np.ndarray
 
     def predict_x(self, u: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> None:
+        """Move the mean by the unicycle's exact arc for ``u = (speed, turn_rate, dt)``."""
         speed, turn_rate, dt = u
         self.x = self.motion.propagate(np.asarray(self.x), speed, turn_rate, dt)
 

@@ -129,13 +129,16 @@ class UnicycleUnscentedKalmanFilter(UnscentedKalmanFilter):
     def predict(
         self, dt: float | None = None, UT: Callable | None = None, fx: Callable | None = None, **fx_args: Any
     ) -> None:
+        """filterpy's unscented predict, through :func:`broadcast_unscented_transform` unless ``UT`` is given."""
         super().predict(dt=dt, UT=UT or broadcast_unscented_transform, fx=fx, **fx_args)
 
     def compute_process_sigmas(self, dt: float, fx: Callable | None = None, **fx_args: Any) -> None:
+        """Propagate all sigma points through ``fx`` in one call (filterpy loops over them)."""
         sigmas = self.points_fn.sigma_points(self.x, self.P)
         self.sigmas_f = (fx or self.fx)(sigmas, dt, **fx_args)
 
     def cross_variance(self, x: np.ndarray, z: np.ndarray, sigmas_f: np.ndarray, sigmas_h: np.ndarray) -> np.ndarray:
+        """The cross-covariance (n, m) of the state and measurement sigma points, in one product."""
         # P_xz = sum_i Wc_i (chi_i - x)(Z_i - z)^T
         dx = self.residual_x(sigmas_f, x)
         dz = self.residual_z(sigmas_h, z)

@@ -1,0 +1,1 @@
+"""The particle-filter family: ``pf-seed`` (the assignment's filter), ``pf`` (SIR), ``amcl`` and the resampling schemes."""

@@ -323,6 +323,7 @@ class EffectiveSampleSizeTrigger:
         return effective_sample_size(weights) < self.threshold * len(weights)
 
     def __call__(self, weights: np.ndarray, rng: np.random.Generator, count: int | None = None) -> np.ndarray | None:
+        """Indices drawn by ``scheme`` when the trigger fires, else None (no resampling this step)."""
         if not self.should_resample(weights):
             return None
         return self.scheme(weights, rng, count)

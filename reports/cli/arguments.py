@@ -46,6 +46,7 @@ class Parser(argparse.ArgumentParser):
         self._negative_number_matcher = NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:
+        """Exit with a one-line usage error (status 2) instead of argparse's usage block."""
         # One line instead of usage + message; --help still prints the usage.
         self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see --help)\n")
 

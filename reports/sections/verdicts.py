@@ -91,8 +91,10 @@ def trust_table(context: ReportData) -> Table:
 
 
 def plain_text(section: Section) -> str:
-    """The verdict block as plain text (``OUT/verdicts.txt``, printed by ``filter-zoo report``): the trust
-    table, one line per scenario, then the claims, one line per reading."""
+    """The verdict block as plain text (``OUT/verdicts.txt``, printed by ``filter-zoo report``).
+
+    The trust table, one line per scenario, then the claims, one line per reading.
+    """
     lines = ["Estimator to trust"]
     for block in section.blocks:
         for table in block.tables:

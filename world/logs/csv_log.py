@@ -66,8 +66,10 @@ def read_csv_log(
     strict: bool = False,
     limits: RepairLimits | None = None,
 ) -> LogStreams:
-    """Read the CSV layout described in this module's docstring, then repair it
-    (:func:`~filter_zoo.world.logs.repair.repair_log`; rows name the messages)."""
+    """Read the CSV layout described in this module's docstring, then repair it.
+
+    The repair is :func:`~filter_zoo.world.logs.repair.repair_log`'s; its rows name the messages.
+    """
     scans = Path(scans)
     table = _read_table(scans, "scan")
     missing = [column for column in SCAN_COLUMNS if column not in table.columns]

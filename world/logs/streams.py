@@ -49,7 +49,7 @@ class ScanStream:
         return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[1])
 
     def checked(self, source: str) -> ScanStream:
-        """This stream, once :func:`check_scan_stream` accepts it (``LogError`` naming ``source`` otherwise)."""
+        """The stream itself, once :func:`check_scan_stream` accepts it (``LogError`` naming ``source`` otherwise)."""
         check_scan_stream(self, source)
         return self
 
@@ -62,7 +62,7 @@ class PoseStream:
     poses: np.ndarray
 
     def checked(self, what: str, source: str) -> PoseStream:
-        """This stream, once :func:`check_pose_stream` accepts it (``LogError`` naming ``what`` and ``source``)."""
+        """The stream itself, once :func:`check_pose_stream` accepts it (``LogError`` naming ``what`` and ``source``)."""
         check_pose_stream(self, what, source)
         return self
 

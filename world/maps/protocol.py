@@ -24,10 +24,12 @@ class Map(Protocol):
     """
 
     @property
-    def robot_radius(self) -> float: ...
+    def robot_radius(self) -> float:
+        """The robot's radius (m): a centre closer to an obstacle than this is invalid."""
 
     @property
-    def bounds(self) -> tuple[float, float, float, float]: ...
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` of the map (m)."""
 
     def is_valid(self, poses: np.ndarray) -> np.ndarray:
         """Poses (..., 2) or (..., 3) -> bool (...): may the robot's centre be there."""

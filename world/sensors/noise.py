@@ -161,10 +161,12 @@ class GaussianRangeNoise(RangeNoise, tag="gaussian"):
         require_positive("noise.sigma", self.sigma)
 
     def sample(self, true_ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Readings (same shape as ``true_ranges``) with Gaussian noise drawn from ``rng``."""
         true_ranges = np.asarray(true_ranges, dtype=float)
         return true_ranges + self.sigma * rng.standard_normal(true_ranges.shape)
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
+        """The Gaussian log-density of each reading given its expected range (same shape)."""
         return _gaussian_log_density_ufunc()(
             np.asarray(readings, dtype=float), np.asarray(expected, dtype=float), self.sigma, math.log(self.sigma)
         )
@@ -199,6 +201,7 @@ class StudentTRangeNoise(RangeNoise, tag="student-t"):
         require_positive("noise.dof", self.dof)
 
     def sample(self, true_ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Readings (same shape as ``true_ranges``) with Student-t noise drawn from ``rng``."""
         true_ranges = np.asarray(true_ranges, dtype=float)
         return true_ranges + self.sigma * rng.standard_t(self.dof, size=true_ranges.shape)
 
@@ -275,6 +278,7 @@ class BeamMixtureNoise(RangeNoise, tag="beam-mixture"):
         return raw / raw.sum()
 
     def sample(self, true_ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Readings (same shape as ``true_ranges``) drawn from the beam mixture with ``rng``."""
         true_ranges = np.asarray(true_ranges, dtype=float)
         expected = np.minimum(true_ranges, self.max_range)
         cause = rng.choice(4, size=true_ranges.shape, p=self.weights)
@@ -295,6 +299,7 @@ class BeamMixtureNoise(RangeNoise, tag="beam-mixture"):
         return readings
 
     def logpdf(self, readings: np.ndarray, expected: np.ndarray) -> np.ndarray:
+        """The beam mixture's log-density of each reading given its expected range (same shape)."""
         readings = np.asarray(readings, dtype=float)
         expected = np.minimum(np.asarray(expected, dtype=float), self.max_range)
         w_hit, w_short, w_max, w_rand = self.weights

@@ -18,6 +18,7 @@ def _controller_pairs(two: Any, column: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def control_claims(two: Any) -> tuple[list[AssignmentClaim], list[PendingPaired]]:
+    """The claims table's Exercise 2 rows, and the paired comparisons they wait for, from the control runs ``two``."""
     from filter_zoo.comparisons.exercises.control import STEERING_JUMP
     from filter_zoo.world.controllers import Braitenberg
     from filter_zoo.world.sensors.rangefinder import BEAM_NAMES

@@ -9,6 +9,7 @@ from filter_zoo.comparisons.exercises.claims.rules import AssignmentClaim, deter
 
 
 def integration_claims(one: Any) -> list[AssignmentClaim]:
+    """The claims table's Exercise 1 rows, from the integration runs ``one``."""
     from filter_zoo.comparisons.exercises.integration import ADAPTIVE_TOLERANCE, LOOP_STEPS, observed_order
 
     rows = []
@@ -176,7 +177,7 @@ def integration_claims(one: Any) -> list[AssignmentClaim]:
 
 
 def adaptive_against_uniform(adaptive: Any, uniform: Sequence[Any]) -> tuple[str, str]:
-    """Verdict word and text: does ``adaptive`` use fewer evaluations than uniform steps of its accuracy?"""
+    """Verdict word and text on whether ``adaptive`` uses fewer evaluations than uniform steps of its accuracy."""
     from filter_zoo.comparisons.exercises.integration import observed_order
 
     as_good = [run for run in uniform if run.final_error <= adaptive.final_error]

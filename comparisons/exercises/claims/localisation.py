@@ -38,6 +38,7 @@ def _rate_text(rates: Any, arm: str, threshold: float) -> str:
 
 
 def localisation_claims(three: Any) -> tuple[list[AssignmentClaim], list[PendingPaired]]:
+    """The claims table's Exercise 3 rows, and the paired comparisons they wait for, from the localisation runs ``three``."""
     from filter_zoo.comparisons.exercises.localisation import ASSIGNMENT_THRESHOLD, NEAR_CYLINDER
 
     rates = three.rates()
@@ -193,6 +194,7 @@ def localisation_claims(three: Any) -> tuple[list[AssignmentClaim], list[Pending
 
 
 def part_i_claims() -> list[AssignmentClaim]:
+    """The claims table's part (i) rows: each points to the registered claim the report judges."""
     return [
         AssignmentClaim(
             f"part-i-{name}",
