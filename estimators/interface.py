@@ -184,7 +184,7 @@ class Estimator(abc.ABC, metaclass=EstimatorType):
             raise ValueError(f"{cls.__name__}: {error}") from None
         return complete
 
-    @classmethod  # noqa: B027 - an optional hook, empty by design
+    @classmethod  # an optional hook, empty by design
     def _check_parameter_relations(cls, params: Mapping[str, Any]) -> None:
         """Rules between parameters (e.g. ``min <= max``); raise ``ValueError`` naming both.
 

@@ -24,12 +24,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
 
-from filter_zoo.reports.figures import TRUTH_COLOUR, Palette, draw_arena, ellipse_points  # noqa: E402
-from filter_zoo.world.recording import Recording  # noqa: E402
+from filter_zoo.reports.figures import TRUTH_COLOUR, Palette, draw_arena, ellipse_points
+from filter_zoo.world.recording import Recording
 
 #: Most particles drawn per frame (a random subset, by index, keeps the GIF light).
 DRAWN_PARTICLES = 400

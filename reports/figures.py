@@ -24,16 +24,16 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.colors as mcolors  # noqa: E402
-import matplotlib.patches as mpatches  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.ticker as mticker  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy import stats  # noqa: E402
+import matplotlib.colors as mcolors
+import matplotlib.patches as mpatches
+import matplotlib.pyplot as plt
+import matplotlib.ticker as mticker
+import numpy as np
+from scipy import stats
 
-from filter_zoo.estimators.statistics import nees_band  # noqa: E402
-from filter_zoo.world.files import naming  # noqa: E402
-from filter_zoo.world.maps.protocol import Map  # noqa: E402
+from filter_zoo.estimators.statistics import nees_band
+from filter_zoo.world.files import naming
+from filter_zoo.world.maps.protocol import Map
 
 #: Base colour of each built-in estimator family (tab10, colour-blind friendlier order).
 FAMILY_COLOURS: dict[str, str] = {

@@ -40,8 +40,8 @@ from filter_zoo.world.maps.arena import Arena
 # import mode already puts this directory on sys.path, other import modes do not.
 if str(Path(__file__).resolve().parent) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-from plugin_example import DeadReckoning  # noqa: E402
-from textbook_ekf import TextbookEKF  # noqa: E402
+from plugin_example import DeadReckoning
+from textbook_ekf import TextbookEKF
 
 pytest_plugins = ["pytester"]
 

@@ -117,7 +117,7 @@ def read_trial_meta(path: Path) -> dict[str, Any]:
         if not (isinstance(scenario, str) and isinstance(label, str) and isinstance(run, int)):
             raise ValueError("scenario, label and run must be text, text and an integer")
         for key in ("status", "error", "info", "metrics", "diagnostics", "kidnap_step"):
-            meta[key]  # noqa: B018 - every reader needs these keys; a missing one is a damaged file
+            meta[key]  # every reader needs these keys; a missing one is a damaged file
     except NPZ_ERRORS as error:
         raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
     return meta

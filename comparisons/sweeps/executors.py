@@ -45,7 +45,7 @@ class SerialExecutor(Executor):
         future: Future = Future()
         try:
             future.set_result(fn(*args, **kwargs))
-        except BaseException as error:  # noqa: BLE001 - handed to the caller through the future
+        except BaseException as error:  # handed to the caller through the future
             future.set_exception(error)
         return future
 

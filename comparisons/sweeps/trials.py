@@ -73,7 +73,7 @@ def _defaults(name: str) -> dict[str, Any]:
     try:
         cls = estimators.load(name)
         signature = inspect.signature(cls.__init__)
-    except Exception:  # noqa: BLE001 - an unloadable estimator fails later with its own message
+    except Exception:  # an unloadable estimator fails later with its own message
         return {}
     return {
         key: parameter.default
@@ -94,7 +94,7 @@ def _canonical(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
 def _same(default: Any, value: Any) -> bool:
     try:
         return default is not _NONE and type(default) is type(value) and bool(default == value)
-    except Exception:  # noqa: BLE001 - values without a plain equality are never "the default"
+    except Exception:  # values without a plain equality are never "the default"
         return False
 
 
@@ -212,7 +212,7 @@ class EstimatorConfig:
             instance.reset(estimators.UniformPrior(), np.random.default_rng(0))
         except ValueError as error:
             raise ValueError(f"estimator {self.label!r}: {error}") from None
-        except Exception:  # noqa: BLE001 - a broken estimator is the trials' to record, not a parameter error
+        except Exception:  # a broken estimator is the trials' to record, not a parameter error
             pass
 
     def to_dict(self) -> dict[str, Any]:

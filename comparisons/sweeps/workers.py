@@ -66,7 +66,7 @@ def simulate_task(
     """
     try:
         recording = scenario.simulate(world_seed(root_seed, scenario.recordings_key, run))
-    except Exception:  # noqa: BLE001 - recorded as a failure of every trial of this run
+    except Exception:  # recorded as a failure of every trial of this run
         return "failed", traceback.format_exc()
     # The sweep's identity travels in the file, so a recording copied from another run or sweep is recognised.
     stamp = {"root_seed": int(root_seed), "scenario": scenario.name, "run": int(run)}
@@ -89,7 +89,7 @@ def trial_task(
     info = {"spawn_key": list(seed.spawn_key), "root_seed": root_seed, "tags": estimator_tags(estimator.name)}
     try:
         return run_trial(scenario, estimator, recording, seed, run, info)
-    except Exception as error:  # noqa: BLE001 - a failing estimator must not stop the sweep
+    except Exception as error:  # a failing estimator must not stop the sweep
         return failed_trial(scenario.name, estimator.label, run, error, {"estimator": estimator.name, **info})
 
 

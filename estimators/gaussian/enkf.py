@@ -98,7 +98,7 @@ class GeneratorEnsembleKalmanFilter(EnsembleKalmanFilter):
         self.x_prior = np.copy(self.x)
         self.P_prior = np.copy(self.P)
 
-    def update(self, z: np.ndarray | None, R: np.ndarray | float | None = None) -> None:  # noqa: N803 - filterpy's
+    def update(self, z: np.ndarray | None, R: np.ndarray | float | None = None) -> None:  # R: filterpy's name
         """Analysis with perturbed observations (Evensen): ``sigma_i += K (z + e_i - h(sigma_i))``, ``e_i ~ N(0, R)``."""
         if z is None:
             self.z = np.array([[None] * self.dim_z]).T
@@ -114,8 +114,8 @@ class GeneratorEnsembleKalmanFilter(EnsembleKalmanFilter):
         sigmas_h = np.ascontiguousarray(self.hx(members), dtype=np.float64).reshape(N, len(z))
         z_mean = np.mean(sigmas_h, axis=0)
         # Innovation covariance S = P_zz and cross covariance P_xz, both over N - 1.
-        P_zz = outer_product_sum(sigmas_h - z_mean) / (N - 1) + noise  # noqa: N806
-        P_xz = outer_product_sum(members - self.x, sigmas_h - z_mean) / (N - 1)  # noqa: N806
+        P_zz = outer_product_sum(sigmas_h - z_mean) / (N - 1) + noise
+        P_xz = outer_product_sum(members - self.x, sigmas_h - z_mean) / (N - 1)
         self.S = P_zz
         self.SI = self.inv(self.S)
         self.K = np.dot(P_xz, self.SI)

@@ -189,12 +189,12 @@ def main(
     except (CommandError, ValueError, OSError) as error:
         print(f"{PROGRAM}: error: {_one_line(error)}", file=sys.stderr)
         return USAGE_ERROR
-    except Exception as error:  # noqa: BLE001 - the promise is one line, never a traceback
+    except Exception as error:  # the promise is one line, never a traceback
         print(f"{PROGRAM}: error: {type(error).__name__}: {_one_line(error)}", file=sys.stderr)
         return 1
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """Parameter warnings as one line (``filter-zoo: warning: ...``); others as Python shows them."""
     if issubclass(category, ParameterWarning):
         print(f"{PROGRAM}: warning: {_one_line(Exception(str(message)))}", file=sys.stderr)
