@@ -2,41 +2,20 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
+from headless_chromium import dump_dom, require_chromium
 
 from filter_zoo.reports.figures import FigureWriter, new_figure
 from filter_zoo.reports.formatting import table_from_frame
 from filter_zoo.reports.page import Block, Paragraph, Section
 from filter_zoo.reports.render import make_footer, render
 
-CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
-
-
-def _chromium() -> str | None:
-    for candidate in CANDIDATES:
-        if Path(candidate).exists():
-            return candidate
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-CHROMIUM = _chromium()
-#: In CI (``CI=true``, as ``.ci/run`` sets it after installing Chromium) a missing browser is a failure, not a skip.
-IN_CI = os.environ.get("CI", "").lower() == "true"
-
 
 @pytest.fixture(autouse=True)
 def _browser_present() -> None:
-    if CHROMIUM is not None:
-        return
-    message = "headless Chromium is not installed (looked for /usr/bin/chromium and on PATH)"
-    if IN_CI:
-        pytest.fail(f"{message}; .ci/run installs it from the distribution's packages")
-    pytest.skip(f"{message}; the report's HTML is still checked by tests/test_reports.py")
+    require_chromium("the report's HTML is still checked by tests/test_reports.py")
 
 
 def _page(tmp_path: Path) -> Path:
@@ -66,27 +45,8 @@ def _page(tmp_path: Path) -> Path:
     )
 
 
-def _dump_dom(path: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--disable-extensions",
-            "--no-first-run",
-            "--dump-dom",
-            path.resolve().as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-
-
 def test_report_renders_in_headless_chromium(tmp_path):
-    result = _dump_dom(_page(tmp_path))
+    result = dump_dom(_page(tmp_path))
     assert result.returncode == 0, result.stderr
     dom = result.stdout
     assert 'id="summary"' in dom and 'id="reproducibility"' in dom
@@ -130,7 +90,7 @@ def test_a_report_on_a_log_without_ground_truth_renders_in_headless_chromium(tmp
         == 0
     )
     assert main(["report", str(results), "--out", str(site)]) == 0
-    result = _dump_dom(site / "index.html")
+    result = dump_dom(site / "index.html")
     assert result.returncode == 0, result.stderr
     dom = result.stdout
     assert 'id="without-truth"' in dom and "predictive log-likelihood per scan" in dom
