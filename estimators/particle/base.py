@@ -121,11 +121,12 @@ class ParticleEstimator(Estimator):
     ``model.measurement_model.log_likelihood``, the map prior from
     ``model.arena.is_valid``.
 
-    Attributes (after ``reset``)
-    ----------------------------
+    Attributes
+    ----------
     poses : numpy.ndarray, shape (N, 3)
+        The particles (set by ``reset``).
     log_weights : numpy.ndarray, shape (N,)
-        Normalised: ``logsumexp(log_weights) == 0``.
+        Their log-weights (set by ``reset``), normalised: ``logsumexp(log_weights) == 0``.
     """
 
     # ----------------------------------------------------------- hooks
