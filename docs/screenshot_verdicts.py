@@ -45,7 +45,7 @@ def verdicts_only(html: str, keep: str = "verdicts") -> str:
 def main(argv: list[str]) -> int:
     """Write the screenshot; ``argv`` is ``[page, png]`` (optionally a third item: the window height)."""
     page, png = Path(argv[0]), Path(argv[1]).resolve()
-    height = int(argv[2]) if len(argv) > 2 else 900
+    height = int(argv[2]) if len(argv) > 2 else 1100
     chromium = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
     if chromium is None:
         print("screenshot: no chromium on PATH", file=sys.stderr)
