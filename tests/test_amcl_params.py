@@ -268,14 +268,14 @@ def test_the_command_line_runs_a_nav2_file_and_warns_in_one_line(tmp_path, capsy
     assert "amcl has no parameter z_hitt" in capsys.readouterr().err
 
 
-def test_the_readmes_coming_from_ros_table_names_every_parameter_and_every_ignored_key():
-    """Every canonical amcl parameter, every ROS spelling and every ignored ROS key is in the README's section."""
+def test_the_guides_coming_from_ros_table_names_every_parameter_and_every_ignored_key():
+    """Every canonical amcl parameter, every ROS spelling and every ignored ROS key is in the guide's section."""
     from pathlib import Path
 
     from filter_zoo.estimators.particle.amcl_params import ALIASES
 
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    section = readme.split("## Coming from ROS", 1)[1].split("\n## ", 1)[0]
+    guide = (Path(__file__).parents[1] / "docs" / "guide" / "real-data.md").read_text()
+    section = guide.split("## Coming from ROS", 1)[1].split("\n## ", 1)[0]
     ranged = {f"odom_alpha{i}" for i in (2, 3, 4)} | {f"alpha{i}" for i in (2, 3, 4, 5)}  # written as ranges
     names = [*AdaptiveMonteCarloLocalization.parameter_names(), *ALIASES, *NOT_APPLYING]
     missing = [name for name in names if name not in ranged and f"`{name}`" not in section]

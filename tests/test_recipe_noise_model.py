@@ -1,4 +1,4 @@
-"""The README's recipe "Add a noise model", followed from outside the package.
+"""The user guide's recipe "Add a noise model", followed from outside the package.
 
 The test module defines a Laplace range noise itself, as a user's module would,
 and never edits filter_zoo: one class statement must make it readable in a

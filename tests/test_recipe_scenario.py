@@ -1,4 +1,4 @@
-"""The README's recipe "Add a scenario", followed from outside the package.
+"""The user guide's recipe "Add a scenario", followed from outside the package.
 
 Two routes: a scenario registered from Python, which ``filter-zoo list`` shows
 and every command takes by name like a built-in; and a scenario file (one

@@ -1,4 +1,4 @@
-"""The README's recipe "Add a report section", followed from outside the package."""
+"""The user guide's recipe "Add a report section", followed from outside the package."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The README's recipe "Add a sensor", followed from outside the package.
+"""The user guide's recipe "Add a sensor", followed from outside the package.
 
 A lidar preset registered by name (here a 360-degree, 12 m scanner of the
 RPLIDAR A1 class) is what a scenario file's ``[lidar] preset = "..."`` reads;
