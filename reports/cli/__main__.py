@@ -4,4 +4,6 @@ import sys
 
 from filter_zoo.reports.cli import main
 
-sys.exit(main())
+# Guarded so that importing the module (the docs' API reference imports every module) runs nothing.
+if __name__ == "__main__":
+    sys.exit(main())
