@@ -6,6 +6,7 @@ skipped elsewhere, and failed in CI if the site or Chromium is missing.
 
 from __future__ import annotations
 
+import html
 import json
 import re
 from pathlib import Path
@@ -71,7 +72,8 @@ def test_the_kit_page_lists_every_registered_check():
 def test_the_performance_page_shows_the_committed_bench_file():
     (bench,) = sorted((ROOT / "docs" / "bench").glob("*.json"))
     data = json.loads(bench.read_text(encoding="utf-8"))
-    dom = _dom("guide/performance.html")
+    # As a reader sees it: entities decoded, and Sphinx's typographic apostrophe read as the file's.
+    dom = html.unescape(_dom("guide/performance.html")).replace("\u2019", "'")
     assert bench.name in dom and data["machine"]["cpu"] in dom
     missing = [target["target"] for target in data["targets"] if target["target"] not in dom]
     assert missing == []
