@@ -40,6 +40,9 @@ root_doc = "index"
 exclude_patterns = ["_build", "examples/README.rst", "bench/*.md"]
 templates_path = ["_templates"]
 
+# Command lines and names are quoted as typed: no curly quotes, no "--" turned into a dash.
+smartquotes = False
+
 html_theme = "furo"
 html_title = f"filter-zoo {release}"
 html_static_path: list[str] = []
