@@ -79,7 +79,7 @@ class Particles:
 @numba.njit(cache=True, nogil=True)
 def _all_at_least_zero(values: np.ndarray) -> bool:
     """Whether every value is ``>= 0`` (so none is NaN): ``(values >= 0).all()`` in a tenth of its time."""
-    for value in values:
+    for value in values:  # noqa: SIM110  (a compiled loop that stops at the first failure, with no generator for numba to build)
         if not value >= 0.0:
             return False
     return True
@@ -184,7 +184,7 @@ class Estimator(abc.ABC, metaclass=EstimatorType):
             raise ValueError(f"{cls.__name__}: {error}") from None
         return complete
 
-    @classmethod  # noqa: B027 - an optional hook, empty by design
+    @classmethod  # an optional hook, empty by design
     def _check_parameter_relations(cls, params: Mapping[str, Any]) -> None:
         """Rules between parameters (e.g. ``min <= max``); raise ``ValueError`` naming both.
 

@@ -73,7 +73,7 @@ def _defaults(name: str) -> dict[str, Any]:
     try:
         cls = estimators.load(name)
         signature = inspect.signature(cls.__init__)
-    except Exception:  # noqa: BLE001 - an unloadable estimator fails later with its own message
+    except Exception:  # an unloadable estimator fails later with its own message
         return {}
     return {
         key: parameter.default
@@ -94,7 +94,7 @@ def _canonical(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
 def _same(default: Any, value: Any) -> bool:
     try:
         return default is not _NONE and type(default) is type(value) and bool(default == value)
-    except Exception:  # noqa: BLE001 - values without a plain equality are never "the default"
+    except Exception:  # values without a plain equality are never "the default"
         return False
 
 
@@ -212,7 +212,7 @@ class EstimatorConfig:
             instance.reset(estimators.UniformPrior(), np.random.default_rng(0))
         except ValueError as error:
             raise ValueError(f"estimator {self.label!r}: {error}") from None
-        except Exception:  # noqa: BLE001 - a broken estimator is the trials' to record, not a parameter error
+        except Exception:  # a broken estimator is the trials' to record, not a parameter error
             pass
 
     def to_dict(self) -> dict[str, Any]:
@@ -351,6 +351,7 @@ class TruthFreeScorer:
         self.values = {name: np.full(rows, np.nan) for name in ("predictive_log_likelihood", "nis", "nis_dof")}
 
     def score(self, row: int, ranges: np.ndarray) -> None:
+        """Score step ``row``'s scan ``ranges`` (B,) against the estimator's predicted belief."""
         from filter_zoo.comparisons.measures.truth_free import normalised_innovation_squared, predictive_log_likelihood
 
         estimate, model = self.instance.estimate(), self.instance.model
@@ -362,6 +363,7 @@ class TruthFreeScorer:
             self.values["nis"][row], self.values["nis_dof"][row] = nis, dof
 
     def columns(self) -> dict[str, np.ndarray]:
+        """The scores so far, one array per column."""
         return self.values
 
 

@@ -56,7 +56,7 @@ from filter_zoo.estimators.tags import EstimatorTags
 
 #: ``log`` of the smallest normal double: weights below ``exp`` of it are zero.
 LOG_SMALLEST_WEIGHT = math.log(np.finfo(float).tiny)
-#: Largest |x| or |y| (m) a predicted particle may reach: squared residuals of
+#: Largest ``|x|`` or ``|y|`` (m) a predicted particle may reach: squared residuals of
 #: such positions (<= (2e150)^2 = 4e300) and their weighted sums stay finite.
 POSITION_LIMIT = 1e150
 
@@ -121,11 +121,12 @@ class ParticleEstimator(Estimator):
     ``model.measurement_model.log_likelihood``, the map prior from
     ``model.arena.is_valid``.
 
-    Attributes (after ``reset``)
-    ----------------------------
+    Attributes
+    ----------
     poses : numpy.ndarray, shape (N, 3)
+        The particles (set by ``reset``).
     log_weights : numpy.ndarray, shape (N,)
-        Normalised: ``logsumexp(log_weights) == 0``.
+        Their log-weights (set by ``reset``), normalised: ``logsumexp(log_weights) == 0``.
     """
 
     # ----------------------------------------------------------- hooks
