@@ -249,6 +249,7 @@ def accuracy_cost_figure(
     bound_rms: float,
     palette: Palette,
     title: str,
+    bound_label: str = "Cramer-Rao bound",
 ) -> plt.Figure:
     """Position RMSE against mean step cost, one scenario.
 
@@ -262,6 +263,8 @@ def accuracy_cost_figure(
         Whole-run Cramer-Rao bound on the position RMSE (m); NaN to omit.
     palette : Palette
     title : str
+    bound_label : str
+        The line's legend: what the bound is here (a reference where it is not a bound).
     """
     figure, ax = new_figure(6.4, 4.4)
     frontiers: dict[str, list[dict]] = {}
@@ -304,7 +307,7 @@ def accuracy_cost_figure(
                 zorder=2,
             )
     if np.isfinite(bound_rms):
-        ax.axhline(bound_rms, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label="Cramer-Rao bound")
+        ax.axhline(bound_rms, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label=bound_label)
     ax.set_xscale("log")
     ax.set_yscale("log")
     plain_log_ticks(ax.xaxis)
@@ -321,6 +324,7 @@ def error_over_time_figure(
     kidnap_time: float | None = None,
     quantiles: tuple[float, float] = (0.25, 0.75),
     ylabel: str = "position error (m)",
+    bound_label: str = "Cramer-Rao bound (RMSE)",
 ) -> plt.Figure:
     """Median and inter-quantile band of the position error (or another distance) over time, per curve.
 
@@ -331,6 +335,8 @@ def error_over_time_figure(
         ``label -> (runs, T)`` position errors (m).
     bound : numpy.ndarray, shape (T,), or None
         Cramer-Rao bound on the position RMSE (m).
+    bound_label : str
+        Its legend (a reference where it is not a bound).
     """
     figure, ax = new_figure(7.0, 4.2)
     for label, values in errors.items():
@@ -340,7 +346,7 @@ def error_over_time_figure(
         ax.plot(times, median, color=colour, linewidth=1.3, label=f"{label} (n = {values.shape[0]})")
         ax.fill_between(times, low, high, color=colour, alpha=0.15, linewidth=0)
     if bound is not None:
-        ax.plot(times, bound, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label="Cramer-Rao bound (RMSE)")
+        ax.plot(times, bound, color=BOUND_COLOUR, linestyle="--", linewidth=1.2, label=bound_label)
     if kidnap_time is not None:
         ax.axvline(kidnap_time, color="#999999", linestyle=":", label="kidnap")
     ax.set_yscale("log")

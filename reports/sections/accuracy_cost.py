@@ -11,7 +11,7 @@ from filter_zoo.reports.figures import accuracy_cost_figure, family
 from filter_zoo.reports.formatting import slug
 from filter_zoo.reports.page import Block
 from filter_zoo.reports.report_data import ReportData
-from filter_zoo.reports.sections.common import figure_block
+from filter_zoo.reports.sections.common import bound_name, bound_standing, figure_block
 
 ID = "accuracy-cost"
 TITLE = "Accuracy vs cost"
@@ -42,7 +42,11 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
         return None
     bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
     figure = accuracy_cost_figure(
-        rows, float(bound.iloc[0]) if len(bound) else math.nan, context.palette, f"Accuracy vs cost: {scenario}"
+        rows,
+        float(bound.iloc[0]) if len(bound) else math.nan,
+        context.palette,
+        f"Accuracy vs cost: {scenario}",
+        bound_label=bound_name(bound_standing(context, scenario)[0]),
     )
     return figure_block(
         context,
@@ -56,5 +60,6 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 INTRO = (
     "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
     "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
-    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound."
+    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound (a reference, not a bound, "
+    "where its regularity conditions fail)."
 )

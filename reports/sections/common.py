@@ -36,3 +36,20 @@ def per_scenario(
 def figure_block(context: ReportData, figure: object, name: str, caption: str, *paragraphs: Paragraph) -> Block:
     """A block of ``paragraphs`` and one figure, saved as ``name``.png with ``caption``."""
     return Block(paragraphs=list(paragraphs), figures=[context.writer.save(figure, name, caption)])
+
+
+def bound_standing(context: ReportData, scenario: str) -> tuple[str, str]:
+    """``(kind, reasons)`` of the scenario's Cramer-Rao figure: ``"bound"``, ``"reference"`` or ``""`` (none).
+
+    Read from the aggregate table (:func:`~filter_zoo.comparisons.store.tables.aggregate_table`):
+    a reference is not a bound, and the page must not call it one.
+    """
+    rows = context.aggregate.loc[context.aggregate["scenario"] == scenario]
+    if not len(rows) or "bound_kind" not in rows:
+        return "", ""
+    return str(rows["bound_kind"].iloc[0] or ""), str(rows["bound_reasons"].iloc[0] or "")
+
+
+def bound_name(kind: str) -> str:
+    """How a figure's legend names the Cramer-Rao line: a bound, or a reference that is not one here."""
+    return "Cramer-Rao bound" if kind == "bound" else "Cramer-Rao reference (not a bound here)"

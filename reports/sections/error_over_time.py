@@ -6,7 +6,7 @@ from filter_zoo.reports.figures import error_over_time_figure
 from filter_zoo.reports.formatting import slug
 from filter_zoo.reports.page import Block
 from filter_zoo.reports.report_data import ReportData
-from filter_zoo.reports.sections.common import figure_block
+from filter_zoo.reports.sections.common import bound_name, bound_standing, figure_block
 
 ID = "error-over-time"
 TITLE = "Error over time"
@@ -30,6 +30,7 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
         context.palette,
         f"Position error: {scenario}",
         kidnap,
+        bound_label=f"{bound_name(bound_standing(context, scenario)[0])} (RMSE)",
     )
     return figure_block(
         context, figure, f"error-over-time-{slug(scenario)}", f"Position error over time in {scenario}."
@@ -39,5 +40,6 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
     "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
-    "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step."
+    "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step, or, where its regularity "
+    "conditions fail (see the summary), the same recursion as a reference that is not a bound."
 )

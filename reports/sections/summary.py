@@ -9,9 +9,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from filter_zoo.comparisons.judging.consistency import consistency
 from filter_zoo.reports.formatting import format_number, non_default_text, parameters_text, table_from_frame
 from filter_zoo.reports.page import Block, Paragraph
 from filter_zoo.reports.report_data import ReportData
+from filter_zoo.reports.sections.common import bound_standing
 
 ID = "summary"
 TITLE = "Summary"
@@ -20,7 +22,7 @@ TITLE = "Summary"
 SUMMARY_COLUMNS = {
     "position RMSE (m)": ("position_rmse", "min", 1.0),
     "pooled RMSE (m)": ("position_rmse_pooled", "min", 1.0),
-    "ratio to bound": ("pooled_rmse_to_bound", "min", 1.0),
+    "ratio to bound": ("pooled_rmse_to_bound", None, 1.0),
     "success rate (%)": ("success_rate", "max", 100.0),
     "convergence time (s)": ("convergence_time", "min", 1.0),
     "mean step cost (ms)": ("step_cost_mean", "min", 1000.0),
@@ -73,6 +75,10 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
                 low, high = row.get(low_name, math.nan), row.get(high_name, math.nan)
                 if np.isfinite(low) and np.isfinite(high):
                     text += f" [{format_number(low * scale)}, {format_number(high * scale)}]"
+            if column == "mean_nees" and np.isfinite(float(value)):
+                text += f" ({nees_verdicts[record['estimator']].text})"
+            if column == "pooled_rmse_to_bound" and kind == "reference" and np.isfinite(float(value)):
+                text += " (reference)"
             if column == "convergence_time":
                 row = rows_by_label[record["estimator"]]
                 converged, runs = row.get("converged_runs", math.nan), row.get("runs", math.nan) - row.get("failed", 0)
@@ -82,6 +88,12 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 
         return show
 
+    kind, reasons = bound_standing(context, scenario)
+    trials = context.summary[(context.summary["scenario"] == scenario) & (context.summary["status"] == "ok")]
+    nees_verdicts = {
+        label: consistency(trials.loc[trials["estimator"] == label, "mean_nees"] if "mean_nees" in trials else [])
+        for label in rows_by_label
+    }
     formats = {title: formatter(column, scale) for title, (column, _, scale) in SUMMARY_COLUMNS.items()}
     best = {title: direction for title, (_, direction, _) in SUMMARY_COLUMNS.items() if direction}
     table = table_from_frame(
@@ -95,11 +107,15 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
     )
     description = context.config.get("scenarios", {}).get(scenario, {}).get("description", "")
     bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
-    bound_text = (
-        f" Whole-run position bound: {format_number(float(bound.iloc[0]))} m."
-        if len(bound) and np.isfinite(bound.iloc[0])
-        else ""
-    )
+    bound_text = ""
+    if len(bound) and np.isfinite(bound.iloc[0]):
+        value = format_number(float(bound.iloc[0]))
+        bound_text = (
+            f" Whole-run position bound: {value} m."
+            if kind == "bound"
+            else f" Whole-run Cramer-Rao reference: {value} m, not a bound here because {reasons}; ratios to it"
+            " below 1 are possible and say nothing against the estimator or the recursion."
+        )
     return Block(f"Scenario {scenario}", [Paragraph(f"{description}.{bound_text}".lstrip("."))], tables=[table])
 
 
@@ -109,9 +125,12 @@ INTRO = (
     "mean, which stays positive and covers close to 95 % from 4 runs up; Student-t otherwise); pooled RMSE = root "
     "mean square position error over every step of every run; ratio to bound = pooled RMSE / posterior "
     "Cramer-Rao bound over the same steps (where the prior is uniform or the robot is kidnapped the bound, which "
-    "is local, is compared over the converged part of each run only); success = localised (error below the "
+    "is local, is compared over the converged part of each run only), marked '(reference)' where the bound's "
+    "regularity conditions fail and it is not a bound (the reason is under the scenario's name); success = localised (error below the "
     "threshold over the last 10 % of the run) with a Wilson interval; convergence time is the median over the "
-    "runs that converged, with their count. Step cost and step CPU are the sweep's own timing of each trial "
+    "runs that converged, with their count; mean NEES is over runs and steps, with the verdict against the 95 % "
+    "chi-square band for the run count (consistent, or over- or underconfident by the factor its covariance is "
+    "off). Step cost and step CPU are the sweep's own timing of each trial "
     "(wall clock and process CPU of one predict plus one update, under whatever else the machine was doing); "
     "the costs the verdicts use come from the timing pass instead. Parameters: only those that differ from the "
     "defaults (all of them under the fold). Best values per column are highlighted."

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from filter_zoo.comparisons.judging import claims as registry
+from filter_zoo.comparisons.judging.consistency import Consistency, consistency
 from filter_zoo.comparisons.judging.findings import by_topic
 from filter_zoo.comparisons.judging.report_sweep import procedure_text
 from filter_zoo.comparisons.judging.trust import RATE_MARGIN, RMSE_RATIO_MARGIN, Trusted, trusted
@@ -18,6 +19,7 @@ from filter_zoo.reports.claim_wording import question, verdict_line
 from filter_zoo.reports.formatting import format_number
 from filter_zoo.reports.page import Block, Cell, Column, Paragraph, Row, Section, Table
 from filter_zoo.reports.report_data import ReportData
+from filter_zoo.reports.sections.common import bound_standing
 
 ID = "verdicts"
 TITLE = "Verdicts"
@@ -27,7 +29,10 @@ INTRO = (
     "the odd-numbered runs (so the pick's luck is not quoted as accuracy), or the cheapest of those equivalent to it "
     f"there (RMSE ratio within {RMSE_RATIO_MARGIN:g}x, success within {RATE_MARGIN * 100:g} points, by an equivalence "
     "test). Step CPU comes from the timing pass (estimators replayed interleaved in one process after a warm-up) "
-    "where one ran. Then each of the assignment's part (i) claims, registered before any data, in two readings where "
+    "where one ran. Consistency is the estimator's mean NEES over those runs against the 95 % chi-square band of a "
+    "consistent filter (overconfident by x: its covariance is about x times too small; see the NEES section); the "
+    "ratio is to the Cramer-Rao bound, or to the same recursion as a reference where the bound's regularity "
+    "conditions fail (see the summary). Then each of the assignment's part (i) claims, registered before any data, in two readings where "
     "they differ: as the assignment states it (its own filter, pf-seed, against the EKF with truncation) and by best "
     "practice (the package's pf against the same EKF)."
 )
@@ -43,12 +48,38 @@ def _accuracy(choice: Trusted) -> str:
     return f"RMSE {format_number(choice.value)} m{interval}"
 
 
+def _consistency(context: ReportData, scenario: str, choice: Trusted) -> Consistency:
+    """The trusted estimator's NEES verdict on the runs its accuracy is measured on."""
+    summary = context.summary
+    rows = summary[
+        (summary["scenario"] == scenario)
+        & (summary["estimator"] == choice.label)
+        & (summary["status"] == "ok")
+        & summary["run"].isin(choice.evaluation_runs)
+    ]
+    return consistency(rows["mean_nees"] if "mean_nees" in rows else [])
+
+
+def _consistency_text(verdict: Consistency) -> str:
+    if verdict.word == "unknown":
+        return "unknown (no NEES)"
+    return f"{verdict.text} (mean NEES {format_number(verdict.mean)}, band [{format_number(verdict.low)}, {format_number(verdict.high)}])"
+
+
+def _ratio_text(ratio: float, kind: str, basis: str) -> str:
+    text = format_number(ratio)
+    if math.isfinite(ratio) and kind:
+        text += f"x {kind}"
+    return text + (" (converged part)" if basis == "converged part" else "")
+
+
 def trust_table(context: ReportData) -> Table:
     """One row per scenario: the estimator to trust, why, its held-out accuracy, cost and ratio to the bound."""
     columns = [
         "scenario",
         "trust",
         "accuracy (held-out runs)",
+        "consistency (held-out runs)",
         "step CPU (ms)",
         "ratio to bound",
         "equivalent to best",
@@ -66,6 +97,8 @@ def trust_table(context: ReportData) -> Table:
             continue
         row = context.aggregate_row(scenario, choice.label)
         ratio = float(row.get("pooled_rmse_to_bound", math.nan)) if row is not None else math.nan
+        kind, _ = bound_standing(context, scenario)
+        verdict = _consistency(context, scenario, choice)
         reason = "best" if choice.label == choice.best else f"cheapest equivalent to {choice.best}"
         tied = ", ".join(label for label in choice.tied if label != choice.label) or "none"
         source = "" if choice.cost_source == "timing pass" else " (trials)"
@@ -73,8 +106,9 @@ def trust_table(context: ReportData) -> Table:
             Cell(scenario, None, "text", "scenario"),
             Cell(f"{choice.label} ({reason})", None, "text", "trust"),
             Cell(_accuracy(choice), None, "text", "accuracy"),
+            Cell(_consistency_text(verdict), verdict.mean, "text", "consistency"),
             Cell(format_number(choice.cost * 1e3) + source, choice.cost * 1e3, "", "step CPU (ms)"),
-            Cell(format_number(ratio) + (" (converged part)" if basis == "converged part" else ""), ratio, "", "ratio"),
+            Cell(_ratio_text(ratio, kind, basis), ratio, "", "ratio"),
             Cell(tied, None, "text", "equivalent to best"),
             Cell(
                 f"select on {len(choice.selection_runs)}, measure on {len(choice.evaluation_runs)}",
@@ -84,7 +118,14 @@ def trust_table(context: ReportData) -> Table:
             ),
         ]
         rows.append(Row(cells, scenario))
-    text = ("scenario", "trust", "accuracy (held-out runs)", "equivalent to best", "runs")
+    text = (
+        "scenario",
+        "trust",
+        "accuracy (held-out runs)",
+        "consistency (held-out runs)",
+        "equivalent to best",
+        "runs",
+    )
     return Table("verdict-trust", [Column(title, "text" if title in text else "") for title in columns], rows)
 
 
