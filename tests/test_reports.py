@@ -21,7 +21,7 @@ from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.sweeps.runner import run_sweep
 from filter_zoo.comparisons.sweeps.trials import EstimatorConfig
 from filter_zoo.reports.cli import main
-from filter_zoo.reports.sections import SECTION_TITLES
+from filter_zoo.reports.sections import section_titles
 from filter_zoo.reports.sections.summary import SUMMARY_COLUMNS
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -110,11 +110,14 @@ def built(tmp_path_factory):
 
 def test_every_section_is_present(built):
     ids = built["parsed"].ids
-    for section in SECTION_TITLES:
+    # Every scenario here has ground truth: the truth-free section is left out, and the numbers close up.
+    present = {key: title for key, title in section_titles().items() if key != "without-truth"}
+    for section in present:
         assert section in ids
+    assert "without-truth" not in ids
     assert "reproducibility" in ids
     assert "animation" in ids
-    for number, title in enumerate(SECTION_TITLES.values(), start=1):
+    for number, title in enumerate(present.values(), start=1):
         assert f"<h2>{number}. {title}</h2>" in html.unescape(built["page"])
 
 
@@ -308,15 +311,17 @@ def test_sweep_plan_defaults_and_overrides():
     from filter_zoo.comparisons.sweeps import plan as cli
 
     plan = cli.sweep_plan(None, None, None, quick=False)
-    (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators), twin, world = plan.passes
+    (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators), twin, world, real = plan.passes
     assert twin == ((cli.TWIN_SCENARIO,), ",".join(cli.TWIN_ESTIMATORS))
     assert main_scenarios == cli.DEFAULT_SCENARIOS and plan.runs == cli.DEFAULT_RUNS and plan.duration is None
     assert "ekf" in main_estimators.split(",") and "ekf:truncate=False" in main_estimators.split(",")
     assert frontier_scenarios == (cli.FRONTIER_SCENARIO,)
     assert frontier_estimators == ",".join(f"pf:particle_count={n}" for n in cli.FRONTIER_COUNTS)
     assert world == ((cli.WORLD_SCENARIO,), ",".join(cli.WORLD_ESTIMATORS))  # a user's kind of map
+    assert real == (("aces",), "amcl,pf,ekf,ukf")  # the shipped real-data log
     quick = cli.sweep_plan(None, None, None, quick=True)
     assert all(cli.WORLD_SCENARIO not in scenarios for scenarios, _ in quick.passes)
+    assert all("aces" not in scenarios for scenarios, _ in quick.passes)
     assert quick.runs == cli.QUICK_RUNS and quick.duration == cli.QUICK_DURATION
     # Explicit estimators run exactly as given, and a scenario list without the frontier scenario has no frontier.
     chosen = cli.sweep_plan("global,tracking", "ekf", 3, quick=False)

@@ -31,9 +31,12 @@ the way a real map does. (``stadium.sdf`` has nothing at the sensor's
 height to slice, so it cannot serve.) On both the robot drives the
 assignment's Braitenberg weights, placed on the beams nearest its five angles.
 
-Adding a built-in is one more entry in the list :func:`_builtins` returns;
-from outside the package, :func:`register_scenario` adds one to
-:data:`SCENARIOS`, where ``filter-zoo list``, :func:`~filter_zoo.comparisons.scenarios.get_scenario`
+Adding a built-in is one more entry in the list :func:`_builtins` returns.
+A built-in that is costly to build (a replayed log, read from its file) is
+added with :meth:`ScenarioCatalogue.add_lazy` instead: it is built the first
+time it is asked for, so importing the package reads no log. From outside the
+package, :func:`register_scenario` adds one to :data:`SCENARIOS`, where
+``filter-zoo list``, :func:`~filter_zoo.comparisons.scenarios.get_scenario`
 and a scenario file's ``base`` find it.
 """
 
@@ -41,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Iterator, Mapping
 
 from filter_zoo.comparisons.scenarios.example_maps import EXAMPLES
 from filter_zoo.comparisons.scenarios.model import (
@@ -180,8 +184,57 @@ def _own_worlds() -> list[Scenario]:
     return [office, samurai]
 
 
+class ScenarioCatalogue(Mapping[str, Scenario]):
+    """The built-in scenarios by name; some built on first use (see the module docstring)."""
+
+    def __init__(self, built: dict[str, Scenario]) -> None:
+        self._built = dict(built)
+        self._simulated = tuple(built)
+        self._lazy: dict[str, tuple[str, Callable[[], Scenario]]] = {}
+        self._registered: list[str] = []
+
+    def add_lazy(self, name: str, description: str, build: Callable[[], Scenario]) -> None:
+        """Register a built-in that ``build()`` makes the first time it is asked for."""
+        self._lazy[name] = (description, build)
+
+    def __getitem__(self, name: str) -> Scenario:
+        if name not in self._built:
+            if name not in self._lazy:
+                raise KeyError(name)
+            self._built[name] = self._lazy[name][1]()
+        return self._built[name]
+
+    def __iter__(self) -> Iterator[str]:
+        lazy = [name for name in self._lazy if name not in self._simulated]
+        return iter([*self._simulated, *lazy, *(name for name in self._registered if name not in self._lazy)])
+
+    def __len__(self) -> int:
+        return len(set(self._simulated) | set(self._lazy) | set(self._registered))
+
+    def add(self, scenario: Scenario) -> None:
+        """Add (or replace) a scenario under its name (see :func:`register_scenario`)."""
+        self._built[scenario.name] = scenario
+        if scenario.name not in self._simulated and scenario.name not in self._registered:
+            self._registered.append(scenario.name)
+
+    def pop(self, name: str) -> Scenario:
+        """Remove a scenario added by :meth:`add` and return it (``KeyError`` for a built-in or an unknown name)."""
+        if name not in self._registered:
+            raise KeyError(name)
+        self._registered.remove(name)
+        return self._built.pop(name)
+
+    def simulated(self) -> tuple[str, ...]:
+        """The names of the simulated built-ins (those that build without reading a file)."""
+        return self._simulated
+
+    def description(self, name: str) -> str:
+        """A built-in's one line, without building it."""
+        return self._lazy[name][0] if name in self._lazy else self._built[name].description
+
+
 #: The built-in scenarios by name.
-SCENARIOS: dict[str, Scenario] = _builtins()
+SCENARIOS = ScenarioCatalogue(_builtins())
 
 
 def register_scenario(scenario: Scenario, *, overwrite: bool = False) -> Scenario:
@@ -197,10 +250,10 @@ def register_scenario(scenario: Scenario, *, overwrite: bool = False) -> Scenari
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     if scenario.name in SCENARIOS and not overwrite:
         raise ValueError(f"scenario name {scenario.name!r} is already registered; pass overwrite=True to replace it")
-    SCENARIOS[scenario.name] = scenario
+    SCENARIOS.add(scenario)
     return scenario
 
 
 def list_scenarios() -> dict[str, str]:
     """Built-in and registered scenario names with their one-line descriptions."""
-    return {name: scenario.description for name, scenario in SCENARIOS.items()}
+    return {name: SCENARIOS.description(name) for name in SCENARIOS}

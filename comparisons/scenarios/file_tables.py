@@ -18,10 +18,11 @@
 plus ``robot_radius`` (m) for every form. ``[lidar]`` is a preset
 (``preset = "lds-360"``, optionally with ``max_beams``) or a
 ``sensor_msgs/LaserScan`` description (``angle_min``, ``angle_max``,
-``angle_increment``, ``range_min``, ``range_max``, ``max_beams``).
-``[measurement]`` is ``model = "beam"`` or ``"likelihood-field"`` with amcl's
-parameter names (``z_hit``, ``z_rand``, ``z_max``, ``sigma_hit``,
-``laser_likelihood_max_dist``) and ``interpolation``.
+``angle_increment``, ``range_min``, ``range_max``, ``max_beams``; ROS 1's
+``laser_max_beams`` is the same key). ``[measurement]`` is ``model = "beam"``
+or ``"likelihood-field"`` with amcl's parameter names (``z_hit``, ``z_rand``,
+``z_max``, ``sigma_hit``, ``laser_likelihood_max_dist``; ROS 1's ``laser_z_hit``
+... are the same keys) and ``interpolation``.
 
 Every error is one line naming the key and the value, or the map or scene
 file and its problem; nothing is written.
@@ -41,6 +42,7 @@ from filter_zoo.world.maps import PolygonMap, office_grid, read_map_server
 from filter_zoo.world.maps.protocol import Map
 from filter_zoo.world.scenes.scene_map import SceneMap
 from filter_zoo.world.sensors.lidar import Lidar, lidar_by_name
+from filter_zoo.world.validation import quoted
 
 #: The keys of a ``[map]`` table.
 MAP_KEYS = ("file", "builtin", "polygon", "scene", "resolution", "bounds", "free_seed", "robot_radius")
@@ -55,19 +57,19 @@ def _finite_numbers(where: str, key: str, value: Any, count: int) -> tuple[float
         or len(value) != count
         or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
     ):
-        raise ValueError(f"{where}.{key} must be {count} finite numbers, got {value!r}")
+        raise ValueError(f"{where}.{key} must be {count} finite numbers, got {quoted(value)}")
     return tuple(float(v) for v in value)
 
 
 def _positive(where: str, key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{where}.{key} must be a finite number > 0, got {value!r}")
+        raise ValueError(f"{where}.{key} must be a finite number > 0, got {quoted(value)}")
     return float(value)
 
 
 def _resolve(base_dir: Path | None, name: Any, where: str) -> Path:
     if not isinstance(name, str) or not name:
-        raise ValueError(f"{where} must be a file name, got {name!r}")
+        raise ValueError(f"{where} must be a file name, got {quoted(name)}")
     path = Path(name)
     return path if path.is_absolute() or base_dir is None else base_dir / path
 
@@ -94,7 +96,7 @@ def read_map_file(path: Path, robot_radius: float | None = None) -> Map:
 def map_from_table(table: Any, where: str, base_dir: Path | None) -> tuple[Map, Map | None]:
     """``(true world, estimators' map or None)`` from a ``[map]`` table (see the module docstring)."""
     if not isinstance(table, Mapping):
-        raise ValueError(f"{where} must be a table, got {table!r}")
+        raise ValueError(f"{where} must be a table, got {quoted(table)}")
     unknown = sorted(set(table) - set(MAP_KEYS))
     if unknown:
         raise ValueError(f"{where}.{unknown[0]} is not allowed; allowed keys: {list(MAP_KEYS)}")
@@ -102,7 +104,7 @@ def map_from_table(table: Any, where: str, base_dir: Path | None) -> tuple[Map, 
     if "robot_radius" in table:
         value = table["robot_radius"]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-            raise ValueError(f"{where}.robot_radius must be a finite number >= 0, got {value!r}")
+            raise ValueError(f"{where}.robot_radius must be a finite number >= 0, got {quoted(value)}")
         radius = float(value)
     sources = [key for key in ("builtin", "polygon", "scene") if key in table]
     if "file" in table and "scene" not in table:
@@ -117,7 +119,7 @@ def map_from_table(table: Any, where: str, base_dir: Path | None) -> tuple[Map, 
     if source == "builtin":
         name = table["builtin"]
         if name not in BUILTIN_MAPS:
-            raise ValueError(f"{where}.builtin must be one of {sorted(BUILTIN_MAPS)}, got {name!r}")
+            raise ValueError(f"{where}.builtin must be one of {sorted(BUILTIN_MAPS)}, got {quoted(name)}")
         return BUILTIN_MAPS[name](_DEFAULT_RADIUS if radius is None else radius), None
     if source == "polygon":
         polygon = dict(table["polygon"]) if isinstance(table["polygon"], Mapping) else table["polygon"]
@@ -132,11 +134,11 @@ def map_from_table(table: Any, where: str, base_dir: Path | None) -> tuple[Map, 
 def _scene_map(
     table: Mapping[str, Any], where: str, base_dir: Path | None, robot_radius: float | None
 ) -> tuple[Map, Map | None]:
-    from filter_zoo.world.scenes.slicing import FileScene, grid_from_scene
+    from filter_zoo.world.scenes.slicing import FileScene, check_slice, grid_from_scene
 
     name = table["scene"]
     if not isinstance(name, str) or not name:
-        raise ValueError(f"{where}.scene must be a URDF/SDF path or a pybullet_data name, got {name!r}")
+        raise ValueError(f"{where}.scene must be a URDF/SDF path or a pybullet_data name, got {quoted(name)}")
     if "resolution" not in table:
         raise ValueError(f"{where}.resolution is missing: the cell side (m) of the scene's slice")
     resolution = _positive(where, "resolution", table["resolution"])
@@ -148,6 +150,10 @@ def _scene_map(
     assumed = None
     if "file" in table:
         assumed = read_map_file(_resolve(base_dir, table["file"], f"{where}.file"), radius)
+    try:
+        check_slice(resolution, bounds)  # what needs no scene is refused before loading it
+    except ValueError as error:
+        raise ValueError(f"{where}: scene {name!r}: {error}") from None
     with FileScene(scene_path, robot_radius=radius) as scene:
         try:
             grid = grid_from_scene(scene, resolution, bounds=bounds, free_seed=seed, robot_radius=radius)
@@ -159,8 +165,8 @@ def _scene_map(
 def lidar_from_table(table: Any, where: str) -> Lidar:
     """A :class:`Lidar` from a ``[lidar]`` table: ``preset`` (+ ``max_beams``) or LaserScan fields."""
     if not isinstance(table, Mapping):
-        raise ValueError(f"{where} must be a table, got {table!r}")
-    table = dict(table)
+        raise ValueError(f"{where} must be a table, got {quoted(table)}")
+    table = _ros1_spellings(table, where, {"laser_max_beams": "max_beams"})
     try:
         if "preset" in table:
             lidar = lidar_by_name(table.pop("preset"))
@@ -182,14 +188,25 @@ def _lidar_fields(lidar: Lidar) -> dict[str, Any]:
     return {name: getattr(lidar, name) for name in Lidar.__dataclass_fields__}
 
 
+def _ros1_spellings(table: Mapping[str, Any], where: str, spellings: Mapping[str, str]) -> dict[str, Any]:
+    """``table`` with ROS 1 amcl's ``laser_`` names read as nav2's (the names used here); both: an error."""
+    out = dict(table)
+    for ros1, name in spellings.items():
+        if ros1 in out:
+            if name in out:
+                raise ValueError(f"{where}.{ros1} and {where}.{name} are the same parameter; give one")
+            out[name] = out.pop(ros1)
+    return out
+
+
 def measurement_from_table(table: Any, where: str) -> MeasurementSpec:
     """A :class:`MeasurementSpec` from a ``[measurement]`` table (``model`` plus amcl's parameters)."""
     if not isinstance(table, Mapping):
-        raise ValueError(f"{where} must be a table, got {table!r}")
-    table = dict(table)
+        raise ValueError(f"{where} must be a table, got {quoted(table)}")
+    table = _ros1_spellings(table, where, {f"laser_{name}": name for name in ("z_hit", "z_rand", "z_max", "sigma_hit")})
     kind = table.pop("model", "beam")
     if kind not in MEASUREMENT_KINDS:
-        raise ValueError(f"{where}.model must be one of {list(MEASUREMENT_KINDS)}, got {kind!r}")
+        raise ValueError(f"{where}.model must be one of {list(MEASUREMENT_KINDS)}, got {quoted(kind)}")
     for key in table:
         if key not in LIKELIHOOD_PARAMETERS:
             raise ValueError(f"{where}.{key} is not allowed; allowed keys: {['model', *LIKELIHOOD_PARAMETERS]}")

@@ -13,7 +13,8 @@ speak one language:
   :data:`~filter_zoo.comparisons.scenarios.model.MAX_DURATION`, ...);
 * your own world: ``map`` (a map_server or polygon map file, an inline
   polygon map, the office, or a PyBullet scene sliced into the estimators'
-  grid), ``lidar`` and ``measurement``, read by
+  grid), ``lidar``, ``measurement`` and ``motion`` (amcl's odometry models,
+  :mod:`~filter_zoo.comparisons.scenarios.motion`), read by
   :mod:`~filter_zoo.comparisons.scenarios.file_tables` (see
   ``comparisons/scenarios/examples/office.toml``); ``arena`` may also be any map's
   tagged table as :meth:`Scenario.to_dict` writes it;
@@ -53,6 +54,7 @@ from filter_zoo.comparisons.scenarios.model import (
     Scenario,
     StartDistribution,
 )
+from filter_zoo.comparisons.scenarios.motion import motion_from_table
 from filter_zoo.comparisons.scenarios.sensors import braitenberg_for
 from filter_zoo.estimators.parameters import Boolean, Constraint, Interval, Options, Text, Vector, check_value
 from filter_zoo.world.config import CONFIG_TYPES, from_dict, to_dict
@@ -62,6 +64,7 @@ from filter_zoo.world.maps.protocol import Map
 from filter_zoo.world.sensors.noise import OdometryNoise
 from filter_zoo.world.sensors.rangefinder import Rangefinder
 from filter_zoo.world.simulation import RAY_CASTERS
+from filter_zoo.world.validation import quoted
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -94,7 +97,7 @@ TABLES: dict[str, type] = {
 _MODEL_TABLES: dict[str, type] = {"rangefinder": Rangefinder, "odometry": OdometryNoise}
 _POSE: list[Constraint] = [Vector(3, Interval(float))]
 _KIDNAP: dict[str, list[Constraint]] = {"time": [Interval(float)], "pose": _POSE}
-_WORLD_TABLES = ("map", "lidar", "measurement")
+_WORLD_TABLES = ("map", "lidar", "measurement", "motion")
 _ALLOWED = sorted([*TOP_LEVEL, "base", *TABLES, "controller", "model", "kidnap", "readings", *_WORLD_TABLES])
 
 _SCALARS: dict[type, list[Constraint]] = {
@@ -135,7 +138,7 @@ def _field_shapes(cls: type) -> dict[str, Any]:
 
 def _require_table(value: Any, where: str) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
-        raise ValueError(f"{where} must be a table, got {value!r}")
+        raise ValueError(f"{where} must be a table, got {quoted(value)}")
     return value
 
 
@@ -151,7 +154,7 @@ def _check_fields(table: Any, cls: type, where: str) -> None:
         shape = shapes[key]
         if isinstance(shape, list) and shape and isinstance(shape[0], type):
             if not isinstance(value, list):
-                raise ValueError(f"{where}.{key} must be a list of tables, got {value!r}")
+                raise ValueError(f"{where}.{key} must be a list of tables, got {quoted(value)}")
             for index, item in enumerate(value):
                 _check_fields(item, shape[0], f"{where}.{key}[{index}]")
         elif isinstance(shape, list):
@@ -271,6 +274,8 @@ def _world_kwargs(data: Mapping[str, Any], prefix: str, base_dir: Path | None, b
         kwargs["controller"] = braitenberg_for(lidar)
     if "measurement" in data:
         kwargs["measurement"] = measurement_from_table(data["measurement"], f"{prefix}measurement")
+    if "motion" in data:
+        kwargs["motion"] = motion_from_table(data["motion"], f"{prefix}motion")
     return kwargs
 
 
@@ -319,6 +324,14 @@ def scenario_from_dict(
         true_value = kwargs.get(field_name, getattr(truth, field_name))
         merged = {**to_dict(true_value), **table}
         kwargs[f"assumed_{key}"] = from_dict(merged, _MODEL_TABLES[key], f"{prefix}model.{key}")
+    motion = kwargs.get("motion")
+    noise = None if motion is None else motion.odometry_noise(kwargs.get("odometry_noise", truth.odometry_noise))
+    if noise is not None:
+        if "odometry" in data.get("model", {}):
+            raise ValueError(
+                f"{prefix}motion and {prefix}model.odometry both give the assumed odometry noise; give one"
+            )
+        kwargs["assumed_odometry"] = noise
     if "readings" in data:
         readings = _require_table(data["readings"], f"{prefix}readings")
         if set(readings) != {"noise"}:

@@ -389,10 +389,14 @@ class RegularisedParticleEstimator(ParticleEstimator):
         self.poses = regularise(self.poses, mean, cov, self.rng, bandwidth)
         self.counters["regularisations"] += 1
 
-    def _sample_motion(self, u: float, w: float, dt: float) -> None:
+    def _diversify(self) -> None:
+        """Regularise a set resampled since its last weighting; a subclass whose motion is its own calls it first."""
         weighed, self._weighed = self._weighed, None
         if self.regularise and weighed is not None and weighed[0] is not self.poses and self._is_narrow(*weighed):
             self._regularise_from(*weighed)
+
+    def _sample_motion(self, u: float, w: float, dt: float) -> None:
+        self._diversify()
         super()._sample_motion(u, w, dt)
 
     def _weigh(self, ranges: np.ndarray, log_likelihood: np.ndarray | None = None) -> float:

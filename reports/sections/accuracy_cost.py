@@ -15,6 +15,8 @@ from filter_zoo.reports.sections.common import bound_name, bound_standing, figur
 
 ID = "accuracy-cost"
 TITLE = "Accuracy vs cost"
+#: Place on the page (sections are sorted by it).
+ORDER = 30
 #: Errors, the bound and NEES need ground truth: scenarios replaying a log without it are left out.
 NEEDS_TRUTH = True
 
@@ -41,18 +43,23 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
     if not rows:
         return None
     bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
+    value = float(bound.iloc[0]) if len(bound) else math.nan
+    kind = bound_standing(context, scenario)[0]
     figure = accuracy_cost_figure(
-        rows,
-        float(bound.iloc[0]) if len(bound) else math.nan,
-        context.palette,
-        f"Accuracy vs cost: {scenario}",
-        bound_label=bound_name(bound_standing(context, scenario)[0]),
+        rows, value, context.palette, f"Accuracy vs cost: {scenario}", bound_label=bound_name(kind)
     )
+    dashed = ""
+    if math.isfinite(value):
+        dashed = (
+            " The dashed line is the whole-run Cramer-Rao bound."
+            if kind == "bound"
+            else " The dashed line is the whole-run Cramer-Rao recursion, a reference, not a bound here (see the summary)."
+        )
     return figure_block(
         context,
         figure,
         f"accuracy-cost-{slug(scenario)}",
-        f"Accuracy vs cost in {scenario} ({runs} runs).",
+        f"Accuracy vs cost in {scenario} ({runs} runs).{dashed}",
     )
 
 
@@ -60,6 +67,5 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 INTRO = (
     "Position RMSE (mean over runs, 95 % interval) against mean step cost on log axes. Particle filters "
     "are circles labelled with their particle count and joined per family (the cost-accuracy frontier); "
-    "Gaussian filters are squares; the dashed line is the whole-run Cramer-Rao bound (a reference, not a bound, "
-    "where its regularity conditions fail)."
+    "Gaussian filters are squares."
 )

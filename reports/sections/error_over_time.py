@@ -10,6 +10,8 @@ from filter_zoo.reports.sections.common import bound_name, bound_standing, figur
 
 ID = "error-over-time"
 TITLE = "Error over time"
+#: Place on the page (sections are sorted by it).
+ORDER = 40
 #: Errors, the bound and NEES need ground truth: scenarios replaying a log without it are left out.
 NEEDS_TRUTH = True
 
@@ -32,14 +34,15 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
         kidnap,
         bound_label=f"{bound_name(bound_standing(context, scenario)[0])} (RMSE)",
     )
+    dashed = " The dashed line is the Cramer-Rao bound on the RMSE at each step." if bound is not None else ""
     return figure_block(
-        context, figure, f"error-over-time-{slug(scenario)}", f"Position error over time in {scenario}."
+        context, figure, f"error-over-time-{slug(scenario)}", f"Position error over time in {scenario}.{dashed}"
     )
 
 
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
     "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
-    "quantiles; the dashed line is the Cramer-Rao bound on the RMSE at each step, or, where its regularity "
-    "conditions fail (see the summary), the same recursion as a reference that is not a bound."
+    "quantiles; where a scenario has a Cramer-Rao bound, its figure draws it (named a reference where its "
+    "regularity conditions fail; see the summary)."
 )
