@@ -61,6 +61,16 @@ EXPECTED_COLUMNS = {
     "simulator": {"sensor", "steps", "median_ms", "cpu_ms", "steps_per_s"},
     "sweep_scaling": {"sweep", "workers", "trials", "wall_s", "cpu_s", "trials_per_min", "speedup"},
     "log_import": {"log", "scans", "import_s", "import_cpu_s"},
+    "timing_pass": {
+        "pass",
+        "replays",
+        "baseline_step_us",
+        "other_step_us",
+        "ratio",
+        "ratio_low",
+        "ratio_high",
+        "wall_s",
+    },
 }
 LABEL_COLUMNS = {"caster", "scheme", "filter", "variant", "sensor", "sweep", "log"}
 
@@ -166,6 +176,19 @@ def test_targets_are_reported_with_their_figures(quick_run: tuple[int, str, dict
         assert set(target) == {"target", "measured", "bound", "met", "measured_cpu", "met_cpu"}
         assert isinstance(target["met"], bool) and isinstance(target["met_cpu"], bool)
         assert math.isfinite(target["measured"]) and math.isfinite(target["measured_cpu"])
+
+
+def test_the_timing_pass_case_compares_two_passes_of_the_same_work(quick_run: tuple[int, str, dict]) -> None:
+    section = quick_run[2]["sections"]["timing_pass"]
+    first, second = section["rows"]
+    assert (first["pass"], second["pass"]) == (1, 2) and first["replays"] == second["replays"]
+    for row in (first, second):
+        assert row["ratio_low"] <= row["ratio"] <= row["ratio_high"]
+    summary = section["summary"]
+    assert summary["second_over_first_ratio"] == pytest.approx(second["ratio"] / first["ratio"], rel=1e-9)
+    assert summary["first_in_second_interval"] in (0.0, 1.0) and summary["second_in_first_interval"] in (0.0, 1.0)
+    mean_wall = (first["wall_s"] + second["wall_s"]) / 2
+    assert summary["pass_wall_over_bare_replay"] == pytest.approx(mean_wall / summary["bare_replay_wall_s"], rel=1e-9)
 
 
 def test_linear_measurement_is_affine_with_its_own_jacobian() -> None:

@@ -104,9 +104,10 @@ def test_a_collapsing_scan_is_applied_in_stages(name: str, collapse: tuple) -> N
     staged.update(ranges)
     counters = staged.diagnostics()
     assert counters["progressive_updates"] == 1 and counters["correction_stages"] >= 3
-    # amcl resamples after every scan; compare the distinct positions it keeps (the weighted set for pf).
-    distinct = {estimator: len(np.unique(estimator.poses[:, 0])) for estimator in (plain, staged)}
-    assert distinct[plain] < 50 < 500 < distinct[staged], distinct
+    # amcl resamples after every scan; compare the distinct positions it keeps (the weighted set for pf). amcl's
+    # KLD-sampling keeps about min_particles = 500 of them, its multinomial draw repeating some: over half distinct.
+    distinct = [len(np.unique(estimator.poses[:, 0])) for estimator in (plain, staged)]
+    assert distinct[0] < 50 and distinct[1] > staged.particle_total / 2 > 200, (distinct, staged.particle_total)
     # The staged update carries the whole likelihood: its posterior is as narrow as the plain one's, not wider
     # (a tempered update without completion would leave it near the prior's 0.1 m).
     spread = {estimator: math.sqrt(np.trace(estimator.estimate().cov[:2, :2])) for estimator in (plain, staged)}

@@ -6,14 +6,17 @@ replayed interleaved in one process, after a warm-up, on one thread). This
 case runs that pass **twice in a row on the same recordings** (``tracking``
 runs on the analytic sensor) for the cost claim's pair, ``ekf`` and
 ``pf[particle_count=200]``, and prints per pass each estimator's median step
-CPU and the pair's ratio with its interval, then:
+CPU (``baseline_step_us``, ``other_step_us``) and the pair's ratio with its
+interval, then:
 
 * **run-to-run spread**: the second pass's ratio over the first's (1 if the
   pass gave the same answer twice), and whether each pass's ratio lies in the
   other's interval;
-* **overhead**: the pass's wall time over that of a bare replay of the same
-  work (each estimator built, reset and replayed over each recording the same
-  number of times, no warm-up, no interleaving, no per-replay clock), minus 1.
+* **overhead**: the pass's mean wall time over that of a bare replay of the
+  same work (each estimator built, reset and replayed over each recording the
+  same number of times, no warm-up, no interleaving, no per-replay clock; run
+  after the passes, so nothing is compiled in it), as a ratio: 1.3 is a
+  30 % overhead.
 
 Nothing is asserted: the figures are printed for the README, as every bench case's.
 """
@@ -34,8 +37,9 @@ from filter_zoo.comparisons.sweeps.workers import estimator_seed, world_seed
 
 #: The pair the report's cost claim compares (baseline first).
 PAIR = ("ekf", "pf:particle_count=200")
-#: Recordings and repeats per pass, full and ``--quick``.
-PASS_SIZES = {"full": (6, 2), "quick": (2, 1)}
+#: Recordings and repeats per pass, full and ``--quick``: at least 6 replays, the fewest whose exact 95 %
+#: ratio interval is finite (the signed-rank interval of 5 pairs is the whole line).
+PASS_SIZES = {"full": (6, 2), "quick": (3, 2)}
 
 
 def _bare_replays(scenario: Any, configs: list[EstimatorConfig], recordings: dict[int, Any], repeats: int) -> None:
@@ -80,8 +84,8 @@ def timing_pass_case(inputs: BenchInputs) -> dict[str, Any]:
             {
                 "pass": index,
                 "replays": len(result.runs) * result.repeats,
-                f"{baseline}_step_us": 1e6 * result.cost(baseline)[0],
-                f"{other}_step_us": 1e6 * result.cost(other)[0],
+                "baseline_step_us": 1e6 * result.cost(baseline)[0],
+                "other_step_us": 1e6 * result.cost(other)[0],
                 "ratio": math.exp(ratio.estimate),
                 "ratio_low": math.exp(ratio.low),
                 "ratio_high": math.exp(ratio.high),
@@ -94,10 +98,11 @@ def timing_pass_case(inputs: BenchInputs) -> dict[str, Any]:
         "first_in_second_interval": float(second.low <= first.estimate <= second.high),
         "second_in_first_interval": float(first.low <= second.estimate <= first.high),
         "bare_replay_wall_s": bare,
-        "overhead_over_bare_replay": float(np.mean(walls)) / bare - 1.0,
+        # A ratio, not ratio - 1: the pass's warm-up and clocks make it > 1, but a loaded machine may not.
+        "pass_wall_over_bare_replay": float(np.mean(walls)) / bare,
     }
     return {
-        "title": f"Timing pass: two passes on the same {count} tracking recordings ({PAIR[1]} over {PAIR[0]})",
+        "title": f"Timing pass: two passes on the same {count} tracking recordings (other {other} over baseline {baseline})",
         "rows": rows,
         "summary": summary,
     }
