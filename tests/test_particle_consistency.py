@@ -12,14 +12,14 @@ regularisation) by more than 10 % (paired non-inferiority,
 :class:`~filter_zoo.comparisons.judging.verdicts.Claim`, at 5 %).
 
 Sized by power: the per-run mean NEES of these filters has a standard
-deviation of about 0.9 (amcl) and 0.6 (pf) across runs (measured on root
-seeds 11 and 2024, 20 runs each), so with ``R = 40`` the band's upper end,
-3.77, is crossed with probability ``Phi((4.5 - 3.77) sqrt(40) / 0.9) = 0.9999``
-by a filter whose covariance is 1.5 times too small (mean NEES 4.5) and
-``Phi((4.2 - 3.77) sqrt(40) / 0.9) = 0.999`` at 1.4 times, while a
-consistent filter stays inside with probability 0.95 or more (the one-step
-band is wider than the time average's). Root seed 77 was not used to choose
-anything.
+deviation of about 0.6 across runs (0.56 for pf, 0.43 for amcl with nav2's
+defaults; measured on root seed 5, 40 runs; 0.9 for amcl's former defaults),
+so with ``R = 40`` the band's upper end, 3.81, is crossed with probability
+``Phi((4.5 - 3.81) sqrt(40) / 0.6) > 0.9999`` by a filter whose covariance is
+1.5 times too small (mean NEES 4.5) and ``Phi((4.2 - 3.81) sqrt(40) / 0.6) =
+0.9999`` at 1.4 times, while a consistent filter stays inside with
+probability 0.95 or more (the one-step band is wider than the time
+average's). Root seed 77 was not used to choose anything.
 """
 
 from __future__ import annotations
@@ -49,7 +49,18 @@ MAX_SHARE_ABOVE = 0.10
 def store(tmp_path_factory: pytest.TempPathFactory) -> ResultsStore:
     out = tmp_path_factory.mktemp("consistency")
     estimators = ",".join(["pf", "amcl", f"pf{PLAIN}", f"amcl{PLAIN}"])
-    arguments = ["run", "tracking", "--estimators", estimators, "--runs", str(RUNS), "--seed", str(SEED)]
+    arguments = [
+        "run",
+        "tracking",
+        "--estimators",
+        estimators,
+        "--runs",
+        str(RUNS),
+        "--seed",
+        str(SEED),
+        "--workers",
+        "1",
+    ]
     assert main([*arguments, "--out", str(out)]) == 0
     return ResultsStore(out)
 

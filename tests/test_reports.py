@@ -240,7 +240,8 @@ def test_consistency_is_a_verdict_beside_accuracy_and_the_bound_says_what_it_is(
         ratios = [
             c for c in built["parsed"].cells if c["table"] == f"summary-{scenario}" and c["column"] == "ratio to bound"
         ]
-        assert all("(reference)" in c["text"] for c in ratios if c["text"] != "nan")
+        assert all("(reference)" in c["text"] for c in ratios if c["text"] != "n/a")
+        assert any("(reference)" in c["text"] for c in ratios), ratios
         ratio_cell = next(cell for cell in cells if cell["column"] == "ratio")
         assert "bound" not in ratio_cell["text"], ratio_cell["text"]
     assert trust and any("Whole-run Cramer-Rao reference" in paragraph for paragraph in built["parsed"].paragraphs)
