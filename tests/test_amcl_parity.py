@@ -27,8 +27,12 @@ from filter_zoo.world.sensors.likelihood import LikelihoodFieldModel
 TIGHT = np.diag([1e-4, 1e-4, 1e-4])
 
 
+#: ROS amcl has no regularisation or progressive correction (filter-zoo's additions); parity is checked without them.
+ROS_FILTER = {"progressive_ess": 0.0, "regularise": False}
+
+
 def _amcl(model: Model | None = None, prior_mean=(-1.0, -1.0, 0.0), seed: int = 0, **params):
-    estimator = make("amcl", model or Model(), **params)
+    estimator = make("amcl", model or Model(), **{**ROS_FILTER, **params})
     estimator.reset(GaussianPrior(np.array(prior_mean), TIGHT), np.random.default_rng(seed))
     return estimator
 
