@@ -189,6 +189,7 @@ def test_the_timing_pass_case_compares_two_passes_of_the_same_work(quick_run: tu
     assert summary["first_in_second_interval"] in (0.0, 1.0) and summary["second_in_first_interval"] in (0.0, 1.0)
     mean_wall = (first["wall_s"] + second["wall_s"]) / 2
     assert summary["pass_wall_over_bare_replay"] == pytest.approx(mean_wall / summary["bare_replay_wall_s"], rel=1e-9)
+    assert summary["pass_cpu_over_bare_replay"] > 0
 
 
 def test_linear_measurement_is_affine_with_its_own_jacobian() -> None:

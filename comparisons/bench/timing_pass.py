@@ -15,8 +15,9 @@ interval, then:
 * **overhead**: the pass's mean wall time over that of a bare replay of the
   same work (each estimator built, reset and replayed over each recording the
   same number of times, no warm-up, no interleaving, no per-replay clock; run
-  after the passes, so nothing is compiled in it), as a ratio: 1.3 is a
-  30 % overhead.
+  after the passes, so nothing is compiled in it), as a ratio of wall times
+  and of process CPU times (1.3 is a 30 % overhead; on a loaded machine read
+  the CPU ratio).
 
 Nothing is asserted: the figures are printed for the README, as every bench case's.
 """
@@ -67,14 +68,15 @@ def timing_pass_case(inputs: BenchInputs) -> dict[str, Any]:
     configs = [EstimatorConfig.parse(spec) for spec in PAIR]
     baseline, other = (config.label for config in configs)
     passes: list[TimingPass] = []
-    walls: list[float] = []
+    clocks = []
     for _ in range(2):
         start = now()
         passes.append(timing_pass(scenario, configs, recordings, SEED, repeats=repeats))
-        walls.append(elapsed(start, now()).wall)
+        clocks.append(elapsed(start, now()))
     start = now()
     _bare_replays(scenario, configs, recordings, repeats)
-    bare = elapsed(start, now()).wall
+    bare = elapsed(start, now())
+    walls = [clock.wall for clock in clocks]
     rows: list[dict[str, Any]] = []
     ratios = []
     for index, result in enumerate(passes, start=1):
@@ -97,9 +99,11 @@ def timing_pass_case(inputs: BenchInputs) -> dict[str, Any]:
         "second_over_first_ratio": math.exp(second.estimate - first.estimate),
         "first_in_second_interval": float(second.low <= first.estimate <= second.high),
         "second_in_first_interval": float(first.low <= second.estimate <= first.high),
-        "bare_replay_wall_s": bare,
-        # A ratio, not ratio - 1: the pass's warm-up and clocks make it > 1, but a loaded machine may not.
-        "pass_wall_over_bare_replay": float(np.mean(walls)) / bare,
+        "bare_replay_wall_s": bare.wall,
+        # Ratios, not ratio - 1: the pass's warm-up and clocks make them > 1, but a loaded machine may not
+        # (the CPU clock, which waiting for a core does not advance, is the one to read there).
+        "pass_wall_over_bare_replay": float(np.mean(walls)) / bare.wall,
+        "pass_cpu_over_bare_replay": float(np.mean([clock.cpu for clock in clocks])) / bare.cpu,
     }
     return {
         "title": f"Timing pass: two passes on the same {count} tracking recordings (other {other} over baseline {baseline})",
