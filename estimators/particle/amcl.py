@@ -47,6 +47,13 @@ heaviest cluster's mean). The initial set has ``max_particles`` particles drawn
 from the prior ``reset`` is given (amcl's ``initialpose``), or from
 ``initial_pose_*`` / ``initial_cov_*`` with ``set_initial_pose``.
 
+Beyond amcl, the set is regularised while the belief is narrow (position
+spread at most 0.5 m): a resampled set moves by the regularisation kernel
+before its next motion update, and a scan that would collapse the set is
+applied by progressive correction
+(:class:`~filter_zoo.estimators.particle.base.RegularisedParticleEstimator`;
+``progressive_ess=0, regularise=False`` switches both off).
+
 filter-zoo's own knobs have names of their own: ``kld_confidence`` (z as the
 quantile of a confidence), ``recovery_mean`` (Thrun's mean likelihood instead
 of amcl's per-particle mean), ``bin_size``, and the value ``"model"`` of
@@ -71,7 +78,7 @@ from filter_zoo.estimators.interface import Estimate, Particles
 from filter_zoo.estimators.models.measurement import MeasurementModel
 from filter_zoo.estimators.models.motion import ODOMETRY_MODEL_TYPES, OdometryMotionModel
 from filter_zoo.estimators.parameters import MAX_PARTICLES, Boolean, Interval, Options, Vector, param
-from filter_zoo.estimators.particle.base import POSITION_LIMIT, ParticleEstimator, poses_within
+from filter_zoo.estimators.particle.base import POSITION_LIMIT, RegularisedParticleEstimator, poses_within
 from filter_zoo.estimators.particle.kld import kld_bound, kld_count, occupied_bins
 from filter_zoo.estimators.particle.resampling import effective_sample_size, multinomial
 from filter_zoo.estimators.priors import Prior
@@ -105,7 +112,7 @@ def _smoothed(log_average: float, log_value: float, alpha: float) -> float:
     return float(np.logaddexp(math.log1p(-alpha) + log_average, math.log(alpha) + log_value))
 
 
-class AdaptiveMonteCarloLocalization(ParticleEstimator):
+class AdaptiveMonteCarloLocalization(RegularisedParticleEstimator):
     """ROS amcl with amcl's parameters, meanings and nav2's defaults (see the module docstring)."""
 
     description: ClassVar[str] = (
@@ -371,6 +378,7 @@ class AdaptiveMonteCarloLocalization(ParticleEstimator):
                 self.counters["skipped_updates"] += 1
                 return
             if self._motion is not None:
+                self._diversify()
                 moved = self._motion.sample_increment(self.poses, local, self.rng)
                 if poses_within(moved, POSITION_LIMIT):
                     self.poses = moved

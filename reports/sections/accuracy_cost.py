@@ -11,7 +11,7 @@ from filter_zoo.reports.figures import accuracy_cost_figure, family
 from filter_zoo.reports.formatting import slug
 from filter_zoo.reports.page import Block
 from filter_zoo.reports.report_data import ReportData
-from filter_zoo.reports.sections.common import figure_block
+from filter_zoo.reports.sections.common import bound_name, bound_standing, figure_block
 
 ID = "accuracy-cost"
 TITLE = "Accuracy vs cost"
@@ -44,8 +44,17 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
         return None
     bound = context.aggregate.loc[context.aggregate["scenario"] == scenario, "bound_position_rms"]
     value = float(bound.iloc[0]) if len(bound) else math.nan
-    figure = accuracy_cost_figure(rows, value, context.palette, f"Accuracy vs cost: {scenario}")
-    dashed = " The dashed line is the whole-run Cramer-Rao bound." if math.isfinite(value) else ""
+    kind = bound_standing(context, scenario)[0]
+    figure = accuracy_cost_figure(
+        rows, value, context.palette, f"Accuracy vs cost: {scenario}", bound_label=bound_name(kind)
+    )
+    dashed = ""
+    if math.isfinite(value):
+        dashed = (
+            " The dashed line is the whole-run Cramer-Rao bound."
+            if kind == "bound"
+            else " The dashed line is the whole-run Cramer-Rao recursion, a reference, not a bound here (see the summary)."
+        )
     return figure_block(
         context,
         figure,

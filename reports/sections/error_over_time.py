@@ -6,7 +6,7 @@ from filter_zoo.reports.figures import error_over_time_figure
 from filter_zoo.reports.formatting import slug
 from filter_zoo.reports.page import Block
 from filter_zoo.reports.report_data import ReportData
-from filter_zoo.reports.sections.common import figure_block
+from filter_zoo.reports.sections.common import bound_name, bound_standing, figure_block
 
 ID = "error-over-time"
 TITLE = "Error over time"
@@ -32,6 +32,7 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
         context.palette,
         f"Position error: {scenario}",
         kidnap,
+        bound_label=f"{bound_name(bound_standing(context, scenario)[0])} (RMSE)",
     )
     dashed = " The dashed line is the Cramer-Rao bound on the RMSE at each step." if bound is not None else ""
     return figure_block(
@@ -42,5 +43,6 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
     "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
-    "quantiles; where a scenario has a Cramer-Rao bound, its figure draws it."
+    "quantiles; where a scenario has a Cramer-Rao bound, its figure draws it (named a reference where its "
+    "regularity conditions fail; see the summary)."
 )
