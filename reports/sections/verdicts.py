@@ -59,7 +59,7 @@ def _consistency(context: ReportData, scenario: str, choice: Trusted) -> Consist
         & (summary["status"] == "ok")
         & summary["run"].isin(choice.evaluation_runs)
     ]
-    return consistency(rows["mean_nees"] if "mean_nees" in rows else [])
+    return consistency(rows.get("mean_nees", []))
 
 
 def _consistency_text(verdict: Consistency) -> str:
