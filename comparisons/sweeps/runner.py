@@ -99,6 +99,7 @@ from filter_zoo.comparisons.sweeps.workers import (
     simulate_task,
     trial_task,
 )
+from filter_zoo.world.compiling import COMPILE_CLOCK, measured_call
 from filter_zoo.world.recording import Recording
 
 PROGRAM = "filter-zoo"
@@ -261,20 +262,28 @@ def _run_locked(
 
             def submit_trials(name: str, run: int, recording: Recording) -> None:
                 for estimator in pending[(name, run)]:
-                    future = executor.submit(trial_task, by_name[name], estimator, recording, run, root_seed)
+                    future = executor.submit(
+                        measured_call, trial_task, by_name[name], estimator, recording, run, root_seed
+                    )
                     futures[future] = ("trial", name, run)
 
             for name, run in pending:
                 if store.has_recording(name, run):
                     submit_trials(name, run, store.recording(name, run))
                 else:
-                    futures[executor.submit(simulate_task, by_name[name], run, root_seed)] = ("simulate", name, run)
+                    futures[executor.submit(measured_call, simulate_task, by_name[name], run, root_seed)] = (
+                        "simulate",
+                        name,
+                        run,
+                    )
             while futures:
                 finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
                 for future in finished:
                     kind, name, run = futures.pop(future)
+                    outcome, *compiled = future.result()
+                    COMPILE_CLOCK.add_remote(*compiled)
                     if kind == "simulate":
-                        status, value, *share = future.result()
+                        status, value, *share = outcome
                         if status == "ok":
                             store.save_recording(name, run, value)
                             shares[(name, run)] = (value.times, share[0])
@@ -287,7 +296,7 @@ def _run_locked(
                                 store.save_trial(failed_trial(name, estimator.label, run, message, info))
                                 bar.update()
                     else:
-                        store.save_trial(future.result())
+                        store.save_trial(outcome)
                         bar.update()
     except BrokenProcessPool:
         raise RuntimeError(

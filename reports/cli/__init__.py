@@ -38,6 +38,10 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+# First: the clock must be listening before any kernel compiles (some compile when their module is imported).
+from filter_zoo.world.compiling import COMPILE_CLOCK  # noqa: F401
+
+# isort: split
 from filter_zoo import estimators
 from filter_zoo.comparisons.scenarios import list_scenarios
 from filter_zoo.estimators.parameters import ParameterWarning

@@ -30,6 +30,7 @@ from filter_zoo.reports.cli.arguments import (
     positive_int,
     seed,
 )
+from filter_zoo.world.compiling import COMPILE_CLOCK
 from filter_zoo.world.validation import shorten
 
 #: Columns of the table ``run`` prints when it finishes.
@@ -116,6 +117,7 @@ def handle_run(args: argparse.Namespace) -> int:
     if len(table) and columns:
         print(table[columns].to_string(index=False, float_format=lambda value: f"{value:.4g}"))
     print(f"{len(summary)} trials in {store.path} ({failed} failed); table: {store.summary_path}")
+    print(f"{PROGRAM}: {COMPILE_CLOCK.line()}", file=sys.stderr)
     asked = (
         summary[
             summary["scenario"].isin([s.name for s in scenarios])
@@ -168,6 +170,7 @@ def handle_report(args: argparse.Namespace) -> int:
     if verdict_text.exists():
         print(verdict_text.read_text(encoding="utf-8"), end="")
     print(f"report written to {index}")
+    print(f"{PROGRAM}: {COMPILE_CLOCK.line()}", file=sys.stderr)
     return 0
 
 

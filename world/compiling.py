@@ -1,0 +1,80 @@
+"""How much CPU numba spends compiling, in this process and in the workers it reports for.
+
+numba fires a ``numba:compile`` event around every compilation and none when a
+kernel is loaded from its on-disk cache (``cache=True``), so the clock here,
+installed before the first kernel is compiled, measures exactly the cost a
+warm cache removes. Nested compilations (a kernel's callees) are counted once,
+in the outermost event. Worker processes measure their own compilations and
+their results carry them back (:meth:`CompileClock.add_remote`).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from typing import Any
+
+from numba.core import event
+
+
+class CompileClock(event.Listener):
+    """Accumulates the process CPU time (s) of numba's outermost compilations, and remote workers' reports."""
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+        self._lock = threading.Lock()
+        self.seconds = 0.0
+        self.kernels = 0
+        self.remote_seconds = 0.0
+        self.remote_kernels = 0
+
+    def on_start(self, event: Any) -> None:  # noqa: ARG002 - every compile event counts the same
+        depth = getattr(self._local, "depth", 0)
+        if depth == 0:
+            self._local.started = time.process_time()
+        self._local.depth = depth + 1
+
+    def on_end(self, event: Any) -> None:  # noqa: ARG002
+        self._local.depth -= 1
+        if self._local.depth == 0:
+            with self._lock:
+                self.seconds += time.process_time() - self._local.started
+                self.kernels += 1
+
+    def mark(self) -> tuple[float, int]:
+        """``(seconds, kernels)`` compiled in this process so far, to subtract from a later :meth:`mark`."""
+        return self.seconds, self.kernels
+
+    def add_remote(self, seconds: float, kernels: int, pid: int) -> None:
+        """Count a worker's compilations, unless ``pid`` is this process (then they are counted already)."""
+        if pid != os.getpid():
+            with self._lock:
+                self.remote_seconds += seconds
+                self.remote_kernels += kernels
+
+    def total(self) -> tuple[float, int]:
+        """``(seconds, kernels)`` compiled here and in the workers that reported."""
+        return self.seconds + self.remote_seconds, self.kernels + self.remote_kernels
+
+    def line(self) -> str:
+        """One line for the CLI: the CPU spent compiling (0 when every kernel came from numba's cache)."""
+        seconds, kernels = self.total()
+        if kernels == 0:
+            return "numba compiled nothing (every kernel came from its on-disk cache)"
+        return (
+            f"numba compiled {kernels} kernel(s) in {seconds:.1f} s of CPU (cached on disk: the next run compiles none)"
+        )
+
+
+#: The process's clock, registered with numba when this module is first imported.
+COMPILE_CLOCK = CompileClock()
+event.register("numba:compile", COMPILE_CLOCK)
+
+
+def measured_call(function: Any, *args: Any) -> tuple[Any, float, int, int]:
+    """``(function(*args), compile seconds, kernels compiled, pid)``: a worker task that reports its compilations."""
+    seconds, kernels = COMPILE_CLOCK.mark()
+    value = function(*args)
+    after_seconds, after_kernels = COMPILE_CLOCK.mark()
+    return value, after_seconds - seconds, after_kernels - kernels, os.getpid()
