@@ -12,11 +12,13 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Iterator
+import sys
+from collections.abc import Iterator, Sequence
 from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from filter_zoo.comparisons.measures.bound import Bound
@@ -25,14 +27,18 @@ from filter_zoo.comparisons.store.files import (
     json_default,
     read_bound,
     read_recording_identity,
+    dumps,
     read_trial,
+    read_trial_arrays,
     read_trial_meta,
+    rewrite_trial,
     recording_identity_problem,
     recording_seed,
     trial_seed,
     write_bound,
     write_trial,
 )
+from filter_zoo.comparisons.store.index import TrialIndex, stat_key
 from filter_zoo.comparisons.store.locking import check_writable, hold_lock
 from filter_zoo.comparisons.store.names import file_name, legacy_name
 from filter_zoo.comparisons.store.tables import aggregate_table, summary_table
@@ -55,6 +61,7 @@ class ResultsStore:
         self._skipped: dict[Path, str] = {}
         self._seed_key: tuple[int, int] | None = None
         self._seed: Any = None
+        self._index = TrialIndex(self.path)
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -217,7 +224,12 @@ class ResultsStore:
             Naming the file: unreadable, metadata missing or malformed, or
             metadata for another trial than its path says (a copied file).
         """
-        meta = read_trial_meta(path)
+        key = stat_key(path)  # before reading: a file replaced meanwhile no longer matches its row
+        meta = self._index.meta(path, key) if key is not None else None
+        if meta is None:
+            meta = read_trial_meta(path)
+            if key is not None:
+                self._index.put(path, key, meta, dumps(meta))
         scenario, label, run = meta["scenario"], meta["label"], meta["run"]
         if path not in (self.trial_path(scenario, label, run), self.legacy_trial_path(scenario, label, run)):
             raise ValueError(
@@ -414,9 +426,40 @@ class ResultsStore:
         return summary_table((meta for _, meta in self._readable_trials()), self._bound_or_none, config)
 
     def write_summary(self) -> Path:
-        """Regenerate ``summary.csv`` from the trial files (atomically)."""
+        """Regenerate ``summary.csv`` and ``summaries.npz`` from the trial files (atomically); only a lock holder calls it."""
         frame = self.summary()
+        self._index.save(list(self._trial_files()))
         return atomic_write(self.summary_path, lambda stream: stream.write(frame.to_csv(index=False).encode()))
+
+    def per_step(self, scenario: str, label: str, run: int, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """Only the per-step arrays ``names`` of one trial (cheaper than :meth:`trial` when a figure needs few)."""
+        path = self._stored_trial_path(scenario, label, run)
+        if not path.exists():
+            raise ValueError(
+                f"no trial for scenario {scenario!r}, estimator {label!r}, run {run} in {str(self.path)!r}"
+            )
+        return read_trial_arrays(path, self._read_meta(path), names)[0]
+
+    def migrate(self) -> tuple[int, int]:
+        """Bring a directory of an earlier version up to this one, under the lock: ``(renamed, re-encoded)``.
+
+        Legacy folder names are renamed (:meth:`migrate_legacy_names`), trial
+        files of plain float64 arrays are rewritten in the compressed layout
+        (:mod:`~filter_zoo.comparisons.store.columns`) with their metadata kept
+        as it is, damaged files are quarantined, and ``summary.csv`` and
+        ``summaries.npz`` are written.
+        """
+        with self.lock():
+            for line in self.quarantine_damaged():
+                print(f"warning: {line}", file=sys.stderr)
+            renamed = self.migrate_legacy_names()
+            rewritten = 0
+            for path, meta in list(self._readable_trials()):
+                if "layout" not in meta:
+                    rewrite_trial(path, meta, read_trial(path, meta))
+                    rewritten += 1
+            self.write_summary()
+        return renamed, rewritten
 
     def aggregate(self, confidence: float = 0.95) -> pd.DataFrame:
         """Per scenario x estimator table (:func:`filter_zoo.comparisons.measures.metrics.aggregate`) with the bound's RMS."""

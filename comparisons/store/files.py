@@ -11,12 +11,14 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from collections.abc import Sequence
 from typing import IO, Any
 
 import numpy as np
 
 from filter_zoo.comparisons.measures.bound import Bound
 from filter_zoo.comparisons.measures.metrics import diagnostic_shares, truth_free_scores
+from filter_zoo.comparisons.store.columns import decode, encode
 from filter_zoo.comparisons.sweeps.trials import TrialResult
 from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
 
@@ -93,11 +95,18 @@ def write_trial(path: Path, result: TrialResult) -> Path:
             key: {"final": _last_finite(values), "mean": _nanmean(values)} for key, values in result.diagnostics.items()
         },
     }
+    return rewrite_trial(path, meta, result)
+
+
+def rewrite_trial(path: Path, meta: dict[str, Any], result: TrialResult) -> Path:
+    """Write ``result``'s per-step arrays with ``meta`` (its ``"layout"`` replaced) atomically to ``path``."""
     arrays = {name: getattr(result, name) for name in TRIAL_ARRAYS}
     arrays.update({_DIAGNOSTIC_PREFIX + key: values for key, values in result.diagnostics.items()})
+    encoded = {name: encode(name, values) for name, values in arrays.items()}
+    meta = {**meta, "layout": {name: entry for name, (_, entry) in encoded.items()}}
 
     def write(stream: IO[bytes]) -> None:
-        np.savez(stream, meta=np.array(dumps(meta)), **arrays)
+        np.savez_compressed(stream, meta=np.array(dumps(meta)), **{name: data for name, (data, _) in encoded.items()})
 
     return atomic_write(path, write)
 
@@ -125,14 +134,7 @@ def read_trial_meta(path: Path) -> dict[str, Any]:
 
 def read_trial(path: Path, meta: dict[str, Any]) -> TrialResult:
     """The trial stored in ``path`` with its per-step arrays; ``meta`` is its checked metadata."""
-    try:
-        with open_npz(path) as data:
-            arrays = {name: data[name] for name in TRIAL_ARRAYS}
-            diagnostics = {
-                key[len(_DIAGNOSTIC_PREFIX) :]: data[key] for key in data.files if key.startswith(_DIAGNOSTIC_PREFIX)
-            }
-    except NPZ_ERRORS as error:
-        raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
+    arrays, diagnostics = read_trial_arrays(path, meta, TRIAL_ARRAYS, diagnostics=True)
     return TrialResult(
         scenario=meta["scenario"],
         label=meta["label"],
@@ -144,6 +146,38 @@ def read_trial(path: Path, meta: dict[str, Any]) -> TrialResult:
         diagnostics=diagnostics,
         **arrays,
     )
+
+
+def read_trial_arrays(
+    path: Path, meta: dict[str, Any], names: Sequence[str], diagnostics: bool = False
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """``(arrays, diagnostics)``: only the per-step arrays ``names`` of a trial file (and its diagnostics if asked).
+
+    A deflated zip member is decompressed only when it is read, so asking for
+    fewer arrays reads less. ``meta`` is the file's checked metadata; its
+    ``"layout"`` (absent in files of earlier versions) says how each array is
+    stored (:mod:`~filter_zoo.comparisons.store.columns`).
+    """
+    layout = meta.get("layout")
+
+    def read(data: Any, name: str) -> np.ndarray:
+        if not isinstance(layout, dict):
+            return data[name]
+        if name not in layout:
+            raise ValueError(f"array {name!r} has no layout entry")
+        return decode(data[name], layout[name])
+
+    try:
+        with open_npz(path) as data:
+            arrays = {name: read(data, name) for name in names}
+            found = {
+                key[len(_DIAGNOSTIC_PREFIX) :]: read(data, key)
+                for key in (data.files if diagnostics else ())
+                if key.startswith(_DIAGNOSTIC_PREFIX)
+            }
+    except NPZ_ERRORS as error:
+        raise ValueError(f"trial file {str(path)!r} is unreadable: {describe_error(error)}") from None
+    return arrays, found
 
 
 def trial_seed(meta: dict[str, Any]) -> int | None:
