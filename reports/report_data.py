@@ -9,6 +9,34 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+#: Above this many successful runs of one estimator in one scenario, a figure that draws every run draws
+#: :data:`MAX_DRAWN_RUNS` of them, evenly spaced in run order (first and last included; see :func:`drawn_runs`).
+MAX_DRAWN_RUNS = 200
+
+
+def drawn_runs(runs: list[int], limit: int = MAX_DRAWN_RUNS) -> list[int]:
+    """The runs a figure draws: all of ``runs`` up to ``limit``, else ``limit`` of them evenly spaced in run order.
+
+    Run indices are fixed before any outcome (each run's seed is its index), so
+    the sample is as representative as the whole; the spacing makes it the same
+    for every estimator with the same runs, so per-run pairs stay aligned.
+    """
+    if len(runs) <= limit:
+        return list(runs)
+    picks = np.unique(np.round(np.linspace(0, len(runs) - 1, limit)).astype(int))
+    return [runs[i] for i in picks]
+
+
+def _per_step_quantities() -> dict[str, tuple[tuple[str, ...], Any]]:
+    """Per-step quantity -> (the stored arrays it needs, how it is computed from them)."""
+    from filter_zoo.comparisons.measures.metrics import heading_errors, nees, position_errors
+
+    return {
+        "position_errors": (("true_poses", "means"), lambda a: position_errors(a["true_poses"], a["means"])),
+        "heading_errors": (("true_poses", "means"), lambda a: heading_errors(a["true_poses"], a["means"])),
+        "nees": (("true_poses", "means", "covs"), lambda a: nees(a["true_poses"], a["means"], a["covs"])),
+    }
+
 
 class ReportData:
     """Everything the sections read from one results directory, loaded once.
@@ -35,7 +63,7 @@ class ReportData:
         self.writer = writer
         self.config = store.config()
         self.summary = store.summary()
-        self.aggregate = store.aggregate()
+        self.aggregate = store.aggregate(summary=self.summary)
         if self.summary.empty:
             raise ValueError(f"results directory {str(store.path)!r} holds no trials")
         self.root_seed = self.config.get("root_seed", "n/a")
@@ -123,20 +151,31 @@ class ReportData:
         return sorted(int(run) for run in rows["run"])
 
     def ok_trials(self, scenario: str, label: str) -> list[Any]:
-        """The successful trials of ``label`` in ``scenario``, in run order."""
-        return [self.trial(scenario, label, run) for run in self.ok_runs(scenario, label)]
+        """The successful trials of ``label`` in ``scenario``, in run order (read each time, not kept)."""
+        return [self.store.trial(scenario, label, run) for run in self.ok_runs(scenario, label)]
+
+    def kidnap_step(self, scenario: str, label: str) -> int:
+        """The kidnap step of ``label``'s first successful trial in ``scenario`` (-1: none), from its metadata."""
+        runs = self.ok_runs(scenario, label)
+        return int(self.store.trial_meta(scenario, label, runs[0])["kidnap_step"]) if runs else -1
 
     def per_step(self, scenario: str, labels: list[str], attribute: str) -> tuple[Any, dict[str, np.ndarray]]:
-        """The time grid and, per label with successful trials, ``attribute`` of each, stacked (runs, K+1).
+        """The time grid and, per label with successful trials, ``attribute`` of each drawn run, stacked (runs, K+1).
 
-        ``(None, {})`` when no label has a successful trial in ``scenario``.
+        ``attribute`` is a stored array (``means``, ``covs``, ...) or a quantity computed from them
+        (``position_errors``, ``heading_errors``, ``nees``); only the arrays it needs are read, of the runs
+        :func:`drawn_runs` picks. ``(None, {})`` when no label has a successful trial in ``scenario``.
         """
+        needs, compute = _per_step_quantities().get(attribute, ((attribute,), lambda a: a[attribute]))
         times, values = None, {}
         for label in labels:
-            trials = self.ok_trials(scenario, label)
-            if trials:
-                times = trials[0].times
-                values[label] = np.stack([getattr(trial, attribute) for trial in trials])
+            rows = []
+            for run in drawn_runs(self.ok_runs(scenario, label)):
+                arrays = self.store.per_step(scenario, label, run, ("times", *needs))
+                times = arrays["times"] if times is None else times
+                rows.append(compute(arrays))
+            if rows:
+                values[label] = np.stack(rows)
         return times, values
 
     def aggregate_rows(self, scenario: str) -> list[tuple[str, pd.Series]]:

@@ -12,8 +12,8 @@ Precision (why it is enough: every table number is computed from the float64
 arrays before they are written and stored in the metadata; the per-step arrays
 only feed figures):
 
-* ``times`` stay float64 (exact).
-* ``means``, ``true_poses`` and diagnostics are float32: relative error
+* ``times`` and ``true_poses`` stay float64 (exact: the truth is the recording's, bit for bit).
+* ``means`` and diagnostics are float32: relative error
   <= 2**-24 (0.1 micrometre at 2 m; integer counters below 2**24 exact).
 * ``covs`` (only the upper triangle of each symmetric 3 x 3 is stored), the step
   timings and the particle snapshots are float32 rounded to 11 significant
@@ -35,7 +35,7 @@ ROUNDED = ("covs", "predict_wall", "predict_cpu", "update_wall", "update_cpu", "
 #: Significant bits kept in :data:`ROUNDED` arrays (of float32's 24).
 ROUNDED_BITS = 11
 #: Arrays kept as they are.
-EXACT = ("times", "snapshot_steps")
+EXACT = ("times", "true_poses", "snapshot_steps")
 _UPPER = np.triu_indices(3)
 
 

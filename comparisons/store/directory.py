@@ -461,6 +461,9 @@ class ResultsStore:
             self.write_summary()
         return renamed, rewritten
 
-    def aggregate(self, confidence: float = 0.95) -> pd.DataFrame:
-        """Per scenario x estimator table (:func:`filter_zoo.comparisons.measures.metrics.aggregate`) with the bound's RMS."""
-        return aggregate_table(self.summary(), confidence)
+    def aggregate(self, confidence: float = 0.95, summary: pd.DataFrame | None = None) -> pd.DataFrame:
+        """Per scenario x estimator table (:func:`filter_zoo.comparisons.measures.metrics.aggregate`) with the bound's RMS.
+
+        ``summary``: this store's :meth:`summary` if the caller has it already (it is not modified).
+        """
+        return aggregate_table(self.summary() if summary is None else summary.copy(), confidence)

@@ -60,6 +60,7 @@ from filter_zoo.reports.cli.log_commands import add_log_commands
 from filter_zoo.reports.cli.map_commands import add_map_commands
 from filter_zoo.reports.cli.sweep_commands import (
     add_exercises,
+    add_migrate,
     add_report,
     add_run,
 )
@@ -159,7 +160,7 @@ def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None =
     """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands (for embedding and tests)."""
     parser = Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
-    for add in (_add_list, _add_simulate, add_run, _add_bench, add_exercises, add_report, add_log_commands):
+    for add in (_add_list, _add_simulate, add_run, _add_bench, add_exercises, add_report, add_migrate, add_log_commands):
         add(subparsers)
     add_map_commands(subparsers)
     if extend is not None:

@@ -174,6 +174,18 @@ def handle_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def handle_migrate(args: argparse.Namespace) -> int:
+    """Bring a results directory of an earlier version up to this one (:meth:`ResultsStore.migrate`)."""
+    from filter_zoo.comparisons.store import ResultsStore
+
+    path = Path(args.directory)
+    if not (path / "trials").is_dir():
+        raise CommandError(f"{str(path)!r} is not a results directory (no trials/ folder)")
+    renamed, rewritten = ResultsStore(path).migrate()
+    print(f"{path}: {rewritten} trial file(s) re-encoded, {renamed} renamed; summaries.npz and summary.csv written")
+    return 0
+
+
 def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
     """Run what ``report`` asks for into ``OUT/results`` (``OUT/results-quick`` for ``--quick``).
 
@@ -247,7 +259,19 @@ _TEXTS = {
         "only a safety limit; --runs N forces N runs. With DIR: build the report from that results directory "
         "without running, simulating or importing anything named in it.",
     ),
+    "migrate": (
+        "bring a results directory of an earlier version up to this one",
+        "Rewrite DIR's trial files of earlier versions in the compressed column layout (metadata kept as it is), "
+        "rename folders of the old label encoding, quarantine damaged files, and write summaries.npz and "
+        "summary.csv. Holds DIR's write lock; safe to run again.",
+    ),
 }
+
+
+def add_migrate(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``migrate`` to the ``filter-zoo`` parser."""
+    migrate = add_subcommand(subparsers, "migrate", *_TEXTS["migrate"], handle_migrate)
+    migrate.add_argument("directory", metavar="DIR", help="a results directory")
 
 
 def add_run(subparsers: argparse._SubParsersAction) -> None:

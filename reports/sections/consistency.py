@@ -8,7 +8,7 @@ from filter_zoo.estimators.statistics import nees_band
 from filter_zoo.reports.figures import nees_figure
 from filter_zoo.reports.formatting import format_number, slug
 from filter_zoo.reports.page import Block, Paragraph
-from filter_zoo.reports.report_data import ReportData
+from filter_zoo.reports.report_data import MAX_DRAWN_RUNS, ReportData
 from filter_zoo.reports.sections.common import figure_block
 
 ID = "consistency"
@@ -44,7 +44,9 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
-    "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs. A consistent filter "
+    "Normalised estimation error squared (3 dof: x, y, heading) averaged over runs (above "
+    f"{MAX_DRAWN_RUNS} runs, over {MAX_DRAWN_RUNS} evenly spaced in run order, the band drawn for that count). "
+    "A consistent filter "
     "stays inside the shaded band most of the time; above it, the filter is over-confident (its "
     "covariance is too small for its errors); below, it is pessimistic."
 )

@@ -5,7 +5,7 @@ from __future__ import annotations
 from filter_zoo.reports.figures import error_over_time_figure
 from filter_zoo.reports.formatting import slug
 from filter_zoo.reports.page import Block
-from filter_zoo.reports.report_data import ReportData
+from filter_zoo.reports.report_data import MAX_DRAWN_RUNS, ReportData
 from filter_zoo.reports.sections.common import figure_block
 
 ID = "error-over-time"
@@ -22,8 +22,8 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
     if not errors:
         return None
     # Every trial of a scenario shares its recordings' kidnap step.
-    first = context.ok_trials(scenario, next(iter(errors)))[0]
-    kidnap = float(times[first.kidnap_step + 1]) if first.kidnap_step >= 0 else None
+    kidnap_step = context.kidnap_step(scenario, next(iter(errors)))
+    kidnap = float(times[kidnap_step + 1]) if kidnap_step >= 0 else None
     bound = context.bound(scenario)
     figure = error_over_time_figure(
         times,
@@ -42,5 +42,6 @@ def scenario_block(context: ReportData, scenario: str) -> Block | None:
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
     "Position error of every run over time: the line is the median over runs, the band the 25-75 % "
-    "quantiles; where a scenario has a Cramer-Rao bound, its figure draws it."
+    f"quantiles (above {MAX_DRAWN_RUNS} runs, over {MAX_DRAWN_RUNS} runs evenly spaced in run order); where a "
+    "scenario has a Cramer-Rao bound, its figure draws it."
 )
