@@ -9,22 +9,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-#: Above this many successful runs of one estimator in one scenario, a figure that draws every run draws
-#: :data:`MAX_DRAWN_RUNS` of them, evenly spaced in run order (first and last included; see :func:`drawn_runs`).
-MAX_DRAWN_RUNS = 200
+from filter_zoo.comparisons.store.tables import MAX_DRAWN_RUNS, drawn_runs
 
-
-def drawn_runs(runs: list[int], limit: int = MAX_DRAWN_RUNS) -> list[int]:
-    """The runs a figure draws: all of ``runs`` up to ``limit``, else ``limit`` of them evenly spaced in run order.
-
-    Run indices are fixed before any outcome (each run's seed is its index), so
-    the sample is as representative as the whole; the spacing makes it the same
-    for every estimator with the same runs, so per-run pairs stay aligned.
-    """
-    if len(runs) <= limit:
-        return list(runs)
-    picks = np.unique(np.round(np.linspace(0, len(runs) - 1, limit)).astype(int))
-    return [runs[i] for i in picks]
+__all__ = ["MAX_DRAWN_RUNS", "ReportData", "drawn_runs"]
 
 
 def _per_step_quantities() -> dict[str, tuple[tuple[str, ...], Any]]:

@@ -32,6 +32,7 @@ from threadpoolctl import threadpool_limits
 from filter_zoo.comparisons.bench import cases as _cases  # noqa: F401 - registers the cases
 from filter_zoo.comparisons.bench import grid_maps as _grid_maps  # noqa: F401 - registers the grid-map case
 from filter_zoo.comparisons.bench import log_import as _log_import  # noqa: F401 - registers the log-import case
+from filter_zoo.comparisons.bench import scale as _scale  # noqa: F401 - registers the store-scale and Dask cases
 from filter_zoo.comparisons.bench.cases import PARTICLE_COUNTS, RESAMPLING_COUNTS
 from filter_zoo.comparisons.bench.harness import CASES, BenchInputs, bench_sizes, tracking_recording
 from filter_zoo.comparisons.bench.linear import LINEAR_OFFSET, LinearMeasurement, linear_matrix
@@ -61,7 +62,7 @@ LIBRARIES = ("numpy", "scipy", "filterpy", "pybullet", "numba", "pandas", "threa
 
 
 @threadpool_limits.wrap(limits=1)
-def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str, Any]:
+def run_benchmarks(quick: bool = False, repeats: int | None = None, cases: list[str] | None = None) -> dict[str, Any]:
     """Run every registered case on one thread and return plain data (JSON-serialisable).
 
     BLAS and OpenMP pools are limited to one thread, as in every trial of a
@@ -75,6 +76,8 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str,
         same sections, rows and columns.
     repeats : int, optional
         Override the number of timed repeats (and filter steps).
+    cases : list of str, optional
+        Run only these cases (names of :data:`SECTIONS`); default every one.
 
     Returns
     -------
@@ -82,9 +85,12 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str,
         ``{"quick", "sizes", "machine", "sections": {name: {"title", "rows": [dict], "summary": dict}},
         "targets": [dict]}``.
     """
+    unknown = sorted(set(cases or ()) - set(CASES))
+    if unknown:
+        raise ValueError(f"case must be one of {', '.join(CASES)}, got {unknown[0]!r}")
     sizes = bench_sizes(quick, repeats)
     inputs = BenchInputs(sizes, Model(arena=Arena()), tracking_recording(10.0 if not quick else 2.0))
-    sections = {name: case(inputs) for name, case in CASES.items()}
+    sections = {name: case(inputs) for name, case in CASES.items() if not cases or name in cases}
     return {
         "quick": bool(quick),
         "sizes": sizes,
@@ -127,6 +133,8 @@ def format_results(results: dict[str, Any]) -> str:
         lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
         summary = "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items())
         lines += textwrap.wrap(summary, width=118, initial_indent="  ", subsequent_indent="  ")
+    if not results["targets"]:
+        return "\n".join(lines)
     lines += ["", "Targets"]
     targets = pd.DataFrame(results["targets"])
     for column in ("met", "met_cpu"):

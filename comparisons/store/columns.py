@@ -13,10 +13,10 @@ arrays before they are written and stored in the metadata; the per-step arrays
 only feed figures):
 
 * ``times`` and ``true_poses`` stay float64 (exact: the truth is the recording's, bit for bit).
-* ``means`` and diagnostics are float32: relative error
+* ``means``, particle weights and diagnostics are float32: relative error
   <= 2**-24 (0.1 micrometre at 2 m; integer counters below 2**24 exact).
 * ``covs`` (only the upper triangle of each symmetric 3 x 3 is stored), the step
-  timings and the particle snapshots are float32 rounded to 11 significant
+  timings and the particle snapshots' poses are float32 rounded to 11 significant
   bits: relative error <= 2**-12 = 2.4e-4 (0.5 mm at 2 m for a particle, 0.02 %
   of a variance or a step cost).
 
@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 #: Arrays rounded to :data:`ROUNDED_BITS` significant bits (see the module's precision list).
-ROUNDED = ("covs", "predict_wall", "predict_cpu", "update_wall", "update_cpu", "snapshot_poses", "snapshot_weights")
+ROUNDED = ("covs", "predict_wall", "predict_cpu", "update_wall", "update_cpu", "snapshot_poses")
 #: Significant bits kept in :data:`ROUNDED` arrays (of float32's 24).
 ROUNDED_BITS = 11
 #: Arrays kept as they are.

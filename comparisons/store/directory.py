@@ -24,16 +24,16 @@ import pandas as pd
 from filter_zoo.comparisons.measures.bound import Bound
 from filter_zoo.comparisons.store.files import (
     config_problem,
+    dumps,
     json_default,
     read_bound,
     read_recording_identity,
-    dumps,
     read_trial,
     read_trial_arrays,
     read_trial_meta,
-    rewrite_trial,
     recording_identity_problem,
     recording_seed,
+    rewrite_trial,
     trial_seed,
     write_bound,
     write_trial,

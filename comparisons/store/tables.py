@@ -6,15 +6,33 @@ The summary's columns are listed in :mod:`filter_zoo.comparisons.store`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from filter_zoo.comparisons.judging.intervals import aggregate as aggregate_summary
 from filter_zoo.comparisons.measures.bound import Bound
 from filter_zoo.comparisons.measures.metrics import bound_ratio_terms, ratio_basis
 from filter_zoo.estimators.tags import FAMILIES as ESTIMATOR_FAMILIES
+
+#: Above this many successful runs of one estimator in one scenario, a figure that draws every run draws
+#: this many of them, evenly spaced in run order (first and last included; see :func:`drawn_runs`).
+MAX_DRAWN_RUNS = 200
+
+
+def drawn_runs(runs: Sequence[int], limit: int = MAX_DRAWN_RUNS) -> list[int]:
+    """The runs a figure draws: all of ``runs`` up to ``limit``, else ``limit`` of them evenly spaced in run order.
+
+    Run indices are fixed before any outcome (each run's seeds come from its
+    index), so the sample is as representative as the whole; the spacing makes
+    it the same for every estimator with the same runs, so per-run pairs stay aligned.
+    """
+    if len(runs) <= limit:
+        return list(runs)
+    picks = np.unique(np.round(np.linspace(0, len(runs) - 1, limit)).astype(int))
+    return [runs[i] for i in picks]
 
 
 def summary_table(

@@ -110,7 +110,7 @@ def handle_bench(args: argparse.Namespace) -> int:
         raise CommandError(
             f"the bench subcommand needs filter_zoo.comparisons.bench, which cannot be imported: {error}"
         ) from None
-    results = bench.run_benchmarks(quick=bool(args.quick), repeats=args.repeats)
+    results = bench.run_benchmarks(quick=bool(args.quick), repeats=args.repeats, cases=args.case)
     print(bench.format_results(results))
     if json_path is not None:
         json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
@@ -154,13 +154,28 @@ def _add_bench(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument("--quick", action="store_true", help="few repeats and small inputs (a few seconds); same table")
     bench.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE")
     bench.add_argument("--repeats", type=positive_int, help="timed repeats per figure (default 15; 3 with --quick)")
+    bench.add_argument(
+        "--case",
+        action="append",
+        metavar="NAME",
+        help="run only this case (repeatable), e.g. store_scale or dask_sweep (default: every case)",
+    )
 
 
 def build_parser(extend: Callable[[argparse._SubParsersAction], object] | None = None) -> argparse.ArgumentParser:
     """The ``filter-zoo`` parser; ``extend(subparsers)`` may add more subcommands (for embedding and tests)."""
     parser = Parser(prog=PROGRAM, description="Compare robot state estimators on simulated rangefinder data.")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
-    for add in (_add_list, _add_simulate, add_run, _add_bench, add_exercises, add_report, add_migrate, add_log_commands):
+    for add in (
+        _add_list,
+        _add_simulate,
+        add_run,
+        _add_bench,
+        add_exercises,
+        add_report,
+        add_migrate,
+        add_log_commands,
+    ):
         add(subparsers)
     add_map_commands(subparsers)
     if extend is not None:
