@@ -42,6 +42,7 @@ from filter_zoo.comparisons.bench.harness import SEED, BenchInputs, bench_case, 
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.store.tables import drawn_runs
 from filter_zoo.comparisons.sweeps.trials import EstimatorConfig, TrialResult
+from filter_zoo.world.recording import Recording
 
 #: Trials per synthetic store, full and ``--quick``.
 STORE_SIZES = {"full": (1_000, 3_000, 10_000), "quick": (20, 50, 100)}
@@ -71,12 +72,12 @@ def template_trials(seconds: float) -> list[TrialResult]:
 
     scenario = _tracking(seconds)
     status, recording, *_ = simulate_task(scenario, 0, SEED)
-    if status != "ok":
-        raise RuntimeError(f"the template run failed to simulate:\n{recording}")
+    if not isinstance(recording, Recording):
+        raise RuntimeError(f"the template run failed to simulate ({status}):\n{recording}")
     return [trial_task(scenario, EstimatorConfig(name), recording, 0, SEED) for name in TEMPLATE_ESTIMATORS]
 
 
-def _fits(sizes: list[int], seconds: list[float]) -> tuple[float, float, float]:
+def _fits(sizes: list[float], seconds: list[float]) -> tuple[float, float, float]:
     """``(a, b, k)``: least squares ``a + b n`` and the exponent of ``c n^k``."""
     n, t = np.asarray(sizes, dtype=float), np.maximum(np.asarray(seconds, dtype=float), 1e-9)
     b, a = np.polyfit(n, t, 1)
@@ -135,7 +136,7 @@ def store_scale(inputs: BenchInputs) -> dict[str, Any]:
             shutil.rmtree(path, ignore_errors=True)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    sizes = [row["trials"] for row in rows]
+    sizes = [float(row["trials"]) for row in rows]
     summary: dict[str, float] = {"bytes_per_trial": float(rows[-1]["megabytes"] * 1e6 / sizes[-1])}
     summary["gigabytes_1e5"] = summary["bytes_per_trial"] * TARGET_TRIALS / 1e9
     for name, cpu in (("aggregate_s", "aggregate_cpu_s"), ("report_data_s", "report_data_cpu_s")):

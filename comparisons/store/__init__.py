@@ -2,8 +2,11 @@
 
 Parts: :mod:`.directory` (:class:`ResultsStore`: where each file lives, the
 listings, skipping and quarantine), :mod:`.files` (portable names, JSON, trial
-and bound files read through size caps), :mod:`.locking` (the write lock) and
-:mod:`.tables` (the summary and aggregate tables).
+and bound files read through size caps), :mod:`.columns` (how a trial's
+per-step arrays are stored: float32 columns, byte-shuffled, deflated, with
+their precision), :mod:`.index` (``summaries.npz``, every trial's metadata in
+one table), :mod:`.locking` (the write lock) and :mod:`.tables` (the summary
+and aggregate tables, and which runs a figure draws).
 
 Layout of ``DIR`` (every file is written to a temporary file in the same
 folder and moved into place with ``os.replace``, so a reader or a killed
@@ -15,6 +18,8 @@ sweep never sees half a file)::
     DIR/trials/<scenario>/<label>/run-<i>.npz      one trial: per-step arrays + JSON "meta"
     DIR/bounds/<scenario>.npz                      the Cramer-Rao bound (times, covariance, runs)
     DIR/summary.csv                                one row per trial, regenerated from the trial files
+    DIR/summaries.npz                              every trial file's metadata and metrics, keyed by the
+                                                   file's size, mtime and inode (a cache: rebuilt if damaged)
     DIR/quarantine/<same relative path>            unreadable files moved aside by a resumed sweep
     DIR/.lock                                      the write lock: holder's pid and host
 
@@ -59,7 +64,9 @@ A trial file's arrays are those of :class:`~filter_zoo.comparisons.sweeps.trials
 (``times``, ``true_poses``, ``means``, ``covs``, ``predict_wall``,
 ``predict_cpu``, ``update_wall``, ``update_cpu``, ``snapshot_steps``,
 ``snapshot_poses``, ``snapshot_weights``, and ``diagnostics/<key>`` for each
-diagnostic); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
+diagnostic), stored as :mod:`.columns` describes (``meta["layout"]``; files of
+earlier versions hold plain float64 arrays and are read as they are, or
+rewritten by ``filter-zoo migrate DIR``); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
 ``status`` (``"ok"`` or ``"failed"``), ``error`` (the traceback of a failed
 trial), ``kidnap_step``, ``info`` (estimator name, parameters, canonical
 ``spec``, ``class`` as ``module:QualName``, ``tags`` (the estimator's tags as a dict), spawn keys; enough to label
@@ -88,6 +95,7 @@ Public API used by the report generator (kept stable):
   :func:`filter_zoo.comparisons.measures.metrics.aggregate`, plus ``bound_position_rms`` and
   ``pooled_rmse_to_bound`` (pooled RMSE over the bound: the headline ratio) and ``ratio_basis``
 * ``.trial(scenario, label, run) -> TrialResult``
+* ``.per_step(scenario, label, run, names) -> dict``: only the per-step arrays ``names`` of one trial
 * ``.recording(scenario, run) -> Recording``
 * ``.bound(scenario) -> Bound``
 * ``.scenarios()``, ``.labels(scenario)``, ``.runs(scenario, label)``: what is stored

@@ -16,9 +16,9 @@ only feed figures):
 * ``means``, particle weights and diagnostics are float32: relative error
   <= 2**-24 (0.1 micrometre at 2 m; integer counters below 2**24 exact).
 * ``covs`` (only the upper triangle of each symmetric 3 x 3 is stored), the step
-  timings and the particle snapshots' poses are float32 rounded to 11 significant
-  bits: relative error <= 2**-12 = 2.4e-4 (0.5 mm at 2 m for a particle, 0.02 %
-  of a variance or a step cost).
+  timings and the particle snapshots' poses are float32 rounded to nearest with
+  11 significant bits: relative error <= 2**-11 = 4.9e-4 (1 mm at 2 m for a
+  particle, 0.05 % of a variance or a step cost).
 
 A file without ``"layout"`` (written by earlier versions, plain float64
 members) is read as it is.

@@ -104,9 +104,11 @@ def rewrite_trial(path: Path, meta: dict[str, Any], result: TrialResult) -> Path
     arrays.update({_DIAGNOSTIC_PREFIX + key: values for key, values in result.diagnostics.items()})
     encoded = {name: encode(name, values) for name, values in arrays.items()}
     meta = {**meta, "layout": {name: entry for name, (_, entry) in encoded.items()}}
+    # Typed Any: numpy >= 2.3 types savez's keywords so that a dict of arrays could collide with allow_pickle.
+    members: dict[str, Any] = {name: data for name, (data, _) in encoded.items()}
 
     def write(stream: IO[bytes]) -> None:
-        np.savez_compressed(stream, meta=np.array(dumps(meta)), **{name: data for name, (data, _) in encoded.items()})
+        np.savez_compressed(stream, meta=np.array(dumps(meta)), **members)
 
     return atomic_write(path, write)
 

@@ -103,7 +103,7 @@ class TrialIndex:
         texts = [text.encode("utf-8") for _, _, text in kept]
         offsets = np.zeros(len(kept) + 1, dtype=np.int64)
         offsets[1:] = np.cumsum([len(text) for text in texts], dtype=np.int64)
-        columns = {
+        columns: dict[str, Any] = {  # Any: see the same note in store.files
             "paths": np.array([name for name, _, _ in kept], dtype=str),
             "keys": np.array([key for _, key, _ in kept], dtype=np.int64).reshape(len(kept), 3),
             "offsets": offsets,
