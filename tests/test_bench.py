@@ -79,7 +79,7 @@ def test_quick_bench_succeeds_and_prints_every_section(quick_run: tuple[int, str
     status, printed, results = quick_run
     assert status == 0
     assert results["quick"] is True
-    for name in bench.SECTIONS:
+    for name in bench.QUICK_SECTIONS:
         assert results["sections"][name]["title"] in printed
     assert "\nTargets\n" in printed and "issue" not in printed.lower()
     assert results["machine"]["cpu"] in printed
@@ -87,7 +87,7 @@ def test_quick_bench_succeeds_and_prints_every_section(quick_run: tuple[int, str
 
 def test_sections_have_the_promised_rows_and_columns(quick_run: tuple[int, str, dict]) -> None:
     sections = quick_run[2]["sections"]
-    assert list(sections) == list(bench.SECTIONS)
+    assert list(sections) == list(bench.QUICK_SECTIONS)
     for name, rows in EXPECTED_ROWS.items():
         assert len(sections[name]["rows"]) == rows, name
         for row in sections[name]["rows"]:

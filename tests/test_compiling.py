@@ -51,3 +51,11 @@ def test_remote_reports_are_added_only_from_another_process():
     clock.add_remote(2.5, 3, os.getpid() + 1)
     assert clock.total() == (2.5, 3)
     assert clock.line().startswith("numba compiled 3 kernel(s) in 2.5 s of CPU")
+
+
+def test_each_kernel_is_named_with_its_compile_time():
+    kernel = _fresh_kernel()
+    kernel(np.ones(1))
+    name = f"{__name__}._fresh_kernel.<locals>.outer"
+    assert COMPILE_CLOCK.by_kernel[name] > 0.0
+    assert f"{__name__}._fresh_kernel.<locals>.inner" not in COMPILE_CLOCK.by_kernel  # counted inside outer

@@ -28,19 +28,25 @@ class CompileClock(event.Listener):
         self.kernels = 0
         self.remote_seconds = 0.0
         self.remote_kernels = 0
+        #: Seconds per compiled kernel (``module.name``) in this process, outermost compilations only.
+        self.by_kernel: dict[str, float] = {}
 
-    def on_start(self, event: Any) -> None:  # noqa: ARG002 - every compile event counts the same
+    def on_start(self, event: Any) -> None:
         depth = getattr(self._local, "depth", 0)
         if depth == 0:
             self._local.started = time.process_time()
         self._local.depth = depth + 1
 
-    def on_end(self, event: Any) -> None:  # noqa: ARG002
+    def on_end(self, event: Any) -> None:
         self._local.depth -= 1
         if self._local.depth == 0:
+            seconds = time.process_time() - self._local.started
+            function = getattr(event.data.get("dispatcher"), "py_func", None) if isinstance(event.data, dict) else None
+            name = f"{function.__module__}.{function.__qualname__}" if function is not None else "?"
             with self._lock:
-                self.seconds += time.process_time() - self._local.started
+                self.seconds += seconds
                 self.kernels += 1
+                self.by_kernel[name] = self.by_kernel.get(name, 0.0) + seconds
 
     def mark(self) -> tuple[float, int]:
         """``(seconds, kernels)`` compiled in this process so far, to subtract from a later :meth:`mark`."""

@@ -34,7 +34,7 @@ from filter_zoo.comparisons.bench import grid_maps as _grid_maps  # noqa: F401 -
 from filter_zoo.comparisons.bench import log_import as _log_import  # noqa: F401 - registers the log-import case
 from filter_zoo.comparisons.bench import scale as _scale  # noqa: F401 - registers the store-scale and Dask cases
 from filter_zoo.comparisons.bench.cases import PARTICLE_COUNTS, RESAMPLING_COUNTS
-from filter_zoo.comparisons.bench.harness import CASES, BenchInputs, bench_sizes, tracking_recording
+from filter_zoo.comparisons.bench.harness import CASES, NOT_QUICK, BenchInputs, bench_sizes, tracking_recording
 from filter_zoo.comparisons.bench.linear import LINEAR_OFFSET, LinearMeasurement, linear_matrix
 from filter_zoo.comparisons.bench.sweeps import SWEEPS
 from filter_zoo.comparisons.bench.targets import judge_targets
@@ -46,6 +46,7 @@ __all__ = [
     "LIBRARIES",
     "LINEAR_OFFSET",
     "PARTICLE_COUNTS",
+    "QUICK_SECTIONS",
     "RESAMPLING_COUNTS",
     "SECTIONS",
     "SWEEPS",
@@ -57,6 +58,8 @@ __all__ = [
 
 #: Case names, in the order they run and print.
 SECTIONS = tuple(CASES)
+#: The cases ``--quick`` runs (the others are run by name: ``--case store_scale``).
+QUICK_SECTIONS = tuple(name for name in CASES if name not in NOT_QUICK)
 #: Libraries whose versions are printed with the figures (distribution names).
 LIBRARIES = ("numpy", "scipy", "filterpy", "pybullet", "numba", "pandas", "threadpoolctl")
 
@@ -77,7 +80,8 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None, cases: list[
     repeats : int, optional
         Override the number of timed repeats (and filter steps).
     cases : list of str, optional
-        Run only these cases (names of :data:`SECTIONS`); default every one.
+        Run only these cases (names of :data:`SECTIONS`); default every one (with ``quick``,
+        those of :data:`QUICK_SECTIONS`).
 
     Returns
     -------
@@ -90,7 +94,8 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None, cases: list[
         raise ValueError(f"case must be one of {', '.join(CASES)}, got {unknown[0]!r}")
     sizes = bench_sizes(quick, repeats)
     inputs = BenchInputs(sizes, Model(arena=Arena()), tracking_recording(10.0 if not quick else 2.0))
-    sections = {name: case(inputs) for name, case in CASES.items() if not cases or name in cases}
+    chosen = [name for name in CASES if (name in cases if cases else not (quick and name in NOT_QUICK))]
+    sections = {name: CASES[name](inputs) for name in chosen}
     return {
         "quick": bool(quick),
         "sizes": sizes,
@@ -129,8 +134,9 @@ def format_results(results: dict[str, Any]) -> str:
     formatters = {"rays_per_s": _format_number}
     for section in results["sections"].values():
         lines += ["", section["title"]]
-        frame = pd.DataFrame(section["rows"])
-        lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
+        if section["rows"]:
+            frame = pd.DataFrame(section["rows"])
+            lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
         summary = "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items())
         lines += textwrap.wrap(summary, width=118, initial_indent="  ", subsequent_indent="  ")
     if not results["targets"]:

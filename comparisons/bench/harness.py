@@ -154,17 +154,21 @@ def tracking_recording(seconds: float, seed: int = SEED) -> Recording:
 # --------------------------------------------------------------------- registry
 #: Registered cases, in the order they run and print: name -> function.
 CASES: dict[str, Callable[[BenchInputs], dict[str, Any]]] = {}
+#: Cases ``--quick`` leaves out unless asked for by name (``--case``): their point is their size.
+NOT_QUICK: set[str] = set()
 
 
 def bench_case(
-    name: str,
+    name: str, quick: bool = True
 ) -> Callable[[Callable[[BenchInputs], dict[str, Any]]], Callable[[BenchInputs], dict[str, Any]]]:
-    """Register ``function`` as the benchmark case ``name`` (a decorator)."""
+    """Register ``function`` as the benchmark case ``name`` (a decorator); ``quick=False``: not in ``--quick``."""
 
     def register(function: Callable[[BenchInputs], dict[str, Any]]) -> Callable[[BenchInputs], dict[str, Any]]:
         if name in CASES:
             raise ValueError(f"benchmark case {name!r} is already registered")
         CASES[name] = function
+        if not quick:
+            NOT_QUICK.add(name)
         return function
 
     return register

@@ -1,9 +1,9 @@
 """The ``store_scale`` and ``dask_sweep`` cases of ``filter-zoo bench``: how the results store grows.
 
 ``store_scale`` writes synthetic stores of 10^3, 3 x 10^3 and 10^4 trials
-(``--quick``: 20, 50 and 100) of the default scenario's shape: copies, under
+of the default scenario's shape: copies, under
 every run index, of one real ``ekf`` and one real ``pf`` trial (default
-parameters) on one ``tracking`` run of 60 s (601 rows; ``--quick``: 10 s),
+parameters) on one ``tracking`` run of 60 s (601 rows),
 written through
 :meth:`~filter_zoo.comparisons.store.ResultsStore.save_trial` and
 :meth:`~filter_zoo.comparisons.store.ResultsStore.write_summary`, then times,
@@ -14,7 +14,10 @@ in a fresh :class:`~filter_zoo.comparisons.store.ResultsStore`:
 * ``report_data``: ``aggregate`` plus the per-step arrays the report's figures
   read (times, truth, means and covariances of the runs
   :func:`~filter_zoo.comparisons.store.tables.drawn_runs` picks per estimator):
-  everything ``filter-zoo report DIR`` reads that grows with the trials.
+  everything ``filter-zoo report DIR`` reads that grows with the trials;
+* ``report``: ``filter-zoo report DIR`` itself, in a fresh process (wall time and
+  the child's CPU time): imports, reads, every figure and the page. The store has
+  no recordings or bounds, so the sections that need them say so and draw less.
 
 Each figure is fitted by least squares as ``a + b n`` and as ``c n^k``; the
 exponent ``k`` shows whether the growth is linear (``k`` near 1) and the
@@ -25,20 +28,27 @@ caster, ``ekf`` and ``pf:particle_count=100``, 1,000 runs: 2,000 trials;
 ``--quick``: 10 runs) on a local Dask cluster of 2 worker processes, through
 ``--scheduler``'s path. Without ``dask[distributed]`` it prints one line
 saying so and how to install it.
+
+Neither runs under ``--quick`` unless named (``--case store_scale``; then with
+stores of 20, 50 and 100 trials of a 10 s run, and a 20-trial Dask sweep).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import resource
 import shutil
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from filter_zoo.comparisons.bench.harness import SEED, BenchInputs, bench_case, clock_columns, elapsed, now
+from filter_zoo.comparisons.bench.harness import SEED, BenchInputs, Timing, bench_case, clock_columns, elapsed, now
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.store.tables import drawn_runs
 from filter_zoo.comparisons.sweeps.trials import EstimatorConfig, TrialResult
@@ -99,7 +109,25 @@ def _read_like_a_report(path: Path) -> None:
             store.per_step(scenario, label, run, ("times", "true_poses", "means", "covs"))
 
 
-@bench_case("store_scale")
+def _time_report(path: Path, out: Path) -> Timing:
+    """``filter-zoo report DIR`` in a fresh process: wall time and the child's CPU time (s)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    completed = subprocess.run(
+        [sys.executable, "-m", "filter_zoo.reports.cli", "report", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if completed.returncode != 0:
+        raise RuntimeError(f"report of the synthetic store failed: {completed.stderr.strip()[-500:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return Timing(wall, cpu)
+
+
+@bench_case("store_scale", quick=False)
 def store_scale(inputs: BenchInputs) -> dict[str, Any]:
     """Size, aggregation and report reads of synthetic stores of growing size, fitted and extrapolated."""
     kind = "quick" if inputs.sizes["ray_poses"] < 20_000 else "full"
@@ -123,6 +151,7 @@ def store_scale(inputs: BenchInputs) -> dict[str, Any]:
             start = now()
             _read_like_a_report(path)
             read = elapsed(start, now())
+            report = _time_report(path, folder / f"report-{count}")
             size = _store_bytes(path)
             rows.append(
                 {
@@ -131,6 +160,7 @@ def store_scale(inputs: BenchInputs) -> dict[str, Any]:
                     **clock_columns(written, 1.0, "write_s", "write_cpu_s"),
                     **clock_columns(aggregated, 1.0, "aggregate_s", "aggregate_cpu_s"),
                     **clock_columns(read, 1.0, "report_data_s", "report_data_cpu_s"),
+                    **clock_columns(report, 1.0, "report_s", "report_cpu_s"),
                 }
             )
             shutil.rmtree(path, ignore_errors=True)
@@ -139,7 +169,11 @@ def store_scale(inputs: BenchInputs) -> dict[str, Any]:
     sizes = [float(row["trials"]) for row in rows]
     summary: dict[str, float] = {"bytes_per_trial": float(rows[-1]["megabytes"] * 1e6 / sizes[-1])}
     summary["gigabytes_1e5"] = summary["bytes_per_trial"] * TARGET_TRIALS / 1e9
-    for name, cpu in (("aggregate_s", "aggregate_cpu_s"), ("report_data_s", "report_data_cpu_s")):
+    for name, cpu in (
+        ("aggregate_s", "aggregate_cpu_s"),
+        ("report_data_s", "report_data_cpu_s"),
+        ("report_s", "report_cpu_s"),
+    ):
         for key, column in ((name, name), (f"{name}_cpu", cpu)):
             a, b, k = _fits(sizes, [row[column] for row in rows])
             clock = "_cpu" if key.endswith("_cpu") else ""
@@ -153,7 +187,7 @@ def store_scale(inputs: BenchInputs) -> dict[str, Any]:
     }
 
 
-@bench_case("dask_sweep")
+@bench_case("dask_sweep", quick=False)
 def dask_sweep(inputs: BenchInputs) -> dict[str, Any]:
     """A sweep on a local Dask cluster of 2 worker processes (one line instead if Dask is missing)."""
     from filter_zoo.comparisons.sweeps.runner import run_sweep

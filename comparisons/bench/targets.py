@@ -70,7 +70,7 @@ TARGETS: tuple[Target, ...] = (
     # Issue 28: 10^5 trials of the default scenario's shape, extrapolated from the measured growth.
     Target("store of 1e5 trials (GB)", "store_scale", summary("gigabytes_1e5"), summary("gigabytes_1e5"), "<=", 2.0),
     _same_on_both_clocks("aggregating 1e5 trials (s)", "store_scale", "aggregate_s_1e5", "<=", 10.0),
-    _same_on_both_clocks("report reads of 1e5 trials (s)", "store_scale", "report_data_s_1e5", "<=", 60.0),
+    _same_on_both_clocks("report DIR of 1e5 trials (s)", "store_scale", "report_s_1e5", "<=", 60.0),
     _same_on_both_clocks("import of a 10-minute 360-beam log (s)", "log_import", "ten_minute_import_s", "<=", 10.0),
     _same_on_both_clocks("import of the shipped CARMEN log (s)", "log_import", "shipped_log_import_s", "<=", 2.0),
     Target(
