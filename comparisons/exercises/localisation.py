@@ -452,17 +452,20 @@ def _compute(
     from concurrent.futures import as_completed
 
     from filter_zoo.comparisons.sweeps.executors import make_executor
+    from filter_zoo.world.compiling import COMPILE_CLOCK, measured_call
 
     executor, close = make_executor(workers, tasks=len(tasks))
     started = time.perf_counter()
     try:
         futures = {
-            executor.submit(_run_trials, scenarios[name], todo, run, root_seed): (name, run, todo)
+            executor.submit(measured_call, _run_trials, scenarios[name], todo, run, root_seed): (name, run, todo)
             for name, run, todo in tasks
         }
         for done, future in enumerate(as_completed(futures), 1):
             name, run, todo = futures[future]
-            for arm, arrays in zip(todo, future.result()):
+            results, *compiled = future.result()
+            COMPILE_CLOCK.add_remote(*compiled)  # the workers' compilations, for the CLI's line
+            for arm, arrays in zip(todo, results):
                 key = keys[arm.name, run]
                 computed[key] = arrays
                 if store is not None:
