@@ -463,8 +463,8 @@ def _compute(
         }
         for done, future in enumerate(as_completed(futures), 1):
             name, run, todo = futures[future]
-            results, *compiled = future.result()
-            COMPILE_CLOCK.add_remote(*compiled)  # the workers' compilations, for the CLI's line
+            results, seconds, kernels, pid = future.result()
+            COMPILE_CLOCK.add_remote(seconds, kernels, pid)  # the workers' compilations, for the CLI's line
             for arm, arrays in zip(todo, results):
                 key = keys[arm.name, run]
                 computed[key] = arrays

@@ -280,8 +280,8 @@ def _run_locked(
                 finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
                 for future in finished:
                     kind, name, run = futures.pop(future)
-                    outcome, *compiled = future.result()
-                    COMPILE_CLOCK.add_remote(*compiled)
+                    outcome, seconds, kernels, pid = future.result()
+                    COMPILE_CLOCK.add_remote(seconds, kernels, pid)
                     if kind == "simulate":
                         status, value, *share = outcome
                         if status == "ok":
