@@ -33,8 +33,9 @@ from filter_zoo.comparisons.bench import cases as _cases  # noqa: F401 - registe
 from filter_zoo.comparisons.bench import grid_maps as _grid_maps  # noqa: F401 - registers the grid-map case
 from filter_zoo.comparisons.bench import log_import as _log_import  # noqa: F401 - registers the log-import case
 from filter_zoo.comparisons.bench import timing_pass as _timing_pass  # noqa: F401 - registers the timing-pass case
+from filter_zoo.comparisons.bench import scale as _scale  # noqa: F401 - registers the store-scale and Dask cases
 from filter_zoo.comparisons.bench.cases import PARTICLE_COUNTS, RESAMPLING_COUNTS
-from filter_zoo.comparisons.bench.harness import CASES, BenchInputs, bench_sizes, tracking_recording
+from filter_zoo.comparisons.bench.harness import CASES, NOT_QUICK, BenchInputs, bench_sizes, tracking_recording
 from filter_zoo.comparisons.bench.linear import LINEAR_OFFSET, LinearMeasurement, linear_matrix
 from filter_zoo.comparisons.bench.sweeps import SWEEPS
 from filter_zoo.comparisons.bench.targets import judge_targets
@@ -46,6 +47,7 @@ __all__ = [
     "LIBRARIES",
     "LINEAR_OFFSET",
     "PARTICLE_COUNTS",
+    "QUICK_SECTIONS",
     "RESAMPLING_COUNTS",
     "SECTIONS",
     "SWEEPS",
@@ -57,12 +59,14 @@ __all__ = [
 
 #: Case names, in the order they run and print.
 SECTIONS = tuple(CASES)
+#: The cases ``--quick`` runs (the others are run by name: ``--case store_scale``).
+QUICK_SECTIONS = tuple(name for name in CASES if name not in NOT_QUICK)
 #: Libraries whose versions are printed with the figures (distribution names).
 LIBRARIES = ("numpy", "scipy", "filterpy", "pybullet", "numba", "pandas", "threadpoolctl")
 
 
 @threadpool_limits.wrap(limits=1)
-def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str, Any]:
+def run_benchmarks(quick: bool = False, repeats: int | None = None, cases: list[str] | None = None) -> dict[str, Any]:
     """Run every registered case on one thread and return plain data (JSON-serialisable).
 
     BLAS and OpenMP pools are limited to one thread, as in every trial of a
@@ -76,6 +80,9 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str,
         same sections, rows and columns.
     repeats : int, optional
         Override the number of timed repeats (and filter steps).
+    cases : list of str, optional
+        Run only these cases (names of :data:`SECTIONS`); default every one (with ``quick``,
+        those of :data:`QUICK_SECTIONS`).
 
     Returns
     -------
@@ -83,9 +90,13 @@ def run_benchmarks(quick: bool = False, repeats: int | None = None) -> dict[str,
         ``{"quick", "sizes", "machine", "sections": {name: {"title", "rows": [dict], "summary": dict}},
         "targets": [dict]}``.
     """
+    unknown = sorted(set(cases or ()) - set(CASES))
+    if unknown:
+        raise ValueError(f"case must be one of {', '.join(CASES)}, got {unknown[0]!r}")
     sizes = bench_sizes(quick, repeats)
     inputs = BenchInputs(sizes, Model(arena=Arena()), tracking_recording(10.0 if not quick else 2.0))
-    sections = {name: case(inputs) for name, case in CASES.items()}
+    chosen = [name for name in CASES if (name in cases if cases else not (quick and name in NOT_QUICK))]
+    sections = {name: CASES[name](inputs) for name in chosen}
     return {
         "quick": bool(quick),
         "sizes": sizes,
@@ -124,10 +135,13 @@ def format_results(results: dict[str, Any]) -> str:
     formatters = {"rays_per_s": _format_number}
     for section in results["sections"].values():
         lines += ["", section["title"]]
-        frame = pd.DataFrame(section["rows"])
-        lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
+        if section["rows"]:
+            frame = pd.DataFrame(section["rows"])
+            lines.append(frame.to_string(index=False, float_format=_format_number, formatters=formatters))
         summary = "; ".join(f"{key} = {_format_number(value)}" for key, value in section["summary"].items())
         lines += textwrap.wrap(summary, width=118, initial_indent="  ", subsequent_indent="  ")
+    if not results["targets"]:
+        return "\n".join(lines)
     lines += ["", "Targets"]
     targets = pd.DataFrame(results["targets"])
     for column in ("met", "met_cpu"):

@@ -30,6 +30,7 @@ from filter_zoo.reports.cli.arguments import (
     positive_int,
     seed,
 )
+from filter_zoo.world.compiling import COMPILE_CLOCK
 from filter_zoo.world.validation import shorten
 
 #: Columns of the table ``run`` prints when it finishes.
@@ -116,6 +117,7 @@ def handle_run(args: argparse.Namespace) -> int:
     if len(table) and columns:
         print(table[columns].to_string(index=False, float_format=lambda value: f"{value:.4g}"))
     print(f"{len(summary)} trials in {store.path} ({failed} failed); table: {store.summary_path}")
+    print(f"{PROGRAM}: {COMPILE_CLOCK.line()}", file=sys.stderr)
     asked = (
         summary[
             summary["scenario"].isin([s.name for s in scenarios])
@@ -168,6 +170,19 @@ def handle_report(args: argparse.Namespace) -> int:
     if verdict_text.exists():
         print(verdict_text.read_text(encoding="utf-8"), end="")
     print(f"report written to {index}")
+    print(f"{PROGRAM}: {COMPILE_CLOCK.line()}", file=sys.stderr)
+    return 0
+
+
+def handle_migrate(args: argparse.Namespace) -> int:
+    """Bring a results directory of an earlier version up to this one (:meth:`ResultsStore.migrate`)."""
+    from filter_zoo.comparisons.store import ResultsStore
+
+    path = Path(args.directory)
+    if not (path / "trials").is_dir():
+        raise CommandError(f"{str(path)!r} is not a results directory (no trials/ folder)")
+    renamed, rewritten = ResultsStore(path).migrate()
+    print(f"{path}: {rewritten} trial file(s) re-encoded, {renamed} renamed; summaries.npz and summary.csv written")
     return 0
 
 
@@ -244,7 +259,19 @@ _TEXTS = {
         "only a safety limit; --runs N forces N runs. With DIR: build the report from that results directory "
         "without running, simulating or importing anything named in it.",
     ),
+    "migrate": (
+        "bring a results directory of an earlier version up to this one",
+        "Rewrite DIR's trial files of earlier versions in the compressed column layout (metadata kept as it is), "
+        "rename folders of the old label encoding, quarantine damaged files, and write summaries.npz and "
+        "summary.csv. Holds DIR's write lock; safe to run again.",
+    ),
 }
+
+
+def add_migrate(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``migrate`` to the ``filter-zoo`` parser."""
+    migrate = add_subcommand(subparsers, "migrate", *_TEXTS["migrate"], handle_migrate)
+    migrate.add_argument("directory", metavar="DIR", help="a results directory")
 
 
 def add_run(subparsers: argparse._SubParsersAction) -> None:
