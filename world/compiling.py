@@ -32,12 +32,14 @@ class CompileClock(event.Listener):
         self.by_kernel: dict[str, float] = {}
 
     def on_start(self, event: Any) -> None:
+        """Start the clock at an outermost compilation (numba nests the compilations of callees)."""
         depth = getattr(self._local, "depth", 0)
         if depth == 0:
             self._local.started = time.process_time()
         self._local.depth = depth + 1
 
     def on_end(self, event: Any) -> None:
+        """Stop the clock at the end of an outermost compilation and book it to its kernel."""
         self._local.depth -= 1
         if self._local.depth == 0:
             seconds = time.process_time() - self._local.started

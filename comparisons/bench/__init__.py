@@ -32,8 +32,8 @@ from threadpoolctl import threadpool_limits
 from filter_zoo.comparisons.bench import cases as _cases  # noqa: F401 - registers the cases
 from filter_zoo.comparisons.bench import grid_maps as _grid_maps  # noqa: F401 - registers the grid-map case
 from filter_zoo.comparisons.bench import log_import as _log_import  # noqa: F401 - registers the log-import case
-from filter_zoo.comparisons.bench import timing_pass as _timing_pass  # noqa: F401 - registers the timing-pass case
 from filter_zoo.comparisons.bench import scale as _scale  # noqa: F401 - registers the store-scale and Dask cases
+from filter_zoo.comparisons.bench import timing_pass as _timing_pass  # noqa: F401 - registers the timing-pass case
 from filter_zoo.comparisons.bench.cases import PARTICLE_COUNTS, RESAMPLING_COUNTS
 from filter_zoo.comparisons.bench.harness import CASES, NOT_QUICK, BenchInputs, bench_sizes, tracking_recording
 from filter_zoo.comparisons.bench.linear import LINEAR_OFFSET, LinearMeasurement, linear_matrix

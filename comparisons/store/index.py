@@ -49,6 +49,7 @@ class TrialIndex:
 
     @property
     def path(self) -> Path:
+        """The table's file, ``DIR/summaries.npz``."""
         return self.root / INDEX_NAME
 
     def _load(self) -> dict[str, tuple[Key, str]]:
