@@ -16,8 +16,16 @@ import pytest
 from scipy import stats
 
 from filter_zoo.comparisons.judging import paired
-from filter_zoo.comparisons.judging.paired_flags import rate_difference
-from filter_zoo.comparisons.judging.rank_tests import shift_interval, signed_rank_distribution, walsh_averages
+from filter_zoo.comparisons.judging.paired_flags import EXACT_MAX_PAIRS as EXACT_MAX_FLAG_PAIRS
+from filter_zoo.comparisons.judging.paired_flags import rate_difference, tango_statistic
+from filter_zoo.comparisons.judging.rank_tests import (
+    EXACT_MAX_PAIRS,
+    shift_interval,
+    signed_rank_distribution,
+    walsh_averages,
+    walsh_count_at_most,
+    walsh_order_statistic,
+)
 from filter_zoo.comparisons.judging.verdicts import Claim, judge, verdict_table
 
 ALPHA = 0.05
@@ -48,6 +56,38 @@ def test_p_values_are_scipys_exact_wilcoxon_and_the_interval_inverts_the_test(se
         assert (p > 0.1) == inside or np.isclose(theta, [result.low, result.high]).any()
     assert result.low <= result.estimate <= result.high
     assert result.estimate == pytest.approx(float(np.median(walsh_averages(effects))))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_walsh_order_statistics_and_counts_without_forming_the_averages(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    effects = np.sort(rng.standard_t(3, size=int(rng.integers(40, 90))))
+    walsh = walsh_averages(effects)
+    for index in (0, 1, walsh.size // 3, walsh.size // 2, walsh.size - 1):
+        assert walsh_order_statistic(effects, index) == walsh[index]
+    for value in (walsh[5], float(np.median(walsh)), -10.0, 10.0):
+        assert walsh_count_at_most(effects, value) == int(np.sum(walsh <= value))
+
+
+def test_above_the_exact_limit_the_test_is_scipys_normal_approximation() -> None:
+    rng = np.random.default_rng(77)
+    effects = rng.normal(0.05, 1.0, size=EXACT_MAX_PAIRS + 101)
+    for null, alternative in ((0.0, "two-sided"), (0.2, "less"), (-0.1, "greater")):
+        result = shift_interval(effects, null=null, alternative=alternative)
+        expected = stats.wilcoxon(effects - null, method="approx", correction=True, alternative=alternative).pvalue
+        assert result.p_value == pytest.approx(expected, rel=1e-6)
+    # Estimate and limits are the Walsh averages' order statistics the formed array gives.
+    result = shift_interval(effects, confidence=0.95)
+    walsh = walsh_averages(effects)
+    assert result.estimate == float(np.median(walsh))
+    assert result.low in walsh and result.high in walsh
+    assert result.low <= result.estimate <= result.high
+    # The interval still inverts the test, at the normal approximation's own critical count.
+    assert (
+        shift_interval(effects, null=result.low - 1e-9).p_value
+        < 0.05
+        < shift_interval(effects, null=result.low + 1e-9).p_value
+    )
 
 
 def test_direction_matches_the_interval_when_one_run_is_four_times_worse() -> None:
@@ -306,3 +346,38 @@ def test_judge_end_to_end_takes_a_side_on_null_tables_at_rate_alpha(simulations:
     size = _exact_size(15)
     rate = _null_verdict_rate(simulations)
     assert abs(rate - size) < 2 * math.sqrt(size * (1 - size) / simulations)
+
+
+# ---------------------------------------------------------------- large stores: the asymptotic paths
+def test_tangos_variance_is_at_the_restricted_maximum_likelihood() -> None:
+    from scipy.optimize import minimize_scalar
+
+    b, c, n = 30, 45, 400
+    for delta in (-0.06, -0.02, 0.0, 0.03):
+
+        def negative_log_likelihood(p_c: float, delta: float = delta) -> float:
+            p_b = p_c + delta
+            return -(b * math.log(p_b) + c * math.log(p_c) + (n - b - c) * math.log(1 - p_b - p_c))
+
+        low = max(0.0, -delta) + 1e-12
+        best = minimize_scalar(negative_log_likelihood, bounds=(low, (1 - delta) / 2 - 1e-12), method="bounded")
+        p_c = best.x
+        expected = (b - c - n * delta) / math.sqrt(n * (2 * p_c + delta * (1 - delta)))
+        assert tango_statistic(b, c, n, delta) == pytest.approx(expected, rel=1e-4)
+
+
+def test_above_the_exact_limit_the_rate_interval_covers_at_its_level() -> None:
+    # 400 simulated comparisons of 300 pairs at p_b = 0.04, p_c = 0.09: a 95 % interval's coverage has
+    # standard error 0.011, so a correct interval lies above 0.95 - 3 se = 0.917 with probability 0.999.
+    rng = np.random.default_rng(20261222)
+    n, covered = EXACT_MAX_FLAG_PAIRS * 2, 0
+    for _ in range(400):
+        outcome = rng.choice(3, size=n, p=[0.04, 0.09, 0.87])
+        other, baseline = outcome != 1, outcome != 0
+        result = rate_difference(baseline, other, confidence=0.95)
+        covered += result.low <= 0.04 - 0.09 <= result.high
+    assert covered / 400 >= 0.917
+    # With every pair concordant the interval still has width, and the test does not reject.
+    same = np.ones(n, dtype=bool)
+    result = rate_difference(same, same)
+    assert result.low < 0 < result.high and result.p_value == 1.0

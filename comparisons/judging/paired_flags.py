@@ -20,6 +20,12 @@ The maximum over the nuisance parameter is taken on a grid of
 :data:`NUISANCE_POINTS` values, which can only make the p-value a little
 smaller than the exact supremum: the tests pin it against a brute-force
 maximisation.
+
+The exact computation costs O(n^2) outcomes per tail; above
+:data:`EXACT_MAX_PAIRS` pairs (stores of thousands of runs, never a registered
+claim) the interval is Tango's (1998) asymptotic score interval, the same
+McNemar-type statistic standardised by its variance at the restricted maximum
+likelihood (:func:`tango_statistic`), and the test McNemar's normal one.
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ from scipy import special
 NUISANCE_POINTS = 201
 #: Bisection steps per interval limit (resolution 2 / 2^32).
 _BISECTIONS = 32
+#: Most pairs for the exact unconditional computation; above, Tango's score interval.
+EXACT_MAX_PAIRS = 150
 
 
 @functools.lru_cache(maxsize=64)
@@ -82,6 +90,41 @@ def _tail(n: int, b_obs: int, c_obs: int, delta: float, upper: bool) -> float:
         )
     # Terms below exp(-745) underflow to 0: they could not move a tail compared with a level anyway.
     return float(np.exp(log_p).sum(axis=1).max())
+
+
+def tango_statistic(b: int, c: int, n: int, delta: float) -> float:
+    """Tango's score statistic ``(b - c - n delta) / sqrt(n (2 p_c + delta (1 - delta)))`` at ``delta``.
+
+    ``p_c`` is the maximum-likelihood share of "only baseline" pairs under the
+    trinomial model restricted to ``p_b - p_c = delta``: the positive root of
+    ``2 n p^2 - B p - c delta (1 - delta) = 0`` with
+    ``B = b (1 - delta) + c (1 - 3 delta) - 2 (n - b - c) delta`` (Tango 1998, eq. 3).
+    An outcome the restricted model gives no variance (no discordant pairs at
+    ``delta = 0``) has statistic 0.
+    """
+    concordant = n - b - c
+    linear = b * (1 - delta) + c * (1 - 3 * delta) - 2 * concordant * delta
+    p_c = (linear + math.sqrt(max(linear * linear + 8 * n * c * delta * (1 - delta), 0.0))) / (4 * n)
+    p_c = max(p_c, -delta, 0.0)
+    variance = n * (2 * p_c + delta * (1 - delta))
+    numerator = b - c - n * delta
+    if variance <= 0:
+        return 0.0 if numerator == 0 else math.copysign(math.inf, numerator)
+    return numerator / math.sqrt(variance)
+
+
+def _score_limit(b: int, c: int, n: int, critical: float, upper_limit: bool) -> float:
+    """The limit of Tango's interval: where the score statistic crosses ``-critical`` (upper) or ``critical``."""
+    lo, hi = -1.0, 1.0
+    for _ in range(_BISECTIONS * 2):
+        middle = 0.5 * (lo + hi)
+        # The statistic falls as delta rises.
+        statistic = tango_statistic(b, c, n, middle)
+        if upper_limit:
+            lo, hi = (middle, hi) if statistic > -critical else (lo, middle)
+        else:
+            lo, hi = (lo, middle) if statistic < critical else (middle, hi)
+    return lo if upper_limit else hi
 
 
 @dataclass(frozen=True)
@@ -142,6 +185,8 @@ def rate_difference(
     if n == 0:
         return RateDifference(math.nan, -1.0, 1.0, 1.0, 0, 0, 0, alternative, confidence)
     tail = (1.0 - confidence) / (2.0 if alternative == "two-sided" else 1.0)
+    if n > EXACT_MAX_PAIRS:
+        return _asymptotic(b, c, n, tail, confidence, alternative)
 
     def limit(upper_tail: bool) -> float:
         # upper_tail: the lower limit, the smallest delta under which so large a b - c is still plausible.
@@ -164,4 +209,21 @@ def rate_difference(
         p_value = lower_p
     else:
         p_value = min(1.0, 2.0 * min(upper_p, lower_p))
+    return RateDifference((b - c) / n, low, high, p_value, n, b, c, alternative, confidence)
+
+
+def _asymptotic(b: int, c: int, n: int, tail: float, confidence: float, alternative: str) -> RateDifference:
+    """Tango's score interval and McNemar's normal test, for more than :data:`EXACT_MAX_PAIRS` pairs."""
+    from scipy.stats import norm
+
+    critical = float(norm.isf(tail))
+    low = -1.0 if alternative == "less" else _score_limit(b, c, n, critical, upper_limit=False)
+    high = 1.0 if alternative == "greater" else _score_limit(b, c, n, critical, upper_limit=True)
+    z = (b - c) / math.sqrt(b + c) if b + c else 0.0
+    if alternative == "greater":
+        p_value = float(norm.sf(z))
+    elif alternative == "less":
+        p_value = float(norm.cdf(z))
+    else:
+        p_value = float(min(1.0, 2.0 * norm.sf(abs(z))))
     return RateDifference((b - c) / n, low, high, p_value, n, b, c, alternative, confidence)

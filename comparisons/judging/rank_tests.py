@@ -22,6 +22,14 @@ interval and significance can never disagree. The null distribution is exact
 no ties among the ``|d_i - theta_0|``; continuous metrics of stochastic
 filters essentially never tie, and zero effects (two deterministic filters
 giving the same value) count half above and half below.
+
+Above :data:`EXACT_MAX_PAIRS` pairs (stores of thousands of runs, never a
+registered claim, whose designs stop at tens of runs) the null distribution is
+its normal approximation with continuity correction (mean ``n(n+1)/4``,
+variance ``n(n+1)(2n+1)/24``; the exact one costs O(n^3) time), and the Walsh
+averages are never formed: their order statistics and counts come from the
+sorted effects in O(n log n) per query (:func:`walsh_order_statistic`,
+:func:`walsh_count_at_most`), so memory stays O(n).
 """
 
 from __future__ import annotations
@@ -34,6 +42,10 @@ import numpy as np
 
 #: What a one-sided or two-sided interval bounds.
 ALTERNATIVES = ("two-sided", "less", "greater")
+
+#: Most pairs for which the null distribution is exact and the Walsh averages are formed; above, the
+#: normal approximation (its error in a tail probability is below 1e-3 at 200 pairs) and O(n) memory.
+EXACT_MAX_PAIRS = 200
 
 
 @functools.lru_cache(maxsize=256)
@@ -63,8 +75,94 @@ def walsh_averages(effects: np.ndarray) -> np.ndarray:
     return np.sort((effects[upper[0]] + effects[upper[1]]) / 2.0)
 
 
+def _partner_ends(sorted_effects: np.ndarray, value: float) -> np.ndarray:
+    """For each i, one past the last j with ``(d_i + d_j) / 2 <= value`` (n,), in the averages' own rounding.
+
+    ``searchsorted`` on ``2 value - d_i`` finds the boundary up to rounding; it
+    is then moved until it agrees with ``(d_i + d_j) / 2`` as
+    :func:`walsh_averages` computes it (a monotone function of ``d_j``, so
+    the partners form a prefix).
+    """
+    n = sorted_effects.size
+    ends = np.searchsorted(sorted_effects, 2.0 * value - sorted_effects, side="right")
+    while True:
+        grow = (ends < n) & ((sorted_effects + sorted_effects[np.minimum(ends, n - 1)]) / 2.0 <= value)
+        shrink = (ends > 0) & ((sorted_effects + sorted_effects[np.maximum(ends - 1, 0)]) / 2.0 > value)
+        if not (grow.any() or shrink.any()):
+            return ends
+        ends = ends + grow - shrink
+
+
+def walsh_count_at_most(sorted_effects: np.ndarray, value: float) -> int:
+    """Number of Walsh averages ``(d_i + d_j) / 2, i <= j`` at most ``value``, from sorted effects (n,)."""
+    return int(np.maximum(_partner_ends(sorted_effects, value) - np.arange(sorted_effects.size), 0).sum())
+
+
+def _next_walsh_above(sorted_effects: np.ndarray, value: float) -> float:
+    """Smallest Walsh average strictly above ``value`` (inf if none)."""
+    n = sorted_effects.size
+    starts = np.maximum(_partner_ends(sorted_effects, value), np.arange(n))
+    inside = starts < n
+    if not inside.any():
+        return math.inf
+    return float(((sorted_effects[inside] + sorted_effects[starts[inside]]) / 2.0).min())
+
+
+def walsh_order_statistic(sorted_effects: np.ndarray, index: int) -> float:
+    """The ``index``-th smallest (0-based) Walsh average of sorted effects (n,), without forming them.
+
+    Bisection on the value by :func:`walsh_count_at_most` narrows the answer to
+    an interval holding almost no Walsh average, then a step to each next
+    average finds it exactly: O(n log n) per step, O(n) memory.
+    """
+    low = float(sorted_effects[0]) - 1.0  # no Walsh average is at most this
+    high = float(sorted_effects[-1])  # every one is
+    for _ in range(64):
+        middle = 0.5 * (low + high)
+        if not low < middle < high:
+            break
+        if walsh_count_at_most(sorted_effects, middle) >= index + 1:
+            high = middle
+        else:
+            low = middle
+    value = low
+    while True:
+        value = _next_walsh_above(sorted_effects, value)
+        if walsh_count_at_most(sorted_effects, value) >= index + 1:
+            return value
+
+
+def _normal_cdf_of_count(n: int, count: float) -> float:
+    """Normal approximation with continuity correction of ``P(T+ <= count)`` for ``n`` pairs."""
+    mean = n * (n + 1) / 4.0
+    sd = math.sqrt(n * (n + 1) * (2 * n + 1) / 24.0)
+    return float(0.5 * math.erfc(-(count + 0.5 - mean) / (sd * math.sqrt(2.0))))
+
+
+def _lower_tail(n: int, count: float) -> float:
+    """``P(T+ <= count)`` under the null: exact up to :data:`EXACT_MAX_PAIRS` pairs, normal above."""
+    if count < 0:
+        return 0.0
+    if n > EXACT_MAX_PAIRS:
+        return _normal_cdf_of_count(n, count)
+    cumulative = np.cumsum(signed_rank_distribution(n))
+    return float(cumulative[min(int(count), cumulative.size - 1)])
+
+
 def _critical_count(n: int, tail: float) -> int:
     """Largest ``k`` with ``P(T+ <= k) <= tail``, or -1 if even ``P(T+ = 0)`` exceeds it."""
+    if n > EXACT_MAX_PAIRS:
+        from scipy.stats import norm
+
+        mean = n * (n + 1) / 4.0
+        sd = math.sqrt(n * (n + 1) * (2 * n + 1) / 24.0)
+        k = math.floor(mean + sd * float(norm.ppf(tail)) - 0.5)
+        # The floor may sit one count off the approximation's own boundary; settle it exactly.
+        while k >= 0 and _normal_cdf_of_count(n, k) > tail * (1 + 1e-12):
+            k -= 1
+        while _normal_cdf_of_count(n, k + 1) <= tail * (1 + 1e-12):
+            k += 1
+        return max(k, -1)
     cumulative = np.cumsum(signed_rank_distribution(n))
     # A relative slack keeps an exact tie of the tail with the level on the rejecting side.
     below = np.flatnonzero(cumulative <= tail * (1 + 1e-12))
@@ -141,20 +239,34 @@ def shift_interval(
     n = int(effects.size)
     if n == 0:
         return ShiftInterval(math.nan, -math.inf, math.inf, 1.0, null, alternative, confidence, 0)
-    walsh = walsh_averages(effects)
-    total = walsh.size
-    estimate = float(np.median(walsh))
+    total = n * (n + 1) // 2
     alpha = 1.0 - confidence
     k = _critical_count(n, alpha / 2 if alternative == "two-sided" else alpha)
-    low_limit = float(walsh[k]) if k >= 0 else -math.inf
-    high_limit = float(walsh[total - 1 - k]) if k >= 0 else math.inf
+    if n > EXACT_MAX_PAIRS:
+        ordered = np.sort(effects)
+
+        def order_statistic(index: int) -> float:
+            return walsh_order_statistic(ordered, index)
+
+        at_most = walsh_count_at_most(ordered, null)
+        equal = at_most - walsh_count_at_most(ordered, float(np.nextafter(null, -math.inf)))
+        above = float(total - at_most + 0.5 * equal)
+    else:
+        walsh = walsh_averages(effects)
+
+        def order_statistic(index: int) -> float:
+            return float(walsh[index])
+
+        # The count of Walsh averages above the null is T+ for the shifted data; equal ones count half.
+        above = float(np.sum(walsh > null) + 0.5 * np.sum(walsh == null))
+    middle = (total - 1) // 2
+    estimate = order_statistic(middle) if total % 2 else 0.5 * (order_statistic(middle) + order_statistic(middle + 1))
+    low_limit = order_statistic(k) if k >= 0 else -math.inf
+    high_limit = order_statistic(total - 1 - k) if k >= 0 else math.inf
     low = -math.inf if alternative == "less" else low_limit
     high = math.inf if alternative == "greater" else high_limit
-    # The count of Walsh averages above the null is T+ for the shifted data; equal ones count half.
-    above = float(np.sum(walsh > null) + 0.5 * np.sum(walsh == null))
-    cumulative = np.cumsum(signed_rank_distribution(n))
-    lower_tail = float(cumulative[math.floor(above)])  # P(T+ <= observed): evidence the shift is below null
-    upper_tail = float(1.0 - (cumulative[math.ceil(above) - 1] if math.ceil(above) >= 1 else 0.0))
+    lower_tail = _lower_tail(n, math.floor(above))  # P(T+ <= observed): evidence the shift is below null
+    upper_tail = 1.0 - _lower_tail(n, math.ceil(above) - 1)
     if alternative == "less":
         p_value = lower_tail
     elif alternative == "greater":
