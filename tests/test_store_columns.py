@@ -12,7 +12,7 @@ import pytest
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.comparisons.store import directory as store_directory
 from filter_zoo.comparisons.store.columns import ROUNDED_BITS, decode, encode
-from filter_zoo.comparisons.store.files import TRIAL_ARRAYS, dumps
+from filter_zoo.comparisons.store.files import LAYOUT_IN_FILE, TRIAL_ARRAYS, dumps
 from filter_zoo.comparisons.store.index import INDEX_NAME
 from filter_zoo.comparisons.store.tables import drawn_runs
 from filter_zoo.comparisons.sweeps.trials import TrialResult
@@ -98,6 +98,22 @@ def test_the_summary_comes_from_the_table_without_opening_unchanged_trial_files(
     changed = ResultsStore(tmp_path).summary()
     assert changed["position_rmse"].iloc[1] != expected["position_rmse"].iloc[1]
     assert changed["position_rmse"].iloc[[0, 2]].tolist() == expected["position_rmse"].iloc[[0, 2]].tolist()
+
+
+def test_the_table_keeps_no_layout_and_arrays_read_through_it_are_the_files(tmp_path: Path) -> None:
+    store = ResultsStore(tmp_path)
+    original = trial(0)
+    store.save_trial(original)
+    with store.lock():
+        store.write_summary()
+    with np.load(tmp_path / INDEX_NAME) as table:
+        record = json.loads(table["meta"][table["offsets"][0] : table["offsets"][1]].tobytes())
+    assert record["layout"] == LAYOUT_IN_FILE and record["metrics"]
+    fresh = ResultsStore(tmp_path)
+    fresh.summary()  # the metadata now comes from the table's record
+    back = fresh.per_step("tracking", "ekf", 0, ("covs", "true_poses"))
+    np.testing.assert_array_equal(back["true_poses"], original.true_poses)
+    np.testing.assert_allclose(back["covs"], original.covs, rtol=2.0**-ROUNDED_BITS * 1.001, atol=0)
 
 
 def test_a_damaged_summaries_table_is_rebuilt_from_the_trial_files(tmp_path: Path) -> None:

@@ -34,6 +34,7 @@ from filter_zoo.comparisons.store.files import (
     recording_identity_problem,
     recording_seed,
     rewrite_trial,
+    summary_record,
     trial_seed,
     write_bound,
     write_trial,
@@ -234,7 +235,7 @@ class ResultsStore:
         if meta is None:
             meta = read_trial_meta(path)
             if key is not None:
-                self._index.put(path, key, meta, dumps(meta))
+                self._index.put(path, key, meta, dumps(summary_record(meta)))
         scenario, label, run = meta["scenario"], meta["label"], meta["run"]
         if path not in (self.trial_path(scenario, label, run), self.legacy_trial_path(scenario, label, run)):
             raise ValueError(

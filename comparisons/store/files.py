@@ -134,6 +134,16 @@ def read_trial_meta(path: Path) -> dict[str, Any]:
     return meta
 
 
+#: What the summaries table keeps of a layout: that the file has one (the file holds the layout itself,
+#: most of a metadata record's bytes, which only a reader of the arrays needs).
+LAYOUT_IN_FILE = "in-file"
+
+
+def summary_record(meta: dict[str, Any]) -> dict[str, Any]:
+    """``meta`` as the summaries table keeps it: a layout replaced by :data:`LAYOUT_IN_FILE`."""
+    return {**meta, "layout": LAYOUT_IN_FILE} if "layout" in meta else meta
+
+
 def read_trial(path: Path, meta: dict[str, Any]) -> TrialResult:
     """The trial stored in ``path`` with its per-step arrays; ``meta`` is its checked metadata."""
     arrays, diagnostics = read_trial_arrays(path, meta, TRIAL_ARRAYS, diagnostics=True)
@@ -158,7 +168,8 @@ def read_trial_arrays(
     A deflated zip member is decompressed only when it is read, so asking for
     fewer arrays reads less. ``meta`` is the file's checked metadata; its
     ``"layout"`` (absent in files of earlier versions) says how each array is
-    stored (:mod:`~filter_zoo.comparisons.store.columns`).
+    stored (:mod:`~filter_zoo.comparisons.store.columns`); :data:`LAYOUT_IN_FILE`
+    (a summaries-table record) has it read from the file's own metadata.
     """
     layout = meta.get("layout")
 
@@ -171,6 +182,10 @@ def read_trial_arrays(
 
     try:
         with open_npz(path) as data:
+            if layout == LAYOUT_IN_FILE:
+                layout = json.loads(str(data["meta"])).get("layout")
+                if not isinstance(layout, dict):
+                    raise ValueError("its metadata has no layout, but its summaries-table record says it has one")
             arrays = {name: read(data, name) for name in names}
             found = {
                 key[len(_DIAGNOSTIC_PREFIX) :]: read(data, key)
