@@ -19,7 +19,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 #: The families reports group estimators by.
-FAMILIES = ("particle", "gaussian", "other")
+FAMILIES = ("particle", "gaussian", "grid", "other")
+#: What a belief can be held as (the ``representation`` tag).
+REPRESENTATIONS = ("gaussian", "particles", "ensemble", "mixture", "grid", "other")
+#: The representations that can hold a multimodal belief through an update (a uniform prior, a kidnap).
+MULTIMODAL_REPRESENTATIONS = ("particles", "mixture", "grid")
 
 
 @dataclass(frozen=True)
@@ -28,9 +32,10 @@ class EstimatorTags:
 
     Attributes
     ----------
-    family : {"particle", "gaussian", "other"}
-        A weighted particle set, a Gaussian (Kalman-type) belief, or anything
-        else. Default ``"other"``.
+    family : {"particle", "gaussian", "grid", "other"}
+        A weighted particle set, a Gaussian (Kalman-type) belief or a sum of
+        them, a grid of cells (histogram filters), or anything else. Default
+        ``"other"``.
     stochastic : bool or None
         Whether the output depends on the generator given to ``reset``.
         ``None`` (default): not declared, so the kit learns it from behaviour
@@ -47,23 +52,39 @@ class EstimatorTags:
         it is a claim.
     holds_particles : bool
         Whether :attr:`~filter_zoo.estimators.Estimator.particles` returns a
-        weighted set after ``reset``. Default False.
+        weighted set after ``reset`` (particles, ensemble members, a
+        mixture's component means or a grid's cell centres). Default False.
+    representation : {"gaussian", "particles", "ensemble", "mixture", "grid", "other"}
+        What the belief is held as: one Gaussian (Kalman filters), weighted
+        particles, an ensemble, a Gaussian mixture (Gaussian-sum filters), a
+        grid of cells with their probabilities, or something else. Default
+        ``"other"``. :attr:`multimodal` reads it.
     """
 
-    family: Literal["particle", "gaussian", "other"] = "other"
+    family: Literal["particle", "gaussian", "grid", "other"] = "other"
     stochastic: bool | None = None
     uses_measurements: bool = True
     handles_uniform_prior: bool = False
     holds_particles: bool = False
+    representation: Literal["gaussian", "particles", "ensemble", "mixture", "grid", "other"] = "other"
 
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
             raise ValueError(f"EstimatorTags: family must be one of {list(FAMILIES)}, got {self.family!r}")
+        if self.representation not in REPRESENTATIONS:
+            raise ValueError(
+                f"EstimatorTags: representation must be one of {list(REPRESENTATIONS)}, got {self.representation!r}"
+            )
         for name in ("uses_measurements", "handles_uniform_prior", "holds_particles"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"EstimatorTags: {name} must be True or False, got {getattr(self, name)!r}")
         if self.stochastic is not None and not isinstance(self.stochastic, bool):
             raise ValueError(f"EstimatorTags: stochastic must be True, False or None, got {self.stochastic!r}")
 
+    @property
+    def multimodal(self) -> bool:
+        """Whether the representation can hold several modes through an update (particles, a mixture, a grid)."""
+        return self.representation in MULTIMODAL_REPRESENTATIONS
 
-__all__ = ["FAMILIES", "EstimatorTags"]
+
+__all__ = ["FAMILIES", "MULTIMODAL_REPRESENTATIONS", "REPRESENTATIONS", "EstimatorTags"]

@@ -151,7 +151,7 @@ class GaussianEstimator(Estimator):
     @classmethod
     def estimator_tags(cls) -> EstimatorTags:
         """Gaussian family, deterministic unless a subclass draws from the generator."""
-        return EstimatorTags(family="gaussian", stochastic=False)
+        return EstimatorTags(family="gaussian", stochastic=False, representation="gaussian")
 
     # ----------------------------------------------------------- measurement model
     def make_measurement(self) -> GaussianMeasurement:

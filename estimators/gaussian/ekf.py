@@ -70,6 +70,8 @@ class ExtendedKalman(GaussianEstimator):
         self._casts_surfaces = bool(getattr(self.measurement, "casts_surfaces", False))
         # The probes of each update, in one buffer: the measurement model reads them and lets go.
         self._probes = np.empty((2 * len(mean) + 1, len(mean)))
+        # Which beams the last update kept (written by the compiled selection).
+        self._passed = np.zeros(len(self.measurement.variance), dtype=bool)
         self._set_state(mean, cov)
 
     # filterpy's EKF replaces x and P by new arrays at every predict and update and
@@ -106,7 +108,27 @@ class ExtendedKalman(GaussianEstimator):
         self.filter.predict(u=(u, w, dt))
 
     def _select_and_correct(self, readings: np.ndarray) -> tuple[int, ...]:
-        x, P = self.filter.x, self.filter.P
+        counts, packed = self._select_linearised_beams(readings)
+        if counts[-1]:
+            z, h, H, R = unpack_kept_beams(packed, counts[-1], len(self._probes[0]))
+            self._correct_beams(z, h, H, R)
+        return counts
+
+    def _correct_beams(self, z: np.ndarray, h: np.ndarray, H: np.ndarray, R: np.ndarray) -> None:
+        """filterpy's update with the kept beams: readings ``z`` (K,), predictions ``h`` (K,), ``H`` (K, 3), ``R`` (K, K).
+
+        The iterated and invariant EKFs override this; which beams were kept is
+        in ``self._passed`` (B,).
+        """
+        self.filter.update(z, HJacobian=lambda x: H, Hx=lambda x: h, R=R)
+
+    def _select_linearised_beams(self, readings: np.ndarray) -> tuple[tuple[int, ...], np.ndarray]:
+        """The beams an update uses, linearised at the mean: counts in ``COUNT_NAMES`` order and the packed beams.
+
+        Fills ``self._passed``; :func:`~filter_zoo.estimators.gaussian.safety.unpack_kept_beams`
+        unpacks the beams' ``z``, ``h``, ``H`` and ``R``.
+        """
+        x, P = self._state()
         # The linearisation is only trusted where the range is continuous over the
         # belief: probe it at the mean +- sqrt(3) standard deviations along each
         # Cholesky direction (the points an unscented transform would use).
@@ -127,7 +149,7 @@ class ExtendedKalman(GaussianEstimator):
             surface[1] = ~np.asarray(continuous, dtype=bool)
         # Per-beam S_bb = H_b P H_b^T + R_b, the rules of select_beams, and the kept
         # beams' z, h, H and R, in one compiled call.
-        counts, packed = select_linearised_beams(
+        return select_linearised_beams(
             expected,
             H,
             P,
@@ -137,8 +159,5 @@ class ExtendedKalman(GaussianEstimator):
             self._max_range,
             CENSORING_SIGMAS,
             self.gate_threshold,
+            self._passed,
         )
-        if counts[-1]:
-            z, h, H, R = unpack_kept_beams(packed, counts[-1], H.shape[1])
-            self.filter.update(z, HJacobian=lambda x: H, Hx=lambda x: h, R=R)
-        return counts

@@ -172,7 +172,9 @@ class EnsembleKalman(GaussianEstimator):
     @classmethod
     def estimator_tags(cls) -> EstimatorTags:
         """A Gaussian filter that draws its ensemble and perturbations from the generator."""
-        return dataclasses.replace(super().estimator_tags(), stochastic=True, holds_particles=True)
+        return dataclasses.replace(
+            super().estimator_tags(), stochastic=True, holds_particles=True, representation="ensemble"
+        )
 
     # ----------------------------------------------------------- state
     def _initialise(self, mean: np.ndarray, cov: np.ndarray) -> None:

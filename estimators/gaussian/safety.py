@@ -187,10 +187,14 @@ def select_linearised_beams(
     max_range: float,
     censoring_sigmas: float,
     gate: float,
+    passed: np.ndarray,
 ) -> tuple[tuple[int, int, int, int, int], np.ndarray]:
     """The EKF's beam selection: :func:`linearised_moments`, then :func:`select_beams`, then :func:`kept_beams`.
 
-    Parameters are those of the three (``expected`` is the prediction).
+    Parameters are those of the three (``expected`` is the prediction);
+    ``passed`` (B,), bool, receives the beams the update uses (an output
+    buffer, as in :func:`select_beams`: the iterated and invariant EKFs read
+    which beams were kept).
 
     Returns
     -------
@@ -201,7 +205,6 @@ def select_linearised_beams(
         beams the update uses (:func:`unpack_kept_beams`).
     """
     variance, discontinuous = linearised_moments(expected, H, P, noise, surface)
-    passed = np.empty(readings.shape[0], dtype=np.bool_)
     counts = select_beams(expected, variance, discontinuous, readings, max_range, censoring_sigmas, gate, passed)
     return counts, kept_beams(passed, readings, expected, H, noise)
 

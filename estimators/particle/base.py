@@ -136,7 +136,13 @@ class ParticleEstimator(Estimator):
     @classmethod
     def estimator_tags(cls) -> EstimatorTags:
         """Particle family: stochastic, holds a weighted set, localises from a uniform prior."""
-        return EstimatorTags(family="particle", stochastic=True, handles_uniform_prior=True, holds_particles=True)
+        return EstimatorTags(
+            family="particle",
+            stochastic=True,
+            handles_uniform_prior=True,
+            holds_particles=True,
+            representation="particles",
+        )
 
     def _likelihood_model(self) -> MeasurementModel:
         """The measurement model scans are scored with (default: the model's own)."""
