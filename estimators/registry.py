@@ -236,6 +236,7 @@ _BUILT_INS = {
     "pf": "filter_zoo.estimators.particle.sir:ParticleFilter",
     "amcl": "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
     "ekf": "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
+    "iekf": "filter_zoo.estimators.gaussian.iekf:IteratedExtendedKalman",
     "ukf": "filter_zoo.estimators.gaussian.ukf:UnscentedKalman",
     "ckf": "filter_zoo.estimators.gaussian.ckf:CubatureKalman",
     "enkf": "filter_zoo.estimators.gaussian.enkf:EnsembleKalman",

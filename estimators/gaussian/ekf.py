@@ -114,6 +114,11 @@ class ExtendedKalman(GaussianEstimator):
             self._correct_beams(z, h, H, R)
         return counts
 
+    @property
+    def kept_beams(self) -> np.ndarray:
+        """Which scored beams the last update used, shape (B',), bool (a copy; all False before any update)."""
+        return self._passed.copy()
+
     def _correct_beams(self, z: np.ndarray, h: np.ndarray, H: np.ndarray, R: np.ndarray) -> None:
         """filterpy's update with the kept beams: readings ``z`` (K,), predictions ``h`` (K,), ``H`` (K, 3), ``R`` (K, K).
 
