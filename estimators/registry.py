@@ -237,6 +237,7 @@ _BUILT_INS = {
     "amcl": "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
     "ekf": "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
     "iekf": "filter_zoo.estimators.gaussian.iekf:IteratedExtendedKalman",
+    "inekf": "filter_zoo.estimators.gaussian.inekf:InvariantExtendedKalman",
     "ukf": "filter_zoo.estimators.gaussian.ukf:UnscentedKalman",
     "ckf": "filter_zoo.estimators.gaussian.ckf:CubatureKalman",
     "enkf": "filter_zoo.estimators.gaussian.enkf:EnsembleKalman",
