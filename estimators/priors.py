@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,3 +77,32 @@ class UniformPrior:
 
 
 Prior = GaussianPrior | UniformPrior
+
+
+def lattice_axis(low: float, high: float, spacing: float) -> np.ndarray:
+    """Centres (M,) of ``M = ceil((high - low) / spacing)`` cells of width ``spacing`` centred on ``[low, high]``.
+
+    The cells cover the interval and overhang it equally on both sides.
+    """
+    count = max(1, math.ceil((high - low) / spacing - 1e-9))
+    start = 0.5 * (low + high) - 0.5 * count * spacing
+    return start + spacing * (np.arange(count) + 0.5)
+
+
+def heading_axis(count: int) -> np.ndarray:
+    """Centres (count,) of ``count`` equal heading cells covering (-pi, pi], the first starting at -pi."""
+    width = 2 * math.pi / count
+    return -math.pi + width * (np.arange(count) + 0.5)
+
+
+def free_space_lattice(arena: Map, spacing: float, headings: int) -> np.ndarray:
+    """The valid cell centres (N, 3) of a lattice over ``arena``: ``spacing`` (m) in x and y, ``headings`` cells.
+
+    Positions from :func:`lattice_axis` over ``arena.bounds``, headings from
+    :func:`heading_axis`; a centre is kept if ``arena.is_valid`` holds there.
+    Rows run over x, then y, then heading (C order of an (x, y, heading) grid).
+    """
+    x_min, x_max, y_min, y_max = arena.bounds
+    xs, ys = lattice_axis(x_min, x_max, spacing), lattice_axis(y_min, y_max, spacing)
+    grid = np.stack(np.meshgrid(xs, ys, heading_axis(headings), indexing="ij"), axis=-1).reshape(-1, 3)
+    return grid[np.asarray(arena.is_valid(grid), dtype=bool)]

@@ -234,10 +234,12 @@ def available() -> dict[str, str]:
 _BUILT_INS = {
     "pf-seed": "filter_zoo.estimators.particle.assignment:AssignmentParticleFilter",
     "pf": "filter_zoo.estimators.particle.sir:ParticleFilter",
+    "rpf": "filter_zoo.estimators.particle.rpf:RegularisedParticleFilter",
     "amcl": "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
     "ekf": "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
     "iekf": "filter_zoo.estimators.gaussian.iekf:IteratedExtendedKalman",
     "inekf": "filter_zoo.estimators.gaussian.inekf:InvariantExtendedKalman",
+    "gsf": "filter_zoo.estimators.gaussian.gsf:GaussianSumFilter",
     "ukf": "filter_zoo.estimators.gaussian.ukf:UnscentedKalman",
     "ckf": "filter_zoo.estimators.gaussian.ckf:CubatureKalman",
     "enkf": "filter_zoo.estimators.gaussian.enkf:EnsembleKalman",

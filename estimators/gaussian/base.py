@@ -62,6 +62,8 @@ silhouette, see :meth:`~filter_zoo.estimators.gaussian.measurement.RangeMeasurem
 from __future__ import annotations
 
 import abc
+import copy
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -210,6 +212,22 @@ class GaussianEstimator(Estimator):
         mean = np.array(mean, dtype=float)
         mean[2] = wrap_angle(mean[2])
         self._initialise(mean, symmetrise(np.array(cov, dtype=float)))
+
+    def spawn(self, mean: np.ndarray, cov: np.ndarray) -> GaussianEstimator:
+        """A copy of this reset filter started at ``N(mean, cov)`` (mean (3,), cov (3, 3)), with fresh counters.
+
+        It shares this filter's measurement model and map constraints, which
+        reset builds and a bank of filters (the Gaussian sum) would otherwise
+        build once per member.
+        """
+        self._require_reset()
+        member = copy.copy(self)
+        member.counters = Counter({name: 0 for name in _COUNTERS})
+        member.counters["truncation_unavailable"] = self.counters["truncation_unavailable"]
+        mean = np.array(mean, dtype=float)
+        mean[2] = wrap_angle(mean[2])
+        member._initialise(mean, symmetrise(np.array(cov, dtype=float)))
+        return member
 
     def _predict(self, u: float, w: float, dt: float) -> None:
         snapshot = self._snapshot()
