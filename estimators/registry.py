@@ -236,6 +236,7 @@ _BUILT_INS = {
     "pf": "filter_zoo.estimators.particle.sir:ParticleFilter",
     "rpf": "filter_zoo.estimators.particle.rpf:RegularisedParticleFilter",
     "amcl": "filter_zoo.estimators.particle.amcl:AdaptiveMonteCarloLocalization",
+    "grid": "filter_zoo.estimators.grid.histogram:GridLocalisation",
     "ekf": "filter_zoo.estimators.gaussian.ekf:ExtendedKalman",
     "iekf": "filter_zoo.estimators.gaussian.iekf:IteratedExtendedKalman",
     "inekf": "filter_zoo.estimators.gaussian.inekf:InvariantExtendedKalman",

@@ -32,14 +32,13 @@ filters with a plain linear Kalman filter).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from filter_zoo.estimators.models.measurement import GaussianMeasurement
-from filter_zoo.estimators.models.model import Model
+from filter_zoo.estimators.models.model import Model, noise_variance
 from filter_zoo.world.maps.arena import Arena
 from filter_zoo.world.maps.protocol import DifferentiableMap
 from filter_zoo.world.maps.raycast import cast_kernel
@@ -53,28 +52,6 @@ def expected_and_continuity(
     if both is not None:
         return both(states, corners_continuous)
     return measurement.expected(states), np.ones(len(measurement.variance), dtype=bool)
-
-
-def noise_variance(model: Model) -> float:
-    """The range variance a Gaussian filter assumes for the model's rangefinder noise (m^2).
-
-    The noise model's ``gaussian_variance``
-    (:class:`~filter_zoo.world.sensors.noise.RangeNoise`: its variance, or
-    for a Student-t with ``dof <= 2``, which has none, the t's scale squared),
-    else, for a noise object that does not subclass it, its ``variance``.
-
-    Raises
-    ------
-    ValueError
-        If that variance is missing, infinite or not positive.
-    """
-    noise = getattr(model.measurement_model, "noise", model.rangefinder.noise)
-    variance = getattr(noise, "gaussian_variance", getattr(noise, "variance", None))
-    if variance is None or not math.isfinite(variance) or variance <= 0:
-        raise ValueError(
-            f"model.rangefinder.noise must have a finite positive variance for a Gaussian filter, got {noise!r}"
-        )
-    return float(variance)
 
 
 class RangeMeasurement:

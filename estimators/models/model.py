@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -102,3 +103,25 @@ class Model:
         noise-free sensor would read), whatever the measurement model scores.
         """
         return self.rangefinder.expected(self.arena, poses)
+
+
+def noise_variance(model: Model) -> float:
+    """The range variance a Gaussian filter (or a grid filter's resolution rule) assumes for the model's range noise (m^2).
+
+    The noise model's ``gaussian_variance``
+    (:class:`~filter_zoo.world.sensors.noise.RangeNoise`: its variance, or
+    for a Student-t with ``dof <= 2``, which has none, the t's scale squared),
+    else, for a noise object that does not subclass it, its ``variance``.
+
+    Raises
+    ------
+    ValueError
+        If that variance is missing, infinite or not positive.
+    """
+    noise = getattr(model.measurement_model, "noise", model.rangefinder.noise)
+    variance = getattr(noise, "gaussian_variance", getattr(noise, "variance", None))
+    if variance is None or not math.isfinite(variance) or variance <= 0:
+        raise ValueError(
+            f"model.rangefinder.noise must have a finite positive variance for a Gaussian filter, got {noise!r}"
+        )
+    return float(variance)

@@ -1,0 +1,1 @@
+"""The grid family: histogram (grid) localisation on a pose lattice."""
