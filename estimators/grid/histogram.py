@@ -32,9 +32,9 @@ noise as a convolution: each slice blurred along x and y by the diagonal of
 ``Q_k = G_k M G_k^T`` at ``theta_k`` (the correlation of the two is not
 represented) less the variance the fractional shift already added,
 ``f (1 - f)`` cells^2, and the whole lattice blurred along the heading by
-``Q_theta``. A narrow lattice moves along with the mean displacement (so only
-the slices' differences are shifted) and turns with the heading change; the
-global lattice stays on the map.
+``Q_theta``. A window moves along with the mean displacement (so only the slices'
+differences are shifted); a lattice at the global resolution stays aligned
+with the global cells; both turn with the heading change.
 
 Measurement (``update``): every cell holding at least ``significant`` times
 the heaviest cell's mass is scored with the model's own scan likelihood at
@@ -226,17 +226,8 @@ class GridLocalisation(Estimator):
         self._set_lattice(self._global, self._free(self._global.centres()).astype(float).reshape(self._global.shape))
         self._normalise()
 
-    def _covers_map(self, lattice: Lattice) -> bool:
-        """Whether ``lattice``'s box covers the map's bounds (the global lattice does, and stays put)."""
-        x_min, x_max, y_min, y_max = self.model.arena.bounds
-        return (
-            lattice.x0 <= x_min
-            and lattice.x0 + lattice.nx * lattice.dx >= x_max
-            and lattice.y0 <= y_min
-            and lattice.y0 + lattice.ny * lattice.dy >= y_max
-        )
-
     def _normalise(self) -> bool:
+        """Scale the masses to sum to one; False (nothing changed) if they sum to zero or are not finite."""
         total = float(self.mass.sum())
         if not (math.isfinite(total) and total > 0.0):
             return False
@@ -251,7 +242,8 @@ class GridLocalisation(Estimator):
         moved = np.asarray(motion.propagate(starts, u, w, dt), dtype=float)
         turn = float(np.mean(wrap_angle(moved[:, 2] - starts[:, 2])))
         headings = self.mass.sum(axis=(0, 1))
-        follows = not self._covers_map(lattice)  # a lattice over part of the map moves with the belief
+        # A window moves with the belief; a lattice at the global resolution stays aligned with the global cells.
+        follows = lattice.dx < self._global.dx
         box_x = float(headings @ moved[:, 0]) if follows else 0.0
         box_y = float(headings @ moved[:, 1]) if follows else 0.0
         shift_x = (moved[:, 0] - box_x) / lattice.dx

@@ -198,20 +198,23 @@ def _blur_axis(line: np.ndarray, kernel: np.ndarray, radius: int, out: np.ndarra
 
 @numba.njit(cache=True, nogil=True)
 def variance_kernel(variance: float) -> np.ndarray:
-    """A symmetric discrete kernel with unit mass and the given variance (cells^2).
+    """A symmetric, non-negative discrete kernel of unit mass and exactly the given variance (cells^2).
 
-    ``(v / 2, 1 - v, v / 2)`` for ``v <= 0.5`` (exact variance, non-negative);
-    above, a sampled Gaussian out to 4 standard deviations, normalised.
+    ``(v / 2, 1 - v, v / 2)`` for ``v <= 0.5``; above, the convolution of
+    ``n = ceil(2 v)`` such kernels of variance ``v / n`` each (variances add;
+    it tends to the sampled Gaussian).
     """
-    if variance <= 0.5:
-        return np.array([0.5 * variance, 1.0 - variance, 0.5 * variance])
-    sigma = math.sqrt(variance)
-    radius = int(math.ceil(4.0 * sigma))
-    kernel = np.empty(2 * radius + 1)
-    for i in range(2 * radius + 1):
-        offset = i - radius
-        kernel[i] = math.exp(-0.5 * offset * offset / variance)
-    return kernel / kernel.sum()
+    steps = max(1, int(math.ceil(2.0 * variance)))
+    part = variance / steps
+    kernel = np.ones(1)
+    for _ in range(steps):
+        wider = np.zeros(kernel.shape[0] + 2)
+        for i in range(kernel.shape[0]):
+            wider[i] += 0.5 * part * kernel[i]
+            wider[i + 1] += (1.0 - part) * kernel[i]
+            wider[i + 2] += 0.5 * part * kernel[i]
+        kernel = wider
+    return kernel
 
 
 @numba.njit(cache=True, nogil=True)
