@@ -11,6 +11,15 @@ bandwidth for the ``N`` particles kept
 then a draw from a kernel density estimate of the weighted set instead of a
 set of copies, so it keeps as many distinct poses as particles and its
 spread does not collapse below the posterior's.
+
+The default ``bandwidth_scale = 0.6``: ``h_opt`` minimises the integrated
+squared error of a density estimate from ``N`` independent draws of a
+Gaussian, which a filter's resampled set is not, and each jitter adds
+``h^2 S / (n + 4)`` of covariance (Epanechnikov kernel); repeated at every
+resampling, ``h_opt`` itself left the filter under-confident on
+``tracking`` (median run-averaged NEES 2.4-2.5 for 3 dof), 0.6 ``h_opt``
+about 2.9-3.1. The scale was chosen on root seeds 7, 8 and 9 (30 runs each,
+scales 0.3-1.0); the README's figures are on other seeds.
 """
 
 from __future__ import annotations
@@ -40,8 +49,8 @@ class RegularisedParticleFilter(ParticleFilter):
     )
     bandwidth_scale: float = param(
         Interval(float, 0.0, None),
-        default=1.0,
-        doc="Multiplies the optimal bandwidth h_opt(N); 0 is pf.",
+        default=0.6,
+        doc="Multiplies the optimal bandwidth h_opt(N); 1 is Musso et al.'s bandwidth, 0 is pf.",
     )
 
     def bandwidth(self, count: int) -> float:
