@@ -119,7 +119,7 @@ def write_animation(
     subset_rng = np.random.default_rng(seed)
     for ax in (left, right):
         draw_arena(ax, recording.arena)
-    left.set_title(f"{particle_label}: particle cloud")
+    left.set_title(f"{particle_label}: weighted set")
     right.set_title("Gaussian filters: 95 % ellipses")
     particle_colour = palette.colour(particle_label)
     cloud = left.scatter([], [], s=4, color=particle_colour, label="particles")

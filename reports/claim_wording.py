@@ -117,6 +117,52 @@ def verdict_line(finding: Finding) -> str:
     return "; ".join(parts) + "."
 
 
+def _points(finding: Finding) -> str:
+    """``"gsf - pf = -5 points [-20, 10]"``: a success reading's paired difference with its interval."""
+    assert finding.accuracy is not None
+    result, claim = finding.accuracy.result, finding.reading.claim
+    return (
+        f"{claim.other} - {claim.baseline} = {format_number(result.effect * 100)} points "
+        f"[{format_number(result.low * 100)}, {format_number(result.high * 100)}], {result.n} runs"
+    )
+
+
+def claim_becomes(topic: str, found: list[Finding]) -> str:
+    """What the assignment's claim of ``topic`` becomes in the light of its readings (``""`` where nothing is added).
+
+    For the uniform-prior claim: the best-practice reading (``pf`` against a
+    single EKF) and the Gaussian-sum reading (``pf`` against a bank of EKFs)
+    together say whether the claim is about Kalman filters or about a single
+    Gaussian.
+    """
+    if topic != "uniform-prior":
+        return ""
+    readings = {finding.key: finding for finding in found}
+    single, summed = readings.get("uniform-prior/best-practice"), readings.get("uniform-prior/gaussian-sum")
+    if single is None or summed is None or "not tested" in (single.verdict, summed.verdict):
+        return ""
+    if single.verdict != "agrees":
+        return (
+            f"A single EKF is not shown to localise less often than the particle filter here ({_points(single)}), "
+            "so the claim is not supported for a single Kalman filter either."
+        )
+    if summed.verdict == "agrees":
+        return (
+            "The claim stands for a Gaussian sum too: the particle filter still localises more often than a bank of "
+            f"EKFs started over the free space ({_points(summed)})."
+        )
+    if summed.verdict == "contradicts":
+        return (
+            "The claim becomes: a uniform prior hurts a single Kalman filter, not Kalman filters. A Gaussian sum of "
+            f"EKFs started over the free space localises more often than the particle filter ({_points(summed)})."
+        )
+    return (
+        "The claim becomes: a uniform prior hurts a single Kalman filter. A Gaussian sum of EKFs started over the "
+        f"free space is not shown to localise less often than the particle filter ({_points(summed)}; "
+        f"{summed.reason or 'undecided'})."
+    )
+
+
 def question(topic: str) -> str:
     """The registered claim of ``topic`` in the assignment's words."""
     return next(claim.question for claim in registry.REGISTRY if claim.topic == topic)

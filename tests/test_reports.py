@@ -281,7 +281,10 @@ def test_sweep_plan_defaults_and_overrides():
     from filter_zoo.comparisons.sweeps import plan as cli
 
     plan = cli.sweep_plan(None, None, None, quick=False)
-    (main_scenarios, main_estimators), (frontier_scenarios, frontier_estimators), twin, world = plan.passes
+    (main_scenarios, main_estimators), multimodal, (frontier_scenarios, frontier_estimators), twin, world = plan.passes
+    # The grid and the Gaussian sum where multimodality matters: the uniform prior and the kidnap.
+    assert multimodal == (("global", "kidnapped"), "grid,gsf")
+    assert {"rpf", "iekf", "inekf"} <= set(main_estimators.split(","))
     assert twin == ((cli.TWIN_SCENARIO,), ",".join(cli.TWIN_ESTIMATORS))
     assert main_scenarios == cli.DEFAULT_SCENARIOS and plan.runs == cli.DEFAULT_RUNS and plan.duration is None
     assert "ekf" in main_estimators.split(",") and "ekf:truncate=False" in main_estimators.split(",")
@@ -294,7 +297,8 @@ def test_sweep_plan_defaults_and_overrides():
     # Explicit estimators run exactly as given, and a scenario list without the frontier scenario has no frontier.
     chosen = cli.sweep_plan("global,tracking", "ekf", 3, quick=False)
     assert chosen.passes == [(("global", "tracking"), "ekf")] and chosen.runs == 3
-    assert len(cli.sweep_plan("global", None, None, quick=False).passes) == 1
+    assert cli.sweep_plan("global", None, None, quick=False).passes[1:] == [(("global",), "grid,gsf")]
+    assert len(cli.sweep_plan("tracking", None, None, quick=False).passes) == 2  # the frontier only
     with pytest.raises(ValueError, match="empty"):
         cli.sweep_plan("global,,tracking", None, None, quick=False)
 

@@ -3,7 +3,7 @@
 Each table has 20 paired runs of every estimator with 5 % log-normal
 run-to-run noise. With 20 pairs all of one sign the exact signed-rank
 p-value is 2 / 2^20 ~ 2e-6, far below the report's per-test level
-(0.05 / (13 tests x 2 looks) = 0.0019), so the effects built in below (RMSE
+(0.05 / (14 tests x 2 looks) = 0.0018), so the effects built in below (RMSE
 factors of 1.6 or more, 100-point differences in success) are decided with
 probability 1, and equal estimators (the same values up to independent noise)
 stay inside any equivalence margin of 10 %.
@@ -25,7 +25,7 @@ from filter_zoo.comparisons.judging.verdicts import judge
 from filter_zoo.comparisons.store.catalogue import catalogue, spec_params
 
 RUNS = 20
-FAMILY = {"ekf": "gaussian", "ekf[truncate=False]": "gaussian"}
+FAMILY = {"ekf": "gaussian", "ekf[truncate=False]": "gaussian", "gsf": "gaussian"}
 
 
 def _rows(scenario, label, rng, *, rmse, cost=1e-3, lost=False, runs=RUNS):
@@ -63,6 +63,7 @@ def _table(*, kalman_rmse=0.02, seed=0):
     rows += _rows("global", "ekf", rng, rmse=1.0, lost=True)
     rows += _rows("global", "pf", rng, rmse=0.1, lost=False)
     rows += _rows("global", "pf-seed", rng, rmse=0.1, lost=False)
+    rows += _rows("global", "gsf", rng, rmse=0.1, lost=False)
     return pd.DataFrame(rows)
 
 
@@ -85,6 +86,7 @@ def test_every_registered_reading_is_judged_with_the_test_it_declares():
         "non-gaussian/best-practice": "agrees",
         "uniform-prior/as-stated": "agrees",
         "uniform-prior/best-practice": "agrees",
+        "uniform-prior/gaussian-sum": "undecided",  # the sum localises as often as pf: no difference to find
     }
 
 
@@ -182,3 +184,32 @@ def test_spec_params_reads_canonical_specs():
 def test_catalogue_reads_families_from_the_trial_table():
     stored = catalogue({"estimators": {}}, _table())
     assert stored["ekf[truncate=False]"].family == "gaussian" and stored["pf"].family == "particle"
+
+
+def _with_global(table: pd.DataFrame, *, pf_lost, gsf_lost) -> pd.DataFrame:
+    rng = np.random.default_rng(7)
+    kept = table[~((table["scenario"] == "global") & table["estimator"].isin(["pf", "gsf"]))]
+    rows = list(_rows("global", "pf", rng, rmse=0.1, lost=pf_lost)) + list(
+        _rows("global", "gsf", rng, rmse=0.1, lost=gsf_lost)
+    )
+    return pd.concat([kept, pd.DataFrame(rows)], ignore_index=True)
+
+
+@pytest.mark.parametrize(
+    ("pf_lost", "gsf_lost", "verdict", "words"),
+    [
+        (False, False, "undecided", "is not shown to localise less often than the particle filter"),
+        (False, True, "agrees", "The claim stands for a Gaussian sum too"),
+        (np.arange(RUNS) % 2 == 0, False, "contradicts", "hurts a single Kalman filter, not Kalman filters"),
+    ],
+    ids=["as-often", "sum-always-lost", "sum-better"],
+)
+def test_the_gaussian_sum_reading_says_what_the_uniform_prior_claim_becomes(pf_lost, gsf_lost, verdict, words):
+    from filter_zoo.reports.claim_wording import claim_becomes
+
+    found = findings(_with_global(_table(), pf_lost=pf_lost, gsf_lost=gsf_lost))
+    by_key = {finding.key: finding for finding in found}
+    assert by_key["uniform-prior/best-practice"].verdict == "agrees"  # pf against a single EKF, always lost
+    assert by_key["uniform-prior/gaussian-sum"].verdict == verdict
+    assert words in claim_becomes("uniform-prior", [f for f in found if f.topic == "uniform-prior"])
+    assert claim_becomes("accuracy", [f for f in found if f.topic == "accuracy"]) == ""

@@ -23,6 +23,15 @@ is chosen from the data: the pairs are
 * **best practice**: the package's SIR filter ``pf`` (at its defaults), the
   particle family's declared representative, against the same ``ekf``.
 
+The uniform-prior claim has a third reading, *does a Gaussian sum fix it?*:
+the Gaussian-sum filter ``gsf`` (a bank of EKFs started over the free space,
+the standard answer to "a Kalman filter cannot represent a uniform prior")
+against ``pf`` on ``global``, superiority of ``pf``'s success rate. It
+**agrees** with the claim if ``pf`` still localises more often (a uniform
+prior hurts even a sum of Kalman filters), **contradicts** it if the sum
+localises more often, and is undecided when the runs cannot tell them apart
+(the page then says what difference they could have detected).
+
 The one estimator fixed after data is the cost claim's best-practice particle
 filter: ``pf`` at the particle count where it is as accurate as the EKF,
 interpolated on the frontier of the first runs and then *checked* by an
@@ -45,7 +54,9 @@ The tests (:mod:`filter_zoo.comparisons.judging.verdicts`):
   is tested (superiority: the ratio falls). A particle filter that is simply
   better everywhere does not pass it;
 * uniform prior: paired success on ``global``, the exact unconditional test
-  and interval of the difference of success rates (superiority);
+  and interval of the difference of success rates (superiority; for the
+  Gaussian sum planned on a 15-point difference with per-run spread 0.35,
+  which the cap of :data:`MAX_RUNS` runs limits);
 * cost: at equal accuracy. Both parts must hold (an intersection-union
   test): the accuracy part decides whether the two are equally accurate
   (equivalence within the margin), and the cost part is the ratio of
@@ -88,6 +99,7 @@ KALMAN = "ekf"
 UNTRUNCATED = "ekf[truncate=False]"
 AS_STATED = "pf-seed"
 BEST_PRACTICE = "pf"
+GAUSSIAN_SUM = "gsf"
 
 
 @dataclass(frozen=True)
@@ -206,6 +218,12 @@ def _uniform_prior(key: str, reading: str, particle: str) -> Reading:
     return Reading(key, reading, Claim(key, "global", KALMAN, particle, "success", "greater"), Planning(0.5, 0.6))
 
 
+def _gaussian_sum(key: str, reading: str) -> Reading:
+    # Does the particle filter still localise more often than a bank of EKFs started over the free space?
+    claim = Claim(key, "global", GAUSSIAN_SUM, BEST_PRACTICE, "success", "greater")
+    return Reading(key, reading, claim, Planning(0.15, 0.35))
+
+
 #: The frontier's particle filter: its label carries the count chosen after the first runs.
 FRONTIER_PLACEHOLDER = "pf[particle_count=?]"
 
@@ -264,6 +282,7 @@ REGISTRY: tuple[RegisteredClaim, ...] = (
         (
             _uniform_prior("uniform-prior/as-stated", "as stated", AS_STATED),
             _uniform_prior("uniform-prior/best-practice", "best practice", BEST_PRACTICE),
+            _gaussian_sum("uniform-prior/gaussian-sum", "does a Gaussian sum fix it?"),
         ),
     ),
 )

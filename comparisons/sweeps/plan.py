@@ -18,8 +18,26 @@ DEFAULT_OUT = "filter-zoo-report"
 DEFAULT_SEED = 2026
 #: Scenarios of the default sweep: every part (i) question needs one of them.
 DEFAULT_SCENARIOS = ("tracking", "global", "kidnapped", "heavy-tailed", "near-cylinder", "wide-belief")
-#: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question).
-DEFAULT_ESTIMATORS = ("pf-seed", "pf", "amcl", "ekf", "ekf:truncate=False", "ukf", "ckf", "enkf")
+#: Estimators of the default sweep (``ekf:truncate=False`` answers the truncation question): the particle
+#: filters (``rpf`` regularised), the EKF and its iterated and invariant forms, the sigma-point and ensemble filters.
+DEFAULT_ESTIMATORS = (
+    "pf-seed",
+    "pf",
+    "rpf",
+    "amcl",
+    "ekf",
+    "ekf:truncate=False",
+    "iekf",
+    "inekf",
+    "ukf",
+    "ckf",
+    "enkf",
+)
+#: The estimators whose belief holds several modes by construction (a grid, a Gaussian sum), run where
+#: multimodality matters: a uniform prior and a kidnap. Elsewhere the Gaussian sum is the EKF and the grid's
+#: window costs three times a pf step for the EKF's question.
+MULTIMODAL_SCENARIOS = ("global", "kidnapped")
+MULTIMODAL_ESTIMATORS = ("grid", "gsf")
 #: Extra particle counts run on :data:`FRONTIER_SCENARIO` only, for the cost-accuracy frontier
 #: (``pf``'s default of 2000 particles is in the main pass). 200-2000 were measured to bracket the Kalman
 #: filters' accuracy on ``tracking``; 50 extends the frontier below, where a faster particle filter may
@@ -80,7 +98,9 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
     """The passes of the sweep for the given ``--scenarios``, ``--estimators``, ``--runs`` and ``--quick``.
 
     Without ``--estimators`` the default (or quick) estimator set runs on every
-    scenario, plus particle filters at :data:`FRONTIER_COUNTS` particles on the
+    scenario, plus (not with ``--quick``) :data:`MULTIMODAL_ESTIMATORS` on those
+    of :data:`MULTIMODAL_SCENARIOS` among them, particle filters at
+    :data:`FRONTIER_COUNTS` particles on the
     frontier scenario when it is among the scenarios, the non-Gaussian claim's
     control :data:`TWIN_SCENARIO` beside :data:`TWIN_BASE`, and (the default
     report only) :data:`WORLD_ESTIMATORS` on :data:`WORLD_SCENARIO`. With
@@ -98,6 +118,9 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
     if estimators_text:
         return SweepPlan([(names, estimators_text)], runs, duration)
     passes = [(names, ",".join(available_estimators(QUICK_ESTIMATORS if quick else DEFAULT_ESTIMATORS)))]
+    multimodal = tuple(name for name in MULTIMODAL_SCENARIOS if name in names)
+    if multimodal and not quick:
+        passes.append((multimodal, ",".join(available_estimators(MULTIMODAL_ESTIMATORS))))
     frontier = QUICK_FRONTIER_COUNTS if quick else FRONTIER_COUNTS
     if FRONTIER_SCENARIO in names and frontier:
         passes.append(((FRONTIER_SCENARIO,), ",".join(f"pf:particle_count={count}" for count in frontier)))

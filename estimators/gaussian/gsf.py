@@ -36,6 +36,12 @@ Pruning and merging, after each update, in this order:
    its moment-matched mean and covariance (Salmond 1990);
 3. at most ``max_components`` are kept, the heaviest (then renormalised).
 
+The defaults (0.5 m, 8 headings: about 500 components on the 4 m arena;
+``prune_weight`` 1e-9) were chosen on root seeds 11, 12 and 13 of
+``filter-zoo run global`` (20 runs each): pruning at 1e-4 of the heaviest
+lost 3 of 20 runs on seed 12 (the right component was dropped while a
+mirror-image pose still explained the scans), 1e-9 none of those three.
+
 Estimate: the mixture's mean and covariance (heading by the circular mean,
 ``P = sum_i w_i (P_i + d_i d_i^T)`` with ``d_i = m_i - m`` wrapped); with one
 component, that component's own estimate.
@@ -97,7 +103,7 @@ class GaussianSumFilter(Estimator):
     headings: int = param(Interval(int, 1, 360), default=8, doc="Heading cells of that lattice.")
     prune_weight: float = param(
         Interval(float, 0.0, 1.0, closed="left"),
-        default=1e-4,
+        default=1e-9,
         doc="After each update, drop components lighter than this fraction of the heaviest.",
     )
     merge_distance: float = param(

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pandas as pd
 
+from filter_zoo.comparisons.judging.findings import by_topic
 from filter_zoo.comparisons.measures.cost_split import PARTS, load_cost_split
-from filter_zoo.reports.claim_wording import question, registration, verdict_line
+from filter_zoo.reports.claim_wording import claim_becomes, question, registration, verdict_line
 from filter_zoo.reports.formatting import table_from_frame
 from filter_zoo.reports.page import Block, Cell, Column, Paragraph, Row, Section, Table
 from filter_zoo.reports.report_data import ReportData
@@ -18,7 +19,8 @@ ORDER = 80
 INTRO = (
     "The assignment's part (i) argues that Kalman filters are cheaper, at least as accurate, that truncating the "
     "Gaussian avoids the particle filter's problems near obstacles, that a particle filter can exploit non-Gaussian "
-    "noise, and that a uniform prior hurts Kalman filters. Each claim was registered in code before any data: the "
+    "noise, and that a uniform prior hurts Kalman filters (tested against a single EKF and against a Gaussian sum of "
+    "EKFs). Each claim was registered in code before any data: the "
     "estimator pair, the scenario, the metric, the test and its margin, and the runs its power needs. Estimate, "
     "interval and p-value of each come from one statistic: the Hodges-Lehmann estimate of the per-run log ratio "
     "with its exact signed-rank interval, or for success flags the exact unconditional interval of the difference "
@@ -57,9 +59,13 @@ def build(context: ReportData) -> Section:
     section = Section(ID, TITLE, [Paragraph(INTRO)])
     section.blocks.append(Block("Registered before the data", tables=[registration_table(context)]))
     findings = Block("Every reading")
-    for finding in context.findings:
-        css = {"contradicts": "contradiction"}.get(finding.verdict, "")
-        findings.paragraphs.append(Paragraph(f"{question(finding.topic)}. {verdict_line(finding)}", css))
+    for topic, found in by_topic(context.findings).items():
+        for finding in found:
+            css = {"contradicts": "contradiction"}.get(finding.verdict, "")
+            findings.paragraphs.append(Paragraph(f"{question(finding.topic)}. {verdict_line(finding)}", css))
+        becomes = claim_becomes(topic, found)
+        if becomes:
+            findings.paragraphs.append(Paragraph(becomes))
     section.blocks.append(findings)
     section.blocks.append(cost_split_block(context))
     return section

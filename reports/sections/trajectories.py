@@ -62,7 +62,7 @@ def _tracks(context: ReportData, scenario: str, run: int, labels: Sequence[str])
             "covs": trial.covs,
             "snapshot_steps": steps,
             "snapshot_poses": trial.snapshot_poses,
-            "particles": context.is_particle(label),
+            "particles": context.draws_cloud(label),
         }
     return tracks
 
@@ -74,8 +74,9 @@ def _animation_block(context: ReportData) -> Block | None:
     if scenario is None:
         return None
     labels = context.trajectory_labels(scenario)
-    # The particle filter (by its family tag) that localised most often: the clearest cloud to watch collapse.
-    particles = [label for label in labels if context.is_particle(label)]
+    # The estimator holding a weighted set (particles, a Gaussian sum, a grid: by its representation tag) that
+    # localised most often: the clearest cloud to watch collapse.
+    particles = [label for label in labels if context.draws_cloud(label)]
     if not particles:
         return None
 
@@ -95,14 +96,15 @@ def _animation_block(context: ReportData) -> Block | None:
     gaussian = {
         label: (context.trial(scenario, label, run).means, context.trial(scenario, label, run).covs)
         for label in labels
-        if not context.is_particle(label) and run in context.ok_runs(scenario, label)
+        if not context.draws_cloud(label) and run in context.ok_runs(scenario, label)
     }
     path = animation.write_animation(
         context.out / f"animation-{slug(scenario)}.gif", recording, particle, frames, steps, gaussian, context.palette
     )
     caption = (
-        f"Global localisation ({scenario}, run {run}): {particle}'s particle cloud collapsing onto the "
-        f"robot (left) and the Gaussian filters' 95 % ellipses (right), {len(steps)} frames spaced "
+        f"Global localisation ({scenario}, run {run}): {particle}'s weighted set (particles, a Gaussian sum's "
+        f"component means or a grid's cells) collapsing onto the robot (left) and the single-Gaussian filters' "
+        f"95 % ellipses (right), {len(steps)} frames spaced "
         f"geometrically in time."
     )
     return Block(
@@ -125,6 +127,7 @@ def _rebuild(context: ReportData, scenario: str, label: str, run: int) -> tuple[
 #: The section's opening paragraph (read when the section registry is built).
 INTRO = (
     "One representative run per scenario (the run with the median mean log RMSE over estimators): true "
-    "path in black, each estimator's mean path, particle clouds (up to 500 particles) and 95 % position "
-    "ellipses of the Gaussian filters at the snapshot instants (crosses on the true path)."
+    "path in black, each estimator's mean path, the weighted sets of the estimators that hold one (particles, a "
+    "Gaussian sum's component means, a grid's cells; up to 500 points) and 95 % position ellipses of the "
+    "single-Gaussian filters at the snapshot instants (crosses on the true path)."
 )

@@ -14,7 +14,7 @@ from filter_zoo.comparisons.judging import claims as registry
 from filter_zoo.comparisons.judging.findings import by_topic
 from filter_zoo.comparisons.judging.report_sweep import procedure_text
 from filter_zoo.comparisons.judging.trust import RATE_MARGIN, RMSE_RATIO_MARGIN, Trusted, trusted
-from filter_zoo.reports.claim_wording import question, verdict_line
+from filter_zoo.reports.claim_wording import claim_becomes, question, verdict_line
 from filter_zoo.reports.formatting import format_number
 from filter_zoo.reports.page import Block, Cell, Column, Paragraph, Row, Section, Table
 from filter_zoo.reports.report_data import ReportData
@@ -100,6 +100,9 @@ def build(context: ReportData) -> Section:
         for finding in found:
             css = {"contradicts": "contradiction"}.get(finding.verdict, "")
             claims.paragraphs.append(Paragraph(verdict_line(finding), css))
+        becomes = claim_becomes(topic, found)
+        if becomes:
+            claims.paragraphs.append(Paragraph(becomes))
     section.blocks = [trust, claims]
     section.paragraphs.append(Paragraph(procedure_text(context.design, context.summary)))
     section.paragraphs.append(
