@@ -27,7 +27,7 @@ from filter_zoo.world.maps.polygon import PolygonMap
 
 OFFICE = office_model()
 QUICK_ON_THE_OFFICE = ("ekf", "pf-seed")
-SLOW_ON_THE_OFFICE = ("ukf", "ckf", "enkf", "pf", "amcl")
+SLOW_ON_THE_OFFICE = ("ukf", "ckf", "enkf", "iekf", "inekf", "gsf", "pf", "rpf", "amcl", "grid")
 assert set(QUICK_ON_THE_OFFICE + SLOW_ON_THE_OFFICE) == set(registry.available())
 
 

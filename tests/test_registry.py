@@ -34,7 +34,7 @@ from filter_zoo.estimators.checks import check_estimator
 from filter_zoo.estimators.registry import ENTRY_POINT_GROUP
 
 TESTS_DIRECTORY = Path(__file__).resolve().parent
-BUILT_INS = ("amcl", "ckf", "ekf", "enkf", "pf", "pf-seed", "ukf")
+BUILT_INS = ("amcl", "ckf", "ekf", "enkf", "grid", "gsf", "iekf", "inekf", "pf", "pf-seed", "rpf", "ukf")
 PLUGIN_PACKAGE = "filter_zoo_plugin_demo"
 
 

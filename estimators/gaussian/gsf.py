@@ -9,7 +9,9 @@ Start. A :class:`~filter_zoo.estimators.priors.GaussianPrior` is one
 component, the EKF itself: the filter is then the EKF, bit for bit. A
 :class:`~filter_zoo.estimators.priors.UniformPrior` becomes one component per
 cell of a lattice over the free space (``spacing`` m in x and y, ``headings``
-heading cells; :func:`~filter_zoo.estimators.priors.free_space_lattice`),
+heading cells; :func:`~filter_zoo.estimators.priors.free_space_lattice`;
+on a map whose lattice would exceed ``max_components`` cells the spacing
+widens until it fits),
 each at its cell centre with the covariance of a uniform distribution over
 its cell, ``diag(spacing^2 / 12, spacing^2 / 12, (2 pi / headings)^2 / 12)``,
 and equal weights.
@@ -145,10 +147,17 @@ class GaussianSumFilter(Estimator):
             self.components: list[ExtendedKalman] = [template]
         else:
             assert isinstance(prior, UniformPrior)
-            starts = free_space_lattice(self.model.arena, self.spacing, self.headings)
-            cell = np.diag([self.spacing**2 / 12, self.spacing**2 / 12, (2 * math.pi / self.headings) ** 2 / 12])
+            spacing = self._lattice_spacing()
+            starts = free_space_lattice(self.model.arena, spacing, self.headings)
+            cell = np.diag([spacing**2 / 12, spacing**2 / 12, (2 * math.pi / self.headings) ** 2 / 12])
             self.components = [template.spawn(start, cell) for start in starts]  # type: ignore[misc]
         self.log_weights = np.full(len(self.components), -math.log(len(self.components)))
+
+    def _lattice_spacing(self) -> float:
+        """``spacing``, widened on a map so large that its lattice would exceed ``max_components`` cells."""
+        x_min, x_max, y_min, y_max = self.model.arena.bounds
+        area = (x_max - x_min) * (y_max - y_min)
+        return max(float(self.spacing), math.sqrt(area * self.headings / self.max_components))
 
     def _predict(self, u: float, w: float, dt: float) -> None:
         for component in self.components:
