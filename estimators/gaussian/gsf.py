@@ -1,4 +1,9 @@
-"""``gsf``: the Gaussian-sum filter, a weighted bank of EKFs (Alspach and Sorenson 1972).
+"""``gsf``: the Gaussian-sum filter, a weighted bank of EKFs.
+
+References: D. L. Alspach and H. W. Sorenson, "Nonlinear Bayesian estimation
+using Gaussian sum approximations", IEEE Transactions on Automatic Control
+17(4), 1972; D. J. Salmond, "Mixture reduction algorithms for target
+tracking in clutter", SPIE 1305, 1990 (merging).
 
 The belief is a mixture ``sum_i w_i N(m_i, P_i)``; each component is the
 package's EKF (:class:`~filter_zoo.estimators.gaussian.ekf.ExtendedKalman`,

@@ -1,8 +1,10 @@
 """``iekf``: the iterated extended Kalman filter, Gauss-Newton iterations of the EKF's update.
 
 The EKF linearises the range model once, at the predicted mean. The iterated
-EKF (Jazwinski 1970, section 8.3; Bell and Cathey 1993, who showed it to be
-Gauss-Newton on the MAP cost) relinearises at each new iterate. With the
+EKF (A. H. Jazwinski, *Stochastic Processes and Filtering Theory*, 1970;
+B. M. Bell and F. W. Cathey, "The iterated Kalman filter update as a
+Gauss-Newton method", IEEE Transactions on Automatic Control 38(2), 1993)
+relinearises at each new iterate. With the
 prior ``N(x0, P0)`` and the beams the update keeps, iterate ``j`` linearises
 ``h`` at ``x_j`` (``h_j = h(x_j)``, ``H_j = dh/dx (x_j)``) and computes
 

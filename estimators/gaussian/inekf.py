@@ -1,4 +1,10 @@
-"""``inekf``: the invariant extended Kalman filter on SE(2), right-invariant error (Barrau and Bonnabel 2017).
+"""``inekf``: the invariant extended Kalman filter on SE(2), right-invariant error.
+
+References: A. Barrau and S. Bonnabel, "The invariant extended Kalman filter
+as a stable observer", IEEE Transactions on Automatic Control 62(4), 2017;
+the SE(2) exponential and adjoint as in J. Sola, J. Deray and D. Atchuthan,
+"A micro Lie theory for state estimation in robotics", 2018.
+
 
 The pose is a group element ``X = (R(theta), p)`` of SE(2). The filter keeps
 an estimate ``X^`` and the covariance ``P`` of the **right-invariant error**
@@ -31,9 +37,9 @@ filterpy's ``ExtendedKalmanFilter`` runs it as an error-state filter: its
 
 Update. Ranges are not invariant observations (a range to a wall is no
 ``h(X) = X b`` of a known point ``b``), so the invariant filter's
-estimate-independent gain is not available; the standard treatment
-(Barrau and Bonnabel 2017, section 4; the "imperfect" InEKF) linearises the
-range function in the invariant error coordinates:
+estimate-independent gain is not available; the standard treatment of a
+non-invariant observation (the "imperfect" InEKF) linearises the range
+function in the invariant error coordinates:
 ``h(exp(xi) X^) = h(X^) + H_xi xi + O(|xi|^2)`` with
 ``H_xi = H T(p^)^-1`` (``H = dh/dx`` the caster's exact world Jacobian,
 ``T^-1 = [[1, 0, -p_y], [0, 1, p_x], [0, 0, 1]]``). filterpy's Joseph-form

@@ -57,7 +57,12 @@ uniform on the global lattice, weighed by that scan (``recoveries``).
 
 Cost: on the arena the global lattice is 57,600 cells x 5 beams per update
 for the first scans of global localisation; a window is at most 16^3 = 4,096
-cells. ``filter-zoo bench``-style timings are in the README.
+cells. Step costs as ``filter-zoo run`` measures them are in the README.
+
+References: S. Thrun, W. Burgard and D. Fox, *Probabilistic Robotics*, MIT
+Press 2005, section 8.2 (grid localisation); M. Simandl, J. Kralovec and
+T. Soderstrom, "Advanced point-mass method for nonlinear state
+estimation", Automatica 42(7), 2006 (the moving grid).
 """
 
 from __future__ import annotations

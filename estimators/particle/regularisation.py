@@ -1,4 +1,9 @@
-"""Kernel regularisation of a resampled particle set (Musso, Oudjane and Le Gland 2001).
+"""Kernel regularisation of a resampled particle set.
+
+Reference: C. Musso, N. Oudjane and F. Le Gland, "Improving regularised
+particle filters", in A. Doucet, N. de Freitas and N. Gordon (eds.),
+*Sequential Monte Carlo Methods in Practice*, Springer 2001, chapter 12;
+B. W. Silverman, *Density Estimation for Statistics and Data Analysis*, 1986.
 
 Resampling copies particles, so after a few sharp scans a particle set holds
 a handful of distinct poses: sample impoverishment, which leaves a particle
@@ -11,8 +16,8 @@ estimate of the weighted set: each resampled particle is moved by
 with ``S`` the weighted covariance of the set *before* resampling (heading
 residuals wrapped), ``K`` a unit kernel and ``h`` its bandwidth. For a
 Gaussian underlying density the bandwidth that minimises the mean integrated
-squared error of the estimate is (Musso et al., eq. 2.10; Silverman 1986,
-4.2.1) with ``N`` particles in ``n`` dimensions:
+squared error of the estimate is (Musso et al.; Silverman, section 4.2) with
+``N`` particles in ``n`` dimensions:
 
 * Epanechnikov kernel ``K(x) = (n + 2) / (2 c_n) (1 - |x|^2)`` on the unit
   ball (``c_n`` its volume), the optimal kernel:
