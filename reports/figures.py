@@ -42,8 +42,14 @@ FAMILY_COLOURS: dict[str, str] = {
     "ukf": "#ff7f0e",
     "ckf": "#9467bd",
     "enkf": "#2ca02c",
+    # The EKF's iterated and invariant forms in the EKF's reds, the regularised pf in pf's blue.
+    "iekf": "#ff9896",
+    "inekf": "#f7b6d2",
+    "rpf": "#aec7e8",
+    "gsf": "#e377c2",
+    "grid": "#7f7f7f",
 }
-_SPARE_COLOURS = ("#e377c2", "#7f7f7f", "#bcbd22", "#393b79", "#637939", "#8c6d31")
+_SPARE_COLOURS = ("#bcbd22", "#393b79", "#637939", "#8c6d31", "#c49c94", "#dbdb8d")
 #: Colour of the Cramer-Rao bound in every figure.
 BOUND_COLOUR = "#000000"
 TRUTH_COLOUR = "#222222"

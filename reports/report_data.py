@@ -140,21 +140,10 @@ class ReportData:
         return entry is not None and entry.family == "particle"
 
     def draws_cloud(self, label: str) -> bool:
-        """Whether ``label``'s belief is drawn as a weighted cloud: by its stored ``representation`` tag.
-
-        Particles, a Gaussian sum's component means or a grid's cells (the
-        representations that hold several modes, where a multimodal belief
-        shows); a store written before that tag existed: the particle family.
-        """
-        from filter_zoo.estimators.tags import MULTIMODAL_REPRESENTATIONS
-
+        """Whether ``label``'s belief is drawn as a weighted cloud: particles, a Gaussian sum's component means or
+        a grid's cells (:attr:`~filter_zoo.comparisons.store.catalogue.StoredEstimator.multimodal`, from its stored tags)."""
         entry = self.stored.get(label)
-        if entry is None:
-            return False
-        representation = entry.tags.get("representation")
-        if representation is None:
-            return entry.family == "particle"
-        return representation in MULTIMODAL_REPRESENTATIONS
+        return entry is not None and entry.multimodal
 
     def particle_count(self, label: str) -> int | None:
         """The particle count of a particle filter label (its parameter, else the mean count it reported)."""

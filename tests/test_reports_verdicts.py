@@ -213,3 +213,19 @@ def test_the_gaussian_sum_reading_says_what_the_uniform_prior_claim_becomes(pf_l
     assert by_key["uniform-prior/gaussian-sum"].verdict == verdict
     assert words in claim_becomes("uniform-prior", [f for f in found if f.topic == "uniform-prior"])
     assert claim_becomes("accuracy", [f for f in found if f.topic == "accuracy"]) == ""
+
+
+def test_the_catalogue_reads_which_beliefs_hold_several_modes_from_the_stored_representation():
+    table = _table()
+    config = {
+        "estimators": {
+            "gsf": {"name": "gsf", "tags": {"family": "gaussian", "representation": "mixture"}},
+            "ekf": {"name": "ekf", "tags": {"family": "gaussian", "representation": "gaussian"}},
+            "pf": {"name": "pf", "tags": {"family": "particle", "representation": "particles"}},
+        }
+    }
+    stored = catalogue(config, table)
+    assert stored["gsf"].multimodal and stored["pf"].multimodal and not stored["ekf"].multimodal
+    # A store from before the tag: the particle family draws as a cloud, the others do not.
+    old = catalogue({"estimators": {}}, table)
+    assert old["pf"].multimodal and not old["gsf"].multimodal

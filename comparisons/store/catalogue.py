@@ -19,6 +19,8 @@ from typing import Any
 
 import pandas as pd
 
+from filter_zoo.estimators.tags import MULTIMODAL_REPRESENTATIONS
+
 #: A parameter boundary inside a spec's brackets: a comma followed by ``name=``.
 _PARAMETER_START = re.compile(r",(?=[A-Za-z_]\w*=)")
 
@@ -52,6 +54,17 @@ class StoredEstimator:
     params: dict[str, Any] = field(default_factory=dict)
     non_default: dict[str, Any] = field(default_factory=dict)
     tags: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def multimodal(self) -> bool:
+        """Whether its belief can hold several modes, by its stored ``representation`` tag (particles, a mixture, a grid).
+
+        A store written before that tag existed: whether it is of the particle family.
+        """
+        representation = self.tags.get("representation")
+        if representation is None:
+            return self.family == "particle"
+        return representation in MULTIMODAL_REPRESENTATIONS
 
     @property
     def truncates(self) -> bool:
