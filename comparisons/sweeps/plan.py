@@ -53,6 +53,10 @@ TWIN_ESTIMATORS = ("pf-seed", "pf", "ekf")
 #: 360-beam lidar, likelihood field), with the estimators a ROS user would compare there.
 WORLD_SCENARIO = "office"
 WORLD_ESTIMATORS = ("amcl", "ekf")
+#: The real-data case of the default report: the shipped ACES log (comparisons/scenarios/logs.py), with the
+#: estimators an amcl user would compare there.
+REAL_DATA_SCENARIO = "aces"
+REAL_DATA_ESTIMATORS = ("amcl", "pf", "ekf", "ukf")
 #: Runs per scenario with ``--runs`` unset in a plan (the report's designed sweep sets its own table runs).
 DEFAULT_RUNS = 5
 #: The smoke-sized ``--quick`` sweep: 10 s scenarios, 2 runs.
@@ -103,7 +107,8 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
     :data:`FRONTIER_COUNTS` particles on the
     frontier scenario when it is among the scenarios, the non-Gaussian claim's
     control :data:`TWIN_SCENARIO` beside :data:`TWIN_BASE`, and (the default
-    report only) :data:`WORLD_ESTIMATORS` on :data:`WORLD_SCENARIO`. With
+    report only) :data:`WORLD_ESTIMATORS` on :data:`WORLD_SCENARIO` and
+    :data:`REAL_DATA_ESTIMATORS` on :data:`REAL_DATA_SCENARIO`. With
     ``--estimators`` exactly those run, everywhere.
     """
     names = (
@@ -128,4 +133,5 @@ def sweep_plan(scenarios: str | None, estimators_text: str | None, runs: int | N
         passes.append(((TWIN_SCENARIO,), ",".join(available_estimators(TWIN_ESTIMATORS))))
     if not scenarios and not quick:
         passes.append(((WORLD_SCENARIO,), ",".join(available_estimators(WORLD_ESTIMATORS))))
+        passes.append(((REAL_DATA_SCENARIO,), ",".join(available_estimators(REAL_DATA_ESTIMATORS))))
     return SweepPlan(passes, runs, duration)

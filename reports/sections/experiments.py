@@ -12,6 +12,7 @@ import pandas as pd
 
 from filter_zoo.comparisons import exercises
 from filter_zoo.comparisons.exercises.claims import ALPHA, AssignmentClaim, assignment_claims
+from filter_zoo.comparisons.sweeps.plan import DEFAULT_SCENARIOS as ASSIGNMENT_SCENARIOS
 from filter_zoo.reports.exercise_figures import exercise_one_figures, exercise_three_figures, exercise_two_figures
 from filter_zoo.reports.figures import FigureWriter
 from filter_zoo.reports.formatting import format_number, table_from_frame
@@ -24,10 +25,16 @@ TITLE = "The assignment's experiments"
 ORDER = 90
 
 
-def build(context: ReportData) -> Section:
-    """The section: the claims table, then Exercises 1-3 as stored beside the sweep."""
+def build(context: ReportData) -> Section | None:
+    """The section: the claims table, then Exercises 1-3 as stored beside the sweep.
+
+    A comparison of the user's own scenarios only (none of the assignment's) without stored exercises
+    leaves the section out: the assignment's experiments are not what it is about.
+    """
     section = Section(ID, TITLE)
     stored = context.exercises
+    if stored is None and not set(context.scenarios) & set(ASSIGNMENT_SCENARIOS):
+        return None
     if stored is None:
         section.blocks.append(
             Block(
@@ -43,12 +50,16 @@ def build(context: ReportData) -> Section:
             )
         )
         return section
-    section.blocks += [
-        claims_block(stored),
-        _exercise_one_block(stored.one, context.writer),
-        _exercise_two_block(stored.two, context.writer),
-    ]
-    if stored.three is None:
+    skipped = context.exercises_skipped
+    if stored.one is not None and stored.two is not None:
+        section.blocks.append(claims_block(stored))
+    if stored.one is not None:
+        section.blocks.append(_exercise_one_block(stored.one, context.writer))
+    if stored.two is not None:
+        section.blocks.append(_exercise_two_block(stored.two, context.writer))
+    if stored.three is not None:
+        section.blocks.append(exercise_three_block(stored.three, context))
+    elif not any(line.startswith(("Exercise 3 ", "the exercises ")) for line in skipped):
         section.blocks.append(
             Block(
                 "Exercise 3: the assignment's particle filter",
@@ -61,9 +72,24 @@ def build(context: ReportData) -> Section:
                 ],
             )
         )
-    else:
-        section.blocks.append(exercise_three_block(stored.three, context))
+    if skipped:
+        section.blocks.append(_skipped_block(skipped))
     return section
+
+
+def _skipped_block(lines: list[str]) -> Block:
+    """What could not be shown because its stored files are damaged or missing."""
+    return Block(
+        "Exercises not shown",
+        paragraphs=[
+            Paragraph(
+                "Stored exercise files are damaged or missing, so these are left out (and the table of the "
+                "assignment's claims with them when Exercise 1 or 2 is); `filter-zoo exercises DIR` moves damaged "
+                "files aside and computes them again: " + "; ".join(lines),
+                "contradiction",
+            )
+        ],
+    )
 
 
 #: Columns of the claims table, in order.
