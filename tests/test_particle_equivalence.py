@@ -42,6 +42,9 @@ NOISES = {
 }
 # amcl's reference was written at its defaults of the time, which AMCL_AS_WRITTEN spells; its keys keep
 # the names they were written under.
+#: What ``pf`` is given on top of each case's parameters: the filter as the reference recorded it, without
+#: regularisation or progressive correction (not part of the case's key).
+PLAIN = {"progressive_ess": 0.0, "regularise": False}
 #: (estimator, noise, prior, parameters): the runs of the reference file.
 CASES = (
     ("pf", "gauss", "tight", {}),
@@ -80,7 +83,7 @@ def reference_runs() -> dict[str, np.ndarray]:
             if prior_name == "uniform"
             else GaussianPrior(recording.poses[0], np.diag(np.square([0.1, 0.1, 0.1])))
         )
-        estimator = registry.make(name, model, **params)
+        estimator = registry.make(name, model, **{**(PLAIN if name == "pf" else {}), **params})
         estimator.reset(prior, np.random.default_rng(SEED + 1))
         estimator.update(recording.ranges[0])
         states = [flat_estimate(estimator)]

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from filter_zoo.comparisons.measures.bound import inverse_information
+from filter_zoo.comparisons.measures.bound import BoundShare, bound_share
 from filter_zoo.comparisons.scenarios import Scenario
 from filter_zoo.comparisons.sweeps.trials import EstimatorConfig, TrialResult, failed_trial, run_trial
 from filter_zoo.world.recording import Recording
@@ -52,14 +52,14 @@ def estimator_seed(root_seed: int, scenario: str, run: int, label: str) -> np.ra
 
 def simulate_task(
     scenario: Scenario, run: int, root_seed: int
-) -> tuple[str, Recording | str] | tuple[str, Recording, np.ndarray | None]:
+) -> tuple[str, Recording | str] | tuple[str, Recording, BoundShare | None]:
     """Simulate one run: ``("ok", recording, bound share)`` or ``("failed", traceback)``.
 
     The recording's ``extra["sweep"]`` is stamped with ``root_seed``, the
     scenario's name and ``run``, which the results store checks on every read.
 
-    The bound share is the recording's ``J_k^-1``
-    (:func:`~filter_zoo.comparisons.measures.bound.inverse_information`, for the
+    The bound share is the recording's ``J_k^-1`` and its regularity check
+    (:func:`~filter_zoo.comparisons.measures.bound.bound_share`, for the
     scenario's prior), computed here so that the bound at the end of a sweep
     is a sum; ``None`` if it overflows or is singular (the sweep then finds
     and reports that when it computes the bound).
@@ -71,11 +71,11 @@ def simulate_task(
     # The sweep's identity travels in the file, so a recording copied from another run or sweep is recognised.
     stamp = {"root_seed": int(root_seed), "scenario": scenario.name, "run": int(run)}
     recording = dataclasses.replace(recording, extra={**recording.extra, "sweep": stamp})
-    share: np.ndarray | None = None
+    share: BoundShare | None = None
     if recording.has_truth:  # a log without ground truth has no bound
         try:
             with np.errstate(over="raise", invalid="raise", divide="raise"):
-                share = inverse_information(recording, scenario.prior(recording))
+                share = bound_share(recording, scenario.prior(recording))
         except (*BOUND_ERRORS, ValueError):  # ValueError: no range derivatives on this map (a grid)
             share = None
     return "ok", recording, share

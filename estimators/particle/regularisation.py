@@ -1,129 +1,243 @@
-"""Kernel regularisation of a resampled particle set.
+"""Keeping a particle set diverse: kernel regularisation and tempered (progressive) weighting.
 
-Reference: C. Musso, N. Oudjane and F. Le Gland, "Improving regularised
-particle filters", in A. Doucet, N. de Freitas and N. Gordon (eds.),
-*Sequential Monte Carlo Methods in Practice*, Springer 2001, chapter 12;
-B. W. Silverman, *Density Estimation for Statistics and Data Analysis*, 1986.
+Two things make a particle filter's reported covariance too small, and both
+are measured in the README (``tracking``, "Consistent particle filters"):
 
-Resampling copies particles, so after a few sharp scans a particle set holds
-a handful of distinct poses: sample impoverishment, which leaves a particle
-filter over-confident (its covariance shrinks faster than its error). The
-regularised particle filter instead resamples from a kernel density
-estimate of the weighted set: each resampled particle is moved by
+* **Impoverishment after resampling.** Resampling copies particles; only
+  the motion noise of the next steps spreads the copies again, and where it
+  is small against the posterior (the heading, here) the set keeps fewer
+  distinct values than it has particles. The regularised particle filter
+  (Musso, Oudjane and Le Gland, "Improving regularised particle filters",
+  in Doucet, de Freitas and Gordon (eds.), *Sequential Monte Carlo Methods in
+  Practice*, 2001, ch. 12) draws the resampled set from a kernel density of
+  the weighted set instead of from its atoms: each copy moves by a Gaussian
+  kernel of covariance ``h^2 S`` with ``S`` the weighted set's covariance
+  and the bandwidth optimal for a Gaussian density,
+  ``h = (4 / (N (d + 2)))^(1 / (d + 4))`` (:func:`kernel_bandwidth`; 0.33 for
+  2000 particles in 3 dimensions). Each copy is first pulled towards the
+  mean by ``a = sqrt(1 - h^2)`` (Liu and West 2001, "Combined parameter and
+  state estimation in simulation-based filtering"), so the kernel keeps the
+  set's mean and covariance instead of inflating the covariance by ``1 + h^2``
+  (:func:`regularise`). One Gaussian kernel for the whole set suits a
+  unimodal belief; the filters regularise only while the belief is narrow.
+* **Collapse on one sharp scan.** When a scan is much sharper than the
+  predicted belief in some direction (a beam grazing a cylinder's edge
+  reads the cylinder, and only the particles on that side of the edge
+  explain it), a handful of particles take all the weight and resampling
+  copies them. Progressive correction (Oudjane and Musso 2000; Musso et al.
+  2001, section 12.4) applies the likelihood in stages ``p(z | x)^beta_i``
+  with ``sum beta_i = 1``, each ``beta_i`` the largest that keeps the
+  effective sample size at a target (:func:`tempering_exponent`, as in
+  adaptive tempering of SMC samplers), resampling and regularising between
+  stages so that particles move into the region the scan allows. The last
+  stage applies what is left, so the whole likelihood is applied, as in one
+  step.
 
-    x_i <- x_i + h D eps_i,     D D^T = S,   eps_i ~ K,
-
-with ``S`` the weighted covariance of the set *before* resampling (heading
-residuals wrapped), ``K`` a unit kernel and ``h`` its bandwidth. For a
-Gaussian underlying density the bandwidth that minimises the mean integrated
-squared error of the estimate is (Musso et al.; Silverman, section 4.2) with
-``N`` particles in ``n`` dimensions:
-
-* Epanechnikov kernel ``K(x) = (n + 2) / (2 c_n) (1 - |x|^2)`` on the unit
-  ball (``c_n`` its volume), the optimal kernel:
-  ``h_opt = A N^(-1 / (n + 4))``, ``A = (8 (n + 4) (2 sqrt(pi))^n / c_n)^(1 / (n + 4))``;
-* Gaussian kernel: ``h_opt = (4 / (N (n + 2)))^(1 / (n + 4))``.
-
-A draw from the Epanechnikov kernel is a direction uniform on the sphere
-times a radius ``sqrt(B)``, ``B ~ Beta(n / 2, 2)`` (the radius density
-``r^(n-1) (1 - r^2)``).
-
-:func:`optimal_bandwidth`, :func:`kernel_draws` and :func:`regularise` are
-written for any particle filter here; ``rpf``
-(:mod:`filter_zoo.estimators.particle.rpf`) applies them after each
-resampling.
+:func:`kernel_bandwidth`, :func:`weighted_moments`, :func:`regularise` and
+:func:`tempering_exponent` are plain functions of arrays, for any particle filter;
+:class:`~filter_zoo.estimators.particle.base.RegularisedParticleEstimator`
+is the base class that applies them.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
+import numba
 import numpy as np
 
-from filter_zoo.world.kinematics import wrap_angle
 
-#: The kernels :func:`kernel_draws` draws from.
-KERNELS = ("epanechnikov", "gaussian")
+def kernel_bandwidth(count: int, dimension: int = 3) -> float:
+    """The Gaussian kernel's optimal bandwidth ``(4 / (N (d + 2)))^(1 / (d + 4))`` for ``N`` particles.
 
-
-def unit_ball_volume(dimension: int) -> float:
-    """Volume ``c_n = pi^(n/2) / Gamma(n/2 + 1)`` of the unit ball in ``dimension`` dimensions."""
-    return math.pi ** (dimension / 2) / math.gamma(dimension / 2 + 1)
-
-
-def _require_kernel(kernel: str) -> None:
-    if kernel not in KERNELS:
-        raise ValueError(f"kernel must be one of {list(KERNELS)}, got {kernel!r}")
-
-
-def optimal_bandwidth(count: int, dimension: int = 3, kernel: str = "epanechnikov") -> float:
-    """Musso, Oudjane and Le Gland's optimal bandwidth ``h_opt`` for ``count`` particles (module docstring).
-
-    Raises
-    ------
-    ValueError
-        ``count`` or ``dimension`` below 1, or an unknown kernel.
+    Optimal (least mean integrated square error) when the density is
+    Gaussian with the kernel's covariance (Musso et al. 2001, eq. 12.6);
+    multiplies the square root of the set's covariance.
     """
-    _require_kernel(kernel)
-    if isinstance(count, bool) or int(count) != count or count < 1:
-        raise ValueError(f"count must be an integer >= 1, got {count!r}")
-    if isinstance(dimension, bool) or int(dimension) != dimension or dimension < 1:
-        raise ValueError(f"dimension must be an integer >= 1, got {dimension!r}")
-    n = int(dimension)
-    if kernel == "gaussian":
-        return (4.0 / (count * (n + 2))) ** (1.0 / (n + 4))
-    constant = (8.0 * (n + 4) * (2.0 * math.sqrt(math.pi)) ** n / unit_ball_volume(n)) ** (1.0 / (n + 4))
-    return constant * count ** (-1.0 / (n + 4))
+    if count < 1 or dimension < 1:
+        raise ValueError(f"count and dimension must be >= 1, got {count!r} and {dimension!r}")
+    return float((4.0 / (count * (dimension + 2))) ** (1.0 / (dimension + 4)))
 
 
-def kernel_draws(count: int, dimension: int, kernel: str, rng: np.random.Generator) -> np.ndarray:
-    """``count`` independent draws (count, dimension) from the unit ``kernel``.
+@numba.njit(cache=True, nogil=True, inline="always")
+def _wrap(angle: float) -> float:
+    # wrap_angle's formula, pi - ((pi - a) mod 2 pi), for one angle.
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
-    Gaussian: standard normals. Epanechnikov: a uniform direction (normalised
-    standard normals) times ``sqrt(Beta(n / 2, 2))``.
+
+@numba.njit(cache=True, nogil=True)
+def weighted_moments(poses: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean (3,) and covariance (3, 3) of weighted poses (N, 3), the heading circular; compiled, two passes.
+
+    The moments of :func:`~filter_zoo.estimators.statistics.weighted_pose_moments`
+    (the same formulas, equal to rounding), without its temporaries: the
+    kernel needs them at every resampling.
     """
-    _require_kernel(kernel)
-    normals = rng.standard_normal((count, dimension))
-    if kernel == "gaussian":
-        return normals
-    radii = np.sqrt(rng.beta(dimension / 2.0, 2.0, size=count))
-    lengths = np.linalg.norm(normals, axis=1)
-    # A zero-length normal vector has probability zero; guard the division all the same.
-    lengths[lengths == 0.0] = 1.0
-    return normals * (radii / lengths)[:, None]
+    total = 0.0
+    sine = cosine = 0.0
+    mean = np.zeros(3)
+    for i in range(poses.shape[0]):
+        w = weights[i]
+        total += w
+        mean[0] += w * poses[i, 0]
+        mean[1] += w * poses[i, 1]
+        sine += w * math.sin(poses[i, 2])
+        cosine += w * math.cos(poses[i, 2])
+    mean[0] /= total
+    mean[1] /= total
+    mean[2] = _wrap(math.atan2(sine, cosine))
+    cov = np.zeros((3, 3))
+    residual = np.empty(3)
+    for i in range(poses.shape[0]):
+        w = weights[i] / total
+        residual[0] = poses[i, 0] - mean[0]
+        residual[1] = poses[i, 1] - mean[1]
+        residual[2] = _wrap(poses[i, 2] - mean[2])
+        for j in range(3):
+            for k in range(j + 1):
+                cov[j, k] += w * residual[j] * residual[k]
+    for j in range(3):
+        for k in range(j):
+            cov[k, j] = cov[j, k]
+    return mean, cov
 
 
-def covariance_factor(cov: np.ndarray) -> np.ndarray:
-    """A square root ``D`` (3, 3) with ``D D^T = cov``: Cholesky, or the eigenvalue root of a singular ``cov``."""
-    try:
-        return np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-        return vectors * np.sqrt(np.clip(values, 0.0, None))
+@numba.njit(cache=True, nogil=True)
+def _cholesky3(cov: np.ndarray) -> np.ndarray:
+    # Lower Cholesky factor of a 3x3 covariance; a tiny diagonal (1e-18) keeps a degenerate one (copies of
+    # one pose) factorisable, and a direction with no spread left gets none.
+    factor = np.zeros((3, 3))
+    for j in range(3):
+        diagonal = cov[j, j] + 1e-18
+        for k in range(j):
+            diagonal -= factor[j, k] * factor[j, k]
+        factor[j, j] = math.sqrt(max(diagonal, 0.0))
+        for i in range(j + 1, 3):
+            value = cov[i, j]
+            for k in range(j):
+                value -= factor[i, k] * factor[j, k]
+            factor[i, j] = value / factor[j, j] if factor[j, j] > 0.0 else 0.0
+    return factor
+
+
+@numba.njit(cache=True, nogil=True)
+def _move(poses: np.ndarray, mean: np.ndarray, cov: np.ndarray, normals: np.ndarray, bandwidth: float) -> np.ndarray:
+    # m + a wrap(x - m) + h L e, headings wrapped, one pass.
+    factor = _cholesky3(cov)
+    shrink = math.sqrt(1.0 - bandwidth * bandwidth)
+    moved = np.empty_like(poses)
+    residual = np.empty(3)
+    for i in range(poses.shape[0]):
+        residual[0] = poses[i, 0] - mean[0]
+        residual[1] = poses[i, 1] - mean[1]
+        residual[2] = _wrap(poses[i, 2] - mean[2])
+        for j in range(3):
+            kick = 0.0
+            for k in range(j + 1):
+                kick += factor[j, k] * normals[i, k]
+            moved[i, j] = mean[j] + shrink * residual[j] + bandwidth * kick
+        moved[i, 2] = _wrap(moved[i, 2])
+    return moved
 
 
 def regularise(
-    poses: np.ndarray, cov: np.ndarray, bandwidth: float, rng: np.random.Generator, kernel: str = "epanechnikov"
+    poses: np.ndarray,
+    mean: np.ndarray,
+    cov: np.ndarray,
+    rng: np.random.Generator,
+    bandwidth: float,
+    is_valid: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> np.ndarray:
-    """Resampled poses (N, 3) moved by ``bandwidth D eps_i`` (``D D^T = cov``, ``eps_i`` from ``kernel``); new array.
+    """Move equally weighted ``poses`` by a shrunk Gaussian kernel that keeps their mean and covariance.
+
+    ``x <- m + a (x - m) + h L e`` with ``a = sqrt(1 - h^2)``, ``L L^T = cov``
+    and ``e`` standard normal (one ``rng.standard_normal((N, 3))`` draw): if
+    ``poses`` have mean ``m`` and covariance ``cov`` (a resampled set, in
+    expectation), so do the moved ones. Compiled, one pass.
 
     Parameters
     ----------
     poses : numpy.ndarray, shape (N, 3)
-        The resampled set (equal weights).
-    cov : numpy.ndarray, shape (3, 3)
-        The weighted covariance of the set before resampling.
-    bandwidth : float
-        ``h``, e.g. :func:`optimal_bandwidth` of ``N``.
+        The resampled set (not modified).
+    mean, cov : numpy.ndarray, shapes (3,), (3, 3)
+        Mean and covariance of the weighted set it was drawn from (heading
+        circular; :func:`weighted_moments`).
     rng : numpy.random.Generator
-    kernel : {"epanechnikov", "gaussian"}
+    bandwidth : float
+        ``h`` in [0, 1) (:func:`kernel_bandwidth`).
+    is_valid : callable, optional
+        ``is_valid(poses) -> bool (N,)``: a particle whose moved pose is not
+        valid keeps its pose (the kernel must not put particles inside
+        obstacles).
 
     Returns
     -------
     numpy.ndarray, shape (N, 3)
-        Headings wrapped to (-pi, pi].
+        New poses, headings wrapped to (-pi, pi].
     """
-    draws = kernel_draws(len(poses), poses.shape[1], kernel, rng)
-    moved = poses + bandwidth * draws @ covariance_factor(np.asarray(cov, dtype=float)).T
-    moved[:, 2] = wrap_angle(moved[:, 2])
+    if not 0.0 <= bandwidth < 1.0:
+        raise ValueError(f"bandwidth must be in [0, 1), got {bandwidth!r}")
+    poses = np.ascontiguousarray(poses, dtype=float)
+    normals = rng.standard_normal(poses.shape)
+    moved = _move(poses, np.asarray(mean, dtype=float), np.asarray(cov, dtype=float), normals, float(bandwidth))
+    if is_valid is not None:
+        keep = ~is_valid(moved)
+        moved[keep] = poses[keep]
     return moved
+
+
+@numba.njit(cache=True, nogil=True)
+def position_spread(poses: np.ndarray, weights: np.ndarray) -> float:
+    """``sqrt(var x + var y)`` (m) of weighted poses (N, 3) with normalised weights (N,).
+
+    The position block of :func:`~filter_zoo.estimators.statistics.weighted_pose_moments`
+    without the circular heading moments; compiled, two passes over the
+    particles and no temporaries (it runs up to twice per update).
+    """
+    mean_x = mean_y = 0.0
+    for i in range(poses.shape[0]):
+        mean_x += weights[i] * poses[i, 0]
+        mean_y += weights[i] * poses[i, 1]
+    spread = 0.0
+    for i in range(poses.shape[0]):
+        dx, dy = poses[i, 0] - mean_x, poses[i, 1] - mean_y
+        spread += weights[i] * (dx * dx + dy * dy)
+    return math.sqrt(max(spread, 0.0))
+
+
+def effective_size(log_weights: np.ndarray, log_likelihood: np.ndarray, beta: float = 1.0) -> float:
+    """Kish's effective sample size of the weights ``w * L**beta`` from log-weights and log-likelihoods (N,).
+
+    0 when no particle keeps a positive weight; ``-inf`` log-likelihoods
+    (poses off the map) stay ``-inf`` at every ``beta``.
+    """
+    with np.errstate(invalid="ignore"):
+        combined = log_weights + beta * log_likelihood
+    combined = np.where(np.isnan(combined), -np.inf, combined)
+    peak = combined.max()
+    if not math.isfinite(peak):
+        return 0.0
+    weights = np.exp(combined - peak)
+    return float(weights.sum() ** 2 / np.einsum("i,i->", weights, weights))
+
+
+def tempering_exponent(
+    log_weights: np.ndarray, log_likelihood: np.ndarray, target_ess: float, halvings: int = 40
+) -> float:
+    """Largest ``beta`` in (0, 1] whose weights ``w * L**beta`` keep an effective sample size >= ``target_ess``.
+
+    Bisection (``halvings`` halvings, so to within ``2**-halvings``, from
+    below) on ``beta``; 1 when the full likelihood already keeps the target.
+    ``-inf`` log-likelihoods (poses off the map) stay ``-inf`` at every ``beta``.
+    """
+    if effective_size(log_weights, log_likelihood, 1.0) >= target_ess:
+        return 1.0
+    low, high = 0.0, 1.0
+    for _ in range(halvings):
+        middle = 0.5 * (low + high)
+        if effective_size(log_weights, log_likelihood, middle) >= target_ess:
+            low = middle
+        else:
+            high = middle
+    return max(low, np.finfo(float).tiny)

@@ -1,25 +1,30 @@
-"""``rpf``: the regularised particle filter (Musso, Oudjane and Le Gland 2001), ``pf`` with a kernel jitter.
+"""``rpf``: the regularised particle filter of Musso, Oudjane and Le Gland (2001), on ``pf``'s kernel.
+
+Reference: C. Musso, N. Oudjane and F. Le Gland, "Improving regularised
+particle filters", in A. Doucet, N. de Freitas and N. Gordon (eds.),
+*Sequential Monte Carlo Methods in Practice*, Springer 2001, chapter 12.
 
 Everything ``pf`` does (:mod:`filter_zoo.estimators.particle.sir`: per-particle
 motion, the model's scan likelihood, ESS-triggered resampling, the wide and
-tempered phase of global localisation) and one step more: after every
-resampling, each resampled particle is moved by a draw of the kernel scaled
-by ``h D``, where ``D D^T`` is the weighted covariance of the set before
-resampling and ``h = bandwidth_scale * h_opt(N)`` with Musso et al.'s optimal
-bandwidth for the ``N`` particles kept
-(:mod:`filter_zoo.estimators.particle.regularisation`). The resampled set is
-then a draw from a kernel density estimate of the weighted set instead of a
-set of copies, so it keeps as many distinct poses as particles and its
-spread does not collapse below the posterior's.
+tempered phase of global localisation), with the regularisation step as Musso
+et al. define it: after every resampling of a narrow belief, the set is moved
+by the shared kernel of
+:func:`~filter_zoo.estimators.particle.regularisation.regularise`
+(a Gaussian kernel of covariance ``h^2 S``, ``S`` the weighted set's
+covariance, with Liu and West's shrinkage so the set keeps its mean and
+covariance) at the bandwidth
 
-The default ``bandwidth_scale = 0.6``: ``h_opt`` minimises the integrated
-squared error of a density estimate from ``N`` independent draws of a
-Gaussian, which a filter's resampled set is not, and each jitter adds
-``h^2 S / (n + 4)`` of covariance (Epanechnikov kernel); repeated at every
-resampling, ``h_opt`` itself left the filter under-confident on
-``tracking`` (median run-averaged NEES 2.4-2.5 for 3 dof), 0.6 ``h_opt``
-about 2.9-3.1. The scale was chosen on root seeds 7, 8 and 9 (30 runs each,
-scales 0.3-1.0); the README's figures are on other seeds.
+    h = bandwidth_scale * (4 / (N (n + 2)))^(1 / (n + 4)),   n = 3,
+
+the optimal bandwidth for ``N`` draws of a Gaussian density with ``N`` the
+number of particles (Musso et al., eq. 12.6; 0.33 for 2000 particles).
+
+It differs from ``pf`` in two choices only: ``pf`` smooths with the
+bandwidth of the weighted set's *effective* sample size (wider: the ESS is
+below ``N``), and ``pf`` also applies a scan that would collapse the set by
+progressive correction, which ``rpf`` does not by default
+(``progressive_ess = 0``; set it to ``pf``'s 0.05 to have both).
+``regularise=False`` is the SIR filter without the kernel.
 """
 
 from __future__ import annotations
@@ -28,38 +33,32 @@ from typing import ClassVar
 
 import numpy as np
 
-from filter_zoo.estimators.parameters import Interval, Options, param
-from filter_zoo.estimators.particle.regularisation import KERNELS, optimal_bandwidth, regularise
+from filter_zoo.estimators.parameters import Interval, param
+from filter_zoo.estimators.particle.regularisation import kernel_bandwidth
 from filter_zoo.estimators.particle.sir import ParticleFilter
-from filter_zoo.estimators.statistics import weighted_pose_moments
 
 
 class RegularisedParticleFilter(ParticleFilter):
-    """Regularised particle filter: ``pf`` whose every resampling is followed by a kernel jitter at the optimal bandwidth."""
+    """Regularised particle filter: ``pf``'s kernel after each resampling at Musso et al.'s bandwidth for ``N``."""
 
     description: ClassVar[str] = (
-        "Regularised particle filter (Musso, Oudjane and Le Gland): pf with an Epanechnikov kernel jitter at the "
-        "optimal bandwidth after each resampling"
+        "Regularised particle filter (Musso, Oudjane and Le Gland): pf with the Gaussian regularisation kernel "
+        "at the optimal bandwidth for N particles after each resampling, no progressive correction"
     )
 
-    kernel: str = param(
-        Options(KERNELS),
-        default="epanechnikov",
-        doc="The regularisation kernel: Epanechnikov (the optimal one) or Gaussian.",
+    progressive_ess: float = param(
+        default=0.0,
+        doc="As pf's; 0 (the default) applies every scan at once, as Musso et al.'s filter does.",
     )
     bandwidth_scale: float = param(
-        Interval(float, 0.0, None),
-        default=0.6,
-        doc="Multiplies the optimal bandwidth h_opt(N); 1 is Musso et al.'s bandwidth, 0 is pf.",
+        Interval(float, 0.0, 1.0),
+        default=1.0,
+        doc="Multiplies the optimal bandwidth h_opt(N) = (4 / (5 N))^(1/7); 1 is Musso et al.'s bandwidth.",
     )
 
     def bandwidth(self, count: int) -> float:
-        """The kernel bandwidth ``h`` used for a resampled set of ``count`` particles."""
-        return self.bandwidth_scale * optimal_bandwidth(count, 3, self.kernel)
+        """The kernel bandwidth ``h`` for a set of ``count`` particles: ``bandwidth_scale * h_opt(count)``."""
+        return self.bandwidth_scale * kernel_bandwidth(count)
 
-    def _resample_by(self, indices: np.ndarray) -> None:
-        _, cov = weighted_pose_moments(self.poses, self._current_weights())
-        super()._resample_by(indices)
-        if self.bandwidth_scale > 0:
-            self.poses = regularise(self.poses, cov, self.bandwidth(len(self.poses)), self.rng, self.kernel)
-            self.counters["regularisations"] += 1
+    def _kernel_bandwidth(self, weights: np.ndarray) -> float:
+        return self.bandwidth(len(weights))
