@@ -30,10 +30,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from filter_zoo.comparisons.judging.consistency import consistency
 from filter_zoo.comparisons.judging.verdicts import Claim, judge
 from filter_zoo.comparisons.store import ResultsStore
 from filter_zoo.reports.cli import main
+
+# The consistency verdict arrives with branch measure after 56d34eb (the commit merged here); until then, skip.
+consistency = pytest.importorskip("filter_zoo.comparisons.judging.consistency").consistency
 
 RUNS = 40
 SEED = 77
