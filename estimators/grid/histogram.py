@@ -84,7 +84,7 @@ from filter_zoo.estimators.grid.lattice import (
     support,
 )
 from filter_zoo.estimators.interface import Estimate, Estimator, Particles
-from filter_zoo.estimators.models import PARTICLE_BLOCK, FieldMeasurementModel, particle_blocks
+from filter_zoo.estimators.models import PARTICLE_BLOCK, FieldMeasurementModel, MotionModel, particle_blocks
 from filter_zoo.estimators.models.model import noise_variance
 from filter_zoo.estimators.parameters import Interval, param
 from filter_zoo.estimators.priors import GaussianPrior, Prior
@@ -391,7 +391,7 @@ class GridLocalisation(Estimator):
         return info
 
 
-def _slice_process_noise(motion, thetas: np.ndarray, u: float, w: float, dt: float) -> np.ndarray:  # type: ignore[no-untyped-def]
+def _slice_process_noise(motion: MotionModel, thetas: np.ndarray, u: float, w: float, dt: float) -> np.ndarray:
     """``Q_k = G_k M G_k^T`` (nt, 3, 3) of one motion step from ``(0, 0, theta_k)`` for each heading (nt,).
 
     The model's input Jacobian ``G`` and covariance ``M`` at heading 0,
