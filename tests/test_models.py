@@ -53,8 +53,8 @@ def test_the_default_model_objects_are_the_beam_model_and_the_unicycle() -> None
     assert isinstance(model.motion_model, MotionModel)
 
 
-#: The parameters the references were recorded with: amcl's former defaults, spelled out.
-AS_RECORDED = {"amcl": AMCL_AS_WRITTEN}
+#: The parameters the references were recorded with: amcl's former defaults, and pf without its regularisation.
+AS_RECORDED = {"amcl": AMCL_AS_WRITTEN, "pf": {"progressive_ess": 0.0, "regularise": False}}
 #: The replays the pre-refactor code recorded: estimator -> priors.
 _REFERENCE_PRIORS = {name: ("tight", "uniform") if name in ("pf", "amcl") else ("tight",) for name in BUILT_INS}
 

@@ -175,7 +175,7 @@ def test_one_estimator_under_two_spellings_is_one_estimator(tmp_path: Path) -> N
     assert [c.label for c in configs] == ["ekf", "ekf", PF, PF]
     assert len({c.spec for c in configs}) == 2
     assert configs[2].spec == (
-        "pf[particle_count=100,resample_threshold=0.5,resampler=systematic,"
+        "pf[particle_count=100,progressive_ess=0.05,regularise=True,resample_threshold=0.5,resampler=systematic,"
         "wide_ess=0.5,wide_particle_count=10000,wide_spread=0.5]"
     )
     store = sweep(tmp_path, runs=1, estimators=configs)
