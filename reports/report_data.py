@@ -187,6 +187,12 @@ class ReportData:
         entry = self.stored.get(label)
         return entry is not None and entry.family == "particle"
 
+    def draws_cloud(self, label: str) -> bool:
+        """Whether ``label``'s belief is drawn as a weighted cloud: particles, a Gaussian sum's component means or
+        a grid's cells (:attr:`~filter_zoo.comparisons.store.catalogue.StoredEstimator.multimodal`, from its stored tags)."""
+        entry = self.stored.get(label)
+        return entry is not None and entry.multimodal
+
     def particle_count(self, label: str) -> int | None:
         """The particle count of a particle filter label (its parameter, else the mean count it reported)."""
         if not self.is_particle(label):

@@ -145,7 +145,13 @@ class ParticleEstimator(Estimator):
     @classmethod
     def estimator_tags(cls) -> EstimatorTags:
         """Particle family: stochastic, holds a weighted set, localises from a uniform prior."""
-        return EstimatorTags(family="particle", stochastic=True, handles_uniform_prior=True, holds_particles=True)
+        return EstimatorTags(
+            family="particle",
+            stochastic=True,
+            handles_uniform_prior=True,
+            holds_particles=True,
+            representation="particles",
+        )
 
     def _likelihood_model(self) -> MeasurementModel:
         """The measurement model scans are scored with (default: the model's own)."""
@@ -382,13 +388,20 @@ class RegularisedParticleEstimator(ParticleEstimator):
     def _regularise_from(self, poses: np.ndarray, weights: np.ndarray) -> None:
         """Move the current (equally weighted) set by the kernel of the weighted set ``(poses, weights)``."""
         mean, cov = weighted_moments(poses, weights)
-        # The kernel smooths the weighted set, whose effective sample size (not the resampled count, which
-        # KLD-sampling may make 15 times larger) is the sample size of that density estimate.
-        bandwidth = kernel_bandwidth(max(int(effective_sample_size(weights)), 1))
         # No validity check: a particle the kernel moves off the map gets no weight at the next scan, as one the
         # motion noise moves there does.
-        self.poses = regularise(self.poses, mean, cov, self.rng, bandwidth)
+        self.poses = regularise(self.poses, mean, cov, self.rng, self._kernel_bandwidth(weights))
         self.counters["regularisations"] += 1
+
+    def _kernel_bandwidth(self, weights: np.ndarray) -> float:
+        """The kernel's bandwidth ``h`` for the weighted set of normalised ``weights`` (N,) it smooths.
+
+        :func:`~filter_zoo.estimators.particle.regularisation.kernel_bandwidth`
+        of the set's effective sample size: that (not the resampled count,
+        which KLD-sampling may make 15 times larger) is the sample size of the
+        density estimate the kernel smooths.
+        """
+        return kernel_bandwidth(max(int(effective_sample_size(weights)), 1))
 
     def _diversify(self) -> None:
         """Regularise a set resampled since its last weighting; a subclass whose motion is its own calls it first."""
