@@ -73,3 +73,19 @@ def test_the_wheel_adds_only_filter_zoo_to_site_packages(tmp_path):
         assert (installed.joinpath(*package.split(".")[1:]) / "__init__.py").is_file(), package
     assert (installed / "reports" / "templates" / "report.html.j2").is_file()
     assert list((installed / "comparisons" / "scenarios" / "examples").glob("*.toml"))
+
+
+def test_the_development_guide_shows_every_package_folder_in_its_tree():
+    """The layout in docs/guide/development.md is the tree: each package folder at its depth, nothing else."""
+    text = (ROOT / "docs" / "guide" / "development.md").read_text()
+    block = text.split("```text", 1)[1].split("```", 1)[0]
+    shown, parents = set(), []
+    for line in block.splitlines():
+        name = line.strip().split(" ", 1)[0]
+        if not name.endswith("/"):
+            continue  # a description's continuation line
+        depth = (len(line) - len(line.lstrip())) // 2
+        parents = [*parents[:depth], name.rstrip("/")]
+        shown.add(".".join(parents))
+    # The shipped examples folder holds data, not modules.
+    assert shown == _package_folders() - {"filter_zoo.comparisons.scenarios.examples"}
