@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from filter_zoo.comparisons.judging.paired_flags import rate_difference
+from filter_zoo.comparisons.judging.paired_flags import EXACT_MAX_PAIRS, rate_difference
 from filter_zoo.comparisons.judging.rank_tests import shift_interval
 
 #: Scales a paired effect can be measured on.
@@ -69,7 +69,8 @@ class PairedResult:
     n : int
         Pairs used (both trials ok and the metric finite in both).
     test : str
-        ``"signed-rank"`` or ``"exact-unconditional"`` (flags).
+        ``"signed-rank"``, or for flags ``"exact-unconditional"`` (``"tango-score"`` above
+        :data:`~filter_zoo.comparisons.judging.paired_flags.EXACT_MAX_PAIRS` pairs).
     spread : float
         Standard deviation of the per-run effects (for the detectable effect).
     confidence : float
@@ -220,7 +221,7 @@ def compare_flags(
         high=difference.high,
         p_value=difference.p_value,
         n=difference.n,
-        test="exact-unconditional",
+        test="exact-unconditional" if difference.n <= EXACT_MAX_PAIRS else "tango-score",
         spread=float(np.std(effects, ddof=1)) if effects.size > 1 else math.nan,
         confidence=confidence,
         alternative=alternative,
