@@ -83,7 +83,7 @@ def reference_runs() -> dict[str, np.ndarray]:
             if prior_name == "uniform"
             else GaussianPrior(recording.poses[0], np.diag(np.square([0.1, 0.1, 0.1])))
         )
-        estimator = registry.make(name, model, **{**(PLAIN if name == "pf" else {}), **params})
+        estimator = registry.make(name, model, **{**(PLAIN if name in ("pf", "amcl") else {}), **params})
         estimator.reset(prior, np.random.default_rng(SEED + 1))
         estimator.update(recording.ranges[0])
         states = [flat_estimate(estimator)]
