@@ -188,8 +188,11 @@ class ReportData:
         return entry is not None and entry.family == "particle"
 
     def draws_cloud(self, label: str) -> bool:
-        """Whether ``label``'s belief is drawn as a weighted cloud: particles, a Gaussian sum's component means or
-        a grid's cells (:attr:`~filter_zoo.comparisons.store.catalogue.StoredEstimator.multimodal`, from its stored tags)."""
+        """Whether ``label``'s belief is drawn as a weighted cloud.
+
+        Particles, a Gaussian sum's component means or a grid's cells
+        (:attr:`~filter_zoo.comparisons.store.catalogue.StoredEstimator.multimodal`, from its stored tags).
+        """
         entry = self.stored.get(label)
         return entry is not None and entry.multimodal
 
