@@ -78,6 +78,7 @@ from filter_zoo.estimators.interface import Estimate, Particles
 from filter_zoo.estimators.models.measurement import MeasurementModel
 from filter_zoo.estimators.models.motion import ODOMETRY_MODEL_TYPES, OdometryMotionModel
 from filter_zoo.estimators.parameters import MAX_PARTICLES, Boolean, Interval, Options, Vector, param
+from filter_zoo.estimators.particle.amcl_params import canonical_amcl_params
 from filter_zoo.estimators.particle.base import POSITION_LIMIT, RegularisedParticleEstimator, poses_within
 from filter_zoo.estimators.particle.kld import kld_bound, kld_count, occupied_bins
 from filter_zoo.estimators.particle.resampling import effective_sample_size, multinomial
@@ -255,9 +256,8 @@ class AdaptiveMonteCarloLocalization(RegularisedParticleEstimator):
 
         See :func:`~filter_zoo.estimators.particle.amcl_params.canonical_amcl_params`.
         """
-        from filter_zoo.estimators.particle.amcl_params import canonical_amcl_params
-
-        return canonical_amcl_params(params)
+        declared = cls._declared_parameters or {}
+        return canonical_amcl_params(params, {name: parameter.default for name, parameter in declared.items()})
 
     # ----------------------------------------------------------- state
     def _initial_count(self) -> int:

@@ -144,16 +144,13 @@ MAX_FILE_BYTES = 1_000_000
 _INITIAL_POSE_KEYS = ("initial_pose_x", "initial_pose_y", "initial_pose_a")
 
 
-def _estimator_defaults() -> dict[str, Any]:
-    from filter_zoo.estimators.particle.amcl import AdaptiveMonteCarloLocalization
+def flavour_defaults(flavour: str, defaults: Mapping[str, Any]) -> dict[str, Any]:
+    """Every canonical parameter at ``flavour``'s defaults (``"nav2"`` or ``"ros1"``).
 
-    declared = AdaptiveMonteCarloLocalization._declared_parameters or {}
-    return {name: parameter.default for name, parameter in declared.items()}
-
-
-def flavour_defaults(flavour: str) -> dict[str, Any]:
-    """Every canonical parameter at ``flavour``'s defaults (``"nav2"`` or ``"ros1"``)."""
-    defaults = _estimator_defaults()
+    ``defaults``: the estimator's declared defaults, canonical name -> value (the caller, amcl itself,
+    passes them, so this module needs nothing of the estimator's).
+    """
+    defaults = dict(defaults)
     if flavour == "ros1":
         return {**defaults, **ROS1_DEFAULTS}
     return {**defaults, **NAV2_OVERRIDES}
@@ -170,18 +167,20 @@ def _coerced(name: str, value: Any, defaults: Mapping[str, Any]) -> Any:
     return value
 
 
-def translate(params: Mapping[str, Any], source: str = "amcl") -> tuple[dict[str, Any], dict[str, str], dict[str, str]]:
+def translate(
+    params: Mapping[str, Any], defaults: Mapping[str, Any], source: str = "amcl"
+) -> tuple[dict[str, Any], dict[str, str], dict[str, str]]:
     """``(canonical parameters, ignored keys with why, how each canonical name was spelled)``.
 
-    Aliases are renamed, plumbing set aside, values coerced; unknown keys are
-    kept under their names (the caller refuses them).
+    Aliases are renamed, plumbing set aside, values coerced to the type of
+    their entry in ``defaults`` (the estimator's declared defaults); unknown
+    keys are kept under their names (the caller refuses them).
 
     Raises
     ------
     ValueError
         Two spellings of one parameter, naming both and ``source``.
     """
-    defaults = _estimator_defaults()
     out: dict[str, Any] = {}
     spelled: dict[str, str] = {}
     ignored: dict[str, str] = {}
@@ -197,13 +196,15 @@ def translate(params: Mapping[str, Any], source: str = "amcl") -> tuple[dict[str
     return out, ignored, spelled
 
 
-def canonical_amcl_params(params: Mapping[str, Any]) -> dict[str, Any]:
+def canonical_amcl_params(params: Mapping[str, Any], defaults: Mapping[str, Any]) -> dict[str, Any]:
     """amcl's parameters under their canonical names (see the module docstring).
 
     Parameters
     ----------
     params : mapping
         Any spelling; ``params`` names a ROS parameter file or a preset.
+    defaults : mapping
+        amcl's declared defaults, canonical name -> value.
 
     Returns
     -------
@@ -225,21 +226,21 @@ def canonical_amcl_params(params: Mapping[str, Any]) -> dict[str, Any]:
     """
     given = dict(params)
     source = given.pop("params", None)
-    explicit, ignored, _ = translate(given)
+    explicit, ignored, _ = translate(given, defaults)
     if source is None:
         _warn_ignored("amcl", ignored)
         return explicit
     if not isinstance(source, str) or not source:
         raise ValueError(f"amcl: params must name a ROS parameter file or one of {list(PRESETS)}, got {source!r}")
     if source in PRESETS and not Path(source).exists():
-        return {**flavour_defaults(source), **explicit}
+        return {**flavour_defaults(source, defaults), **explicit}
     flavour, raw = read_ros_parameters(source)
-    from_file, file_ignored, spelled = translate(raw, source)
-    known = set(_estimator_defaults())
+    from_file, file_ignored, spelled = translate(raw, defaults, source)
+    known = set(defaults)
     unknown = sorted(set(from_file) - known)
     if unknown:
         raise ValueError(
-            f"{source}: amcl has no parameter {', '.join(unknown)}; see the README's 'Coming from ROS' table"
+            f"{source}: amcl has no parameter {', '.join(unknown)}; see the 'Coming from ROS' table of the real-data guide"
         )
     if not from_file.get("set_initial_pose", False):
         unused = [spelled[name] for name in _INITIAL_POSE_KEYS if name in from_file]
@@ -248,7 +249,7 @@ def canonical_amcl_params(params: Mapping[str, Any]) -> dict[str, Any]:
                 "used only with set_initial_pose: true; the prior reset is given acts as amcl's initialpose message"
             )
     _warn_ignored(source, {**file_ignored, **ignored})
-    return {**flavour_defaults(flavour), **from_file, **explicit}
+    return {**flavour_defaults(flavour, defaults), **from_file, **explicit}
 
 
 def _warn_ignored(source: str, ignored: Mapping[str, str]) -> None:
