@@ -219,7 +219,7 @@ def test_a_bound_that_overflows_is_dropped_and_the_summary_still_written(tmp_pat
 def test_trial_results_keep_what_a_report_needs_without_importing(tmp_path: Path) -> None:
     store = sweep(tmp_path, runs=1)
     with np.load(store.trial_path("tracking", PF, 0), allow_pickle=False) as data:
-        meta = json.loads(str(data["meta"]))
+        meta = json.loads(data["meta"].tobytes())  # UTF-8 JSON: plain numpy and json read it
     assert meta["label"] == PF and meta["info"]["estimator"] == "pf"
     assert meta["info"]["params"] == {"particle_count": 100}
     assert isinstance(store.trial("tracking", PF, 0), TrialResult)

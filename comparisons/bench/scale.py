@@ -3,8 +3,9 @@
 ``store_scale`` writes synthetic stores of 10^3, 3 x 10^3 and 10^4 trials
 of the default scenario's shape: copies, under
 every run index, of one real ``ekf`` and one real ``pf`` trial (default
-parameters) on one ``tracking`` run of 60 s (601 rows),
-written through
+parameters) on one ``tracking`` run of 60 s (601 rows), each copy's means
+shifted and step times scaled by its own random amount (so every trial's
+metrics, and its summaries-table record, differ as real runs' do), written through
 :meth:`~filter_zoo.comparisons.store.ResultsStore.save_trial` and
 :meth:`~filter_zoo.comparisons.store.ResultsStore.write_summary`, then times,
 in a fresh :class:`~filter_zoo.comparisons.store.ResultsStore`:
@@ -87,6 +88,16 @@ def template_trials(seconds: float) -> list[TrialResult]:
     return [trial_task(scenario, EstimatorConfig(name), recording, 0, SEED) for name in TEMPLATE_ESTIMATORS]
 
 
+def synthetic_copy(template: TrialResult, run: int, rng: np.random.Generator) -> TrialResult:
+    """``template`` as run ``run``: means shifted by up to 1 cm and step times scaled by 0.9-1.1 (drawn from ``rng``)."""
+    shift = rng.uniform(-0.01, 0.01, 3)
+    scale = rng.uniform(0.9, 1.1)
+    timings = {
+        name: getattr(template, name) * scale for name in ("predict_wall", "predict_cpu", "update_wall", "update_cpu")
+    }
+    return dataclasses.replace(template, run=run, means=template.means + shift, **timings)
+
+
 def _fits(sizes: list[float], seconds: list[float]) -> tuple[float, float, float]:
     """``(a, b, k)``: least squares ``a + b n`` and the exponent of ``c n^k``."""
     n, t = np.asarray(sizes, dtype=float), np.maximum(np.asarray(seconds, dtype=float), 1e-9)
@@ -138,11 +149,12 @@ def store_scale(inputs: BenchInputs) -> dict[str, Any]:
         for count in STORE_SIZES[kind]:
             path = folder / f"store-{count}"
             store = ResultsStore(path)
+            rng = np.random.default_rng(SEED)
             start = now()
             with store.lock():
                 for index in range(count):
                     template = templates[index % len(templates)]
-                    store.save_trial(dataclasses.replace(template, run=index // len(templates)))
+                    store.save_trial(synthetic_copy(template, index // len(templates), rng))
                 store.write_summary()
             written = elapsed(start, now())
             start = now()

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from filter_zoo.comparisons.measures.bound import Bound
+from filter_zoo.comparisons.store.columns import is_grouped
 from filter_zoo.comparisons.store.files import (
     config_problem,
     dumps,
@@ -47,6 +48,9 @@ from filter_zoo.comparisons.sweeps.trials import TrialResult
 from filter_zoo.world.files import atomic_write, describe_error
 from filter_zoo.world.recording import Recording
 
+#: ``_read_meta``'s "the caller did not read sweep.json's seed" (``None`` is a seed record's "none").
+_UNREAD: Any = object()
+
 
 class ResultsStore:
     """A results directory (see :mod:`filter_zoo.comparisons.store` for layout and API).
@@ -63,6 +67,7 @@ class ResultsStore:
         self._seed_key: tuple[int, int] | None = None
         self._seed: Any = None
         self._index = TrialIndex(self.path)
+        self._trials_root = os.fspath(self.path / "trials")
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -221,8 +226,10 @@ class ResultsStore:
         legacy = self.legacy_trial_path(scenario, label, run)
         return legacy if not path.exists() and legacy.exists() else path
 
-    def _read_meta(self, path: Path) -> dict[str, Any]:
+    def _read_meta(self, path: Path, recorded: Any = _UNREAD) -> dict[str, Any]:
         """A trial file's metadata, checked against the file's own name.
+
+        ``recorded``: :meth:`recorded_seed`, if the caller read it for many files.
 
         Raises
         ------
@@ -237,12 +244,17 @@ class ResultsStore:
             if key is not None:
                 self._index.put(path, key, meta, dumps(summary_record(meta)))
         scenario, label, run = meta["scenario"], meta["label"], meta["run"]
-        if path not in (self.trial_path(scenario, label, run), self.legacy_trial_path(scenario, label, run)):
+        # Compared as text (for 10^5 files, building two Paths each costs more than reading their metadata).
+        text, root, sep = os.fspath(path), self._trials_root, os.sep
+        if text != f"{root}{sep}{file_name(scenario)}{sep}{file_name(label)}{sep}run-{run}.npz" and (
+            text != f"{root}{sep}{legacy_name(scenario)}{sep}{legacy_name(label)}{sep}run-{run}.npz"
+        ):
             raise ValueError(
                 f"trial file {str(path)!r} holds scenario {scenario!r}, estimator {label!r}, run {run}, "
                 "not what its name says (copied or renamed)"
             )
-        seed, recorded = trial_seed(meta), self.recorded_seed()
+        seed = trial_seed(meta)
+        recorded = self.recorded_seed() if recorded is _UNREAD else recorded
         if seed is not None and isinstance(recorded, int) and seed != recorded:
             raise ValueError(
                 f"trial file {str(path)!r} holds a trial of seed {seed}, but this sweep's seed is {recorded}"
@@ -261,13 +273,18 @@ class ResultsStore:
     def _trial_files(self) -> Iterator[Path]:
         root = self.path / "trials"
         if root.exists():
-            yield from sorted(root.glob("*/*/run-*.npz"))
+            # Sorted as Paths sort (part by part), on their text: 10^5 Path comparisons are slow.
+            yield from sorted(root.glob("*/*/run-*.npz"), key=lambda path: os.fspath(path).split(os.sep))
 
     def _readable_trials(self) -> Iterator[tuple[Path, dict[str, Any]]]:
         """``(path, meta)`` of every readable trial file; the others go to :meth:`skipped_files`."""
+        try:
+            recorded = self.recorded_seed()
+        except ValueError:
+            recorded = _UNREAD  # a damaged sweep.json: each file's read says so, as without this shortcut
         for path in self._trial_files():
             try:
-                yield path, self._read_meta(path)
+                yield path, self._read_meta(path, recorded)
             except ValueError as error:
                 self._skipped.setdefault(path, str(error))
 
@@ -452,8 +469,8 @@ class ResultsStore:
         """Bring a directory of an earlier version up to this one, under the lock: ``(renamed, re-encoded)``.
 
         Legacy folder names are renamed (:meth:`migrate_legacy_names`), trial
-        files of plain float64 arrays are rewritten in the compressed layout
-        (:mod:`~filter_zoo.comparisons.store.columns`) with their metadata kept
+        files of earlier layouts (plain float64 members, or one member per array)
+        are rewritten in this one (:mod:`~filter_zoo.comparisons.store.columns`) with their metadata kept
         as it is, damaged files are quarantined, and ``summary.csv`` and
         ``summaries.npz`` are written.
         """
@@ -463,7 +480,7 @@ class ResultsStore:
             renamed = self.migrate_legacy_names()
             rewritten = 0
             for path, meta in list(self._readable_trials()):
-                if "layout" not in meta:
+                if not is_grouped(meta.get("layout")):
                     rewrite_trial(path, meta, read_trial(path, meta))
                     rewritten += 1
             self.write_summary()

@@ -8,8 +8,10 @@ resumed sweep quarantine it) instead of failing. Every writer is atomic
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -18,7 +20,7 @@ import numpy as np
 
 from filter_zoo.comparisons.measures.bound import UNCHECKED, Bound
 from filter_zoo.comparisons.measures.metrics import diagnostic_shares, truth_free_scores
-from filter_zoo.comparisons.store.columns import decode, encode
+from filter_zoo.comparisons.store.columns import decode, decode_trial, diagnostic_names, encode_trial, is_grouped
 from filter_zoo.comparisons.sweeps.trials import TrialResult
 from filter_zoo.world.files import NPZ_ERRORS, atomic_write, describe_error, open_npz
 
@@ -99,18 +101,34 @@ def write_trial(path: Path, result: TrialResult) -> Path:
 
 
 def rewrite_trial(path: Path, meta: dict[str, Any], result: TrialResult) -> Path:
-    """Write ``result``'s per-step arrays with ``meta`` (its ``"layout"`` replaced) atomically to ``path``."""
+    """Write ``result``'s per-step arrays with ``meta`` (its ``"layout"`` replaced) atomically to ``path``.
+
+    The zip holds ``meta`` (UTF-8 JSON as ``uint8``) deflated and the column groups stored as they are
+    (:func:`~filter_zoo.comparisons.store.columns.encode_trial` has compressed them).
+    """
     arrays = {name: getattr(result, name) for name in TRIAL_ARRAYS}
     arrays.update({_DIAGNOSTIC_PREFIX + key: values for key, values in result.diagnostics.items()})
-    encoded = {name: encode(name, values) for name, values in arrays.items()}
-    meta = {**meta, "layout": {name: entry for name, (_, entry) in encoded.items()}}
-    # Typed Any: numpy >= 2.3 types savez's keywords so that a dict of arrays could collide with allow_pickle.
-    members: dict[str, Any] = {name: data for name, (data, _) in encoded.items()}
+    members, layout = encode_trial(arrays)
+    meta = {**meta, "layout": layout}
 
     def write(stream: IO[bytes]) -> None:
-        np.savez_compressed(stream, meta=np.array(dumps(meta)), **members)
+        with zipfile.ZipFile(stream, "w") as archive:
+            for name, array, compression in (
+                ("meta", np.frombuffer(dumps(meta).encode(), dtype=np.uint8), zipfile.ZIP_DEFLATED),
+                *((name, data, zipfile.ZIP_STORED) for name, data in members.items()),
+            ):
+                buffer = io.BytesIO()
+                np.lib.format.write_array(buffer, array, allow_pickle=False)
+                archive.writestr(
+                    zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0)), buffer.getvalue(), compression
+                )
 
     return atomic_write(path, write)
+
+
+def meta_text(member: np.ndarray) -> str:
+    """A trial file's JSON metadata: UTF-8 bytes (``uint8``), or a text array as earlier versions wrote it."""
+    return member.tobytes().decode("utf-8") if member.dtype == np.uint8 else str(member)
 
 
 def read_trial_meta(path: Path) -> dict[str, Any]:
@@ -123,7 +141,7 @@ def read_trial_meta(path: Path) -> dict[str, Any]:
     """
     try:
         with open_npz(path) as data:
-            meta = json.loads(str(data["meta"]))
+            meta = json.loads(meta_text(data["meta"]))
         scenario, label, run = meta["scenario"], meta["label"], meta["run"]
         if not (isinstance(scenario, str) and isinstance(label, str) and isinstance(run, int)):
             raise ValueError("scenario, label and run must be text, text and an integer")
@@ -134,14 +152,26 @@ def read_trial_meta(path: Path) -> dict[str, Any]:
     return meta
 
 
-#: What the summaries table keeps of a layout: that the file has one (the file holds the layout itself,
+#: What the summaries table kept of a layout in earlier versions (the file holds the layout itself,
 #: most of a metadata record's bytes, which only a reader of the arrays needs).
 LAYOUT_IN_FILE = "in-file"
 
 
 def summary_record(meta: dict[str, Any]) -> dict[str, Any]:
-    """``meta`` as the summaries table keeps it: a layout replaced by :data:`LAYOUT_IN_FILE`."""
-    return {**meta, "layout": LAYOUT_IN_FILE} if "layout" in meta else meta
+    """``meta`` as the summaries table keeps it: a layout replaced by ``{"in_file": True, "version": N}``.
+
+    ``N`` is the layout's version (2 for the one-member-per-array layout), so
+    ``filter-zoo migrate`` knows from the table which files it must rewrite.
+    """
+    layout = meta.get("layout")
+    if not isinstance(layout, dict):
+        return meta
+    return {**meta, "layout": {"in_file": True, "version": layout.get("version", 2)}}
+
+
+def layout_in_file(layout: Any) -> bool:
+    """Whether ``layout`` is a summaries-table record's stand-in for the layout its file holds."""
+    return layout == LAYOUT_IN_FILE or (isinstance(layout, dict) and layout.get("in_file") is True)
 
 
 def read_trial(path: Path, meta: dict[str, Any]) -> TrialResult:
@@ -165,15 +195,16 @@ def read_trial_arrays(
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """``(arrays, diagnostics)``: only the per-step arrays ``names`` of a trial file (and its diagnostics if asked).
 
-    A deflated zip member is decompressed only when it is read, so asking for
-    fewer arrays reads less. ``meta`` is the file's checked metadata; its
-    ``"layout"`` (absent in files of earlier versions) says how each array is
-    stored (:mod:`~filter_zoo.comparisons.store.columns`); :data:`LAYOUT_IN_FILE`
-    (a summaries-table record) has it read from the file's own metadata.
+    Only the column groups holding ``names`` are decompressed (in files of
+    earlier versions, only their members). ``meta`` is the file's checked
+    metadata; its ``"layout"`` (absent in the oldest files) says how each
+    array is stored (:mod:`~filter_zoo.comparisons.store.columns`); a
+    summaries-table record's stand-in (:func:`layout_in_file`) has it read
+    from the file's own metadata.
     """
     layout = meta.get("layout")
 
-    def read(data: Any, name: str) -> np.ndarray:
+    def read(data: Any, name: str) -> np.ndarray:  # an earlier version's layout: one member per array
         if not isinstance(layout, dict):
             return data[name]
         if name not in layout:
@@ -182,10 +213,17 @@ def read_trial_arrays(
 
     try:
         with open_npz(path) as data:
-            if layout == LAYOUT_IN_FILE:
-                layout = json.loads(str(data["meta"])).get("layout")
+            if layout_in_file(layout):
+                layout = json.loads(meta_text(data["meta"])).get("layout")
                 if not isinstance(layout, dict):
                     raise ValueError("its metadata has no layout, but its summaries-table record says it has one")
+            if is_grouped(layout):
+                found_names = diagnostic_names(layout, _DIAGNOSTIC_PREFIX) if diagnostics else []
+                read_arrays = decode_trial(lambda member: data[member], layout, [*names, *found_names])
+                return (
+                    {name: read_arrays[name] for name in names},
+                    {name[len(_DIAGNOSTIC_PREFIX) :]: read_arrays[name] for name in found_names},
+                )
             arrays = {name: read(data, name) for name in names}
             found = {
                 key[len(_DIAGNOSTIC_PREFIX) :]: read(data, key)

@@ -40,11 +40,18 @@ def stat_key(path: Path) -> Key | None:
 
 
 class TrialIndex:
-    """The table of one results directory, loaded on first use, kept in memory with the parsed metadata."""
+    """The table of one results directory, loaded on first use, kept in memory with the parsed metadata.
+
+    A row's JSON text stays a slice of the loaded table's blob until the table
+    is saved again; every row is parsed at load, in one call.
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
-        self._rows: dict[str, tuple[Key, str]] | None = None
+        self._root_prefix = os.fspath(self.root) + os.sep
+        self._blob = b""
+        #: name -> (stat key, JSON text, or (start, end) in ``_blob``)
+        self._rows: dict[str, tuple[Key, str | tuple[int, int]]] | None = None
         self._parsed: dict[str, tuple[Key, dict[str, Any]]] = {}
 
     @property
@@ -52,34 +59,51 @@ class TrialIndex:
         """The table's file, ``DIR/summaries.npz``."""
         return self.root / INDEX_NAME
 
-    def _load(self) -> dict[str, tuple[Key, str]]:
+    def _load(self) -> dict[str, tuple[Key, str | tuple[int, int]]]:
         if self._rows is None:
             self._rows = {}
             if self.path.exists():
                 try:
                     with open_npz(self.path, MAX_INDEX_BYTES) as data:
                         names, keys = data["paths"], data["keys"]
-                        offsets, blob = data["offsets"], data["meta"].tobytes()
+                        offsets, self._blob = data["offsets"], data["meta"].tobytes()
                     if keys.shape != (len(names), 3) or offsets.shape != (len(names) + 1,):
                         raise ValueError("columns of different lengths")
-                    for i, name in enumerate(names.tolist()):
-                        key = (int(keys[i, 0]), int(keys[i, 1]), int(keys[i, 2]))
-                        self._rows[name] = (key, blob[offsets[i] : offsets[i + 1]].decode("utf-8"))
-                except (*NPZ_ERRORS, UnicodeDecodeError):
-                    self._rows = {}  # a cache: a damaged table is rebuilt from the trial files
+                    bounds = offsets.tolist()
+                    for i, (name, key) in enumerate(zip(names.tolist(), keys.tolist())):
+                        self._rows[name] = ((key[0], key[1], key[2]), (bounds[i], bounds[i + 1]))
+                except NPZ_ERRORS:
+                    self._rows, self._blob = {}, b""  # a cache: a damaged table is rebuilt from the trial files
+                self._parse_all()
         return self._rows
+
+    def _text(self, stored: str | tuple[int, int]) -> bytes:
+        return stored.encode("utf-8") if isinstance(stored, str) else self._blob[stored[0] : stored[1]]
+
+    def _parse_all(self) -> None:
+        """Parse every row's JSON in one call (a third faster than one call per row); a bad row leaves all to :meth:`meta`."""
+        rows = self._rows or {}
+        try:
+            parsed = json.loads(b"[" + b",".join(self._text(stored) for _, stored in rows.values()) + b"]")
+        except ValueError:
+            return
+        if len(parsed) == len(rows):
+            for (name, (key, _)), meta in zip(rows.items(), parsed):
+                if isinstance(meta, dict):
+                    self._parsed.setdefault(name, (key, meta))
 
     def meta(self, path: Path, key: Key) -> dict[str, Any] | None:
         """The stored metadata of ``path`` if its row's stat is ``key`` (else ``None``: read the file)."""
         name = self._name(path)
+        rows = self._load()
         parsed = self._parsed.get(name)
         if parsed is not None and parsed[0] == key:
             return parsed[1]
-        row = self._load().get(name)
+        row = rows.get(name)
         if row is None or row[0] != key:
             return None
         try:
-            meta = json.loads(row[1])
+            meta = json.loads(self._text(row[1]))
         except ValueError:
             return None
         if not isinstance(meta, dict):
@@ -100,15 +124,14 @@ class TrialIndex:
         for path in paths:
             name = self._name(path)
             if name in rows and rows[name][0] == stat_key(path):
-                kept.append((name, *rows[name]))
-        texts = [text.encode("utf-8") for _, _, text in kept]
+                kept.append((name, rows[name][0], self._text(rows[name][1])))
         offsets = np.zeros(len(kept) + 1, dtype=np.int64)
-        offsets[1:] = np.cumsum([len(text) for text in texts], dtype=np.int64)
+        offsets[1:] = np.cumsum([len(text) for _, _, text in kept], dtype=np.int64)
         columns: dict[str, Any] = {  # Any: see the same note in store.files
             "paths": np.array([name for name, _, _ in kept], dtype=str),
             "keys": np.array([key for _, key, _ in kept], dtype=np.int64).reshape(len(kept), 3),
             "offsets": offsets,
-            "meta": np.frombuffer(b"".join(texts), dtype=np.uint8),
+            "meta": np.frombuffer(b"".join(text for _, _, text in kept), dtype=np.uint8),
         }
 
         def write(stream: IO[bytes]) -> None:
@@ -117,4 +140,6 @@ class TrialIndex:
         return atomic_write(self.path, write)
 
     def _name(self, path: Path) -> str:
-        return os.path.relpath(path, self.root)
+        text, prefix = os.fspath(path), self._root_prefix
+        # A file under the root (every trial file) by slicing; relpath only for another spelling of the path.
+        return text[len(prefix) :] if text.startswith(prefix) else os.path.relpath(path, self.root)

@@ -20,6 +20,7 @@ before (unportable characters replaced by ``_``, which let ``a/b`` and
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 import urllib.parse
@@ -36,6 +37,7 @@ def _escape(text: str) -> str:
     return "".join(f"%{byte:02X}" for byte in text.encode("utf-8"))
 
 
+@functools.lru_cache(maxsize=4096)  # a store names the same few labels once per trial file
 def file_name(label: str) -> str:
     """The file or folder name of ``label`` (see the module docstring); ``ValueError`` for an empty label."""
     if not isinstance(label, str) or not label:
@@ -61,6 +63,7 @@ def label_of(name: str) -> str | None:
     return urllib.parse.unquote(name, errors="strict")
 
 
+@functools.lru_cache(maxsize=4096)
 def legacy_name(label: str) -> str:
     """The name earlier versions gave ``label``: unportable characters replaced by ``_`` (not injective)."""
     name = _LEGACY_UNSAFE.sub("_", label)
