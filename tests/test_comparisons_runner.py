@@ -18,6 +18,7 @@ import pytest
 from filter_zoo.comparisons.measures.metrics import converged_bound_rms
 from filter_zoo.comparisons.scenarios import SCENARIOS, Scenario
 from filter_zoo.comparisons.store import ResultsStore
+from filter_zoo.comparisons.store.columns import QUANTUM, ROUNDED_BITS
 from filter_zoo.comparisons.sweeps import executors
 from filter_zoo.comparisons.sweeps.executors import start_method
 from filter_zoo.comparisons.sweeps.runner import run_sweep
@@ -271,20 +272,23 @@ def test_a_killed_worker_process_stops_the_sweep_cleanly_and_a_rerun_completes(
 def test_trial_files_round_trip_with_particle_snapshots_and_diagnostics(tmp_path: Path) -> None:
     chosen = [short("kidnapped", 4.0)]
     store = run_sweep(
-        chosen, [EstimatorConfig("pf", {"particle_count": 300})], 1, 2, tmp_path, workers=1, progress=False
+        chosen, [EstimatorConfig("pf", {"particle_count": 150})], 1, 2, tmp_path, workers=1, progress=False
     )
-    label = "pf[particle_count=300]"
+    label = "pf[particle_count=150]"
     trial = store.trial("kidnapped", label, 0)
     recording = store.recording("kidnapped", 0)
-    np.testing.assert_array_equal(trial.true_poses, recording.poses)
+    # The truth is stored as fixed-point offsets from the stored means: within half a quantum of the recording's.
+    assert np.abs(trial.true_poses - recording.poses).max() <= QUANTUM / 2 * (1 + 1e-9)
     # Snapshots at 0, 25, 50, 75 and 100 % of the run and just after the kidnap (step 19 -> row 20, also 50 %).
     assert trial.snapshot_steps.tolist() == [0, 10, 20, 30, 40]
-    assert trial.snapshot_poses.shape == (5, 300, 3) and np.allclose(trial.snapshot_weights.sum(axis=1), 1.0)
-    assert (trial.diagnostics["particles"] == 300).all()
+    assert trial.snapshot_poses.shape == (5, 150, 3)
+    # Each weight is stored to 11 significant bits, so their sum is 1 to 2**-11.
+    np.testing.assert_allclose(trial.snapshot_weights.sum(axis=1), 1.0, rtol=2.0**-ROUNDED_BITS, atol=0)
+    assert (trial.diagnostics["particles"] == 150).all()
     metrics = trial.metrics()
     row = store.summary().iloc[0]
     assert row["position_rmse"] == pytest.approx(metrics.position_rmse)
-    assert row["particles_mean"] == 300
+    assert row["particles_mean"] == 150
     # Kidnapped: the ratio is over the converged part of the run only (NaN if it never converged).
     bound = store.bound("kidnapped")
     converged_bound = converged_bound_rms(bound.times, bound.position, metrics.convergence_time)
@@ -343,3 +347,41 @@ def test_progress_bars_start_no_thread_so_the_next_sweep_can_fork():
     with ProgressBar(total=2, file=io.StringIO()) as bar:
         bar.update(2)
     assert {thread.ident for thread in threading.enumerate()} == before
+
+
+#: Set by the test below to a kernel numba has never compiled (no on-disk cache), called by ``CompiledUpdate``.
+FRESH_KERNEL = None
+
+
+class CompiledUpdate(NoisyOdometry):
+    """``NoisyOdometry`` whose update calls :data:`FRESH_KERNEL`, a numba kernel compiled at its first call."""
+
+    description = "test-only dead reckoning that calls a freshly compiled kernel in every update"
+
+    def _update(self, ranges: np.ndarray) -> None:
+        assert FRESH_KERNEL is not None
+        self.counters["updates"] += int(FRESH_KERNEL(np.asarray(ranges, dtype=float)) >= 0)
+
+
+def test_a_sweeps_kernels_are_compiled_once_before_its_workers_start(tmp_path, monkeypatch):
+    """The parent compiles what the trials call before the pool forks: two workers compile nothing themselves."""
+    import numba
+
+    from filter_zoo.world.compiling import COMPILE_CLOCK
+
+    @numba.njit(cache=False)
+    def count_returns(ranges):
+        total = 0.0
+        for value in ranges:
+            if value < 1e300:
+                total += 1.0
+        return total
+
+    monkeypatch.setattr(sys.modules[__name__], "FRESH_KERNEL", count_returns)
+    monkeypatch.setattr(executors, "start_method", lambda: "fork")
+    local, remote = COMPILE_CLOCK.mark(), (COMPILE_CLOCK.remote_seconds, COMPILE_CLOCK.remote_kernels)
+    spec = EstimatorConfig("test_comparisons_runner:CompiledUpdate")
+    store = run_sweep([short("tracking")], [spec], 4, 5, tmp_path, workers=2, progress=False)
+    assert (store.summary()["status"] == "ok").all() and len(store.summary()) == 4
+    assert COMPILE_CLOCK.mark()[1] - local[1] >= 1  # compiled here, once ...
+    assert (COMPILE_CLOCK.remote_seconds, COMPILE_CLOCK.remote_kernels) == remote  # ... and not in the workers

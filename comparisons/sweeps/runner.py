@@ -86,6 +86,7 @@ from filter_zoo.comparisons.sweeps.executors import (
     make_executor,
     sigterm_as_interrupt,
     stop_workers,
+    worker_count,
 )
 from filter_zoo.comparisons.sweeps.progress import ProgressBar
 from filter_zoo.comparisons.sweeps.request import (
@@ -94,7 +95,7 @@ from filter_zoo.comparisons.sweeps.request import (
     checked_sweep,
     merged_config,
 )
-from filter_zoo.comparisons.sweeps.trials import EstimatorConfig, failed_trial
+from filter_zoo.comparisons.sweeps.trials import WARM_UP_STEPS, EstimatorConfig, failed_trial, is_warm, warm_up
 from filter_zoo.comparisons.sweeps.workers import (
     BOUND_ERRORS,
     simulate_task,
@@ -108,6 +109,36 @@ PROGRAM = "filter-zoo"
 
 
 # ---------------------------------------------------------------- the sweep
+def compile_before_workers(
+    scenarios: dict[str, Scenario], pending: dict[tuple[str, int], list[EstimatorConfig]], root_seed: int
+) -> None:
+    """Compile, in this process, every kernel the pending work will call, before any worker starts.
+
+    Each scenario with pending work is simulated over a few steps (its bound
+    share too) and each of its pending estimators warmed up on that recording
+    (:func:`~filter_zoo.comparisons.sweeps.trials.warm_up`). Forked workers then
+    inherit the compiled kernels and Dask's processes load them from numba's
+    on-disk cache: the kernels are compiled once, not once per worker. Pairs
+    already warm in this process are skipped, so later sweeps of a report pay nothing.
+    """
+    todo: dict[str, dict[str, EstimatorConfig]] = {}
+    for (name, _), configs in pending.items():
+        for estimator in configs:
+            if not is_warm(scenarios[name], estimator):
+                todo.setdefault(name, {})[estimator.spec] = estimator
+    for name, estimators in todo.items():
+        scenario = scenarios[name]
+        short = scenario.with_duration((WARM_UP_STEPS + 2) * scenario.dt)
+        status, recording, *_ = simulate_task(short, 0, root_seed)
+        if status != "ok" or not isinstance(recording, Recording):
+            continue  # the real runs will fail the same way and say why
+        for estimator in estimators.values():
+            try:
+                warm_up(scenario, estimator, recording)
+            except Exception:  # the real trial reports the failure, with its traceback
+                continue
+
+
 def run_sweep(
     scenarios: Sequence[Scenario],
     estimators: Sequence[EstimatorConfig],
@@ -251,8 +282,11 @@ def _run_locked(
 
     own_pool = executor is None
     if executor is None:
+        tasks = max(total, len(pending))
+        if scheduler is not None or worker_count(workers, tasks) > 1:
+            compile_before_workers(by_name, pending, root_seed)
         # No more processes than can have work at once (a recording re-simulated for its kept trials is a task too).
-        executor, close = make_executor(workers, scheduler, tasks=max(total, len(pending)))
+        executor, close = make_executor(workers, scheduler, tasks=tasks)
     futures: dict[Future, tuple[str, str, int]] = {}
     # Each new recording's share of its scenario's bound, computed by the worker that simulated it.
     shares: dict[tuple[str, int], tuple[np.ndarray, BoundShare | None]] = {}

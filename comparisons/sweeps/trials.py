@@ -42,8 +42,9 @@ if TYPE_CHECKING:
 
 #: Fraction points of the run at which particle sets are kept for figures.
 SNAPSHOT_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
-#: Most particles kept per snapshot (evenly spaced by index, with their weights).
-SNAPSHOT_PARTICLES = 500
+#: Most particles kept per snapshot (evenly spaced by index, with their weights): enough to draw a cloud,
+#: and a fifth of a trial file's bytes for a particle filter.
+SNAPSHOT_PARTICLES = 200
 
 
 def _parse_value(text: str) -> Any:
@@ -393,6 +394,11 @@ _WARM: set[tuple[str, str]] = set()
 WARM_UP_STEPS = 3
 
 
+def is_warm(scenario: Scenario, estimator: EstimatorConfig) -> bool:
+    """Whether :func:`warm_up` has run ``estimator`` on ``scenario`` in this process."""
+    return (estimator.spec, scenario.name) in _WARM
+
+
 def warm_up(scenario: Scenario, estimator: EstimatorConfig, recording: Recording) -> None:
     """Run a throw-away copy of the estimator over the first steps of ``recording``, once per process.
 
@@ -402,7 +408,7 @@ def warm_up(scenario: Scenario, estimator: EstimatorConfig, recording: Recording
     cost. The copy has its own generator, so the trial's random stream is untouched.
     """
     key = (estimator.spec, scenario.name)
-    if key in _WARM:
+    if is_warm(scenario, estimator):
         return
     instance = estimator.build(scenario.model())
     instance.reset(scenario.prior(recording), np.random.default_rng(0))
