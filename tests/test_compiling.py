@@ -59,3 +59,21 @@ def test_each_kernel_is_named_with_its_compile_time():
     name = f"{__name__}._fresh_kernel.<locals>.outer"
     assert COMPILE_CLOCK.by_kernel[name] > 0.0
     assert f"{__name__}._fresh_kernel.<locals>.inner" not in COMPILE_CLOCK.by_kernel  # counted inside outer
+
+
+def test_recordings_and_arenas_sent_to_a_worker_keep_their_arrays_read_only():
+    """numba compiles a kernel again for writable inputs: what a worker unpickles must match its parent's arrays."""
+    import dataclasses
+    import pickle
+
+    from filter_zoo.comparisons.scenarios import get_scenario
+
+    scenario = dataclasses.replace(get_scenario("tracking").with_duration(0.3), ray_caster="analytic")
+    recording = scenario.simulate(3)
+    arena = scenario.arena
+    assert not arena.kernel_geometry[0].flags.writeable  # cached in the parent, read-only
+    received, received_arena = pickle.loads(pickle.dumps((recording, arena)))
+    assert not any(getattr(received, name).flags.writeable for name in ("times", "poses", "ranges", "odometry"))
+    assert not any(array.flags.writeable for array in received_arena.kernel_geometry)
+    np.testing.assert_array_equal(received.ranges, recording.ranges)
+    assert received_arena == arena

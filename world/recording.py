@@ -90,6 +90,18 @@ class Recording:
     seed: Any = None
     extra: dict = field(default_factory=dict)
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled (a sweep's worker receives its recording so), the arrays stay read-only as built.
+
+        pickle restores arrays writable; numba compiles its kernels separately for
+        writable and read-only inputs, so a worker would compile again what its parent had.
+        """
+        self.__dict__.update(state)
+        for name in _ARRAYS:
+            array = state.get(name)
+            if isinstance(array, np.ndarray):
+                array.setflags(write=False)
+
     def __post_init__(self) -> None:
         if np.ndim(self.times) != 1:
             raise ValueError(f"recording.times must have shape (K+1,), got {np.shape(self.times)}")

@@ -449,18 +449,26 @@ def _compute(
     computed: dict[str, dict[str, np.ndarray]] = {}
     if not tasks:
         return computed
-    from concurrent.futures import as_completed
+    from concurrent.futures import Future, as_completed
 
-    from filter_zoo.comparisons.sweeps.executors import make_executor
+    from filter_zoo.comparisons.sweeps.executors import SerialExecutor, make_executor, worker_count
     from filter_zoo.world.compiling import COMPILE_CLOCK, measured_call
 
-    executor, close = make_executor(workers, tasks=len(tasks))
     started = time.perf_counter()
+    first: dict[Future, tuple[str, int, list[Arm]]] = {}
+    if worker_count(workers, len(tasks)) > 1:
+        # The first task runs here, before the pool forks, so its workers inherit its compiled kernels
+        # instead of each compiling them.
+        name, run, todo = tasks[0]
+        first[SerialExecutor().submit(measured_call, _run_trials, scenarios[name], todo, run, root_seed)] = tasks[0]
+        tasks = tasks[1:]
+    executor, close = make_executor(workers, tasks=max(len(tasks), 1))
     try:
         futures = {
             executor.submit(measured_call, _run_trials, scenarios[name], todo, run, root_seed): (name, run, todo)
             for name, run, todo in tasks
         }
+        futures.update(first)
         for done, future in enumerate(as_completed(futures), 1):
             name, run, todo = futures[future]
             results, seconds, kernels, pid = future.result()

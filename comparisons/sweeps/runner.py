@@ -109,25 +109,21 @@ PROGRAM = "filter-zoo"
 
 
 # ---------------------------------------------------------------- the sweep
-def compile_before_workers(
-    scenarios: dict[str, Scenario], pending: dict[tuple[str, int], list[EstimatorConfig]], root_seed: int
-) -> None:
-    """Compile, in this process, every kernel the pending work will call, before any worker starts.
+def compile_before_workers(pairs: Iterable[tuple[Scenario, EstimatorConfig]], root_seed: int) -> None:
+    """Compile, in this process, every kernel the trials of ``pairs`` will call, before any worker starts.
 
-    Each scenario with pending work is simulated over a few steps (its bound
-    share too) and each of its pending estimators warmed up on that recording
+    Each scenario is simulated over a few steps (its bound share too) and
+    each of its estimators warmed up on that recording
     (:func:`~filter_zoo.comparisons.sweeps.trials.warm_up`). Forked workers then
     inherit the compiled kernels and Dask's processes load them from numba's
     on-disk cache: the kernels are compiled once, not once per worker. Pairs
     already warm in this process are skipped, so later sweeps of a report pay nothing.
     """
-    todo: dict[str, dict[str, EstimatorConfig]] = {}
-    for (name, _), configs in pending.items():
-        for estimator in configs:
-            if not is_warm(scenarios[name], estimator):
-                todo.setdefault(name, {})[estimator.spec] = estimator
-    for name, estimators in todo.items():
-        scenario = scenarios[name]
+    todo: dict[str, tuple[Scenario, dict[str, EstimatorConfig]]] = {}
+    for scenario, estimator in pairs:
+        if not is_warm(scenario, estimator):
+            todo.setdefault(scenario.name, (scenario, {}))[1][estimator.spec] = estimator
+    for scenario, estimators in todo.values():
         short = scenario.with_duration((WARM_UP_STEPS + 2) * scenario.dt)
         status, recording, *_ = simulate_task(short, 0, root_seed)
         if status != "ok" or not isinstance(recording, Recording):
@@ -284,7 +280,9 @@ def _run_locked(
     if executor is None:
         tasks = max(total, len(pending))
         if scheduler is not None or worker_count(workers, tasks) > 1:
-            compile_before_workers(by_name, pending, root_seed)
+            compile_before_workers(
+                ((by_name[name], estimator) for (name, _), todo in pending.items() for estimator in todo), root_seed
+            )
         # No more processes than can have work at once (a recording re-simulated for its kept trials is a task too).
         executor, close = make_executor(workers, scheduler, tasks=tasks)
     futures: dict[Future, tuple[str, str, int]] = {}

@@ -208,6 +208,10 @@ def _run_report_sweep(args: argparse.Namespace, out: Path) -> Path:
             passes, plan.runs, args.seed, results, workers=args.workers, command=command_line(args), announce=True
         )
     else:
+        from filter_zoo.comparisons.sweeps.runner import compile_before_workers
+
+        # The looks' pool starts now, before any sweep has compiled a kernel: compile what its workers will call.
+        compile_before_workers(((s, e) for scenarios, configs in passes for s in scenarios for e in configs), args.seed)
         executor, close = make_executor(args.workers)
         try:
             design = report_sweep.run_report_sweep(

@@ -155,6 +155,16 @@ class Arena:
         cylinders.setflags(write=False)
         return bounds, cylinders
 
+    def __getstate__(self) -> dict:
+        """The fields without the caster's cache, which is rebuilt read-only where it is unpickled.
+
+        Unpickled, the cached arrays would be writable, and numba compiles its kernels again for writable
+        inputs: a sweep's workers would each compile what the parent had.
+        """
+        state = dict(self.__dict__)
+        state.pop("kernel_geometry", None)
+        return state
+
     def translated(self, dx: float, dy: float) -> Arena:
         """The same arena moved by ``(dx, dy)``, cylinders included."""
         return Arena(
