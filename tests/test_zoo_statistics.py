@@ -9,7 +9,8 @@ these are the trials of::
     filter-zoo run tracking --estimators ekf,inekf,rpf,pf:progressive_ess=0:regularise=False --runs 50 --seed 4242 --out DIR
 
 whose figures the README quotes. No estimator was tuned on root seed 4242
-(``rpf``'s bandwidth is Musso et al.'s, not tuned; ``gsf``'s pruning was
+(``rpf``'s bandwidth is Musso et al.'s, not tuned, and its progressive
+correction was switched on from seeds 11 and 12; ``gsf``'s pruning was
 chosen on 11, 12 and 13; ``pf``'s regularisation comes from branch
 ``measure``, whose tests name seeds 11, 77 and 2024).
 
@@ -117,15 +118,17 @@ PLAIN_SIR = "pf:progressive_ess=0:regularise=False"
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured on seed 4242: rpf (the kernel alone at Musso et al.'s bandwidth) is over-confident on "
-    "tracking, 55 % of the steps in the band, mean NEES 4.49; pf, regularised and progressively corrected, is at "
-    "89.7 % (README)",
-)
-def test_the_regularised_filter_is_consistent_on_tracking() -> None:
-    """The issue's goal for ``rpf``: its NEES over 50 ``tracking`` runs passes the band test (not met: xfail)."""
+def test_the_regularised_filter_is_consistent_on_tracking_where_the_plain_filter_is_not() -> None:
+    """The issue's goal for ``rpf``: over 50 ``tracking`` runs its NEES passes the band test; the plain SIR filter's fails.
+
+    ``rpf``'s defaults (Musso et al.'s bandwidth, progressive correction at
+    ``pf``'s target) were fixed on seeds 11 and 12 (``rpf``'s docstring). The
+    plain SIR filter (no kernel, no progressive correction) is what ``pf`` is
+    with both switched off; it is over-confident.
+    """
     assert_nees_consistent(_nees("rpf"))
+    with pytest.raises(AssertionError, match="over-confident"):
+        assert_nees_consistent(_nees(PLAIN_SIR))
 
 
 @pytest.mark.slow

@@ -6,9 +6,9 @@ particle filters", in A. Doucet, N. de Freitas and N. Gordon (eds.),
 
 Everything ``pf`` does (:mod:`filter_zoo.estimators.particle.sir`: per-particle
 motion, the model's scan likelihood, ESS-triggered resampling, the wide and
-tempered phase of global localisation), with the regularisation step as Musso
-et al. define it: after every resampling of a narrow belief, the set is moved
-by the shared kernel of
+tempered phase of global localisation, progressive correction of a scan that
+would collapse the set), with the regularisation step as Musso et al. define
+it: after every resampling of a narrow belief, the set is moved by the shared kernel of
 :func:`~filter_zoo.estimators.particle.regularisation.regularise`
 (a Gaussian kernel of covariance ``h^2 S``, ``S`` the weighted set's
 covariance, with Liu and West's shrinkage so the set keeps its mean and
@@ -19,12 +19,16 @@ covariance) at the bandwidth
 the optimal bandwidth for ``N`` draws of a Gaussian density with ``N`` the
 number of particles (Musso et al., eq. 12.6; 0.33 for 2000 particles).
 
-It differs from ``pf`` in two choices only: ``pf`` smooths with the
+It differs from ``pf`` in the bandwidth only: ``pf`` smooths with the
 bandwidth of the weighted set's *effective* sample size (wider: the ESS is
-below ``N``), and ``pf`` also applies a scan that would collapse the set by
-progressive correction, which ``rpf`` does not by default
-(``progressive_ess = 0``; set it to ``pf``'s 0.05 to have both).
-``regularise=False`` is the SIR filter without the kernel.
+below ``N``). Progressive correction is the chapter's other improvement
+(Musso et al., section 12.4), and the kernel alone does not make the filter
+consistent here: on ``tracking`` the kernel alone (``progressive_ess=0``)
+keeps the run-averaged NEES inside the 95 % band at 79 % and 89 % of the
+steps over 50 runs of seeds 11 and 12, with progressive correction at
+``pf``'s target (0.05, chosen on other seeds) at 90 % and 95 %; the evaluation
+seed's figures are in the README. ``regularise=False`` is the SIR filter
+without the kernel.
 """
 
 from __future__ import annotations
@@ -43,13 +47,9 @@ class RegularisedParticleFilter(ParticleFilter):
 
     description: ClassVar[str] = (
         "Regularised particle filter (Musso, Oudjane and Le Gland): pf with the Gaussian regularisation kernel "
-        "at the optimal bandwidth for N particles after each resampling, no progressive correction"
+        "at the optimal bandwidth for N particles after each resampling, progressive correction of collapsing scans"
     )
 
-    progressive_ess: float = param(
-        default=0.0,
-        doc="As pf's; 0 (the default) applies every scan at once, as Musso et al.'s filter does.",
-    )
     bandwidth_scale: float = param(
         Interval(float, 0.0, 1.0),
         default=1.0,
