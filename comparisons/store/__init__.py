@@ -3,7 +3,7 @@ r"""The results directory of a sweep: one file per trial, written atomically, an
 Parts: :mod:`.directory` (:class:`ResultsStore`: where each file lives, the
 listings, skipping and quarantine), :mod:`.files` (portable names, JSON, trial
 and bound files read through size caps), :mod:`.columns` (how a trial's
-per-step arrays are stored: float32 columns, byte-shuffled, deflated, with
+per-step arrays are stored: typed columns in two xz-compressed groups, with
 their precision), :mod:`.index` (``summaries.npz``, every trial's metadata in
 one table), :mod:`.locking` (the write lock) and :mod:`.tables` (the summary
 and aggregate tables, and which runs a figure draws).
@@ -15,7 +15,7 @@ sweep never sees half a file)::
     DIR/sweep.json                                 sweep configuration (see below)
     DIR/recordings/<scenario>/run-<i>.npz          one recording per scenario and run,
                                                    shared byte for byte by every estimator
-    DIR/trials/<scenario>/<label>/run-<i>.npz      one trial: per-step arrays + JSON "meta"
+    DIR/trials/<scenario>/<label>/run-<i>.npz      one trial: JSON "meta" + its per-step arrays' two column groups
     DIR/bounds/<scenario>.npz                      the Cramer-Rao bound (times, covariance, runs)
     DIR/summary.csv                                one row per trial, regenerated from the trial files
     DIR/summaries.npz                              every trial file's metadata and metrics, keyed by the
@@ -65,8 +65,8 @@ A trial file's arrays are those of :class:`~filter_zoo.comparisons.sweeps.trials
 ``predict_cpu``, ``update_wall``, ``update_cpu``, ``snapshot_steps``,
 ``snapshot_poses``, ``snapshot_weights``, and ``diagnostics/<key>`` for each
 diagnostic), stored as :mod:`.columns` describes (``meta["layout"]``; files of
-earlier versions hold plain float64 arrays and are read as they are, or
-rewritten by ``filter-zoo migrate DIR``); ``meta`` is a JSON string with ``scenario``, ``label``, ``run``,
+earlier versions, one member per array, are read as they are, or rewritten by
+``filter-zoo migrate DIR``); ``meta`` is UTF-8 JSON with ``scenario``, ``label``, ``run``,
 ``status`` (``"ok"`` or ``"failed"``), ``error`` (the traceback of a failed
 trial), ``kidnap_step``, ``info`` (estimator name, parameters, canonical
 ``spec``, ``class`` as ``module:QualName``, ``tags`` (the estimator's tags as a dict), spawn keys; enough to label

@@ -26,9 +26,9 @@ below ``N``). Progressive correction is the chapter's other improvement
 consistent here: on ``tracking`` the kernel alone (``progressive_ess=0``)
 keeps the run-averaged NEES inside the 95 % band at 79 % and 89 % of the
 steps over 50 runs of seeds 11 and 12, with progressive correction at
-``pf``'s target (0.05, chosen on other seeds) at 90 % and 95 %; the evaluation
-seed's figures are in the README. ``regularise=False`` is the SIR filter
-without the kernel.
+``pf``'s target (0.05, chosen on other seeds) at 90 % and 95 %. On the
+evaluation seeds it is still a little over-confident (the estimators guide
+has the figures). ``regularise=False`` is the SIR filter without the kernel.
 """
 
 from __future__ import annotations
