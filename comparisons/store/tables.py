@@ -51,38 +51,49 @@ def summary_table(
         estimator records the family of trials stored without tags.
     """
     rows = []
-    bounds: dict[str, Bound | None] = {}
+    # Per scenario: its bound and the columns that come from it and from its tables (10^5 rows share a few).
+    scenarios: dict[str, tuple[Bound | None, dict[str, Any]]] = {}
     scenario_tables = config.get("scenarios", {})
     estimator_records = config.get("estimators", {})
+    names: dict[str, tuple[str, str]] = {}  # diagnostic key -> its two columns
     for meta in metas:
         scenario = meta["scenario"]
-        if scenario not in bounds:
-            bounds[scenario] = bound_of(scenario)
+        if scenario not in scenarios:
+            bound = bound_of(scenario)
+            scenarios[scenario] = (
+                bound,
+                {
+                    "bound_position_rms": bound.position_rms if bound is not None else math.nan,
+                    "bound_kind": bound.kind if bound is not None else "",
+                    "bound_reasons": "; ".join(bound.reasons) if bound is not None else "",
+                    "ratio_basis": ratio_basis(scenario_tables.get(scenario, {})),
+                },
+            )
+        bound, bound_columns = scenarios[scenario]
+        info, error = meta["info"], meta["error"]
         row: dict[str, Any] = {
             "scenario": scenario,
             "estimator": meta["label"],
-            "estimator_name": meta["info"].get("estimator", meta["label"]),
-            "estimator_spec": meta["info"].get("spec", meta["label"]),
-            "estimator_family": _stored_family(meta["info"], estimator_records.get(meta["label"], {})),
+            "estimator_name": info.get("estimator", meta["label"]),
+            "estimator_spec": info.get("spec", meta["label"]),
+            "estimator_family": _stored_family(info, estimator_records.get(meta["label"], {})),
             "run": int(meta["run"]),
             "status": meta["status"],
-            "error": meta["error"].strip().splitlines()[-1] if meta["error"].strip() else "",
+            "error": error.strip().splitlines()[-1] if error.strip() else "",
         }
         row.update(meta["metrics"] or {})
-        bound = bounds[scenario]
-        row["bound_position_rms"] = bound.position_rms if bound is not None else math.nan
-        row["bound_kind"] = bound.kind if bound is not None else ""
-        row["bound_reasons"] = "; ".join(bound.reasons) if bound is not None else ""
-        row["ratio_basis"] = ratio_basis(scenario_tables.get(scenario, {}))
-        row["ratio_rmse"], row["ratio_bound_rms"] = (
-            bound_ratio_terms(row, row["ratio_basis"], bound.times, bound.position)
-            if bound is not None
-            else (math.nan, math.nan)
-        )
+        row.update(bound_columns)
+        if bound is not None:
+            row["ratio_rmse"], row["ratio_bound_rms"] = bound_ratio_terms(
+                row, bound_columns["ratio_basis"], bound.times, bound.position
+            )
+        else:
+            row["ratio_rmse"] = row["ratio_bound_rms"] = math.nan
         row["rmse_to_bound"] = row["ratio_rmse"] / row["ratio_bound_rms"] if row["ratio_bound_rms"] > 0 else math.nan
         for key, values in meta["diagnostics"].items():
-            row[key] = values["final"]
-            row[f"{key}_mean"] = values["mean"]
+            final, mean = names.get(key) or names.setdefault(key, (key, f"{key}_mean"))
+            row[final] = values["final"]
+            row[mean] = values["mean"]
         rows.append(row)
     frame = pd.DataFrame(rows)
     if frame.empty:
