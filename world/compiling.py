@@ -15,6 +15,7 @@ import threading
 import time
 from typing import Any
 
+import numpy as np
 from numba.core import event
 
 
@@ -86,3 +87,18 @@ def measured_call(function: Any, *args: Any) -> tuple[Any, float, int, int]:
     value = function(*args)
     after_seconds, after_kernels = COMPILE_CLOCK.mark()
     return value, after_seconds - seconds, after_kernels - kernels, os.getpid()
+
+
+def read_only(array: np.ndarray) -> np.ndarray:
+    """``array`` as a read-only view (itself if it is one already), to pass to a compiled kernel.
+
+    numba compiles a kernel once per argument type, and an array's writability
+    is part of its type: when some callers pass read-only arrays (an estimator's
+    readings, a recording's rows) and others writable ones (a copy, a fancy-indexed
+    subset), every kernel is compiled twice. Inputs made read-only here are one type.
+    """
+    if not array.flags.writeable:
+        return array
+    view = array.view()
+    view.flags.writeable = False
+    return view

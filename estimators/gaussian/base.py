@@ -92,6 +92,7 @@ from filter_zoo.estimators.parameters import Boolean, Interval, param
 from filter_zoo.estimators.priors import Prior
 from filter_zoo.estimators.statistics import nearest_positive_definite, symmetrise
 from filter_zoo.estimators.tags import EstimatorTags
+from filter_zoo.world.compiling import read_only
 from filter_zoo.world.kinematics import wrap_angle
 from filter_zoo.world.maps.arena import Arena
 
@@ -280,7 +281,7 @@ class GaussianEstimator(Estimator):
             np.asarray(predicted, dtype=float),
             np.asarray(variance, dtype=float),
             np.asarray(discontinuous, dtype=bool),
-            readings,
+            read_only(readings),
             self._max_range,
             CENSORING_SIGMAS,
             self.gate_threshold,
@@ -359,13 +360,15 @@ class GaussianEstimator(Estimator):
 
     def _check_belief(self, mean: np.ndarray, cov: np.ndarray) -> tuple[bool, np.ndarray, bool, bool]:
         """:func:`~filter_zoo.estimators.gaussian.safety.check_belief` against this arena."""
+        cov = np.ascontiguousarray(cov, dtype=float)
         return check_belief(
             np.ascontiguousarray(mean, dtype=float),
-            np.ascontiguousarray(cov, dtype=float),
+            cov,
             self._wall_bounds,
             self._cylinders,
             INACTIVE_DISTANCE,
             CYLINDER_SIGMA_REACH,
+            np.empty_like(cov),  # given, as the EKF gives it, so both are one compiled signature
         )
 
     def _factorisable(self, cov: np.ndarray) -> np.ndarray:

@@ -38,6 +38,7 @@ from filter_zoo.estimators.gaussian.measurement import expected_and_continuity
 from filter_zoo.estimators.gaussian.safety import check_belief, probe_points, select_linearised_beams, unpack_kept_beams
 from filter_zoo.estimators.gaussian.truncation import CYLINDER_SIGMA_REACH, INACTIVE_DISTANCE
 from filter_zoo.estimators.models import MotionModel, UnicycleMotionModel
+from filter_zoo.world.compiling import read_only
 
 #: The continuity probes' distance from the mean, in standard deviations along each Cholesky direction.
 _PROBE_SCALE = float(np.sqrt(3.0))
@@ -161,7 +162,7 @@ class ExtendedKalman(GaussianEstimator):
             P,
             self.measurement.variance,
             surface,
-            readings,
+            read_only(readings),
             self._max_range,
             CENSORING_SIGMAS,
             self.gate_threshold,

@@ -39,6 +39,7 @@ import numpy as np
 
 from filter_zoo.estimators.models.measurement import GaussianMeasurement
 from filter_zoo.estimators.models.model import Model, noise_variance
+from filter_zoo.world.compiling import read_only
 from filter_zoo.world.maps.arena import Arena
 from filter_zoo.world.maps.protocol import DifferentiableMap
 from filter_zoo.world.maps.raycast import cast_kernel
@@ -145,7 +146,7 @@ class RangeMeasurement:
         ranges = np.empty((count, beams))
         surface = np.empty((count, beams), dtype=np.int64)
         jacobian = np.empty((count, beams, 3))
-        cast_kernel(probes, *self._cast_inputs, self.max_range, ranges, surface, jacobian)
+        cast_kernel(read_only(probes), *self._cast_inputs, self.max_range, ranges, surface, jacobian)
         return ranges[0], jacobian[0], surface
 
     def expected_and_jacobian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

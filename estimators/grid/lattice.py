@@ -226,21 +226,29 @@ def blur_slices(mass: np.ndarray, variance_x: np.ndarray, variance_y: np.ndarray
     """
     nx, ny, nt = mass.shape
     out = mass.copy()
-    column = np.empty(nx)
-    row = np.empty(ny)
+    # Lines copied in and out by scalar loops: numba compiles strided 3-D slicing and its assignment
+    # into much more code (seconds of compile time) than these loops, which run as fast.
+    line_x, column = np.empty(nx), np.empty(nx)
+    line_y, row = np.empty(ny), np.empty(ny)
     for k in range(nt):
         if variance_x[k] > 0.0:
             kernel = variance_kernel(variance_x[k])
             radius = (kernel.shape[0] - 1) // 2
             for j in range(ny):
-                _blur_axis(out[:, j, k].copy(), kernel, radius, column)
-                out[:, j, k] = column
+                for i in range(nx):
+                    line_x[i] = out[i, j, k]
+                _blur_axis(line_x, kernel, radius, column)
+                for i in range(nx):
+                    out[i, j, k] = column[i]
         if variance_y[k] > 0.0:
             kernel = variance_kernel(variance_y[k])
             radius = (kernel.shape[0] - 1) // 2
             for i in range(nx):
-                _blur_axis(out[i, :, k].copy(), kernel, radius, row)
-                out[i, :, k] = row
+                for j in range(ny):
+                    line_y[j] = out[i, j, k]
+                _blur_axis(line_y, kernel, radius, row)
+                for j in range(ny):
+                    out[i, j, k] = row[j]
     return out
 
 

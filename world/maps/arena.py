@@ -18,6 +18,7 @@ from typing import Literal, overload
 
 import numpy as np
 
+from filter_zoo.world.compiling import read_only
 from filter_zoo.world.maps.raycast import cast_kernel
 from filter_zoo.world.validation import (
     quoted,
@@ -380,7 +381,7 @@ class Arena:
         surface = np.empty((count, beams), dtype=np.int64)
         derivatives = np.empty((count, beams, 3) if jacobian else (0, 0, 3))
         cast_kernel(
-            poses,
+            read_only(poses),
             np.cos(angles),
             np.sin(angles),
             *self.kernel_geometry,

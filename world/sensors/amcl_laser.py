@@ -54,6 +54,7 @@ from functools import cached_property
 
 import numpy as np
 
+from filter_zoo.world.compiling import read_only
 from filter_zoo.world.maps.grid import OccupancyGrid
 from filter_zoo.world.maps.protocol import Map, require_map
 from filter_zoo.world.sensors.likelihood import _nearest_log_densities
@@ -221,7 +222,7 @@ class AmclLaserModel:
         out = np.empty((poses.shape[0], self.beams.size))
         _nearest_log_densities(
             poses,
-            self._end_points(observed, poses.shape[0]),
+            read_only(np.ascontiguousarray(self._end_points(observed, poses.shape[0]))),
             np.ascontiguousarray(self.beam_angles),
             cells,
             grid.origin[0],

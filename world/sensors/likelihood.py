@@ -37,6 +37,7 @@ from functools import cached_property
 import numba
 import numpy as np
 
+from filter_zoo.world.compiling import read_only
 from filter_zoo.world.maps.grid import OccupancyGrid
 from filter_zoo.world.sensors.lidar import Lidar
 from filter_zoo.world.validation import require_non_negative, require_positive, require_probability
@@ -299,7 +300,7 @@ class LikelihoodFieldModel:
         grid = self.grid
         _endpoint_distances(
             poses,
-            usable,
+            read_only(usable),
             np.ascontiguousarray(self.beam_angles),
             self.field,
             grid.origin[0],
@@ -326,7 +327,7 @@ class LikelihoodFieldModel:
             per_beam = np.empty(usable.shape)
             _nearest_log_densities(
                 poses,
-                usable,
+                read_only(np.ascontiguousarray(usable)),
                 np.ascontiguousarray(self.beam_angles),
                 cells,
                 self.grid.origin[0],
