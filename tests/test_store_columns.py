@@ -8,6 +8,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from filter_zoo.comparisons.store import ResultsStore
@@ -23,7 +24,8 @@ from filter_zoo.comparisons.store.columns import (
     encode_trial,
 )
 from filter_zoo.comparisons.store.files import TRIAL_ARRAYS, dumps
-from filter_zoo.comparisons.store.index import INDEX_NAME
+from filter_zoo.comparisons.store.frames import decode_frame, encode_frame
+from filter_zoo.comparisons.store.index import INDEX_NAME, TrialIndex
 from filter_zoo.comparisons.store.tables import drawn_runs
 from filter_zoo.comparisons.sweeps.trials import TrialResult
 
@@ -279,3 +281,49 @@ def test_dumps_of_the_layout_is_plain_json() -> None:
     assert json.loads(dumps(layout)) == layout and layout["arrays"]["covs"]["stored_shape"] == [2, 6]
     assert layout["arrays"]["covs"]["codec"] == "correlation"
     assert all(data.dtype == np.uint8 for data in members.values())
+
+
+def test_an_unchanged_directory_gives_the_stored_summary_and_any_change_rebuilds_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    store = ResultsStore(tmp_path)
+    for run in range(3):
+        store.save_trial(trial(run))
+        store.save_trial(trial(run, label="pf"))
+    broken = store.trial_path("tracking", "ekf", 7)
+    broken.write_bytes(b"PK\x03\x04 not a zip")
+    with store.lock():
+        store.write_summary()
+    expected, skipped = store.summary(), store.skipped_files()
+    assert len(expected) == 6 and len(skipped) == 1 and "run-7.npz" in skipped[0]
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("parsed a metadata record")
+
+    monkeypatch.setattr(TrialIndex, "_parse_all", refuse)
+    monkeypatch.setattr(TrialIndex, "meta", refuse)
+    fresh = ResultsStore(tmp_path)
+    assert fresh.summary().equals(expected)  # the stored frame: no record parsed, no trial file opened
+    assert fresh.skipped_files() == skipped
+    monkeypatch.undo()
+    # A new bound, a rewritten sweep.json or a new trial each make the next reader rebuild the table.
+    for change in (
+        lambda: store.write_config({"root_seed": 0, "runs": 3, "scenarios": {}, "estimators": {}}),
+        lambda: store.save_trial(trial(5)),
+    ):
+        change()
+        monkeypatch.setattr(TrialIndex, "_parse_all", refuse)
+        with pytest.raises(AssertionError, match="parsed a metadata record"):
+            ResultsStore(tmp_path).summary()
+        monkeypatch.undo()
+    assert len(ResultsStore(tmp_path).summary()) == 7
+
+
+def test_a_summary_frame_that_would_not_read_back_equal_is_not_stored() -> None:
+    frame = pd.DataFrame({"scenario": ["a", "b"], "mixed": ["x", 1.5], "value": [1.0, 2.0]})
+    assert encode_frame(frame, "key", {}) is None
+    members = encode_frame(frame.drop(columns="mixed"), "key", {"x": "why"})
+    assert members is not None
+    decoded = decode_frame(members, "key")
+    assert decoded is not None and decoded[0].equals(frame.drop(columns="mixed")) and decoded[1] == {"x": "why"}
+    assert decode_frame(members, "another key") is None

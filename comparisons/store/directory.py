@@ -40,6 +40,7 @@ from filter_zoo.comparisons.store.files import (
     write_bound,
     write_trial,
 )
+from filter_zoo.comparisons.store.frames import encode_frame, fingerprint
 from filter_zoo.comparisons.store.index import TrialIndex, stat_key
 from filter_zoo.comparisons.store.locking import check_writable, hold_lock
 from filter_zoo.comparisons.store.names import file_name, legacy_name
@@ -68,6 +69,7 @@ class ResultsStore:
         self._seed: Any = None
         self._index = TrialIndex(self.path)
         self._trials_root = os.fspath(self.path / "trials")
+        self._summarised: tuple[str, pd.DataFrame] = ("", pd.DataFrame())
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -276,13 +278,13 @@ class ResultsStore:
             # Sorted as Paths sort (part by part), on their text: 10^5 Path comparisons are slow.
             yield from sorted(root.glob("*/*/run-*.npz"), key=lambda path: os.fspath(path).split(os.sep))
 
-    def _readable_trials(self) -> Iterator[tuple[Path, dict[str, Any]]]:
-        """``(path, meta)`` of every readable trial file; the others go to :meth:`skipped_files`."""
+    def _readable_trials(self, files: list[Path] | None = None) -> Iterator[tuple[Path, dict[str, Any]]]:
+        """``(path, meta)`` of every readable trial file (of ``files``, if given); the others go to :meth:`skipped_files`."""
         try:
             recorded = self.recorded_seed()
         except ValueError:
             recorded = _UNREAD  # a damaged sweep.json: each file's read says so, as without this shortcut
-        for path in self._trial_files():
+        for path in self._trial_files() if files is None else files:
             try:
                 yield path, self._read_meta(path, recorded)
             except ValueError as error:
@@ -446,14 +448,40 @@ class ResultsStore:
 
     # ------------------------------------------------------------ tables
     def summary(self) -> pd.DataFrame:
-        """One row per stored trial, built from the trial files (columns in :mod:`filter_zoo.comparisons.store`)."""
+        """One row per stored trial, built from the trial files (columns in :mod:`filter_zoo.comparisons.store`).
+
+        When no trial, bound or ``sweep.json`` changed since :meth:`write_summary`,
+        the table it stored is returned (:mod:`~filter_zoo.comparisons.store.frames`).
+        """
         config = self.config()
-        return summary_table((meta for _, meta in self._readable_trials()), self._bound_or_none, config)
+        files = list(self._trial_files())
+        key = self._summary_key(files)
+        stored = self._index.frame(key)
+        if stored is not None:
+            frame, skipped = stored
+            for name, message in skipped.items():
+                self._skipped.setdefault(self.path / name, message)
+            self._summarised = (key, frame)
+            return frame
+        frame = summary_table((meta for _, meta in self._readable_trials(files)), self._bound_or_none, config)
+        self._summarised = (key, frame)
+        return frame
+
+    def _summary_key(self, files: list[Path]) -> str:
+        """The fingerprint of what :meth:`summary` reads: trial and bound files and ``sweep.json``, by name and stat."""
+        root = os.fspath(self.path) + os.sep
+        bounds = sorted((self.path / "bounds").glob("*.npz")) if (self.path / "bounds").is_dir() else []
+        return fingerprint(
+            (os.fspath(path)[len(root) :], stat_key(path)) for path in [*files, *bounds, self.config_path]
+        )
 
     def write_summary(self) -> Path:
         """Regenerate ``summary.csv`` and ``summaries.npz`` from the trial files (atomically); only a lock holder calls it."""
         frame = self.summary()
-        self._index.save(list(self._trial_files()))
+        key, _ = self._summarised
+        root = os.fspath(self.path) + os.sep
+        skipped = {os.fspath(path)[len(root) :]: message for path, message in self._skipped.items()}
+        self._index.save(list(self._trial_files()), encode_frame(frame, key, skipped))
         return atomic_write(self.summary_path, lambda stream: stream.write(frame.to_csv(index=False).encode()))
 
     def per_step(self, scenario: str, label: str, run: int, names: Sequence[str]) -> dict[str, np.ndarray]:

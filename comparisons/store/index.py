@@ -21,6 +21,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from filter_zoo.comparisons.store.frames import PREFIX as FRAME_PREFIX
+from filter_zoo.comparisons.store.frames import decode_frame
 from filter_zoo.world.files import NPZ_ERRORS, atomic_write, open_npz
 
 INDEX_NAME = "summaries.npz"
@@ -53,6 +55,9 @@ class TrialIndex:
         #: name -> (stat key, JSON text, or (start, end) in ``_blob``)
         self._rows: dict[str, tuple[Key, str | tuple[int, int]]] | None = None
         self._parsed: dict[str, tuple[Key, dict[str, Any]]] = {}
+        self._parsed_all = False
+        #: The stored summary frame's members (:mod:`~filter_zoo.comparisons.store.frames`), if any.
+        self._frame: dict[str, np.ndarray] = {}
 
     @property
     def path(self) -> Path:
@@ -67,21 +72,30 @@ class TrialIndex:
                     with open_npz(self.path, MAX_INDEX_BYTES) as data:
                         names, keys = data["paths"], data["keys"]
                         offsets, self._blob = data["offsets"], data["meta"].tobytes()
+                        self._frame = {name: data[name] for name in data.files if name.startswith(FRAME_PREFIX)}
                     if keys.shape != (len(names), 3) or offsets.shape != (len(names) + 1,):
                         raise ValueError("columns of different lengths")
                     bounds = offsets.tolist()
                     for i, (name, key) in enumerate(zip(names.tolist(), keys.tolist())):
                         self._rows[name] = ((key[0], key[1], key[2]), (bounds[i], bounds[i + 1]))
                 except NPZ_ERRORS:
-                    self._rows, self._blob = {}, b""  # a cache: a damaged table is rebuilt from the trial files
-                self._parse_all()
+                    # A cache: a damaged table is rebuilt from the trial files.
+                    self._rows, self._blob, self._frame = {}, b"", {}
         return self._rows
+
+    def frame(self, key: str) -> tuple[Any, dict[str, str]] | None:
+        """``(summary frame, skipped files)`` stored under fingerprint ``key``, or ``None``."""
+        self._load()
+        return decode_frame(self._frame, key) if self._frame else None
 
     def _text(self, stored: str | tuple[int, int]) -> bytes:
         return stored.encode("utf-8") if isinstance(stored, str) else self._blob[stored[0] : stored[1]]
 
     def _parse_all(self) -> None:
         """Parse every row's JSON in one call (a third faster than one call per row); a bad row leaves all to :meth:`meta`."""
+        if self._parsed_all:
+            return
+        self._parsed_all = True
         rows = self._rows or {}
         try:
             parsed = json.loads(b"[" + b",".join(self._text(stored) for _, stored in rows.values()) + b"]")
@@ -96,6 +110,7 @@ class TrialIndex:
         """The stored metadata of ``path`` if its row's stat is ``key`` (else ``None``: read the file)."""
         name = self._name(path)
         rows = self._load()
+        self._parse_all()
         parsed = self._parsed.get(name)
         if parsed is not None and parsed[0] == key:
             return parsed[1]
@@ -117,8 +132,11 @@ class TrialIndex:
         self._load()[name] = (key, text)
         self._parsed[name] = (key, meta)
 
-    def save(self, paths: list[Path]) -> Path:
-        """Write the rows of ``paths`` (those still matching their file) atomically; returns the table's path."""
+    def save(self, paths: list[Path], frame: dict[str, np.ndarray] | None = None) -> Path:
+        """Write the rows of ``paths`` (those still matching their file) atomically; returns the table's path.
+
+        ``frame``: the summary frame's members (:func:`~filter_zoo.comparisons.store.frames.encode_frame`).
+        """
         rows = self._load()
         kept = []
         for path in paths:
@@ -132,11 +150,13 @@ class TrialIndex:
             "keys": np.array([key for _, key, _ in kept], dtype=np.int64).reshape(len(kept), 3),
             "offsets": offsets,
             "meta": np.frombuffer(b"".join(text for _, _, text in kept), dtype=np.uint8),
+            **(frame or {}),
         }
 
         def write(stream: IO[bytes]) -> None:
             np.savez_compressed(stream, **columns)
 
+        self._frame = dict(frame or {})
         return atomic_write(self.path, write)
 
     def _name(self, path: Path) -> str:
