@@ -5,7 +5,8 @@ listings, skipping and quarantine), :mod:`.files` (portable names, JSON, trial
 and bound files read through size caps), :mod:`.columns` (how a trial's
 per-step arrays are stored: typed columns in two xz-compressed groups, with
 their precision), :mod:`.index` (``summaries.npz``, every trial's metadata in
-one table), :mod:`.locking` (the write lock) and :mod:`.tables` (the summary
+one table), :mod:`.frames` (the summary table itself, stored there for a
+directory that has not changed), :mod:`.locking` (the write lock) and :mod:`.tables` (the summary
 and aggregate tables, and which runs a figure draws).
 
 Layout of ``DIR`` (every file is written to a temporary file in the same
@@ -19,7 +20,8 @@ sweep never sees half a file)::
     DIR/bounds/<scenario>.npz                      the Cramer-Rao bound (times, covariance, runs)
     DIR/summary.csv                                one row per trial, regenerated from the trial files
     DIR/summaries.npz                              every trial file's metadata and metrics, keyed by the
-                                                   file's size, mtime and inode (a cache: rebuilt if damaged)
+                                                   file's size, mtime and inode, and the summary table
+                                                   itself (a cache: rebuilt if damaged or out of date)
     DIR/quarantine/<same relative path>            unreadable files moved aside by a resumed sweep
     DIR/.lock                                      the write lock: holder's pid and host
 
