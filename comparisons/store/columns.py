@@ -100,19 +100,26 @@ def _unshuffle(data: np.ndarray, dtype: np.dtype, shape: tuple[int, ...]) -> np.
     return np.ascontiguousarray(data.reshape(itemsize, count).T).view(dtype).reshape(shape)
 
 
+def _differences(values: np.ndarray, quantum: float) -> np.ndarray | None:
+    """``values`` (T, ...) in ``quantum`` steps, differenced along time, as int32; ``None`` if they do not fit.
+
+    :func:`numpy.cumsum` of the result times ``quantum`` restores them to half a quantum.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        quanta = np.round(values / quantum)
+    if not np.isfinite(quanta).all() or np.abs(quanta).max(initial=0.0) > _INT32:
+        return None
+    steps = np.diff(quanta.astype(np.int64), axis=0, prepend=np.zeros_like(quanta[:1], dtype=np.int64))
+    return steps.astype(np.int32) if np.abs(steps).max(initial=0) <= _INT32 else None
+
+
 def _steps(values: np.ndarray, base: np.ndarray | None) -> np.ndarray | None:
     """``values`` in :data:`QUANTUM` steps as int32 (differences along time, or offsets from ``base``), if they fit."""
+    if base is None:
+        return _differences(values, QUANTUM)
     with np.errstate(invalid="ignore", over="ignore"):
-        if base is None:
-            quanta = np.round(values / QUANTUM)
-            if not np.isfinite(quanta).all() or np.abs(quanta).max(initial=0.0) > _INT32:
-                return None
-            stored = np.diff(quanta.astype(np.int64), axis=0, prepend=np.zeros_like(quanta[:1], dtype=np.int64))
-        else:
-            stored = np.round((values - base) / QUANTUM)
-            if not np.isfinite(stored).all():
-                return None
-    if np.abs(stored).max(initial=0) > _INT32:
+        stored = np.round((values - base) / QUANTUM)
+    if not np.isfinite(stored).all() or np.abs(stored).max(initial=0.0) > _INT32:
         return None
     return stored.astype(np.int32)
 
@@ -168,15 +175,14 @@ def _correlation_steps(covs: np.ndarray) -> np.ndarray | None:
     deviations = np.sqrt(variances)
     correlations = covs / (deviations[:, :, None] * deviations[:, None, :])
     params = np.concatenate([np.log(deviations), correlations[:, _UPPER_OFF[0], _UPPER_OFF[1]]], axis=1)
-    quanta = np.round(params / COV_QUANTUM).astype(np.int64)
-    steps = np.diff(quanta, axis=0, prepend=np.zeros_like(quanta[:1]))
-    if np.abs(steps).max(initial=0) > _INT32:
+    steps = _differences(params, COV_QUANTUM)
+    if steps is None:
         return None
     try:
         np.linalg.cholesky(_covariances(steps, COV_QUANTUM))
     except np.linalg.LinAlgError:
         return None
-    return steps.astype(np.int32)
+    return steps
 
 
 def _covariances(steps: np.ndarray, quantum: float) -> np.ndarray:
