@@ -69,14 +69,16 @@ def test_the_kit_page_lists_every_registered_check():
     assert missing == []
 
 
-def test_the_performance_page_shows_the_committed_bench_file():
-    (bench,) = sorted((ROOT / "docs" / "bench").glob("*.json"))
-    data = json.loads(bench.read_text(encoding="utf-8"))
+def test_the_performance_page_shows_every_committed_bench_file():
+    benches = sorted((ROOT / "docs" / "bench").glob("*.json"))
+    assert len(benches) >= 2  # the full bench and the store_scale / dask_sweep run
     # As a reader sees it: entities decoded, and Sphinx's typographic apostrophe read as the file's.
     dom = html.unescape(_dom("guide/performance.html")).replace("\u2019", "'")
-    assert bench.name in dom and data["machine"]["cpu"] in dom
-    missing = [target["target"] for target in data["targets"] if target["target"] not in dom]
-    assert missing == []
+    for bench in benches:
+        data = json.loads(bench.read_text(encoding="utf-8"))
+        assert bench.name in dom and data["machine"]["cpu"] in dom
+        missing = [target["target"] for target in data["targets"] if target["target"] not in dom]
+        assert missing == [], bench.name
 
 
 def test_the_gallery_examples_ran_and_show_their_figures():
