@@ -287,6 +287,7 @@ def test_an_unchanged_directory_gives_the_stored_summary_and_any_change_rebuilds
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     store = ResultsStore(tmp_path)
+    store.write_config({"root_seed": 0, "runs": 3, "scenarios": {}, "estimators": {}})
     for run in range(3):
         store.save_trial(trial(run))
         store.save_trial(trial(run, label="pf"))
@@ -305,10 +306,12 @@ def test_an_unchanged_directory_gives_the_stored_summary_and_any_change_rebuilds
     fresh = ResultsStore(tmp_path)
     assert fresh.summary().equals(expected)  # the stored frame: no record parsed, no trial file opened
     assert fresh.skipped_files() == skipped
+    store.save_design({"looks": 1})  # sweep.json rewritten, but not the part the summary reads
+    assert ResultsStore(tmp_path).summary().equals(expected)
     monkeypatch.undo()
     # A new bound, a rewritten sweep.json or a new trial each make the next reader rebuild the table.
     for change in (
-        lambda: store.write_config({"root_seed": 0, "runs": 3, "scenarios": {}, "estimators": {}}),
+        lambda: store.write_config({"root_seed": 1, "runs": 3, "scenarios": {}, "estimators": {}}),
         lambda: store.save_trial(trial(5)),
     ):
         change()

@@ -455,7 +455,7 @@ class ResultsStore:
         """
         config = self.config()
         files = list(self._trial_files())
-        key = self._summary_key(files)
+        key = self._summary_key(files, config)
         stored = self._index.frame(key)
         if stored is not None:
             frame, skipped = stored
@@ -467,12 +467,16 @@ class ResultsStore:
         self._summarised = (key, frame)
         return frame
 
-    def _summary_key(self, files: list[Path]) -> str:
-        """The fingerprint of what :meth:`summary` reads: trial and bound files and ``sweep.json``, by name and stat."""
+    def _summary_key(self, files: list[Path], config: dict[str, Any]) -> str:
+        """The fingerprint of what :meth:`summary` reads: trial and bound files by name and stat, and ``sweep.json``'s part.
+
+        That part is its seed, scenarios and estimators; not, say, a report's design record.
+        """
         root = os.fspath(self.path) + os.sep
         bounds = sorted((self.path / "bounds").glob("*.npz")) if (self.path / "bounds").is_dir() else []
+        used = dumps({name: config.get(name) for name in ("root_seed", "scenarios", "estimators")})
         return fingerprint(
-            (os.fspath(path)[len(root) :], stat_key(path)) for path in [*files, *bounds, self.config_path]
+            [*((os.fspath(path)[len(root) :], stat_key(path)) for path in [*files, *bounds]), ("sweep.json", used)]
         )
 
     def write_summary(self) -> Path:

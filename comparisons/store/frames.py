@@ -5,7 +5,8 @@ A sweep writes the table at its end (:meth:`~filter_zoo.comparisons.store.Result
 every trial's metadata record (most of its cost at 10^5 trials), so the
 frame is stored too, column by column, under a *fingerprint* of everything it
 was computed from: each trial file's name and stat (size, mtime, inode), each
-bound file's, ``sweep.json``'s, and :data:`SUMMARY_VERSION`. A reader
+bound file's, the seed, scenarios and estimators ``sweep.json`` records (not a
+report's design record, written after the table), and :data:`SUMMARY_VERSION`. A reader
 recomputes the fingerprint from a listing and stats alone and uses the stored
 frame only when it matches, so any trial, bound or configuration written
 since, a file quarantined or added, or a change of the summary's code, makes
