@@ -69,7 +69,6 @@ class ResultsStore:
         self._seed: Any = None
         self._index = TrialIndex(self.path)
         self._trials_root = os.fspath(self.path / "trials")
-        self._summarised: tuple[str, pd.DataFrame] = ("", pd.DataFrame())
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -453,6 +452,10 @@ class ResultsStore:
         When no trial, bound or ``sweep.json`` changed since :meth:`write_summary`,
         the table it stored is returned (:mod:`~filter_zoo.comparisons.store.frames`).
         """
+        return self._keyed_summary()[1]
+
+    def _keyed_summary(self) -> tuple[str, pd.DataFrame]:
+        """``(fingerprint, summary)``: the fingerprint of the files as listed before they were read."""
         config = self.config()
         files = list(self._trial_files())
         key = self._summary_key(files, config)
@@ -461,30 +464,24 @@ class ResultsStore:
             frame, skipped = stored
             for name, message in skipped.items():
                 self._skipped.setdefault(self.path / name, message)
-            self._summarised = (key, frame)
-            return frame
-        frame = summary_table((meta for _, meta in self._readable_trials(files)), self._bound_or_none, config)
-        self._summarised = (key, frame)
-        return frame
+            return key, frame
+        return key, summary_table((meta for _, meta in self._readable_trials(files)), self._bound_or_none, config)
 
     def _summary_key(self, files: list[Path], config: dict[str, Any]) -> str:
         """The fingerprint of what :meth:`summary` reads: trial and bound files by name and stat, and ``sweep.json``'s part.
 
         That part is its seed, scenarios and estimators; not, say, a report's design record.
         """
-        root = os.fspath(self.path) + os.sep
         bounds = sorted((self.path / "bounds").glob("*.npz")) if (self.path / "bounds").is_dir() else []
         used = dumps({name: config.get(name) for name in ("root_seed", "scenarios", "estimators")})
         return fingerprint(
-            [*((os.fspath(path)[len(root) :], stat_key(path)) for path in [*files, *bounds]), ("sweep.json", used)]
+            [*((self._index.relative(path), stat_key(path)) for path in [*files, *bounds]), ("sweep.json", used)]
         )
 
     def write_summary(self) -> Path:
         """Regenerate ``summary.csv`` and ``summaries.npz`` from the trial files (atomically); only a lock holder calls it."""
-        frame = self.summary()
-        key, _ = self._summarised
-        root = os.fspath(self.path) + os.sep
-        skipped = {os.fspath(path)[len(root) :]: message for path, message in self._skipped.items()}
+        key, frame = self._keyed_summary()
+        skipped = {self._index.relative(path): message for path, message in self._skipped.items()}
         self._index.save(list(self._trial_files()), encode_frame(frame, key, skipped))
         return atomic_write(self.summary_path, lambda stream: stream.write(frame.to_csv(index=False).encode()))
 

@@ -45,7 +45,7 @@ class TrialIndex:
     """The table of one results directory, loaded on first use, kept in memory with the parsed metadata.
 
     A row's JSON text stays a slice of the loaded table's blob until the table
-    is saved again; every row is parsed at load, in one call.
+    is saved again; the rows are parsed at the first lookup, all in one call.
     """
 
     def __init__(self, root: Path) -> None:
@@ -108,7 +108,7 @@ class TrialIndex:
 
     def meta(self, path: Path, key: Key) -> dict[str, Any] | None:
         """The stored metadata of ``path`` if its row's stat is ``key`` (else ``None``: read the file)."""
-        name = self._name(path)
+        name = self.relative(path)
         rows = self._load()
         self._parse_all()
         parsed = self._parsed.get(name)
@@ -128,7 +128,7 @@ class TrialIndex:
 
     def put(self, path: Path, key: Key, meta: dict[str, Any], text: str) -> None:
         """Remember ``path``'s metadata (``text`` its JSON) as of stat ``key``."""
-        name = self._name(path)
+        name = self.relative(path)
         self._load()[name] = (key, text)
         self._parsed[name] = (key, meta)
 
@@ -140,7 +140,7 @@ class TrialIndex:
         rows = self._load()
         kept = []
         for path in paths:
-            name = self._name(path)
+            name = self.relative(path)
             if name in rows and rows[name][0] == stat_key(path):
                 kept.append((name, rows[name][0], self._text(rows[name][1])))
         offsets = np.zeros(len(kept) + 1, dtype=np.int64)
@@ -159,7 +159,8 @@ class TrialIndex:
         self._frame = dict(frame or {})
         return atomic_write(self.path, write)
 
-    def _name(self, path: Path) -> str:
+    def relative(self, path: Path) -> str:
+        """``path``'s name relative to the directory, as the table keys its rows."""
         text, prefix = os.fspath(path), self._root_prefix
         # A file under the root (every trial file) by slicing; relpath only for another spelling of the path.
         return text[len(prefix) :] if text.startswith(prefix) else os.path.relpath(path, self.root)

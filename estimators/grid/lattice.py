@@ -226,30 +226,31 @@ def blur_slices(mass: np.ndarray, variance_x: np.ndarray, variance_y: np.ndarray
     """
     nx, ny, nt = mass.shape
     out = mass.copy()
-    # Lines copied in and out by scalar loops: numba compiles strided 3-D slicing and its assignment
-    # into much more code (seconds of compile time) than these loops, which run as fast.
-    line_x, column = np.empty(nx), np.empty(nx)
-    line_y, row = np.empty(ny), np.empty(ny)
     for k in range(nt):
         if variance_x[k] > 0.0:
-            kernel = variance_kernel(variance_x[k])
-            radius = (kernel.shape[0] - 1) // 2
-            for j in range(ny):
-                for i in range(nx):
-                    line_x[i] = out[i, j, k]
-                _blur_axis(line_x, kernel, radius, column)
-                for i in range(nx):
-                    out[i, j, k] = column[i]
+            _blur_lines(out, k, 0, variance_kernel(variance_x[k]))
         if variance_y[k] > 0.0:
-            kernel = variance_kernel(variance_y[k])
-            radius = (kernel.shape[0] - 1) // 2
-            for i in range(nx):
-                for j in range(ny):
-                    line_y[j] = out[i, j, k]
-                _blur_axis(line_y, kernel, radius, row)
-                for j in range(ny):
-                    out[i, j, k] = row[j]
+            _blur_lines(out, k, 1, variance_kernel(variance_y[k]))
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _blur_lines(mass: np.ndarray, k: int, axis: int, kernel: np.ndarray) -> None:
+    """Blur every line of heading slice ``k`` of ``mass`` along ``axis`` (0: x, 1: y) by ``kernel``, in place."""
+    # Lines copied in and out by scalar loops: numba compiles strided 3-D slicing and its assignment
+    # into much more code (seconds of compile time) than these loops, which run as fast.
+    length, count = mass.shape[axis], mass.shape[1 - axis]
+    radius = (kernel.shape[0] - 1) // 2
+    line, blurred = np.empty(length), np.empty(length)
+    for other in range(count):
+        for t in range(length):
+            line[t] = mass[t, other, k] if axis == 0 else mass[other, t, k]
+        _blur_axis(line, kernel, radius, blurred)
+        for t in range(length):
+            if axis == 0:
+                mass[t, other, k] = blurred[t]
+            else:
+                mass[other, t, k] = blurred[t]
 
 
 def blur_headings(mass: np.ndarray, variance: float, wraps: bool) -> np.ndarray:
