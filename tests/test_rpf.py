@@ -72,12 +72,16 @@ def _model_and_prior(recording):
     return model, GaussianPrior(recording.poses[0], np.diag([0.05, 0.05, 0.05]) ** 2)
 
 
+def test_its_default_particle_count_is_three_times_pfs() -> None:
+    # The count its docstring derives (the over-confidence left with the kernel is Monte Carlo error).
+    assert registry.make("rpf", Model()).particle_count == 6000 == 3 * registry.make("pf", Model()).particle_count
+
+
 def test_without_the_kernel_it_is_the_plain_sir_filter_bit_for_bit(recording) -> None:
     model, prior = _model_and_prior(recording)
-    pf = replay(
-        registry.make("pf", model, regularise=False, progressive_ess=0.0), recording, prior, np.random.default_rng(0)
-    )
-    rpf = replay(registry.make("rpf", model, regularise=False), recording, prior, np.random.default_rng(0))
+    plain = {"regularise": False, "progressive_ess": 0.0, "particle_count": 6000}
+    pf = replay(registry.make("pf", model, **plain), recording, prior, np.random.default_rng(0))
+    rpf = replay(registry.make("rpf", model, **plain), recording, prior, np.random.default_rng(0))
     np.testing.assert_array_equal(rpf[0], pf[0])
     np.testing.assert_array_equal(rpf[1], pf[1])
 
@@ -90,4 +94,5 @@ def test_each_resampling_is_followed_by_the_kernel(recording) -> None:
     # Narrow throughout (a 5 cm prior on tracking): every resampling is regularised before the next motion,
     # except a resampling at the last update, which no motion has followed yet.
     assert info["resamples"] > 0 and info["resamples"] - 1 <= info["regularisations"] <= info["resamples"]
-    assert info.get("progressive_updates", 0) == 0  # rpf applies every scan at once
+    # No scan of this run would collapse the set, so progressive correction never splits one.
+    assert info.get("progressive_updates", 0) == 0

@@ -6,11 +6,13 @@ gets its :func:`~filter_zoo.comparisons.sweeps.workers.trial_task` stream, so
 these are the trials of::
 
     filter-zoo run global --estimators grid,gsf,ekf,iekf,inekf --runs 100 --seed 4242 --out DIR
-    filter-zoo run tracking --estimators ekf,inekf,rpf,pf:progressive_ess=0:regularise=False --runs 50 --seed 4242 --out DIR
+    filter-zoo run tracking --estimators ekf,inekf,rpf,pf,pf:progressive_ess=0:regularise=False --runs 50 --seed 4242 --out DIR
 
 whose figures the README quotes. No estimator was tuned on root seed 4242
 (``rpf``'s bandwidth is Musso et al.'s, not tuned, and its progressive
-correction was switched on from seeds 11 and 12; ``gsf``'s pruning was
+correction and particle count were chosen on seeds 11 and 12, though the
+diagnosis that led to the count, its over-confidence being Monte Carlo
+error, was made on seed 4242's recordings with re-based ranges; ``gsf``'s pruning was
 chosen on 11, 12 and 13; ``pf``'s regularisation comes from branch
 ``measure``, whose tests name seeds 11, 77 and 2024).
 
@@ -118,18 +120,28 @@ PLAIN_SIR = "pf:progressive_ess=0:regularise=False"
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured on seed 4242: rpf (Musso et al.'s bandwidth and progressive correction) keeps the run-averaged "
-    "NEES of 50 tracking runs inside the 95 % band at 84.4 % of the steps (median 3.25), short of 90 % (README)",
-)
 def test_the_regularised_filter_is_consistent_on_tracking() -> None:
-    """The issue's goal for ``rpf``: its NEES over 50 ``tracking`` runs passes the band test (not met: xfail).
+    """The issue's goal for ``rpf``: its NEES over 50 ``tracking`` runs passes the band test.
 
     ``rpf``'s defaults (Musso et al.'s bandwidth, progressive correction at
-    ``pf``'s target) were fixed on seeds 11 and 12 (``rpf``'s docstring).
+    ``pf``'s target, 6000 particles) were fixed on seeds 11 and 12 (``rpf``'s
+    docstring). Measured: 94.8 % of the steps in the band (mean NEES 3.08),
+    where ``pf`` (2000 particles) has 89.7 % (mean 3.20), just short of 90 %.
     """
     assert_nees_consistent(_nees("rpf"))
+
+
+@pytest.mark.slow
+def test_the_regularised_filter_is_less_over_confident_than_pf_on_tracking() -> None:
+    """Paired, 50 ``tracking`` runs: ``rpf``'s per-run mean NEES is below ``pf``'s (both are slightly above 3).
+
+    One-sided signed-rank test of the log ratio against 0 at 0.05 (measured:
+    ratio 0.971, upper bound 0.991, p = 0.007).
+    """
+    result = compare_continuous(
+        _nees("pf").mean(axis=1), _nees("rpf").mean(axis=1), scale="log_ratio", alternative="less", null=0.0
+    )
+    assert result.high < 0.0 and result.p_value < ALPHA
 
 
 @pytest.mark.slow
@@ -144,7 +156,7 @@ def test_the_regularisation_kernel_lowers_the_nees_of_the_plain_filter() -> None
     """Paired, 50 ``tracking`` runs: ``rpf``'s per-run mean NEES is below the plain SIR filter's.
 
     One-sided signed-rank test of the log ratio against 0 at 0.05 (measured:
-    ratio 0.92, upper bound 0.97, p = 0.0007).
+    ratio 0.889, upper bound 0.917, p = 1e-9).
     """
     plain = _nees(PLAIN_SIR).mean(axis=1)
     regularised = _nees("rpf").mean(axis=1)

@@ -17,18 +17,28 @@ covariance) at the bandwidth
     h = bandwidth_scale * (4 / (N (n + 2)))^(1 / (n + 4)),   n = 3,
 
 the optimal bandwidth for ``N`` draws of a Gaussian density with ``N`` the
-number of particles (Musso et al., eq. 12.6; 0.33 for 2000 particles).
+number of particles (Musso et al., eq. 12.6; 0.28 for 6000 particles).
 
-It differs from ``pf`` in the bandwidth only: ``pf`` smooths with the
-bandwidth of the weighted set's *effective* sample size (wider: the ESS is
-below ``N``). Progressive correction is the chapter's other improvement
-(Musso et al., section 12.4), and the kernel alone does not make the filter
-consistent here: on ``tracking`` the kernel alone (``progressive_ess=0``)
-keeps the run-averaged NEES inside the 95 % band at 79 % and 89 % of the
-steps over 50 runs of seeds 11 and 12, with progressive correction at
-``pf``'s target (0.05, chosen on other seeds) at 90 % and 95 %. On the
-evaluation seeds it is still a little over-confident (the estimators guide
-has the figures). ``regularise=False`` is the SIR filter without the kernel.
+It differs from ``pf`` in the bandwidth (``pf`` smooths with the bandwidth
+of the weighted set's *effective* sample size, which is wider: the ESS is
+below ``N``) and in the particle count: 6000 once the belief is narrow, where
+``pf`` keeps 2000. Progressive correction is the chapter's other improvement
+(Musso et al., section 12.4), applied at ``pf``'s target.
+
+Why 6000: with the kernel the filter's over-confidence on ``tracking`` is
+Monte Carlo error, not impoverishment, and it falls with ``N``. On the 50
+runs of seed 4242 with the ranges re-based on the map's own geometry (so that
+the simulator's ray caster is not a source of error; the measurement that
+found the cause) the mean NEES was 3.86 at 500
+particles, 3.21 at 2000 and 3.03 at 10,000 (3 is consistent), where the SIR
+filter without the kernel stays far off at 10,000 particles (mean 14.7 on
+seed 11): about a third of the excess is the error of the particle mean, two
+thirds the noise of the sample covariance, whose inverse the NEES takes. The
+count was chosen on development seeds 11 and 12 (50 ``tracking`` runs each)
+as the smallest of 2000, 4000, 6000 and 10,000 with a mean NEES within 3 %
+of 3 on both (2000: 3.18 and 3.06; 4000: 3.19 and 3.00; 6000: 3.08 and
+2.96). ``regularise=False`` is the SIR filter without the kernel. The
+estimators guide has the figures on seeds it was not chosen on.
 """
 
 from __future__ import annotations
@@ -43,13 +53,19 @@ from filter_zoo.estimators.particle.sir import ParticleFilter
 
 
 class RegularisedParticleFilter(ParticleFilter):
-    """Regularised particle filter: ``pf``'s kernel after each resampling at Musso et al.'s bandwidth for ``N``."""
+    """Regularised particle filter: ``pf``'s kernel after each resampling at Musso et al.'s bandwidth for ``N`` = 6000."""
 
     description: ClassVar[str] = (
-        "Regularised particle filter (Musso, Oudjane and Le Gland): pf with the Gaussian regularisation kernel "
-        "at the optimal bandwidth for N particles after each resampling, progressive correction of collapsing scans"
+        "Regularised particle filter (Musso, Oudjane and Le Gland): pf with 6000 particles, the Gaussian "
+        "regularisation kernel at the optimal bandwidth for N after each resampling, progressive correction"
     )
 
+    particle_count: int = param(
+        default=6000,
+        doc="Number of particles ``N`` once the belief is narrow: 6000, three times ``pf``'s, because the "
+        "regularised filter's remaining over-confidence is Monte Carlo error that falls with ``N`` (module "
+        "docstring).",
+    )
     bandwidth_scale: float = param(
         Interval(float, 0.0, 1.0),
         default=1.0,
