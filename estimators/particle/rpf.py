@@ -1,4 +1,4 @@
-"""``rpf``: the regularised particle filter of Musso, Oudjane and Le Gland (2001), on ``pf``'s kernel.
+r"""``rpf``: the regularised particle filter of Musso, Oudjane and Le Gland (2001), on ``pf``'s kernel.
 
 Reference: C. Musso, N. Oudjane and F. Le Gland, "Improving regularised
 particle filters", in A. Doucet, N. de Freitas and N. Gordon (eds.),
@@ -25,20 +25,21 @@ below ``N``) and in the particle count: 6000 once the belief is narrow, where
 ``pf`` keeps 2000. Progressive correction is the chapter's other improvement
 (Musso et al., section 12.4), applied at ``pf``'s target.
 
-Why 6000: with the kernel the filter's over-confidence on ``tracking`` is
-Monte Carlo error, not impoverishment, and it falls with ``N``. On the 50
-runs of seed 4242 with the ranges re-based on the map's own geometry (so that
-the simulator's ray caster is not a source of error; the measurement that
-found the cause) the mean NEES was 3.86 at 500
-particles, 3.21 at 2000 and 3.03 at 10,000 (3 is consistent), where the SIR
-filter without the kernel stays far off at 10,000 particles (mean 14.7 on
-seed 11): about a third of the excess is the error of the particle mean, two
-thirds the noise of the sample covariance, whose inverse the NEES takes. The
-count was chosen on development seeds 11 and 12 (50 ``tracking`` runs each)
-as the smallest of 2000, 4000, 6000 and 10,000 with a mean NEES within 3 %
-of 3 on both (2000: 3.18 and 3.06; 4000: 3.19 and 3.00; 6000: 3.08 and
-2.96). ``regularise=False`` is the SIR filter without the kernel. The
-estimators guide has the figures on seeds it was not chosen on.
+Why 6000: with the kernel what is left of the filter's over-confidence on
+``tracking`` is Monte Carlo error, not impoverishment (the heading's NEES is
+consistent, the position's a little high), and it falls with ``N``; without
+the kernel more particles do not help (the SIR filter,
+``pf:progressive_ess=0:regularise=False:particle_count=10000``, has a mean
+NEES of 14.7 on the same runs of seed 11). The count is the smallest of 2000, 4000,
+6000 and 10,000 whose mean NEES over 50 runs is within 3 % of 3 (the
+consistent value) on both development seeds, 11 and 12::
+
+    filter-zoo run tracking --runs 50 --seed 11 --out DIR --estimators \
+        rpf:particle_count=2000,rpf:particle_count=4000,rpf,rpf:particle_count=10000
+
+gives 3.22, 3.19, 3.07 and 3.05 (seed 12: 3.08, 3.00, 2.97 and 2.94).
+``regularise=False`` is the SIR filter without the kernel. The estimators
+guide has the figures on seeds the count was not chosen on.
 """
 
 from __future__ import annotations
