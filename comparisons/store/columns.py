@@ -70,6 +70,7 @@ TIMINGS = ("predict_wall", "predict_cpu", "update_wall", "update_cpu")
 #: Arrays kept exactly as they are.
 EXACT = ("times", "snapshot_steps")
 _UPPER = np.triu_indices(3)
+_UPPER_OFF = np.triu_indices(3, 1)
 # xz with a 1 MiB dictionary (a group is at most a few hundred kilobytes): preset 6's ratio at a
 # fraction of its memory, so many workers can compress at once.
 _XZ_FILTERS = [{"id": lzma.FILTER_LZMA2, "preset": 6, "dict_size": 1 << 20}]
@@ -100,16 +101,24 @@ def _unshuffle(data: np.ndarray, dtype: np.dtype, shape: tuple[int, ...]) -> np.
     return np.ascontiguousarray(data.reshape(itemsize, count).T).view(dtype).reshape(shape)
 
 
+def _quanta(values: np.ndarray, quantum: float) -> np.ndarray | None:
+    """``values`` rounded to whole ``quantum`` steps, as int64; ``None`` if some is not finite or beyond int32."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        quanta = np.round(values / quantum)
+    if not np.isfinite(quanta).all() or np.abs(quanta).max(initial=0.0) > _INT32:
+        return None
+    return quanta.astype(np.int64)
+
+
 def _differences(values: np.ndarray, quantum: float) -> np.ndarray | None:
     """``values`` (T, ...) in ``quantum`` steps, differenced along time, as int32; ``None`` if they do not fit.
 
     :func:`numpy.cumsum` of the result times ``quantum`` restores them to half a quantum.
     """
-    with np.errstate(invalid="ignore", over="ignore"):
-        quanta = np.round(values / quantum)
-    if not np.isfinite(quanta).all() or np.abs(quanta).max(initial=0.0) > _INT32:
+    quanta = _quanta(values, quantum)
+    if quanta is None:
         return None
-    steps = np.diff(quanta.astype(np.int64), axis=0, prepend=np.zeros_like(quanta[:1], dtype=np.int64))
+    steps = np.diff(quanta, axis=0, prepend=np.zeros_like(quanta[:1]))
     return steps.astype(np.int32) if np.abs(steps).max(initial=0) <= _INT32 else None
 
 
@@ -118,10 +127,9 @@ def _steps(values: np.ndarray, base: np.ndarray | None) -> np.ndarray | None:
     if base is None:
         return _differences(values, QUANTUM)
     with np.errstate(invalid="ignore", over="ignore"):
-        stored = np.round((values - base) / QUANTUM)
-    if not np.isfinite(stored).all() or np.abs(stored).max(initial=0.0) > _INT32:
-        return None
-    return stored.astype(np.int32)
+        difference = values - base
+    offsets = _quanta(difference, QUANTUM)
+    return None if offsets is None else offsets.astype(np.int32)
 
 
 def encode(name: str, values: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -155,9 +163,6 @@ def encode(name: str, values: np.ndarray, base: np.ndarray | None = None) -> tup
     entry["stored"] = str(array.dtype)
     entry["stored_shape"] = list(array.shape)
     return _shuffle(array), entry
-
-
-_UPPER_OFF = np.triu_indices(3, 1)
 
 
 def _correlation_steps(covs: np.ndarray) -> np.ndarray | None:
@@ -301,6 +306,7 @@ def decode_trial(
     if not isinstance(entries, dict) or not isinstance(sizes, dict):
         raise ValueError("its layout has no arrays or groups")
     groups: dict[str, np.ndarray] = {}
+    decoded: dict[str, np.ndarray] = {}
 
     def group(name: str) -> np.ndarray:
         if name not in groups:
@@ -318,6 +324,12 @@ def decode_trial(
         return groups[name]
 
     def read(name: str) -> np.ndarray:
+        # Each array decoded once: the means are also the base of the truth's offsets.
+        if name not in decoded:
+            decoded[name] = decode_one(name)
+        return decoded[name]
+
+    def decode_one(name: str) -> np.ndarray:
         entry = entries.get(name)
         if not isinstance(entry, dict):
             raise ValueError(f"array {name!r} has no layout entry")

@@ -454,8 +454,8 @@ class ResultsStore:
         """
         return self._keyed_summary()[1]
 
-    def _keyed_summary(self) -> tuple[str, pd.DataFrame]:
-        """``(fingerprint, summary)``: the fingerprint of the files as listed before they were read."""
+    def _keyed_summary(self) -> tuple[str, pd.DataFrame, list[Path]]:
+        """``(fingerprint, summary, trial files)``: the fingerprint of the files as listed before they were read."""
         config = self.config()
         files = list(self._trial_files())
         key = self._summary_key(files, config)
@@ -464,8 +464,9 @@ class ResultsStore:
             frame, skipped = stored
             for name, message in skipped.items():
                 self._skipped.setdefault(self.path / name, message)
-            return key, frame
-        return key, summary_table((meta for _, meta in self._readable_trials(files)), self._bound_or_none, config)
+            return key, frame, files
+        metas = (meta for _, meta in self._readable_trials(files))
+        return key, summary_table(metas, self._bound_or_none, config), files
 
     def _summary_key(self, files: list[Path], config: dict[str, Any]) -> str:
         """The fingerprint of what :meth:`summary` reads: trial and bound files by name and stat, and ``sweep.json``'s part.
@@ -480,9 +481,9 @@ class ResultsStore:
 
     def write_summary(self) -> Path:
         """Regenerate ``summary.csv`` and ``summaries.npz`` from the trial files (atomically); only a lock holder calls it."""
-        key, frame = self._keyed_summary()
+        key, frame, files = self._keyed_summary()
         skipped = {self._index.relative(path): message for path, message in self._skipped.items()}
-        self._index.save(list(self._trial_files()), encode_frame(frame, key, skipped))
+        self._index.save(files, encode_frame(frame, key, skipped))
         return atomic_write(self.summary_path, lambda stream: stream.write(frame.to_csv(index=False).encode()))
 
     def per_step(self, scenario: str, label: str, run: int, names: Sequence[str]) -> dict[str, np.ndarray]:

@@ -84,7 +84,7 @@ def decode_frame(members: Any, key: str) -> tuple[pd.DataFrame, dict[str, str]] 
             if len(values) != spec["rows"]:
                 return None
             if kind == "boolean":
-                data[name] = pd.array([pd.NA if np.isnan(v) else bool(v) for v in values], dtype="boolean")
+                data[name] = pd.array(values.astype(float), dtype="Float64").astype("boolean")  # NaN -> NA
             elif kind.startswith(("<", ">", "|")):
                 data[name] = values.astype(np.dtype(kind), copy=False)
             else:

@@ -55,7 +55,6 @@ def summary_table(
     scenarios: dict[str, tuple[Bound | None, dict[str, Any]]] = {}
     scenario_tables = config.get("scenarios", {})
     estimator_records = config.get("estimators", {})
-    names: dict[str, tuple[str, str]] = {}  # diagnostic key -> its two columns
     for meta in metas:
         scenario = meta["scenario"]
         if scenario not in scenarios:
@@ -91,9 +90,8 @@ def summary_table(
             row["ratio_rmse"] = row["ratio_bound_rms"] = math.nan
         row["rmse_to_bound"] = row["ratio_rmse"] / row["ratio_bound_rms"] if row["ratio_bound_rms"] > 0 else math.nan
         for key, values in meta["diagnostics"].items():
-            final, mean = names.get(key) or names.setdefault(key, (key, f"{key}_mean"))
-            row[final] = values["final"]
-            row[mean] = values["mean"]
+            row[key] = values["final"]
+            row[f"{key}_mean"] = values["mean"]
         rows.append(row)
     frame = pd.DataFrame(rows)
     if frame.empty:
